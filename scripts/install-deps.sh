@@ -16,8 +16,12 @@ packages=(
   nlohmann-json3-dev libcli11-dev libpng-dev libembree-dev libglpk-dev glpk-utils
   # independent peers and the VM rig (real kernel CAN and USB stacks)
   tshark qemu-system-x86 busybox-static can-utils
+  # Monte Carlo campaigns beyond one machine (mpirun)
+  libopenmpi-dev openmpi-bin
   # reports
   python3 python3-matplotlib python3-numpy imagemagick
+  # the campaign report is checked in a real browser (headless)
+  chromium
 )
 
 missing=()
