@@ -1,9 +1,10 @@
 // Link benchmarks (issue 5): for each link, the sustained rate of sample frames with zero loss
 // (the sender honours back-pressure; a run counts only if every frame arrived, in order), the
-// one-way latency p50/p99 of a message at a light load, CPU per message, and on the CAN links
-// the bus load at 10 000 samples/s against the protocol's bus-load arithmetic.
+// one-way latency p50/p99 of a message at a light load, CPU per message, a two-second run at
+// exactly the target (10 000 samples/s) that must lose nothing, and on the CAN links the bus
+// load at 10 000 samples/s against the protocol's bus-load arithmetic.
 //
-//   links_bench [--json] [--vm]
+//   links_bench [--json] [--vm] [--case NAME]... [--repeat N]
 // --vm adds vcan (classic, FD) and USB (FunctionFS gadget through dummy_hcd); those need the
 // VM rig's kernel and every figure then carries "environment": "under emulation".
 // Samples per frame follow the protocol's packing: 2 per classic CAN frame, 7 per 64-byte CAN FD
@@ -12,6 +13,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <memory>
@@ -37,6 +39,7 @@ namespace proto = lidar_hil::protocols;
 
 bool g_json = false;
 std::string g_env = "host";
+std::string g_run;  // ", \"run\": k" when --repeat runs the cases more than once
 
 void emit(const std::string& bench, const std::string& c, const std::string& metric, double value,
           const std::string& unit, const std::string& extra = "") {
@@ -44,9 +47,9 @@ void emit(const std::string& bench, const std::string& c, const std::string& met
     std::printf(
         "{\"bench\": \"%s\", \"case\": \"%s\", \"metric\": \"%s\", \"value\": %.6g, \"unit\": "
         "\"%s\", "
-        "\"environment\": \"%s\"%s}\n",
+        "\"environment\": \"%s\"%s%s}\n",
         bench.c_str(), c.c_str(), metric.c_str(), value, unit.c_str(), g_env.c_str(),
-        extra.c_str());
+        g_run.c_str(), extra.c_str());
   } else {
     std::printf("%-10s %-22s %-28s %14.4g %s\n", bench.c_str(), c.c_str(), metric.c_str(), value,
                 unit.c_str());
@@ -91,6 +94,17 @@ double cpu_s() {
          static_cast<double>(r.ru_utime.tv_usec + r.ru_stime.tv_usec) * 1e-6;
 }
 
+// Pacing and back-pressure. A paced sender releases frames in blocks: every frame due by the end
+// of the current tick, then one sleep to the next tick (the bridge releases sample blocks the
+// same way). Sleeping before every frame costs a wake-up per frame, which under emulation (a
+// timer interrupt and a context switch of an emulated CPU: 50-200 us) is most of the frame
+// period at 5 000 frames/s and was why paced vcan runs missed their rate inside the VM.
+// A sender answered would_block/queue_full waits kBackPressureWait instead of spinning on
+// yield(), which in a 2-vCPU guest took the CPU the receiving thread needed to drain the queue.
+constexpr std::chrono::microseconds kPacingTick{1'000};
+constexpr double kTargetSamplesPerS = 10'000.0;  // issue 5: every link, zero loss
+constexpr std::chrono::microseconds kBackPressureWait{100};
+
 // Sends `n` frames as fast as back-pressure allows (or paced at `rate_fps` > 0); the receiver
 // thread checks order. Returns received count; fills latency samples [us] when paced.
 struct RunResult {
@@ -101,6 +115,9 @@ struct RunResult {
   double cpu_s = 0.0;
   std::vector<double> latency_us;
   bool in_order = true;
+  std::uint64_t rx_waits = 0;       // wait_readable calls of the receiving thread
+  std::uint64_t tx_sleeps = 0;      // pacing sleeps of the sender
+  std::uint64_t tx_refusals = 0;    // send() answers would_block / queue_full
 };
 
 // Send times by sequence number: the receiver looks its frame up (works for 8-byte frames too).
@@ -127,6 +144,7 @@ RunResult run(const Case& c, Pair& p, std::size_t n, double rate_fps) {
         ++r.received;
         last = std::chrono::steady_clock::now();
       } else {
+        ++r.rx_waits;
         static_cast<void>(p.b->wait_readable(std::chrono::milliseconds(5)));
         if (std::chrono::steady_clock::now() - last > std::chrono::seconds(3)) break;
       }
@@ -137,8 +155,15 @@ RunResult run(const Case& c, Pair& p, std::size_t n, double rate_fps) {
   const auto t0 = std::chrono::steady_clock::now();
   for (std::uint32_t i = 0; i < n; ++i) {
     if (rate_fps > 0) {
-      std::this_thread::sleep_until(
-          t0 + std::chrono::nanoseconds(static_cast<std::int64_t>(1e9 * i / rate_fps)));
+      const auto due = t0 + std::chrono::nanoseconds(static_cast<std::int64_t>(1e9 * i / rate_fps));
+      const auto now = std::chrono::steady_clock::now();
+      if (due > now) {
+        // Sleep to the first tick boundary at or after this frame's time; the frames due by then
+        // go out together.
+        const auto ticks = (due - t0 + kPacingTick - std::chrono::nanoseconds(1)) / kPacingTick;
+        std::this_thread::sleep_until(t0 + ticks * kPacingTick);
+        ++r.tx_sleeps;
+      }
     }
     fill(payload, i);
     for (;;) {
@@ -152,7 +177,8 @@ RunResult run(const Case& c, Pair& p, std::size_t n, double rate_fps) {
         rx.join();
         return r;
       }
-      std::this_thread::yield();
+      ++r.tx_refusals;
+      std::this_thread::sleep_for(kBackPressureWait);
     }
     ++r.sent;
   }
@@ -190,15 +216,40 @@ void bench_case(const Case& c) {
              "frames/s", ", \"lost\": " + std::to_string(r.sent - r.received));
         fps = 0.0;
       }
+      // A step counts when one of two attempts passes: one stall of the emulated CPUs (the host
+      // runs other jobs) must not end the search; the target itself is checked apart, below,
+      // by a longer run at exactly 10 000 samples/s.
+      std::string stop_reason = "reached the ramp's end";
+      double stop_rate = 0.0;
+      int failed_attempts = 0;
       for (double rate = 1'000.0; rate < 2.0e6; rate *= 1.5) {
         const auto n = static_cast<std::size_t>(std::clamp(rate * 0.5, 2'000.0, 100'000.0));
-        Pair q = c.make();
-        const RunResult t = run(c, q, n, rate);
-        if (q.teardown) q.teardown();
-        const double achieved = static_cast<double>(t.received) / t.elapsed_s;
-        if (t.received != n || t.dropped != 0 || !t.in_order || achieved < 0.9 * rate) break;
-        fps = std::max(fps, achieved);
+        bool passed = false;
+        for (int attempt = 0; attempt < 2 && !passed; ++attempt) {
+          Pair q = c.make();
+          const RunResult t = run(c, q, n, rate);
+          if (q.teardown) q.teardown();
+          const double achieved = static_cast<double>(t.received) / t.elapsed_s;
+          stop_reason = t.dropped != 0          ? "kernel dropped frames (receive queue full)"
+                        : t.received != n       ? "frames missing"
+                        : !t.in_order           ? "frames out of order"
+                        : achieved < 0.9 * rate ? "sender could not keep the pace"
+                                                : "";
+          passed = stop_reason.empty();
+          if (passed) {
+            fps = std::max(fps, achieved);
+          } else {
+            ++failed_attempts;
+          }
+        }
+        if (!passed) {
+          stop_rate = rate;
+          break;
+        }
       }
+      emit("links", c.name, "paced_ramp_stop_rate", stop_rate, "frames/s",
+           ", \"reason\": \"" + stop_reason +
+               "\", \"failed_attempts\": " + std::to_string(failed_attempts));
       zero_loss = fps > 0.0;
     }
     max_fps = fps;
@@ -226,63 +277,80 @@ void bench_case(const Case& c) {
          load + ", \"note\": \"send + receive, both ends in one process, paced\"");
     if (p.teardown) p.teardown();
   }
-  if (c.can) {
-    // Bus load at 10 000 samples/s: measured on the loopback's virtual bus (busy time / elapsed),
-    // or from the frames carried by vcan (our exact bit model / elapsed), against the protocol's
-    // arithmetic for the same bytes (exact) and its worst case.
+  {
+    // The target itself: 10 000 samples/s for two seconds (at least 200 frames), paced in blocks
+    // as the bridge sends them. On the CAN links the same run gives the bus load: measured on
+    // the loopback's virtual bus (busy time / elapsed), or from the frames vcan carried (the
+    // exact bit count of each / elapsed), against the protocol's arithmetic for the same bytes
+    // and its worst case.
     Pair p = c.make();
-    const double fps = 10'000.0 / static_cast<double>(c.samples_per_frame);
-    const auto n = static_cast<std::size_t>(fps);  // one second
+    const double fps = kTargetSamplesPerS / static_cast<double>(c.samples_per_frame);
+    const auto n = std::max<std::size_t>(200, static_cast<std::size_t>(2.0 * fps));
     const std::int64_t busy0 = p.loopback != nullptr ? p.loopback->bus_stats().busy_ns : 0;
     const RunResult r = run(c, p, n, fps);
-    double measured = 0.0;
-    double protocol_exact_s = 0.0;
-    double model_s = 0.0;
-    std::uint64_t model_bits = 0;
-    std::uint64_t protocol_bits = 0;
-    std::vector<std::uint8_t> payload(c.payload);
-    for (std::uint32_t i = 0; i < n; ++i) {
-      fill(payload, i);  // the same bytes the run sent
-      proto::CanFrame f;
-      f.id = c.id;
-      f.fd = c.fd;
-      f.brs = c.fd;
-      f.len = static_cast<std::uint8_t>(c.payload);
-      std::copy(payload.begin(), payload.end(), f.data.begin());
-      protocol_exact_s += proto::duration_s(
-          proto::frame_bits(f), f.brs, c.rates.nominal_bit_rate_bps, c.rates.data_bit_rate_bps);
-      const CanFrameBits ours = can_frame_bits(c.id, false, c.fd, c.fd, payload);
-      model_s += can_frame_time_s(ours, c.rates);
-      model_bits += ours.nominal_bits + ours.data_bits;
-      protocol_bits += proto::frame_bits(f).total();
+    const bool target_met = r.received == n && r.dropped == 0 && r.in_order;
+    const double achieved_samples =
+        static_cast<double>(r.received * c.samples_per_frame) / r.elapsed_s;
+    emit("links", c.name, "zero_loss_at_10000_samples_per_s", target_met ? 1.0 : 0.0, "bool",
+         ", \"frames_sent\": " + std::to_string(r.sent) +
+             ", \"frames_received\": " + std::to_string(r.received) +
+             ", \"kernel_dropped\": " + std::to_string(r.dropped) +
+             ", \"achieved_samples_per_s\": " + std::to_string(achieved_samples) +
+             ", \"receiver_waits_per_frame\": " +
+             std::to_string(static_cast<double>(r.rx_waits) / static_cast<double>(n)) +
+             ", \"sender_sleeps_per_frame\": " +
+             std::to_string(static_cast<double>(r.tx_sleeps) / static_cast<double>(n)) +
+             ", \"sender_refusals\": " + std::to_string(r.tx_refusals));
+    emit("links", c.name, "cpu_per_message_at_10000_samples_per_s",
+         r.cpu_s / static_cast<double>(std::max<std::size_t>(r.received, 1)) * 1e6, "us/message",
+         ", \"note\": \"send + receive, both ends in one process, paced in 1 ms blocks\"");
+    if (c.can) {
+      double protocol_exact_s = 0.0;
+      double model_s = 0.0;
+      std::uint64_t model_bits = 0;
+      std::uint64_t protocol_bits = 0;
+      std::vector<std::uint8_t> payload(c.payload);
+      for (std::uint32_t i = 0; i < n; ++i) {
+        fill(payload, i);  // the same bytes the run sent
+        proto::CanFrame f;
+        f.id = c.id;
+        f.fd = c.fd;
+        f.brs = c.fd;
+        f.len = static_cast<std::uint8_t>(c.payload);
+        std::copy(payload.begin(), payload.end(), f.data.begin());
+        protocol_exact_s += proto::duration_s(proto::frame_bits(f), f.brs,
+                                              c.rates.nominal_bit_rate_bps,
+                                              c.rates.data_bit_rate_bps);
+        const CanFrameBits ours = can_frame_bits(c.id, false, c.fd, c.fd, payload);
+        model_s += can_frame_time_s(ours, c.rates);
+        model_bits += ours.nominal_bits + ours.data_bits;
+        protocol_bits += proto::frame_bits(f).total();
+      }
+      // Two exact bit counts written apart (drivers' loopback model, protocols' arithmetic).
+      emit("bus_load", c.name, "bits_per_frame_drivers_model",
+           static_cast<double>(model_bits) / static_cast<double>(n), "bits",
+           ", \"protocol\": " +
+               std::to_string(static_cast<double>(protocol_bits) / static_cast<double>(n)) +
+               ", \"ratio\": " +
+               std::to_string(static_cast<double>(model_bits) /
+                              static_cast<double>(protocol_bits)));
+      const double measured =
+          p.loopback != nullptr
+              ? static_cast<double>(p.loopback->bus_stats().busy_ns - busy0) * 1e-9 / r.elapsed_s
+              : model_s / r.elapsed_s;
+      const double protocol_worst_s =
+          static_cast<double>(n) *
+          proto::duration_s(proto::worst_case_frame_bits(c.payload, c.fd, false), c.fd,
+                            c.rates.nominal_bit_rate_bps, c.rates.data_bit_rate_bps);
+      const double offered_s = static_cast<double>(n) / fps;
+      const double offered_exact = protocol_exact_s / offered_s;
+      emit("bus_load", c.name, "at_10000_samples_per_s_measured", measured, "fraction",
+           ", \"protocol_exact\": " + std::to_string(offered_exact) +
+               ", \"ratio\": " + std::to_string(measured / offered_exact) +
+               ", \"protocol_worst_case\": " + std::to_string(protocol_worst_s / offered_s) +
+               ", \"frames\": " + std::to_string(r.received) +
+               ", \"achieved_samples_per_s\": " + std::to_string(achieved_samples));
     }
-    // Two exact bit counts written apart (drivers' loopback model, protocols' arithmetic).
-    emit("bus_load", c.name, "bits_per_frame_drivers_model",
-         static_cast<double>(model_bits) / static_cast<double>(n), "bits",
-         ", \"protocol\": " +
-             std::to_string(static_cast<double>(protocol_bits) / static_cast<double>(n)) +
-             ", \"ratio\": " +
-             std::to_string(static_cast<double>(model_bits) / static_cast<double>(protocol_bits)));
-    if (p.loopback != nullptr) {
-      measured = static_cast<double>(p.loopback->bus_stats().busy_ns - busy0) * 1e-9 / r.elapsed_s;
-    } else {
-      measured = model_s / r.elapsed_s;
-    }
-    const double protocol_worst_s =
-        static_cast<double>(n) *
-        proto::duration_s(proto::worst_case_frame_bits(c.payload, c.fd, false), c.fd,
-                          c.rates.nominal_bit_rate_bps, c.rates.data_bit_rate_bps);
-    const double offered_exact = protocol_exact_s / (static_cast<double>(n) / fps);
-    emit("bus_load", c.name, "zero_loss_at_10000_samples_per_s",
-         r.received == n && r.dropped == 0 && r.in_order ? 1.0 : 0.0, "bool",
-         ", \"frames_sent\": " + std::to_string(n) +
-             ", \"frames_received\": " + std::to_string(r.received));
-    emit("bus_load", c.name, "at_10000_samples_per_s_measured", measured, "fraction",
-         ", \"protocol_exact\": " + std::to_string(offered_exact) + ", \"ratio\": " +
-             std::to_string(measured / offered_exact) + ", \"protocol_worst_case\": " +
-             std::to_string(protocol_worst_s / (static_cast<double>(n) / fps)) +
-             ", \"frames\": " + std::to_string(r.received) + ", \"achieved_samples_per_s\": " +
-             std::to_string(static_cast<double>(r.received * c.samples_per_frame) / r.elapsed_s));
     if (p.teardown) p.teardown();
   }
 }
@@ -321,15 +389,34 @@ Case loopback_case(std::string name, BusModel bus, std::size_t payload, std::siz
 
 int main(int argc, char** argv) {
   bool vm = false;
+  std::vector<std::string> only;
+  int repeat = 1;
+  const char* usage =
+      "usage: links_bench [--json] [--vm] [--case NAME]... [--repeat N]\n"
+      "  --vm      add vcan0 (classic, FD) and USB through dummy_hcd (inside the VM rig)\n"
+      "  --case    run only the named cases (loopback, loopback_can_1M, loopback_canfd_1M_5M,\n"
+      "            udp_127.0.0.1, vcan_classic, vcan_fd, usb_dummy_hcd)\n"
+      "  --repeat  run every case N times (1 to 100), each figure tagged with its run\n";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--json") {
       g_json = true;
     } else if (a == "--vm") {
       vm = true;
+    } else if (a == "--case" && i + 1 < argc) {
+      only.emplace_back(argv[++i]);
+    } else if (a == "--repeat" && i + 1 < argc) {
+      char* end = nullptr;
+      const long v = std::strtol(argv[++i], &end, 10);
+      if (end == argv[i] || *end != '\0' || v < 1 || v > 100) {
+        std::fprintf(stderr, "links_bench: --repeat must be 1 to 100, got '%s'\n%s", argv[i],
+                     usage);
+        return 2;
+      }
+      repeat = static_cast<int>(v);
     } else {
-      std::fprintf(stderr, "usage: links_bench [--json] [--vm]\n  unknown argument '%s'\n",
-                   a.c_str());
+      std::fprintf(stderr, "links_bench: unknown or incomplete argument '%s'\n%s", a.c_str(),
+                   usage);
       return 2;
     }
   }
@@ -414,8 +501,22 @@ int main(int argc, char** argv) {
     };
     cases.push_back(c);
   }
+  for (const std::string& name : only) {
+    if (std::none_of(cases.begin(), cases.end(), [&](const Case& c) { return c.name == name; })) {
+      std::fprintf(stderr, "links_bench: no case '%s'%s\n%s", name.c_str(),
+                   vm ? "" : " (vcan and USB cases need --vm)", usage);
+      return 2;
+    }
+  }
   try {
-    for (const Case& c : cases) bench_case(c);
+    for (int run_index = 0; run_index < repeat; ++run_index) {
+      if (repeat > 1) g_run = ", \"run\": " + std::to_string(run_index + 1);
+      for (const Case& c : cases) {
+        if (only.empty() || std::find(only.begin(), only.end(), c.name) != only.end()) {
+          bench_case(c);
+        }
+      }
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "links_bench: %s\n", e.what());
     return 1;
