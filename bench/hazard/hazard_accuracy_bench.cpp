@@ -2,19 +2,21 @@
 // detection probability (fraction of truly safe sites the detector marks safe) and the safe-
 // selection probability (the chosen site is truly safe), for each plane-fit variant, at the
 // Table 1 nominal and against altitude (100-1000 m), scan resolution (50-400) and range noise
-// (0-0.2 m), over many terrains; with the CPU time per scan of each variant (the speed-against-
+// (0-0.2 m), over many terrains; with the time per scan of each variant (the speed-against-
 // error table).
 //
 //   hazard_accuracy_bench [--json] [--terrains K] [--sweep nominal|altitude|resolution|noise|all]
-//                         [--rock-density D] [--first-seed S] [--buffer-m B]
+//                         [--rock-density D] [--first-seed S] [--buffer-m B] [--bundle-rays R]
 //
-// --buffer-m sets the keep-out distance around hazards (default 2.5 m = L, the paper's l cells;
-// L / 2 = 1.25 m is the geometric minimum for the truth's L x L footprint).
-// Truth: terrain::TruthEvaluator (square footprint L = 2.5 m, slope <= 13 deg, roughness <= 0.5 m
-// over the rock-free plane), evaluated at detector cell centres on a stride that keeps about
-// 2500 sites per scan, only where the detector's map has data. Proportions carry 95% Wilson
-// intervals. The sensor looks straight down over a point drawn per terrain within +-100 m of the
-// map centre; each terrain (seed) is one Mars scene of terrain::default_scene().
+// Each scan is one hazard_eval::run_scan_trial (hil_bridge/hazard_eval/scan_trial.hpp, where the
+// trial and its truth are defined): the real lidar model (emulator/lidar/scanning_lidar.hpp:
+// 19-ray divergence bundle, pointing and range noise, quantisation, pulse times and poses) over
+// one Mars scene of terrain::default_scene() per terrain seed, the samples as the target decodes
+// them, and terrain::TruthEvaluator at about 2500 detector cells per scan. The three variants
+// see the same scan. --buffer-m sets the keep-out distance around hazards (default 2.5 m = L,
+// the paper's l cells); --bundle-rays 1 traces the central ray only (no beam divergence).
+// Proportions carry 95% Wilson intervals; selection is counted over scans with a site, and also
+// over all scans (a scan without any safe site counts as a failure, as a lander would see it).
 
 #include <algorithm>
 #include <cmath>
@@ -27,15 +29,12 @@
 #include <string>
 #include <vector>
 
-#include "hil_bridge/hazard_eval/emulated_scan.hpp"
-#include "hil_bridge/hazard_eval/scene_setup.hpp"
-#include "fsw_under_test/hazard/hazard_detector.hpp"
+#include "hil_bridge/hazard_eval/scan_trial.hpp"
 
 namespace {
 
 using namespace lidar_hil;
 
-constexpr int kTruthSitesPerScan = 2500;
 const hazard::PlaneFitVariant kVariants[] = {hazard::PlaneFitVariant::paper_coarse_grid,
                                              hazard::PlaneFitVariant::per_cell_robust,
                                              hazard::PlaneFitVariant::least_squares};
@@ -63,13 +62,8 @@ struct Tally {
   int site_truly_safe = 0;
   int scene_has_safe = 0;  // scans whose examined truth had a safe site
   double cpu_ms = 0.0;
+  double wall_ms = 0.0;
 };
-
-double thread_cpu_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
-}
 
 // 95% Wilson score interval of k successes in n.
 void wilson(long k, long n, double& lo, double& hi) {
@@ -87,92 +81,39 @@ void wilson(long k, long n, double& lo, double& hi) {
   hi = std::min(1.0, centre + half);
 }
 
-double g_buffer_m = 2.5;  // [m] HazardConfig::hazard_buffer_m (--buffer-m)
+struct Options {
+  double buffer_m = 2.5;  // [m] ScanTrialConfig::hazard_buffer_m (--buffer-m)
+  int bundle_rays = 19;   // ScanTrialConfig::bundle_rays (--bundle-rays)
+  double rock_density = 0.1;
+};
 
-void run_scan(const hazard_eval::Scene& scene, const Point& pt, std::uint64_t seed,
-              double offset_x, double offset_y, std::vector<Tally>& tallies) {
-  const double x0 = scene.centre_x_m + offset_x;
-  const double y0 = scene.centre_y_m + offset_y;
-  const double ground = scene.tracer->height_at(x0, y0);
-  const hazard::SensorPose start = hazard_eval::nadir_pose(0.0, {x0, y0, ground + pt.altitude_m});
-  hazard::SensorPose end = start;
-  end.time_s = 1.0;
-  end.position_m.z() -= std::min(20.0, 0.05 * pt.altitude_m);  // descending during the scan
-  hazard_eval::ScanSpec spec;
-  spec.samples_across = pt.samples;
-  spec.range_noise_m = pt.noise_m;
-  spec.seed = seed * 7919U + static_cast<std::uint64_t>(pt.samples);
-  const auto samples = hazard_eval::emulate_scan(*scene.tracer, start, end, spec);
-  hazard::PoseHistory poses(2);
-  if (poses.append(start) != hazard::PoseStatus::ok ||
-      poses.append(end) != hazard::PoseStatus::ok) {
-    throw std::runtime_error("pose history rejected the scan poses");
-  }
-  const hazard::SiteXY previous{x0, y0};
-
-  // Truth per examined cell, shared by the variants (same scan, same map geometry).
-  std::vector<int> cell_r;
-  std::vector<int> cell_c;
-  std::vector<char> cell_safe;
-  for (std::size_t vi = 0; vi < std::size(kVariants); ++vi) {
-    hazard::HazardConfig config;
-    config.samples_across = pt.samples;
-    config.grid_cells = pt.samples + pt.samples / 10;
-    config.max_samples = pt.samples * pt.samples;
-    config.variant = kVariants[vi];
-    config.hazard_buffer_m = g_buffer_m;
-    hazard::HazardDetector detector;
-    if (!detector.initialise(config).ok()) {
-      throw std::runtime_error("detector configuration rejected");
-    }
-    hazard::HazardResult result;
-    const double t0 = thread_cpu_ms();
-    const hazard::ScanStatus status = detector.process_scan(samples, poses, &previous, result);
-    const double t1 = thread_cpu_ms();
+// One terrain at one point: the three variants on the same real-lidar scan (hazard_eval::
+// run_scan_trial_variants, the definitions shared with the campaign runner).
+void run_scan(const Options& options, const Point& pt, std::uint64_t seed,
+              std::vector<Tally>& tallies) {
+  hazard_eval::ScanTrialConfig config;
+  config.rock_density = options.rock_density;
+  config.altitude_m = pt.altitude_m;
+  config.resolution = pt.samples;
+  config.range_noise_m = pt.noise_m;
+  config.seed = seed;
+  config.hazard_buffer_m = options.buffer_m;
+  config.bundle_rays = options.bundle_rays;
+  const std::vector<hazard_eval::ScanTrialResult> results =
+      hazard_eval::run_scan_trial_variants(config, kVariants);
+  for (std::size_t vi = 0; vi < results.size(); ++vi) {
+    const hazard_eval::ScanTrialResult& r = results[vi];
     Tally& t = tallies[vi];
     ++t.scans;
-    t.cpu_ms += t1 - t0;
-    if (status != hazard::ScanStatus::ok) {
-      continue;
-    }
-    const hazard::ElevationMap& map = detector.elevation();
-    const int n = map.size();
-    if (vi == 0) {
-      const int stride =
-          std::max(1, static_cast<int>(std::ceil(n / std::sqrt(kTruthSitesPerScan))));
-      for (int r = stride / 2; r < n; r += stride) {
-        for (int c = stride / 2; c < n; c += stride) {
-          if (!map.known(r, c)) {
-            continue;
-          }
-          const double x = map.centre_x_m() + map.local_x_m(c);
-          const double y = map.centre_y_m() + map.local_y_m(r);
-          const terrain::SiteTruth truth = scene.truth->at(x, y);
-          if (!truth.on_map) {
-            continue;
-          }
-          cell_r.push_back(r);
-          cell_c.push_back(c);
-          cell_safe.push_back(truth.safe ? 1 : 0);
-        }
-      }
-    }
-    bool any_truth_safe = false;
-    for (std::size_t i = 0; i < cell_r.size(); ++i) {
-      const bool marked =
-          detector.selector().safe_map().at(cell_r[i], cell_c[i]) == hazard::SafeClass::safe;
-      const bool truly = cell_safe[i] != 0;
-      any_truth_safe = any_truth_safe || truly;
-      t.truth_safe += truly ? 1 : 0;
-      t.detected_safe += (truly && marked) ? 1 : 0;
-      t.marked_safe += marked ? 1 : 0;
-      t.false_safe += (marked && !truly) ? 1 : 0;
-    }
-    t.scene_has_safe += any_truth_safe ? 1 : 0;
-    if (result.any_safe) {
-      ++t.with_site;
-      t.site_truly_safe += scene.truth->at(result.site_m.x(), result.site_m.y()).safe ? 1 : 0;
-    }
+    t.cpu_ms += r.detection_cpu_ms;
+    t.wall_ms += r.detection_time_ms;
+    t.truth_safe += r.truly_safe;
+    t.detected_safe += r.detected_safe;
+    t.marked_safe += r.marked_safe;
+    t.false_safe += r.false_safe;
+    t.scene_has_safe += r.any_truly_safe ? 1 : 0;
+    t.with_site += r.site_found ? 1 : 0;
+    t.site_truly_safe += r.selected_truly_safe ? 1 : 0;
   }
 }
 
@@ -199,6 +140,12 @@ void report(bool json, const Point& pt, const std::vector<Tally>& tallies, int t
         t.marked_safe > 0 ? static_cast<double>(t.false_safe) / static_cast<double>(t.marked_safe)
                           : 0.0;
     const double ms = t.scans > 0 ? t.cpu_ms / t.scans : 0.0;
+    const double wall_ms = t.scans > 0 ? t.wall_ms / t.scans : 0.0;
+    double alo = 0;
+    double ahi = 0;
+    wilson(t.site_truly_safe, t.scans, alo, ahi);
+    const double selection_all =
+        t.scans > 0 ? static_cast<double>(t.site_truly_safe) / t.scans : 0.0;
     if (json) {
       std::printf(
           "{\"bench\": \"hazard_accuracy\", \"case\": \"%s\", \"metric\": "
@@ -211,20 +158,25 @@ void report(bool json, const Point& pt, const std::vector<Tally>& tallies, int t
           "\"ci95_hi\": %.4f, \"scans_with_site\": %d, \"scans\": %d}\n",
           kase.c_str(), selection, slo, shi, t.with_site, t.scans);
       std::printf(
+          "{\"bench\": \"hazard_accuracy\", \"case\": \"%s\", \"metric\": "
+          "\"safe_selection_probability_all_scans\", \"value\": %.4f, \"unit\": \"1\", "
+          "\"ci95_lo\": %.4f, \"ci95_hi\": %.4f, \"scans\": %d, \"scans_with_truly_safe\": %d}\n",
+          kase.c_str(), selection_all, alo, ahi, t.scans, t.scene_has_safe);
+      std::printf(
           "{\"bench\": \"hazard_accuracy\", \"case\": \"%s\", \"metric\": \"false_safe_fraction\", "
           "\"value\": %.4f, \"unit\": \"1\", \"ci95_lo\": %.4f, \"ci95_hi\": %.4f, "
           "\"marked_safe\": %ld}\n",
           kase.c_str(), false_safe, flo, fhi, t.marked_safe);
       std::printf(
           "{\"bench\": \"hazard_accuracy\", \"case\": \"%s\", \"metric\": \"cpu_time_per_scan\", "
-          "\"value\": %.3f, \"unit\": \"ms\", \"scans\": %d}\n",
-          kase.c_str(), ms, t.scans);
+          "\"value\": %.3f, \"unit\": \"ms\", \"wall_ms\": %.3f, \"scans\": %d}\n",
+          kase.c_str(), ms, wall_ms, t.scans);
     } else {
       std::printf(
-          "%-10s %-44s %-18s detect %.3f [%.3f,%.3f]  select %.3f [%.3f,%.3f] (%d/%d)  false-safe "
-          "%.3f  %.2f ms\n",
+          "%-10s %-44s %-18s detect %.3f [%.3f,%.3f]  select %.3f [%.3f,%.3f] (%d/%d)  all-scans "
+          "%.3f  false-safe %.3f  %.2f ms\n",
           pt.sweep.c_str(), pt.name().c_str(), variant.c_str(), detection, dlo, dhi, selection, slo,
-          shi, t.with_site, t.scans, false_safe, ms);
+          shi, t.with_site, t.scans, selection_all, false_safe, ms);
     }
   }
   // Comparison rows: each variant against the paper's in the same run.
@@ -266,7 +218,7 @@ int main(int argc, char** argv) {
   bool json = false;
   int terrains = 20;
   std::string sweep = "all";
-  double rock_density = 0.1;
+  Options options;
   std::uint64_t first_seed = 1;
   try {
     for (int i = 1; i < argc; ++i) {
@@ -292,8 +244,8 @@ int main(int argc, char** argv) {
               "--sweep must be nominal, altitude, resolution, noise or all");
         }
       } else if (a == "--rock-density") {
-        rock_density = std::stod(value());
-        if (!(rock_density >= 0.0 && rock_density <= 0.5)) {
+        options.rock_density = std::stod(value());
+        if (!(options.rock_density >= 0.0 && options.rock_density <= 0.5)) {
           throw std::invalid_argument("--rock-density must be in [0, 0.5]");
         }
       } else if (a == "--buffer-m") {
@@ -302,7 +254,12 @@ int main(int argc, char** argv) {
           if (!(b >= 0.0 && b <= 10.0)) {
             throw std::invalid_argument("--buffer-m must be in [0, 10] m");
           }
-          g_buffer_m = b;
+          options.buffer_m = b;
+        }
+      } else if (a == "--bundle-rays") {
+        options.bundle_rays = std::stoi(value());
+        if (options.bundle_rays < 1 || options.bundle_rays > 1000) {
+          throw std::invalid_argument("--bundle-rays must be in [1, 1000]");
         }
       } else if (a == "--first-seed") {
         first_seed = std::stoull(value());
@@ -314,7 +271,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "hazard_accuracy_bench: %s\nusage: %s [--json] [--terrains K] [--sweep "
                  "nominal|altitude|resolution|noise|all] [--rock-density D] [--first-seed S] "
-                 "[--buffer-m B]\n",
+                 "[--buffer-m B] [--bundle-rays R]\n",
                  e.what(), argv[0]);
     return 2;
   }
@@ -341,15 +298,10 @@ int main(int argc, char** argv) {
   try {
     std::vector<std::vector<Tally>> tallies(points.size(),
                                             std::vector<Tally>(std::size(kVariants)));
-    std::mt19937_64 offsets(first_seed);
-    std::uniform_real_distribution<double> offset(-100.0, 100.0);
     for (int k = 0; k < terrains; ++k) {
       const std::uint64_t seed = first_seed + static_cast<std::uint64_t>(k);
-      const hazard_eval::Scene scene = hazard_eval::make_scene("emulator", seed, rock_density);
-      const double ox = offset(offsets);
-      const double oy = offset(offsets);
       for (std::size_t p = 0; p < points.size(); ++p) {
-        run_scan(scene, points[p], seed, ox, oy, tallies[p]);
+        run_scan(options, points[p], seed, tallies[p]);
       }
       if (!json) {
         std::fprintf(stderr, "terrain %d/%d done\n", k + 1, terrains);

@@ -14,7 +14,7 @@ namespace lidar_hil::hazard_eval {
 
 struct Scene {
   std::shared_ptr<const terrain::HeightSource> source;
-  std::unique_ptr<lidar::HeightfieldTracer> tracer;
+  std::shared_ptr<lidar::HeightfieldTracer> tracer;  // shared with a ScanningLidar
   std::unique_ptr<terrain::TruthEvaluator> truth;
   double centre_x_m = 250.0;  // [m] the sensor's ground point
   double centre_y_m = 250.0;
