@@ -11,6 +11,8 @@
 // with the tile preparation, is reported apart).
 //
 // Usage: lidar_scan_bench [--json] [--repeats R] [--scene bench_relief100m|mars_default]
+//                         [--case SUBSTRING]   (only the cases whose view/name contains it)
+//                         [--reference-rays N] (default 1000; smaller only for quick profiles)
 
 #include <algorithm>
 #include <cmath>
@@ -68,6 +70,8 @@ struct Case {
 int main(int argc, char** argv) {
   int repeats = 3;
   std::string scene_filter;
+  std::string case_filter;
+  int reference_rays = 1000;
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     if (arg == "--json") {
@@ -76,9 +80,14 @@ int main(int argc, char** argv) {
       scene_filter = argv[++a];
     } else if (arg == "--repeats" && a + 1 < argc) {
       repeats = std::max(1, std::stoi(argv[++a]));
+    } else if (arg == "--case" && a + 1 < argc) {
+      case_filter = argv[++a];
+    } else if (arg == "--reference-rays" && a + 1 < argc) {
+      reference_rays = std::clamp(std::stoi(argv[++a]), 1, 100000);
     } else {
       std::fprintf(stderr,
-                   "usage: %s [--json] [--repeats R] [--scene bench_relief100m|mars_default]\n",
+                   "usage: %s [--json] [--repeats R] [--scene bench_relief100m|mars_default] "
+                   "[--case SUBSTRING] [--reference-rays N]\n",
                    argv[0]);
       return 2;
     }
@@ -130,16 +139,20 @@ int main(int argc, char** argv) {
         base.range_resolution_m = 0.0;
 
         LidarConfig ref_cfg = base;
-        ref_cfg.bundle_rays = 1000;
+        ref_cfg.bundle_rays = reference_rays;
         ref_cfg.bundle_layout = lidar::BundleLayout::kSunflower;
         const ScanningLidar reference(tracer, ref_cfg);
         const double t_ref0 = thread_cpu_s();
         const Scan ref = reference.scan(pose, 0.0, 0);
         const double t_ref = thread_cpu_s() - t_ref0;
-        emit(scene + "/" + view + "/reference_1000", "time_per_scan_incl_tile_prep", t_ref * 1e3,
+        emit(scene + "/" + view + "/reference_" + std::to_string(reference_rays), "time_per_scan_incl_tile_prep", t_ref * 1e3,
              "ms");
 
         for (const Case& c : cases) {
+          if (!case_filter.empty() &&
+              (std::string(view) + "/" + c.name).find(case_filter) == std::string::npos) {
+            continue;
+          }
           LidarConfig cfg = base;
           cfg.bundle_rays = c.rays;
           cfg.bundle_layout = c.layout;

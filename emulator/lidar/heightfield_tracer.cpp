@@ -41,6 +41,9 @@ int entry_index(double p, double dir) {
   return (c > static_cast<double>(i) ? i + 1 : i) - 1;  // ceil - 1
 }
 
+// floor(p) as an int, without the library call (see entry_index).
+int floor_index(double p) { return entry_index(p, 1.0); }
+
 double exit_param(double lo, double hi, double origin, double dir) {
   if (dir > 0.0) {
     return (hi - origin) / dir;
@@ -69,6 +72,9 @@ struct HeightfieldTracer::PreparedTile {
   std::vector<Level> level;  // level[0].dim = n (cells; no arrays, the nodes serve)
   std::vector<float> max_storage;
   std::vector<float> min_storage;
+  std::size_t slot = 0;
+  std::size_t held = 0;                           // [bytes] this tile keeps alive
+  mutable std::atomic<std::uint64_t> last_use{0};  // epoch of the last access (LRU)
 
   [[nodiscard]] float node(int i, int j) const {
     return h[static_cast<std::size_t>(j) * static_cast<std::size_t>(stride) +
@@ -86,10 +92,13 @@ struct HeightfieldTracer::PreparedTile {
 };
 
 HeightfieldTracer::HeightfieldTracer(std::shared_ptr<const terrain::HeightSource> source,
-                                     SurfaceModel model)
-    : source_(std::move(source)), model_(model) {
+                                     SurfaceModel model, TracerLimits limits)
+    : source_(std::move(source)), model_(model), limits_(limits) {
   if (!source_) {
     throw std::invalid_argument("HeightfieldTracer: source is null; pass a terrain::HeightSource");
+  }
+  if (limits_.max_bytes == 0) {
+    throw std::invalid_argument("HeightfieldTracer: limits.max_bytes must be >= 1");
   }
   cell_m_ = source_->cell_m();
   tile_cells_ = source_->tile_cells();
@@ -129,9 +138,82 @@ HeightfieldTracer::HeightfieldTracer(std::shared_ptr<const terrain::HeightSource
 
 HeightfieldTracer::~HeightfieldTracer() = default;
 
+class HeightfieldTracer::CallGuard {
+ public:
+  explicit CallGuard(const HeightfieldTracer& t) : t_(t) { t_.in_flight_.fetch_add(1); }
+  ~CallGuard() {
+    if (t_.in_flight_.fetch_sub(1) == 1 && t_.retired_count_.load() > 0) {
+      t_.free_retired();
+    }
+  }
+  CallGuard(const CallGuard&) = delete;
+  CallGuard& operator=(const CallGuard&) = delete;
+
+ private:
+  const HeightfieldTracer& t_;
+};
+
+void HeightfieldTracer::free_retired() const {
+  const std::lock_guard lock(build_mutex_);
+  // A call that started after the last one ended reads the nulled slots (all seq_cst), never a
+  // retired tile; one that started before it is counted in in_flight_.
+  if (in_flight_.load() != 0) {
+    return;
+  }
+  for (const auto& t : retired_) {
+    held_bytes_.fetch_sub(t->held, std::memory_order_relaxed);
+  }
+  retired_.clear();
+  retired_count_.store(0);
+}
+
+void HeightfieldTracer::evict_locked(const PreparedTile* keep) const {
+  std::size_t live = 0;
+  for (const auto& t : owned_) {
+    live += t->held;
+  }
+  while (live > limits_.max_bytes && owned_.size() > 1) {
+    std::size_t victim = owned_.size();
+    std::uint64_t oldest = std::numeric_limits<std::uint64_t>::max();
+    for (std::size_t k = 0; k < owned_.size(); ++k) {
+      const std::uint64_t u = owned_[k]->last_use.load(std::memory_order_relaxed);
+      if (owned_[k].get() != keep && u < oldest) {
+        oldest = u;
+        victim = k;
+      }
+    }
+    if (victim == owned_.size()) {
+      break;
+    }
+    std::unique_ptr<PreparedTile> t = std::move(owned_[victim]);
+    owned_[victim] = std::move(owned_.back());
+    owned_.pop_back();
+    slots_[t->slot].store(nullptr);
+    live -= t->held;
+    hierarchy_bytes_.fetch_sub(t->bytes(), std::memory_order_relaxed);
+    retired_.push_back(std::move(t));
+    retired_count_.store(retired_.size());
+    ++tiles_evicted_;
+  }
+}
+
 std::size_t HeightfieldTracer::tiles_prepared() const {
   const std::lock_guard lock(build_mutex_);
   return owned_.size();
+}
+
+std::size_t HeightfieldTracer::held_bytes() const {
+  return held_bytes_.load(std::memory_order_relaxed);
+}
+
+std::size_t HeightfieldTracer::tiles_built() const {
+  const std::lock_guard lock(build_mutex_);
+  return tiles_built_;
+}
+
+std::size_t HeightfieldTracer::tiles_evicted() const {
+  const std::lock_guard lock(build_mutex_);
+  return tiles_evicted_;
 }
 
 std::size_t HeightfieldTracer::hierarchy_bytes() const {
@@ -142,11 +224,16 @@ const HeightfieldTracer::PreparedTile& HeightfieldTracer::prepared(int tx, int t
   const auto slot =
       static_cast<std::size_t>(ty - tile_min_.y) * static_cast<std::size_t>(tiles_x_) +
       static_cast<std::size_t>(tx - tile_min_.x);
-  if (const PreparedTile* p = slots_[slot].load(std::memory_order_acquire)) {
+  // seq_cst loads (plain moves on x86): see free_retired().
+  if (const PreparedTile* p = slots_[slot].load()) {
+    const std::uint64_t e = epoch_.load(std::memory_order_relaxed);
+    if (p->last_use.load(std::memory_order_relaxed) != e) {
+      p->last_use.store(e, std::memory_order_relaxed);
+    }
     return *p;
   }
   const std::lock_guard lock(build_mutex_);
-  if (const PreparedTile* p = slots_[slot].load(std::memory_order_acquire)) {
+  if (const PreparedTile* p = slots_[slot].load()) {
     return *p;
   }
   auto tile = std::make_unique<PreparedTile>();
@@ -234,10 +321,18 @@ const HeightfieldTracer::PreparedTile& HeightfieldTracer::prepared(int tx, int t
     }
   }
   tile->top = static_cast<int>(dims.size()) - 1;
+  tile->slot = slot;
+  tile->held = tile->bytes() + sizeof(PreparedTile) +
+               (th->surface_m.capacity() + th->smooth_m.capacity()) * sizeof(float);
+  tile->last_use.store(epoch_.fetch_add(1, std::memory_order_relaxed) + 1,
+                       std::memory_order_relaxed);
   hierarchy_bytes_.fetch_add(tile->bytes(), std::memory_order_relaxed);
+  held_bytes_.fetch_add(tile->held, std::memory_order_relaxed);
+  ++tiles_built_;
   const PreparedTile* raw = tile.get();
   owned_.push_back(std::move(tile));
-  slots_[slot].store(raw, std::memory_order_release);
+  slots_[slot].store(raw);
+  evict_locked(raw);
   return *raw;
 }
 
@@ -309,6 +404,7 @@ bool HeightfieldTracer::clip(const Ray& ray, Clip& out) const {
 }
 
 double HeightfieldTracer::height_at(double x_m, double y_m) const {
+  const CallGuard guard(*this);
   if (!(x_m >= map_x0_m_ && x_m <= map_x1_m_ && y_m >= map_y0_m_ && y_m <= map_y1_m_)) {
     return std::numeric_limits<double>::quiet_NaN();
   }
@@ -326,6 +422,7 @@ double HeightfieldTracer::height_at(double x_m, double y_m) const {
 
 HeightBounds HeightfieldTracer::height_bounds(double x0_m, double y0_m, double x1_m,
                                               double y1_m) const {
+  const CallGuard guard(*this);
   HeightBounds out;
   if (x0_m > x1_m) {
     std::swap(x0_m, x1_m);
@@ -344,18 +441,18 @@ HeightBounds HeightfieldTracer::height_bounds(double x0_m, double y0_m, double x
   out.min_m = kInf;
   out.max_m = -kInf;
   const double tile_m = cell_m_ * tile_cells_;
-  const int tx0 = std::clamp(static_cast<int>(std::floor(x0_m / tile_m)), tile_min_.x, tile_max_.x);
-  const int tx1 = std::clamp(static_cast<int>(std::floor(x1_m / tile_m)), tile_min_.x, tile_max_.x);
-  const int ty0 = std::clamp(static_cast<int>(std::floor(y0_m / tile_m)), tile_min_.y, tile_max_.y);
-  const int ty1 = std::clamp(static_cast<int>(std::floor(y1_m / tile_m)), tile_min_.y, tile_max_.y);
+  const int tx0 = std::clamp(floor_index(x0_m / tile_m), tile_min_.x, tile_max_.x);
+  const int tx1 = std::clamp(floor_index(x1_m / tile_m), tile_min_.x, tile_max_.x);
+  const int ty0 = std::clamp(floor_index(y0_m / tile_m), tile_min_.y, tile_max_.y);
+  const int ty1 = std::clamp(floor_index(y1_m / tile_m), tile_min_.y, tile_max_.y);
   const int n = tile_cells_;
   for (int ty = ty0; ty <= ty1; ++ty) {
     for (int tx = tx0; tx <= tx1; ++tx) {
       const PreparedTile& t = prepared(tx, ty);
-      const int cx0 = std::clamp(static_cast<int>(std::floor((x0_m - t.x0_m) / cell_m_)), 0, n - 1);
-      const int cx1 = std::clamp(static_cast<int>(std::floor((x1_m - t.x0_m) / cell_m_)), 0, n - 1);
-      const int cy0 = std::clamp(static_cast<int>(std::floor((y0_m - t.y0_m) / cell_m_)), 0, n - 1);
-      const int cy1 = std::clamp(static_cast<int>(std::floor((y1_m - t.y0_m) / cell_m_)), 0, n - 1);
+      const int cx0 = std::clamp(floor_index((x0_m - t.x0_m) / cell_m_), 0, n - 1);
+      const int cx1 = std::clamp(floor_index((x1_m - t.x0_m) / cell_m_), 0, n - 1);
+      const int cy0 = std::clamp(floor_index((y0_m - t.y0_m) / cell_m_), 0, n - 1);
+      const int cy1 = std::clamp(floor_index((y1_m - t.y0_m) / cell_m_), 0, n - 1);
       const int span = std::max(cx1 - cx0, cy1 - cy0) + 1;
       int l = 0;
       // Blocks of at most a quarter of the box: a cover of up to ~6 x 6 blocks, tight bounds.
@@ -389,6 +486,7 @@ HeightBounds HeightfieldTracer::height_bounds(double x0_m, double y0_m, double x
 }
 
 void HeightfieldTracer::prefetch(double x0_m, double y0_m, double x1_m, double y1_m) const {
+  const CallGuard guard(*this);
   x0_m = std::max(x0_m, map_x0_m_);
   y0_m = std::max(y0_m, map_y0_m_);
   x1_m = std::min(x1_m, map_x1_m_);
@@ -412,7 +510,7 @@ void HeightfieldTracer::prefetch(double x0_m, double y0_m, double x1_m, double y
       const auto slot =
           static_cast<std::size_t>(ty - tile_min_.y) * static_cast<std::size_t>(tiles_x_) +
           static_cast<std::size_t>(tx - tile_min_.x);
-      const PreparedTile* t = slots_[slot].load(std::memory_order_acquire);
+      const PreparedTile* t = slots_[slot].load();
       if (t == nullptr) {
         continue;
       }
@@ -472,6 +570,7 @@ bool HeightfieldTracer::origin_below_surface(const Ray& ray, RayHit& out) const 
 }
 
 RayHit HeightfieldTracer::trace(const Ray& ray, const TraceHint& hint) const {
+  const CallGuard guard(*this);
   validate(ray);
   RayHit below;
   if (origin_below_surface(ray, below)) {
@@ -490,6 +589,10 @@ RayHit HeightfieldTracer::trace(const Ray& ray, const TraceHint& hint) const {
     c.entered_from_side = false;
     first_level = std::max(0, hint.start_level);
   }
+  return walk(ray, c, first_level);
+}
+
+RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) const {
   const double ax = ray.origin_m.x();
   const double ay = ray.origin_m.y();
   const double az = ray.origin_m.z();
@@ -642,7 +745,169 @@ RayHit HeightfieldTracer::trace(const Ray& ray, const TraceHint& hint) const {
   }
 }
 
+namespace {
+
+void validate_direction(const Eigen::Vector3d& d) {
+  // |b|^2 within 2e-6 of 1 is |b| within 1e-6, without the square root.
+  const double n2 = d.squaredNorm();
+  if (!(std::abs(n2 - 1.0) <= 2.0 * kUnitTolerance)) {
+    throw std::invalid_argument("Ray: direction must be a unit vector (|b| = " +
+                                std::to_string(std::sqrt(n2)) + ", allowed 1 +- 1e-6)");
+  }
+}
+
+void validate_origin(const Eigen::Vector3d& origin_m, double max_range_m) {
+  if (!origin_m.allFinite()) {
+    throw std::invalid_argument("Ray: origin_m must be finite");
+  }
+  if (!(max_range_m >= 0.0)) {
+    throw std::invalid_argument("Ray: max_range_m = " + std::to_string(max_range_m) +
+                                " must be >= 0");
+  }
+}
+
+}  // namespace
+
+BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
+                                            std::span<const Eigen::Vector3d> directions) const {
+  const CallGuard guard(*this);
+  validate_origin(origin_m, 0.0);
+  BundleBound out;
+  if (directions.empty()) {
+    return out;
+  }
+  // Horizontal travel per metre of descent, s = b_xy / -b_z: at height z a ray is at
+  // a_xy + (a_z - z) s.
+  double sx_lo = kInf;
+  double sx_hi = -kInf;
+  double sy_lo = kInf;
+  double sy_hi = -kInf;
+  double max_slope2 = 0.0;
+  bool descending = true;
+  for (const Eigen::Vector3d& d : directions) {
+    validate_direction(d);
+    if (!(d.z() < 0.0)) {
+      descending = false;
+      continue;
+    }
+    const double inv = -1.0 / d.z();
+    const double sx = d.x() * inv;
+    const double sy = d.y() * inv;
+    sx_lo = std::min(sx_lo, sx);
+    sx_hi = std::max(sx_hi, sx);
+    sy_lo = std::min(sy_lo, sy);
+    sy_hi = std::max(sy_hi, sy);
+    max_slope2 = std::max(max_slope2, sx * sx + sy * sy);
+  }
+  if (!descending) {
+    return out;  // an upward or horizontal ray: no shared start
+  }
+  const double az = origin_m.z();
+  double z_top = std::min(z_max_m_, az);
+  double z_low = z_min_m_;
+  if (!(z_top >= z_low)) {
+    return out;  // the origin is under the slab floor: below the surface or off the map
+  }
+  // The box of every ray's path between heights z_top and z_low (a_z - z >= 0 on both).
+  const auto box = [&](double top, double low, double& x0, double& y0, double& x1, double& y1) {
+    const double dt = az - top;
+    const double db = az - low;
+    x0 = origin_m.x() + std::min(dt * sx_lo, db * sx_lo);
+    x1 = origin_m.x() + std::max(dt * sx_hi, db * sx_hi);
+    y0 = origin_m.y() + std::min(dt * sy_lo, db * sy_lo);
+    y1 = origin_m.y() + std::max(dt * sy_hi, db * sy_hi);
+  };
+  constexpr int kRounds = 8;
+  for (int round = 0; round < kRounds; ++round) {
+    double x0 = 0.0;
+    double y0 = 0.0;
+    double x1 = 0.0;
+    double y1 = 0.0;
+    box(z_top, z_low, x0, y0, x1, y1);
+    // The whole box on the map: then every ray meets the terrain inside it (no map edge).
+    if (!(x0 >= map_x0_m_ && x1 <= map_x1_m_ && y0 >= map_y0_m_ && y1 <= map_y1_m_)) {
+      return BundleBound{};
+    }
+    const HeightBounds hb = height_bounds(x0, y0, x1, y1);
+    const double next = std::min(z_top, hb.max_m);
+    const bool converged = next >= z_top - 1e-6;
+    z_top = next;
+    z_low = std::max(z_low, hb.min_m);
+    if (converged) {
+      break;
+    }
+  }
+  out.valid = true;
+  out.top_m = z_top;
+  out.low_m = z_low;
+  box(z_top, z_low, out.x0_m, out.y0_m, out.x1_m, out.y1_m);
+  // Start in blocks about as wide as the rays travel across the remaining relief.
+  const double cells = (z_top - z_low) * std::sqrt(max_slope2) * inv_cell_m_;
+  int level = 0;
+  while (level < 30 && static_cast<double>(1 << level) < cells) {
+    ++level;
+  }
+  out.level = level;
+  return out;
+}
+
+void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
+                                     std::span<const Eigen::Vector3d> directions,
+                                     double max_range_m, const BundleBound& bound,
+                                     std::span<RayHit> hits) const {
+  const CallGuard guard(*this);
+  if (hits.size() != directions.size()) {
+    throw std::invalid_argument("trace_bundle: hits.size() = " + std::to_string(hits.size()) +
+                                " must equal directions.size() = " +
+                                std::to_string(directions.size()));
+  }
+  validate_origin(origin_m, max_range_m);
+  for (const Eigen::Vector3d& d : directions) {
+    validate_direction(d);
+  }
+  if (directions.empty()) {
+    return;
+  }
+  Ray ray{origin_m, directions[0], max_range_m};
+  RayHit below;
+  if (origin_below_surface(ray, below)) {
+    for (RayHit& h : hits) {
+      h = below;
+    }
+    return;
+  }
+  const double az = origin_m.z();
+  for (std::size_t k = 0; k < directions.size(); ++k) {
+    ray.direction = directions[k];
+    const double bz = ray.direction.z();
+    if (!bound.valid || !(bz < 0.0)) {
+      Clip c;
+      hits[k] = clip(ray, c) ? walk(ray, c, 64) : RayHit{};
+      continue;
+    }
+    const double inv_bz = 1.0 / bz;
+    const double t_start = std::max(0.0, (bound.top_m - az) * inv_bz);
+    const double t_low = (bound.low_m - az) * inv_bz;
+    const double t_end = t_low + kSlabMargin_m + 1e-9 * t_low;
+    if (t_start > max_range_m) {
+      hits[k] = RayHit{};
+      continue;
+    }
+    Clip c;
+    c.t0 = t_start;
+    c.t1 = std::min(max_range_m, t_end);
+    hits[k] = walk(ray, c, bound.level);
+    if (!hits[k].hit() && c.t1 < max_range_m) {
+      // Never expected (the ray meets the terrain by t_low inside the box); rounding at the box's
+      // rim can only be caught here, by the full walk.
+      Clip full;
+      hits[k] = clip(ray, full) ? walk(ray, full, 64) : RayHit{};
+    }
+  }
+}
+
 RayHit HeightfieldTracer::trace_reference(const Ray& ray) const {
+  const CallGuard guard(*this);
   validate(ray);
   RayHit below;
   if (origin_below_surface(ray, below)) {

@@ -26,6 +26,23 @@
 // (kind kOriginBelowSurface). A ray entering the map from outside below the surface height at the
 // map's edge returns the entry point (kind kMapEdge; outside the map there is no surface, so the
 // edge is a cliff). Thread-safe: several threads may trace with one tracer.
+//
+// Bundles (trace_bundle): rays sharing one origin and nearly one direction (a lidar pulse's beam
+// divergence, or a packet of neighbouring raster rays) are bounded together first
+// (bound_bundle): starting from the map's height slab, the box holding every ray's path between
+// heights Z and L gives, from the hierarchy, new bounds Z' = max and L' = min of the terrain in
+// it, repeated while Z drops. No ray meets the terrain above Z; inside the box the terrain is at or
+// above L, so every ray has met it by the time it comes down to L. Each ray then walks only its
+// short piece [t(Z), t(L)], from a hierarchy level about as wide as that piece, with the
+// validation, clipping and slab entry done once for the bundle. Same hits as trace() (the same
+// exact cell intersection, started a little further along the ray: ranges agree to rounding,
+// ~1e-12 m).
+//
+// Memory: prepared tiles (the terrain's node heights, kept alive through the tile's shared_ptr,
+// and the hierarchy) are held under a cap of their own, TracerLimits::max_bytes; past it the
+// least recently used tiles are dropped and rebuilt if a ray comes back. A dropped tile still in
+// use by a call in flight is retired and freed when no call is in flight, so between calls the
+// tracer holds at most max(max_bytes, one tile).
 
 #include <atomic>
 #include <cstddef>
@@ -33,6 +50,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <span>
 #include <vector>
 
 #include <Eigen/Core>
@@ -66,12 +84,32 @@ struct HeightBounds {
   bool inside_map = false;  // false when the box misses the map entirely
 };
 
+struct TracerLimits {
+  // [bytes] prepared tiles (node heights and hierarchy) kept alive at most; >= 1. 256 MiB holds
+  // ~380 tiles of 250 x 250 cells, the whole 500 m map at 0.1 m with both height layers.
+  std::size_t max_bytes = std::size_t{256} << 20U;
+};
+
+// The shared bound of a bundle of rays from one origin (see the header comment).
+struct BundleBound {
+  bool valid = false;       // false: no shared bound (upward ray, box off the map); trace alone
+  double top_m = 0.0;       // [m] Z: no ray meets the terrain above this height
+  double low_m = 0.0;       // [m] L: the terrain in the box is at or above this height
+  int level = 0;            // hierarchy level to start the walks at
+  double x0_m = 0.0;        // [m] the box holding every ray's path from Z down to L
+  double y0_m = 0.0;
+  double x1_m = 0.0;
+  double y1_m = 0.0;
+};
+
 class HeightfieldTracer {
  public:
   // Throws std::invalid_argument when the source is null or reports a cell size, tile size or
-  // extent outside their allowed ranges (cell_m > 0, tile_cells in [1, 65536], min <= max).
+  // extent outside their allowed ranges (cell_m > 0, tile_cells in [1, 65536], min <= max), or
+  // limits.max_bytes is 0.
   explicit HeightfieldTracer(std::shared_ptr<const terrain::HeightSource> source,
-                             SurfaceModel model = SurfaceModel::kBilinear);
+                             SurfaceModel model = SurfaceModel::kBilinear,
+                             TracerLimits limits = TracerLimits{});
   ~HeightfieldTracer();
   HeightfieldTracer(const HeightfieldTracer&) = delete;
   HeightfieldTracer& operator=(const HeightfieldTracer&) = delete;
@@ -88,6 +126,15 @@ class HeightfieldTracer {
     int start_level = 64;  // clamped to the tile's top level
   };
   [[nodiscard]] RayHit trace(const Ray& ray, const TraceHint& hint) const;
+  // The shared bound of rays from `origin_m` along unit `directions` (all must descend, b_z < 0,
+  // or the bound is invalid). Throws like trace() on a non-finite origin or non-unit direction.
+  [[nodiscard]] BundleBound bound_bundle(const Eigen::Vector3d& origin_m,
+                                         std::span<const Eigen::Vector3d> directions) const;
+  // Traces every ray from `origin_m` along `directions` up to max_range_m into hits (same size),
+  // using `bound` from bound_bundle() on the same origin and a superset of the directions (an
+  // invalid bound traces each ray alone). Each hit is the one trace() finds. Throws like trace().
+  void trace_bundle(const Eigen::Vector3d& origin_m, std::span<const Eigen::Vector3d> directions,
+                    double max_range_m, const BundleBound& bound, std::span<RayHit> hits) const;
   // The paper's slab-clipped cell march, for tests: same result, no hierarchy.
   [[nodiscard]] RayHit trace_reference(const Ray& ray) const;
 
@@ -105,9 +152,15 @@ class HeightfieldTracer {
 
   [[nodiscard]] SurfaceModel surface_model() const { return model_; }
   [[nodiscard]] const terrain::HeightSource& source() const { return *source_; }
-  // Tiles whose hierarchy has been built so far, and the bytes the hierarchies take.
+  // Tiles prepared and held now, and the bytes their hierarchies take.
   [[nodiscard]] std::size_t tiles_prepared() const;
   [[nodiscard]] std::size_t hierarchy_bytes() const;
+  // Bytes held for prepared tiles now (node heights kept alive plus hierarchies), including
+  // dropped tiles not yet freed because a call was in flight; tiles built and dropped so far.
+  [[nodiscard]] std::size_t held_bytes() const;
+  [[nodiscard]] std::size_t tiles_built() const;
+  [[nodiscard]] std::size_t tiles_evicted() const;
+  [[nodiscard]] const TracerLimits& limits() const { return limits_; }
 
   struct PreparedTile;
 
@@ -119,6 +172,11 @@ class HeightfieldTracer {
     int side_axis = 0;               // 0: x, 1: y (valid when entered_from_side)
   };
   [[nodiscard]] bool clip(const Ray& ray, Clip& out) const;
+  [[nodiscard]] RayHit walk(const Ray& ray, const Clip& c, int first_level) const;
+  // Counts a public call in flight, so dropped tiles are freed only when none is.
+  class CallGuard;
+  void evict_locked(const PreparedTile* keep) const;
+  void free_retired() const;
   [[nodiscard]] const PreparedTile& prepared(int tx, int ty) const;
   [[nodiscard]] RayHit finish_hit(const Ray& ray, const Clip& c, const PreparedTile& tile, int ci,
                                   int cj, double t) const;
@@ -138,10 +196,18 @@ class HeightfieldTracer {
   double z_max_m_;
   double map_x0_m_, map_x1_m_, map_y0_m_, map_y1_m_;
 
+  TracerLimits limits_;
   mutable std::mutex build_mutex_;
-  mutable std::vector<std::unique_ptr<PreparedTile>> owned_;
+  mutable std::vector<std::unique_ptr<PreparedTile>> owned_;    // live tiles
+  mutable std::vector<std::unique_ptr<PreparedTile>> retired_;  // dropped, maybe still in use
   std::unique_ptr<std::atomic<const PreparedTile*>[]> slots_;
   mutable std::atomic<std::size_t> hierarchy_bytes_{0};
+  mutable std::atomic<std::size_t> held_bytes_{0};
+  mutable std::atomic<std::size_t> retired_count_{0};
+  mutable std::atomic<std::size_t> in_flight_{0};
+  mutable std::atomic<std::uint64_t> epoch_{0};  // tiles built so far: the LRU clock
+  mutable std::size_t tiles_built_ = 0;
+  mutable std::size_t tiles_evicted_ = 0;
 };
 
 }  // namespace lidar_hil::lidar

@@ -128,72 +128,9 @@ ScanningLidar::ScanningLidar(std::shared_ptr<const HeightfieldTracer> tracer, Li
   pattern_ = make_scan_pattern(config_.pattern);
   bundle_offsets_.reserve(bundle_.rays.size());
   for (const BundleRay& r : bundle_.rays) {
-    bundle_offsets_.emplace_back(std::tan(r.offset_x_rad), std::tan(r.offset_y_rad), 1.0);
+    bundle_offsets_.push_back(
+        Eigen::Vector3d(std::tan(r.offset_x_rad), std::tan(r.offset_y_rad), 1.0).normalized());
   }
-}
-
-ScanningLidar::SafeStart ScanningLidar::safe_start(const Eigen::Vector3d& origin_m,
-                                                   const std::vector<Eigen::Vector3d>& dirs) const {
-  // Shrink a height Z from the map's maximum: the rays' straight paths from z = Z down to z = lo
-  // lie in the box of their end points; the terrain there is at most hb.max, so no ray meets it
-  // above Z' = hb.max, and Z' >= hb.min >= lo keeps the argument going (heightfield_tracer.hpp,
-  // TraceHint). Stops when Z no longer drops.
-  SafeStart out;
-  for (const Eigen::Vector3d& d : dirs) {
-    if (!(d.z() < 0.0)) {
-      return out;  // an upward or horizontal ray: no shared start
-    }
-  }
-  const terrain::HeightSource& src = tracer_->source();
-  double z_top = std::min(static_cast<double>(src.max_height_m()), origin_m.z());
-  double z_low = src.min_height_m();
-  double max_slope = 0.0;  // horizontal travel per metre of descent
-  for (const Eigen::Vector3d& d : dirs) {
-    max_slope = std::max(max_slope, std::hypot(d.x(), d.y()) / -d.z());
-  }
-  constexpr int kRounds = 6;
-  for (int round = 0; round < kRounds; ++round) {
-    double x0 = std::numeric_limits<double>::infinity();
-    double y0 = x0;
-    double x1 = -x0;
-    double y1 = -x0;
-    for (const Eigen::Vector3d& d : dirs) {
-      for (const double z : {z_top, z_low}) {
-        const double t = (z - origin_m.z()) / d.z();
-        const double px = origin_m.x() + t * d.x();
-        const double py = origin_m.y() + t * d.y();
-        x0 = std::min(x0, px);
-        x1 = std::max(x1, px);
-        y0 = std::min(y0, py);
-        y1 = std::max(y1, py);
-      }
-    }
-    const HeightBounds hb = tracer_->height_bounds(x0, y0, x1, y1);
-    if (!hb.inside_map) {
-      return out;
-    }
-    if (round > 0 && (x1 - x0) * (y1 - y0) < 25.0) {
-      tracer_->prefetch(x0, y0, x1, y1);  // the rays land in here
-    }
-    const double next = std::min(z_top, hb.max_m);
-    const bool converged = next >= z_top - 1e-6;
-    z_top = next;
-    z_low = std::max(z_low, hb.min_m);
-    out.valid = true;
-    if (converged) {
-      break;
-    }
-  }
-  out.height_m = z_top;
-  out.low_m = z_low;
-  // Start in blocks about as wide as the rays travel across the remaining relief.
-  const double cells = (z_top - z_low) * max_slope / src.cell_m();
-  int level = 0;
-  while (level < 30 && static_cast<double>(1 << level) < cells) {
-    ++level;
-  }
-  out.level = level;
-  return out;
 }
 
 PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
@@ -206,25 +143,25 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
   const Eigen::Vector3d axis = beam_axes_L.col(2);
   thread_local std::vector<RayReturn> returns;
   thread_local std::vector<Eigen::Vector3d> dirs;
+  thread_local std::vector<RayHit> hits;
   returns.clear();
   const std::size_t n = bundle_.rays.size();
-  dirs.resize(n + 1);
-  for (std::size_t k = 0; k < n; ++k) {
-    dirs[k] = (beam_axes_L * bundle_offsets_[k]).normalized();
+  // dirs[0] is the axis, dirs[1 + k] bundle ray k; the offsets are unit vectors in the beam frame
+  // and the axes orthonormal, so no renormalisation.
+  if (dirs.size() != n + 1) {
+    dirs.resize(n + 1);
+    hits.resize(n + 1);
   }
-  dirs[n] = axis;
-  // A height above which no ray of the bundle (nor the axis) can meet the terrain.
-  const SafeStart start = safe_start(origin_m, dirs);
-  dirs.pop_back();
-  const auto hint_for = [&](const Eigen::Vector3d& d) {
-    HeightfieldTracer::TraceHint hint;
-    if (start.valid) {
-      hint.t_start = (start.height_m - origin_m.z()) / d.z();
-      hint.start_level = start.level;
-    }
-    return hint;
-  };
-  out.centre = tracer_->trace(Ray{origin_m, axis, config_.max_range_m}, hint_for(axis));
+  dirs[0] = axis;
+  for (std::size_t k = 0; k < n; ++k) {
+    dirs[k + 1] = beam_axes_L * bundle_offsets_[k];
+  }
+  // A height above which no ray of the bundle (nor the axis) can meet the terrain, and one every
+  // ray has met it by.
+  const BundleBound bound = tracer_->bound_bundle(origin_m, dirs);
+  tracer_->trace_bundle(origin_m, std::span(dirs).first(1), config_.max_range_m, bound,
+                        std::span(hits).first(1));
+  out.centre = hits[0];
   if (out.centre.kind == HitKind::kOriginBelowSurface) {
     out.rays_traced = 1;
     return out;
@@ -236,23 +173,21 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
   };
 
   // Adaptive: the centre ray alone when the footprint's height bounds pin every ray's range.
-  // safe_start proved that no ray meets the terrain above start.height_m, and that each ray's
-  // path down to start.low_m runs over terrain no lower than start.low_m: every ray's range lies
-  // in [t_k(height_m), t_k(low_m)], and so do the detected range and the centre ray's.
-  if (config_.adaptive_bundle && n > 1 && start.valid && out.centre.kind == HitKind::kSurface) {
+  // bound_bundle proved that no ray meets the terrain above bound.top_m, and that each ray's
+  // path down to bound.low_m runs over terrain no lower than bound.low_m: every ray's range lies
+  // in [t_k(top_m), t_k(low_m)], and so do the detected range and the centre ray's.
+  if (config_.adaptive_bundle && n > 1 && bound.valid && out.centre.kind == HitKind::kSurface) {
     double t_first = std::numeric_limits<double>::infinity();
     double t_last = 0.0;
     for (const Eigen::Vector3d& d : dirs) {
-      t_first = std::min(t_first, (start.height_m - origin_m.z()) / d.z());
-      t_last = std::max(t_last, (start.low_m - origin_m.z()) / d.z());
+      t_first = std::min(t_first, (bound.top_m - origin_m.z()) / d.z());
+      t_last = std::max(t_last, (bound.low_m - origin_m.z()) / d.z());
     }
-    t_first = std::min(t_first, (start.height_m - origin_m.z()) / axis.z());
-    t_last = std::max(t_last, (start.low_m - origin_m.z()) / axis.z());
-    const double bound = t_last - t_first;
-    if (bound <= config_.adaptive_tolerance_m) {
+    const double bound_m = t_last - t_first;
+    if (bound_m <= config_.adaptive_tolerance_m) {
       out.rays_traced = 1;
       out.single_ray = true;
-      out.bound_m = bound;
+      out.bound_m = bound_m;
       const double e = energy_of(out.centre, axis, 1.0);
       out.detected = e >= lb.detection_threshold_J && out.centre.range_m <= config_.max_range_m;
       if (out.detected) {
@@ -267,19 +202,29 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
   // The full bundle. A hexagonal or single-ray bundle's ray 0 is the beam axis: reuse its trace.
   const bool ray0_is_axis =
       bundle_.rays[0].offset_x_rad == 0.0 && bundle_.rays[0].offset_y_rad == 0.0;
+  const std::size_t first = ray0_is_axis ? 2 : 1;
+  if (ray0_is_axis) {
+    hits[1] = out.centre;
+  }
+  tracer_->trace_bundle(origin_m, std::span(dirs).subspan(first), config_.max_range_m, bound,
+                        std::span(hits).subspan(first));
   for (std::size_t k = 0; k < n; ++k) {
-    const RayHit h =
-        (k == 0 && ray0_is_axis)
-            ? out.centre
-            : tracer_->trace(Ray{origin_m, dirs[k], config_.max_range_m}, hint_for(dirs[k]));
+    const RayHit& h = hits[k + 1];
     if (h.hit() && h.kind != HitKind::kOriginBelowSurface) {
-      returns.push_back(
-          {h.range_m, energy_of(h, dirs[k], bundle_.rays[k].weight), h.kind == HitKind::kMapEdge});
+      const RayReturn r{h.range_m, energy_of(h, dirs[k + 1], bundle_.rays[k].weight),
+                        h.kind == HitKind::kMapEdge};
+      // Insertion in range order (a bundle is a few dozen rays, mostly arriving near-sorted);
+      // equal ranges keep their ray order.
+      returns.push_back(r);
+      std::size_t j = returns.size() - 1;
+      while (j > 0 && returns[j - 1].range_m > r.range_m) {
+        returns[j] = returns[j - 1];
+        --j;
+      }
+      returns[j] = r;
     }
   }
   out.rays_traced = static_cast<int>(n) + (ray0_is_axis ? 0 : 1);
-  std::sort(returns.begin(), returns.end(),
-            [](const RayReturn& a, const RayReturn& b) { return a.range_m < b.range_m; });
 
   // Split into returns and run the discriminator on each.
   struct Detected {

@@ -185,20 +185,11 @@ class ScanningLidar {
   [[nodiscard]] const std::vector<PatternPoint>& pattern() const { return pattern_; }
 
  private:
-  struct SafeStart {
-    bool valid = false;
-    double height_m = 0.0;  // [m] no bundle ray meets the terrain above this height
-    double low_m = 0.0;     // [m] ... and the terrain under their paths down to it is above this
-    int level = 0;          // quadtree level to start the walks at
-  };
-  [[nodiscard]] SafeStart safe_start(const Eigen::Vector3d& origin_m,
-                                     const std::vector<Eigen::Vector3d>& dirs) const;
-
   std::shared_ptr<const HeightfieldTracer> tracer_;
   LidarConfig config_;
   BeamBundle bundle_;
   std::vector<PatternPoint> pattern_;
-  std::vector<Eigen::Vector3d> bundle_offsets_;  // (tan ox, tan oy, 1) per ray, beam frame
+  std::vector<Eigen::Vector3d> bundle_offsets_;  // unit (tan ox, tan oy, 1) per ray, beam frame
 };
 
 // Quantise x to the nearest multiple of step (step = 0: unchanged).
