@@ -11,6 +11,25 @@ namespace {
 
 constexpr double kRockCell_m = 2.0;  // [m] feature cell side (about 4-20 rocks each at k 0.05-0.2)
 
+// ∫ n(D) dD over [d_lo, d_hi] by composite Simpson in log D (n(D) D is smooth in log D).
+template <typename Density>
+double integrate_density(const Density& n, double d_lo, double d_hi) {
+  constexpr int kSteps = 2048;  // even
+  const double l0 = std::log(d_lo);
+  const double l1 = std::log(d_hi);
+  if (!(l1 > l0)) {
+    return 0.0;
+  }
+  const double h = (l1 - l0) / kSteps;
+  double sum = 0.0;
+  for (int s = 0; s <= kSteps; ++s) {
+    const double d = std::exp(l0 + s * h);
+    const double w = (s == 0 || s == kSteps) ? 1.0 : (s % 2 == 1 ? 4.0 : 2.0);
+    sum += w * n(d) * d;
+  }
+  return sum * h / 3.0;
+}
+
 }  // namespace
 
 RockField::RockField(const RockConfig& config, std::uint64_t seed) : config_(config), seed_(seed) {
@@ -18,21 +37,58 @@ RockField::RockField(const RockConfig& config, std::uint64_t seed) : config_(con
     return;
   }
   const double k = config_.rock_density;
+  const double d_min = config_.min_diameter_m;
+  const double d_max = config_.max_diameter_m;
   q_ = golombek_rapp_q(k);
-  // N = ∫ 4 k q exp(-q D) / (π D²) dD over [D_min, D_max], composite Simpson in log D.
-  constexpr int kSteps = 2048;  // even
-  const double l0 = std::log(config_.min_diameter_m);
-  const double l1 = std::log(config_.max_diameter_m);
-  const double h = (l1 - l0) / kSteps;
-  double sum = 0.0;
-  for (int s = 0; s <= kSteps; ++s) {
-    const double d = std::exp(l0 + s * h);
-    const double f = 4.0 * k * q_ * std::exp(-q_ * d) / (std::numbers::pi * d);  // n(D) * D
-    const double w = (s == 0 || s == kSteps) ? 1.0 : (s % 2 == 1 ? 4.0 : 2.0);
-    sum += w * f;
+  const double q = q_;
+  // n(D) = 4 k q exp(-q D) / (π D²), all generations together.
+  const auto total = [k, q](double d) {
+    return 4.0 * k * q * std::exp(-q * d) / (std::numbers::pi * d * d);
+  };
+  number_density_ = integrate_density(total, d_min, d_max);
+
+  const int cycles = std::max(1, config_.cycles);
+  double share_sum = 0.0;
+  for (int g = 0; g < cycles; ++g) {
+    share_sum += std::pow(config_.survival_per_cycle, g);
   }
-  number_density_ = l1 > l0 ? sum * h / 3.0 : 0.0;
-  mean_per_cell_ = number_density_ * kRockCell_m * kRockCell_m;
+  generations_.resize(static_cast<std::size_t>(cycles));
+  for (int g = 0; g < cycles; ++g) {
+    RockGeneration& gen = generations_[static_cast<std::size_t>(g)];
+    gen.share_at_min = std::pow(config_.survival_per_cycle, g) / share_sum;
+    gen.exposed_height_kept = std::pow(1.0 - config_.burial_per_cycle, g);
+    gen.elongation_kept = std::pow(1.0 - config_.rounding_per_cycle, g);
+    gen.burial_lo = g == 0 ? 0.0 : 1.0 - gen.exposed_height_kept;
+    gen.burial_hi = g == 0 ? config_.max_burial
+                           : 1.0 - (1.0 - config_.max_burial) * gen.exposed_height_kept;
+    if (g == 0) {
+      gen.q_per_m = q;
+      continue;  // the rest, once the older generations are known
+    }
+    gen.q_per_m = q / std::pow(1.0 - config_.breakdown_per_cycle, g);
+    gen.amplitude =
+        gen.share_at_min * k * (q / gen.q_per_m) * std::exp((gen.q_per_m - q) * d_min);
+    const double kg = gen.amplitude;
+    const double qg = gen.q_per_m;
+    gen.number_density_per_m2 = integrate_density(
+        [kg, qg](double d) { return 4.0 * kg * qg * std::exp(-qg * d) / (std::numbers::pi * d * d); },
+        d_min, d_max);
+  }
+  RockGeneration& fresh = generations_.front();
+  fresh.number_density_per_m2 = integrate_density(
+      [this, &total](double d) { return total(d) * fresh_fraction(d); }, d_min, d_max);
+  for (RockGeneration& gen : generations_) {
+    gen.mean_per_cell = gen.number_density_per_m2 * kRockCell_m * kRockCell_m;
+  }
+}
+
+double RockField::fresh_fraction(double d_m) const {
+  double older = 0.0;
+  for (std::size_t g = 1; g < generations_.size(); ++g) {
+    older += generations_[g].share_at_min *
+             std::exp(-(generations_[g].q_per_m - q_) * (d_m - config_.min_diameter_m));
+  }
+  return 1.0 - older;
 }
 
 double RockField::cumulative_fractional_area(double d_m) const {
@@ -43,10 +99,31 @@ double RockField::cumulative_fractional_area(double d_m) const {
   return config_.rock_density * (std::exp(-q_ * d) - std::exp(-q_ * config_.max_diameter_m));
 }
 
+double RockField::generation_fractional_area(int generation, double d_m) const {
+  if (generation < 0 || static_cast<std::size_t>(generation) >= generations_.size() ||
+      d_m >= config_.max_diameter_m) {
+    return 0.0;
+  }
+  const double d = std::max(d_m, config_.min_diameter_m);
+  const auto older = [&](const RockGeneration& g) {
+    return g.amplitude * (std::exp(-g.q_per_m * d) - std::exp(-g.q_per_m * config_.max_diameter_m));
+  };
+  if (generation > 0) {
+    return older(generations_[static_cast<std::size_t>(generation)]);
+  }
+  double rest = cumulative_fractional_area(d);
+  for (std::size_t g = 1; g < generations_.size(); ++g) {
+    rest -= older(generations_[g]);
+  }
+  return rest;
+}
+
 double RockField::max_height_m() const {
   if (config_.rock_density <= 0.0) {
     return 0.0;
   }
+  // Older generations are lower at the same diameter (rock_field.hpp, "Burial"), so the fresh
+  // bound holds for all.
   return config_.height_to_diameter * (1.0 + config_.height_scatter) * config_.max_diameter_m;
 }
 
@@ -55,9 +132,6 @@ double RockField::max_reach_m() const {
 }
 
 void RockField::collect(const Box& box, bool by_centre, std::vector<Rock>& out) const {
-  if (mean_per_cell_ <= 0.0) {
-    return;
-  }
   const double margin = by_centre ? 0.0 : max_reach_m();
   const auto cx0 = static_cast<long>(std::floor((box.x_min_m - margin) / kRockCell_m));
   const auto cx1 = static_cast<long>(std::floor((box.x_max_m + margin) / kRockCell_m));
@@ -66,42 +140,63 @@ void RockField::collect(const Box& box, bool by_centre, std::vector<Rock>& out) 
   const double d_min = config_.min_diameter_m;
   const double inv_lo = 1.0 / d_min;
   const double inv_span = inv_lo - 1.0 / config_.max_diameter_m;
-  for (long cy = cy0; cy <= cy1; ++cy) {
-    for (long cx = cx0; cx <= cx1; ++cx) {
-      CounterRng rng(feature_key(seed_, Process::rock, 0, cx, cy));
-      const int n = rng.poisson(mean_per_cell_);
-      for (int r = 0; r < n; ++r) {
-        Rock rock;
-        rock.x_m = (static_cast<double>(cx) + rng.uniform()) * kRockCell_m;
-        rock.y_m = (static_cast<double>(cy) + rng.uniform()) * kRockCell_m;
-        double d = d_min;
-        for (;;) {
-          d = 1.0 / (inv_lo - rng.uniform() * inv_span);
-          if (rng.uniform() < std::exp(-q_ * (d - d_min))) {
-            break;
+  for (std::size_t g = 0; g < generations_.size(); ++g) {
+    const RockGeneration& gen = generations_[g];
+    if (gen.mean_per_cell <= 0.0) {
+      continue;
+    }
+    const bool fresh = g == 0;
+    const bool has_older = generations_.size() > 1;
+    for (long cy = cy0; cy <= cy1; ++cy) {
+      for (long cx = cx0; cx <= cx1; ++cx) {
+        CounterRng rng(feature_key(seed_, Process::rock, g, cx, cy));
+        const int n = rng.poisson(gen.mean_per_cell);
+        for (int r = 0; r < n; ++r) {
+          Rock rock;
+          rock.generation = static_cast<int>(g);
+          rock.x_m = (static_cast<double>(cx) + rng.uniform()) * kRockCell_m;
+          rock.y_m = (static_cast<double>(cy) + rng.uniform()) * kRockCell_m;
+          double d = d_min;
+          for (;;) {
+            d = 1.0 / (inv_lo - rng.uniform() * inv_span);
+            double accept = std::exp(-gen.q_per_m * (d - d_min));
+            if (fresh && has_older) {
+              accept *= fresh_fraction(d);
+            }
+            if (rng.uniform() < accept) {
+              break;
+            }
           }
-        }
-        rock.diameter_m = d;
-        const double aspect = rng.uniform(config_.min_aspect, 1.0);
-        const double root = std::sqrt(aspect);
-        rock.semi_major_m = 0.5 * d / root;
-        rock.semi_minor_m = 0.5 * d * root;
-        const double azimuth = rng.uniform(0.0, std::numbers::pi);
-        rock.cos_azimuth = std::cos(azimuth);
-        rock.sin_azimuth = std::sin(azimuth);
-        rock.height_m = config_.height_to_diameter * d *
-                        (1.0 + config_.height_scatter * (2.0 * rng.uniform() - 1.0));
-        rock.burial = rng.uniform(0.0, config_.max_burial);
-        if (by_centre) {
-          if (rock.x_m >= box.x_min_m && rock.x_m < box.x_max_m && rock.y_m >= box.y_min_m &&
-              rock.y_m < box.y_max_m) {
-            out.push_back(rock);
+          rock.diameter_m = d;
+          const double aspect0 = rng.uniform(config_.min_aspect, 1.0);
+          const double aspect = fresh ? aspect0 : 1.0 - (1.0 - aspect0) * gen.elongation_kept;
+          const double root = std::sqrt(aspect);
+          rock.semi_major_m = 0.5 * d / root;
+          rock.semi_minor_m = 0.5 * d * root;
+          const double azimuth = rng.uniform(0.0, std::numbers::pi);
+          rock.cos_azimuth = std::cos(azimuth);
+          rock.sin_azimuth = std::sin(azimuth);
+          rock.height_m = config_.height_to_diameter * d *
+                          (1.0 + config_.height_scatter * (2.0 * rng.uniform() - 1.0));
+          const double burial0 = rng.uniform(0.0, config_.max_burial);
+          if (fresh) {
+            rock.burial = burial0;
+          } else {
+            rock.burial = 1.0 - (1.0 - burial0) * gen.exposed_height_kept;
+            rock.height_m *= gen.exposed_height_kept * std::sqrt(1.0 - burial0 * burial0) /
+                             std::sqrt(1.0 - rock.burial * rock.burial);
           }
-        } else {
-          const double dx = std::max({box.x_min_m - rock.x_m, 0.0, rock.x_m - box.x_max_m});
-          const double dy = std::max({box.y_min_m - rock.y_m, 0.0, rock.y_m - box.y_max_m});
-          if (dx * dx + dy * dy < rock.semi_major_m * rock.semi_major_m) {
-            out.push_back(rock);
+          if (by_centre) {
+            if (rock.x_m >= box.x_min_m && rock.x_m < box.x_max_m && rock.y_m >= box.y_min_m &&
+                rock.y_m < box.y_max_m) {
+              out.push_back(rock);
+            }
+          } else {
+            const double dx = std::max({box.x_min_m - rock.x_m, 0.0, rock.x_m - box.x_max_m});
+            const double dy = std::max({box.y_min_m - rock.y_m, 0.0, rock.y_m - box.y_max_m});
+            if (dx * dx + dy * dy < rock.semi_major_m * rock.semi_major_m) {
+              out.push_back(rock);
+            }
           }
         }
       }

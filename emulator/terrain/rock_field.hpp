@@ -16,6 +16,30 @@
 // a half-ellipsoid with vertical walls at the footprint, larger β a lower-sided dome. H is
 // height_to_diameter D scattered uniformly by ±height_scatter, β uniform in [0, max_burial].
 // Where rocks overlap, the highest wins (max), which is order independent and exact.
+//
+// Generations (rock cycles; RockConfig::cycles = G, survival p, burial c, breakdown b, rounding r).
+// The exposed rocks are G independent Poisson populations, generation 0 emplaced in the latest
+// cycle (fresh ejecta blocks) and generation g >= 1 older by g cycles. The contract is on the
+// exposed population, which is what the landers counted: the generations' number densities add up
+// to the Golombek-Rapp n(D) exactly, so the sum of their fractional areas is k exp(-q D).
+//   Shares at the smallest diameter: w_g = p^g / sum_j p^j (j < G): among the smallest exposed
+//   rocks, each older generation has p times the rocks of the next younger one.
+//   Breakdown: one cycle shrinks a generation's sizes by (1 - b); a size law ∝ exp(-q D) / D²
+//   scaled by s becomes ∝ exp(-(q / s) D) / D², so an old generation is Golombek-Rapp-shaped
+//   with q_g = q / (1 - b)^g: F_g(D) = k_g exp(-q_g D) with k_g q_g = w_g k q exp((q_g - q) D_min)
+//   (matching n_g(D_min) = w_g n(D_min)).
+//   The fresh generation is the rest, n_0(D) = n(D) - sum_{g>=1} n_g(D)
+//     = n(D) (1 - sum_g w_g exp(-(q_g - q)(D - D_min))) >= w_0 n(D) >= 0,
+//   since q_g >= q; it is sampled by rejection with that bracket as an extra acceptance factor.
+//   Burial: a cycle raises the ground around a rock by the fraction c of its exposed height. The
+//   rock's body is the fresh ellipsoid, so the exposed cap stays one of the family above with
+//   1 - β_g = (1 - β_0)(1 - c)^g and H_g = H_0 (1 - c)^g; its footprint shrinks by
+//   sqrt(1 - β_g²) / sqrt(1 - β_0²). Generation g is sampled by its exposed diameter D (the law is
+//   on D), so at a given D its height is
+//     H = height_to_diameter D (1 ± scatter) (1 - c)^g sqrt(1 - β_0²) / sqrt(1 - β_g²),
+//   lower than a fresh rock's (H / D falls with g) and lower-sided (β_g grows with g).
+//   Rounding: the elongation 1 - α of the footprint falls as (1 - r)^g.
+// With G = 1 (or p = 0) the field is the single fresh population of the plain model.
 
 #include <cstdint>
 #include <vector>
@@ -35,6 +59,20 @@ struct Rock {
   double cos_azimuth = 1.0;   // major axis direction (east = 1, 0)
   double sin_azimuth = 0.0;
   double burial = 0.0;  // [-] β
+  int generation = 0;   // [-] 0 the freshest (emplaced in the latest cycle)
+};
+
+// One generation's law and shape parameters (see "Generations" above).
+struct RockGeneration {
+  double q_per_m = 0.0;        // [1/m] q_g
+  double share_at_min = 0.0;   // [-] w_g, share of the exposed rocks at D_min
+  double amplitude = 0.0;      // [-] k_g of F_g = k_g exp(-q_g D); generation 0: the rest
+  double number_density_per_m2 = 0.0;  // [1/m²] rocks in [D_min, D_max]
+  double exposed_height_kept = 1.0;    // [-] (1 - c)^g
+  double elongation_kept = 1.0;        // [-] (1 - r)^g
+  double burial_lo = 0.0;      // [-] β_g of a rock emplaced with β_0 = 0
+  double burial_hi = 0.0;      // [-] β_g of a rock emplaced with β_0 = max_burial
+  double mean_per_cell = 0.0;  // rocks per feature cell
 };
 
 class RockField {
@@ -52,19 +90,24 @@ class RockField {
   void max_into(long i0, long j0, int nx, int ny, double cell_m, double* layer) const;
 
   [[nodiscard]] double q_per_m() const { return q_; }
-  // F(D) of the model truncated at max_diameter_m: k (exp(-q D) - exp(-q D_max)).
+  // F(D) of the model truncated at max_diameter_m: k (exp(-q D) - exp(-q D_max)), all generations.
   [[nodiscard]] double cumulative_fractional_area(double d_m) const;
+  // The share of one generation in it (sums to cumulative_fractional_area over the generations).
+  [[nodiscard]] double generation_fractional_area(int generation, double d_m) const;
   [[nodiscard]] double number_density_per_m2() const { return number_density_; }
+  [[nodiscard]] const std::vector<RockGeneration>& generations() const { return generations_; }
   [[nodiscard]] double max_height_m() const;  // [m] tallest possible rock
   [[nodiscard]] double max_reach_m() const;   // [m] largest possible semi-major axis
 
  private:
   void collect(const Box& box, bool by_centre, std::vector<Rock>& out) const;
+  // n_0(D) / n(D) for the fresh generation, 1 - sum_{g>=1} w_g exp(-(q_g - q)(D - D_min)).
+  [[nodiscard]] double fresh_fraction(double d_m) const;
   RockConfig config_;
+  std::vector<RockGeneration> generations_;
   std::uint64_t seed_;
   double q_ = 0.0;
-  double number_density_ = 0.0;  // [1/m²] rocks in [D_min, D_max]
-  double mean_per_cell_ = 0.0;
+  double number_density_ = 0.0;  // [1/m²] rocks in [D_min, D_max], all generations
 };
 
 }  // namespace lidar_hil::terrain

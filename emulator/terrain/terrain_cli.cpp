@@ -10,7 +10,8 @@
 //   lidar-hil-terrain info      [scene]
 //   lidar-hil-terrain serve     [scene] [--port N] [--threads N]  (requests may override cell_m, k)
 // scene: [--seed N] [--rock-density K] [--cell M] [--size M] [--dem FILE.asc | --no-dem]
-//        [--no-craters] [--epochs N]
+//        [--no-craters] [--epochs N] [--rock-cycles N] [--rock-survival P] [--rock-burial C]
+//        [--rock-breakdown B]
 // Windows are in landing-frame metres (x east, y north). Errors name the option and exit with 2.
 
 #include <chrono>
@@ -54,7 +55,9 @@ constexpr const char* kUsage =
     "  info\n"
     "  serve     [--port N] [--threads N]   (127.0.0.1 only; port 0 picks a free one)\n"
     "scene options: --seed N --rock-density K --cell M --size M --dem FILE.asc --no-dem\n"
-    "               --no-craters --epochs N\n";
+    "               --no-craters --epochs N\n"
+    "               --rock-cycles N --rock-survival P --rock-burial C --rock-breakdown B\n"
+    "               (rock generations, and per cycle: survivors, buried height, size loss)\n";
 
 struct Args {
   std::string command;
@@ -66,7 +69,8 @@ const std::vector<std::string> kValueOptions = {
     "--window",        "--out",          "--pixel",        "--layer",     "--sun-azimuth",
     "--sun-elevation", "--exaggeration", "--spacing",      "--footprint", "--max-roughness",
     "--max-slope",     "--seed",         "--rock-density", "--cell",      "--size",
-    "--dem",           "--epochs",       "--port",         "--threads",   "--zoom"};
+    "--dem",           "--epochs",       "--port",         "--threads",   "--zoom",
+    "--rock-cycles",   "--rock-survival", "--rock-burial",  "--rock-breakdown"};
 const std::vector<std::string> kFlagOptions = {"--no-dem", "--no-craters"};
 
 bool contains(const std::vector<std::string>& v, const std::string& s) {
@@ -161,6 +165,17 @@ TerrainConfig scene_of(const Args& args) {
   c.size_x_m = size;
   c.size_y_m = size;
   c.craters.epochs = static_cast<int>(number(args, "--epochs", c.craters.epochs, 1, 16));
+  const double cycles = number(args, "--rock-cycles", c.rocks.cycles, 1, 16);
+  if (cycles != std::floor(cycles)) {
+    throw UsageError("--rock-cycles: expected a whole number in [1, 16], got '" +
+                     args.values.at("--rock-cycles") + "'");
+  }
+  c.rocks.cycles = static_cast<int>(cycles);
+  c.rocks.survival_per_cycle =
+      number(args, "--rock-survival", c.rocks.survival_per_cycle, 0.0, 1.0);
+  c.rocks.burial_per_cycle = number(args, "--rock-burial", c.rocks.burial_per_cycle, 0.0, 0.9);
+  c.rocks.breakdown_per_cycle =
+      number(args, "--rock-breakdown", c.rocks.breakdown_per_cycle, 0.0, 0.5);
   if (contains(args.flags, "--no-craters")) {
     c.craters.enabled = false;
   }
@@ -237,6 +252,16 @@ int run(const Args& args) {
     j["extent_m"] = {(terrain.tile_max().x + 1) * config.tile_cells * config.cell_m,
                      (terrain.tile_max().y + 1) * config.tile_cells * config.cell_m};
     j["rock_density"] = config.rocks.rock_density;
+    j["rock_cycles"] = config.rocks.cycles;
+    nlohmann::json generations = nlohmann::json::array();
+    for (const RockGeneration& g : terrain.generator().rocks().generations()) {
+      generations.push_back({{"q_per_m", g.q_per_m},
+                             {"share_at_min_diameter", g.share_at_min},
+                             {"rocks_per_m2", g.number_density_per_m2},
+                             {"burial_range", {g.burial_lo, g.burial_hi}},
+                             {"exposed_height_kept", g.exposed_height_kept}});
+    }
+    j["rock_generations"] = generations;
     j["craters"] = config.craters.enabled;
     j["dem"] = config.dem.has_value();
     j["min_height_m"] = terrain.min_height_m();
@@ -312,6 +337,7 @@ int run(const Args& args) {
   side["frame"] = "landing frame L: x east, y north, z up, metres";
   side["seed"] = config.seed;
   side["rock_density"] = config.rocks.rock_density;
+  side["rock_cycles"] = config.rocks.cycles;
   side["craters"] = config.craters.enabled;
   side["dem"] = config.dem.has_value();
   std::ofstream json(out + ".json");

@@ -80,6 +80,11 @@ void validate(const TerrainConfig& c) {
   check("rocks.height_scatter", r.height_scatter, 0.0, 0.9);
   check_open_low("rocks.min_aspect", r.min_aspect, 0.0, 1.0);
   check("rocks.max_burial", r.max_burial, 0.0, 0.9);
+  check("rocks.cycles", r.cycles, 1, 16);
+  check("rocks.survival_per_cycle", r.survival_per_cycle, 0.0, 1.0);
+  check("rocks.burial_per_cycle", r.burial_per_cycle, 0.0, 0.9);
+  check("rocks.breakdown_per_cycle", r.breakdown_per_cycle, 0.0, 0.5);
+  check("rocks.rounding_per_cycle", r.rounding_per_cycle, 0.0, 1.0);
 
   if (c.dem) {
     validate(*c.dem);

@@ -78,7 +78,25 @@ struct RockConfig {
   double height_scatter = 0.2;      // [-] height uniform in mean * [1 - s, 1 + s], s in [0, 0.9]
   double min_aspect = 0.6;          // [-] footprint minor/major axis uniform in [a, 1], a in (0, 1]
   double max_burial = 0.5;          // [-] buried fraction of the ellipsoid's vertical semi-axis,
-                                    //     uniform in [0, b], b in [0, 0.9]
+                                    //     uniform in [0, b], b in [0, 0.9], fresh rocks
+  // Rock cycles (rock_field.hpp, "Generations"): the exposed rocks are `cycles` generations,
+  // generation 0 emplaced in the latest cycle and generation g survived g more cycles of burial,
+  // breakdown and rounding. The SUM of the exposed generations is the Golombek-Rapp law above
+  // (that is what the landers counted); the defaults put one rock generation on each crater epoch
+  // (craters.epochs = 3). There are no published per-cycle rates for such an abstract cycle: the
+  // rates are engineering defaults that make the oldest generation visibly lower, rounder, smaller
+  // and fewer, as the partly buried, wind-rounded rocks at the Viking, Pathfinder and Spirit sites
+  // are (Golombek & Rapp 1997; Golombek et al. 2006, JGR 111, E02S07), while keeping the fresh
+  // blocks the most numerous. cycles = 1 is the single fresh population.
+  int cycles = 3;                    // [-] rock generations, in [1, 16]
+  double survival_per_cycle = 0.5;   // [-] exposed rocks of generation g + 1 per rock of
+                                     //     generation g at the smallest diameter, in [0, 1]
+  double burial_per_cycle = 0.25;    // [-] fraction of a rock's exposed height buried by one
+                                     //     cycle (the ground rises around it), in [0, 0.9]
+  double breakdown_per_cycle = 0.15; // [-] fraction by which one cycle shrinks a generation's
+                                     //     sizes (q_g = q / (1 - b)^g), in [0, 0.5]
+  double rounding_per_cycle = 0.3;   // [-] fraction of the footprint's elongation 1 - aspect
+                                     //     removed by one cycle, in [0, 1]
 };
 
 struct TerrainConfig {

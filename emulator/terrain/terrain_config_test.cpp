@@ -68,6 +68,18 @@ TEST(TerrainConfig, NegativeOrAbsurdParametersNameTheFieldAndRange) {
   expect_rejected([](TerrainConfig& c) { c.rocks.height_to_diameter = 0.0; },
                   "rocks.height_to_diameter");
   expect_rejected([](TerrainConfig& c) { c.rocks.max_burial = 1.0; }, "rocks.max_burial");
+  expect_rejected([](TerrainConfig& c) { c.rocks.cycles = 0; }, "rocks.cycles");
+  expect_rejected([](TerrainConfig& c) { c.rocks.cycles = 17; }, "rocks.cycles");
+  expect_rejected([](TerrainConfig& c) { c.rocks.survival_per_cycle = -0.1; },
+                  "rocks.survival_per_cycle");
+  expect_rejected([&](TerrainConfig& c) { c.rocks.survival_per_cycle = nan; },
+                  "rocks.survival_per_cycle");
+  expect_rejected([](TerrainConfig& c) { c.rocks.burial_per_cycle = 1.0; },
+                  "rocks.burial_per_cycle");
+  expect_rejected([](TerrainConfig& c) { c.rocks.breakdown_per_cycle = 0.6; },
+                  "rocks.breakdown_per_cycle");
+  expect_rejected([](TerrainConfig& c) { c.rocks.rounding_per_cycle = 1.5; },
+                  "rocks.rounding_per_cycle");
   expect_rejected([](TerrainConfig& c) { c.cache_bytes = 10; }, "cache_bytes");
   expect_rejected([](TerrainConfig& c) { c.dem->spacing_m = -1.0; }, "dem.spacing_m");
   expect_rejected([](TerrainConfig& c) { c.dem->heights_m.pop_back(); }, "dem.heights_m");

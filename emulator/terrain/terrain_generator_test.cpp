@@ -1,5 +1,6 @@
 #include "emulator/terrain/terrain_generator.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -75,6 +76,54 @@ TEST(TerrainGenerator, BoundsHoldOverTheMapAndRocksSitOnTheSmoothLayer) {
       }
     }
   }
+}
+
+TEST(TerrainGenerator, RocksOfEveryGenerationSpanningATileBorderHaveNoSeam) {
+  // Tiles (0, ty) and (1, ty) meet at x = 10 m (node column 100 of the first, 0 of the second),
+  // over the map's 60 m. Rocks of each generation straddle it; on the columns either side of the
+  // border the rock layer (surface - smooth) from the two tiles must be the same bits on the
+  // shared column and equal, on all three columns, the highest rock evaluated directly from the
+  // rock list.
+  const TerrainGenerator gen(scene());
+  ASSERT_GE(gen.config().rocks.cycles, 3);
+  const double cell = 0.1;
+  const auto rocks = gen.rocks().touching({9.8, 0.0, 10.2, 60.0});
+  std::vector<int> straddling(3, 0);
+  for (const Rock& r : rocks) {
+    if (r.generation < 3 && std::abs(r.x_m - 10.0) < 0.8 * r.semi_minor_m && r.y_m > 0.5 &&
+        r.y_m < 59.5 && r.height_m > 0.01) {
+      ++straddling[static_cast<std::size_t>(r.generation)];
+    }
+  }
+  for (int g = 0; g < 3; ++g) {
+    EXPECT_GE(straddling[static_cast<std::size_t>(g)], 2) << "generation " << g;
+  }
+  const auto direct = [&](double x, double y) {
+    double h = 0.0;
+    for (const Rock& r : rocks) {
+      h = std::max(h, RockField::height_above_m(r, x - r.x_m, y - r.y_m));
+    }
+    return h;
+  };
+  int rocky = 0;
+  for (std::int32_t ty = 0; ty <= 5; ++ty) {
+    const TileHeights a = gen.generate({0, ty});
+    const TileHeights b = gen.generate({1, ty});
+    for (int j = 0; j <= 100; ++j) {
+      ASSERT_EQ(a.surface_at(100, j), b.surface_at(0, j)) << ty << " " << j;
+      ASSERT_EQ(a.smooth_at(100, j), b.smooth_at(0, j)) << ty << " " << j;
+      const double y = (ty * 100 + j) * cell;
+      const double layer_a99 = static_cast<double>(a.surface_at(99, j)) - a.smooth_at(99, j);
+      const double layer_border = static_cast<double>(a.surface_at(100, j)) - a.smooth_at(100, j);
+      const double layer_b1 = static_cast<double>(b.surface_at(1, j)) - b.smooth_at(1, j);
+      // float heights of a few metres: rounding below 1e-5 m.
+      EXPECT_NEAR(layer_a99, direct(9.9, y), 1e-5) << ty << " " << j;
+      EXPECT_NEAR(layer_border, direct(10.0, y), 1e-5) << ty << " " << j;
+      EXPECT_NEAR(layer_b1, direct(10.1, y), 1e-5) << ty << " " << j;
+      rocky += layer_border > 0.01 ? 1 : 0;
+    }
+  }
+  EXPECT_GT(rocky, 20);
 }
 
 TEST(TerrainGenerator, SeedChangesTheTerrainAndTheSameSeedDoesNot) {
