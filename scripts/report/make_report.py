@@ -152,145 +152,171 @@ def value(rows, case, metric):
 # Campaign sections (Table 2, Fig. 11, variants)
 
 def point_param(point, *names):
-    params = point.get("params", point.get("parameters", {}))
+    params = point.get("params", {})
     for n in names:
         if n in params:
             return params[n]
     return None
 
 
-def landing_points(campaign):
-    return [p for p in campaign.get("points", []) if "safe_landing" in p]
+def proportion(point, *names):
+    """{successes, n, p, wilson95, clopper_pearson95} of the first outcome present."""
+    props = point.get("proportions", {})
+    for n in names:
+        if n in props:
+            return props[n]
+    return None
+
+
+def mean_value(point, *names):
+    """{n, mean, mean_t95, p05, p50, p95, min, max} of the first outcome present."""
+    vals = point.get("values", {})
+    for n in names:
+        if n in vals:
+            return vals[n]
+    return None
+
+
+def variant_of(campaign, point):
+    return (point_param(point, "fsw.hazard_variant", "variant", "hazard_variant")
+            or campaign.get("base", {}).get("fsw", {}).get("hazard_variant")
+            or "per_cell_robust (default)")
+
+
+def wall_per_1000(campaign):
+    best = [t for t in campaign.get("throughput", []) if t.get("runs", 0) > 0]
+    return ", ".join(f"{t['runner']} ×{t['jobs']}: {fmt(t['wall_per_1000_s'], 4)} s"
+                     for t in best) or "—"
 
 
 def campaign_table2(rep, campaigns):
-    landing = [c for c in campaigns if c.get("kind") == "landing" and landing_points(c)]
+    landing = [c for c in campaigns if c.get("kind") == "landing" and
+               any(proportion(p, "truly_safe") and
+                   point_param(p, "scene.rock_density") is not None for p in c.get("points", []))]
     if not landing:
         rep.note_missing("Table 2 (safe landing against rock density)",
-                         "no landing campaign summary was given (campaigns/table2*.json)")
+                         "no landing campaign over scene.rock_density was given (campaigns/)")
         return
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
     body = []
+    series = collections.defaultdict(list)
+    rows = []
     for c in landing:
-        pts = []
-        for p in landing_points(c):
-            k = point_param(p, "terrain.rock_density", "rock_density")
-            if k is None:
+        for p in c["points"]:
+            k = point_param(p, "scene.rock_density")
+            s = proportion(p, "truly_safe")
+            if k is None or not s or not s["n"]:
                 continue
-            variant = point_param(p, "fsw.hazard_variant") or c.get("base_variant", "default")
-            pts.append((variant, float(k), p))
-        by_variant = collections.defaultdict(list)
-        for variant, k, p in pts:
-            by_variant[variant].append((k, p))
-        rows = []
-        for variant, vpts in sorted(by_variant.items()):
-            vpts.sort(key=lambda t: t[0])
-            xs = [k for k, _ in vpts]
-            ys = [p["safe_landing"]["p"] for _, p in vpts]
-            lo = [p["safe_landing"]["p"] - p["safe_landing"]["wilson"][0] for _, p in vpts]
-            hi = [p["safe_landing"]["wilson"][1] - p["safe_landing"]["p"] for _, p in vpts]
-            ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3,
-                        label=f"lidar-hil, {variant} (95% Wilson)")
-            for k, p in vpts:
-                s = p["safe_landing"]
-                paper = PAPER_TABLE2.get(round(k, 2))
-                rows.append([html.escape(variant), fmt(k, 3), f"{s['safe']} / {s['n']}",
-                             fmt(s["p"], 4), interval(*s["wilson"]),
-                             interval(*s["clopper_pearson"]),
-                             fmt(paper, 3) if paper is not None else "—",
-                             fmt(p.get("landed_fraction"), 4),
-                             fmt(p.get("mean_miss_distance_m"), 3),
-                             fmt(p.get("wall_s_per_1000"), 4)])
-        body.append(f"<p>Campaign <code>{html.escape(c.get('name', c['_file']))}</code>: "
-                    f"{fmt(c.get('runs_done'))} runs, git <code>{html.escape(str(c.get('git', '?')))}"
-                    f"</code>, wall {fmt(c.get('wall_s'), 4)} s on {fmt(c.get('jobs'))} jobs.</p>")
-        body.append(table(["variant", "rock density k", "safe / runs", "P(safe landing)",
-                           "95% Wilson", "95% Clopper–Pearson", "paper (≈100 runs)",
-                           "landed", "mean miss [m]", "wall per 1000 landings [s]"], rows))
+            variant = variant_of(c, p)
+            series[variant].append((float(k), s))
+            paper = next((r["value"] for r in p.get("reference", [])
+                          if r.get("outcome") == "truly_safe"), None)
+            landed = proportion(p, "landed")
+            miss = mean_value(p, "miss_distance_m")
+            rows.append([html.escape(c.get("name", "?")), html.escape(variant), fmt(float(k), 3),
+                         f"{s['successes']} / {s['n']}", fmt(s["p"], 4),
+                         interval(*s["wilson95"]), interval(*s["clopper_pearson95"]),
+                         fmt(paper, 3), fmt(landed["p"], 4) if landed else "—",
+                         fmt(miss["mean"], 3) if miss else "—"])
+        body.append(f"<p>Campaign <code>{html.escape(c.get('name', '?'))}</code> "
+                    f"(definition {html.escape(str(c.get('definition_hash', '?'))[:12])}, git "
+                    f"<code>{html.escape(str(c.get('git_commit', '?'))[:12])}</code>): wall time "
+                    f"per 1 000 landings — {wall_per_1000(c)}; one run after another "
+                    f"{fmt(c.get('serial_wall_per_1000_s'), 4)} s.</p>")
+    for variant, pts in sorted(series.items()):
+        pts.sort(key=lambda t: t[0])
+        ax.errorbar([k for k, _ in pts], [s["p"] for _, s in pts],
+                    yerr=[[s["p"] - s["wilson95"][0] for _, s in pts],
+                          [s["wilson95"][1] - s["p"] for _, s in pts]],
+                    marker="o", capsize=3, label=f"lidar-hil, {variant} (95% Wilson)")
     ks = sorted(PAPER_TABLE2)
-    ax.plot(ks, [PAPER_TABLE2[k] for k in ks], "ks", markersize=8, label="paper, Table 2")
+    ax.plot(ks, [PAPER_TABLE2[k] for k in ks], "ks", markersize=8, label="paper, Table 2 (~100 runs)")
     ax.axhline(TARGET_SAFE_LANDING_AT_020, color="tab:red", ls=":", lw=1,
                label=f"target at k = 0.20 ({TARGET_SAFE_LANDING_AT_020})")
-    ax.set_xlabel("rock density k [fraction of area covered]")
-    ax.set_ylabel("safe landing probability [fraction of runs]")
+    ax.set_xlabel("rock density k [fraction of area covered by rocks]")
+    ax.set_ylabel("safe landing probability [fraction of landings]")
     ax.set_ylim(min(0.8, ax.get_ylim()[0]), 1.005)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="lower left")
-    body.insert(0, rep.figure(fig, "table2.png",
-                              "Safe landing probability of the full closed loop against rock "
-                              "density, with the paper's Table 2"))
-    rep.section("Table 2 — safe landing against rock density", "".join(body))
+    img = rep.figure(fig, "table2.png", "Safe landing probability of the full closed loop against "
+                     "rock density, with the paper's Table 2")
+    tab = table(["campaign", "variant", "rock density k", "safe / landings", "P(safe landing)",
+                 "95% Wilson", "95% Clopper–Pearson", "paper", "P(landed)", "mean miss [m]"], rows)
+    rep.section("Table 2 — safe landing against rock density", img + tab + "".join(body))
 
 
 FIG11_SWEEPS = [
-    (("lidar.altitude_m", "altitude_m", "altitude"), "lidar altitude [m]"),
-    (("lidar.resolution", "resolution"), "scan resolution [samples per line]"),
-    (("lidar.range_noise_m", "range_noise_m", "range_noise"), "range noise σρ [m]"),
+    (("altitude_m", "lidar.altitude_m"), 500.0, "lidar altitude [m]"),
+    (("resolution", "lidar.resolution"), 100.0, "scan resolution [samples per line]"),
+    (("range_noise_m", "lidar.range_noise_m"), 0.02, "range noise σρ [m]"),
 ]
+
+
+def on_nominal_except(point, col):
+    for i, (names, nominal, _) in enumerate(FIG11_SWEEPS):
+        if i == col:
+            continue
+        v = point_param(point, *names)
+        if v is not None and abs(float(v) - nominal) > 1e-9 * max(1.0, nominal):
+            return False
+    return True
 
 
 def campaign_fig11(rep, campaigns):
     scans = [c for c in campaigns if c.get("kind") == "scan"]
     if not scans:
-        rep.note_missing("Fig. 11 (single-scan hazard detection)",
-                         "no scan campaign summary was given (campaigns/fig11*.json)")
+        rep.note_missing("Fig. 11 (single-scan hazard avoidance)",
+                         "no scan campaign was given (campaigns/fig11*.json)")
         return
-    pts = []
-    for c in scans:
-        for p in c.get("points", []):
-            variant = point_param(p, "variant", "fsw.hazard_variant") or "default"
-            pts.append((variant, p))
     fig, axes = plt.subplots(2, 3, figsize=(15, 8), squeeze=False)
     rows = []
-    nominal = {"altitude": 500.0, "resolution": 100.0, "noise": 0.02}
-    for col, (names, xlabel) in enumerate(FIG11_SWEEPS):
+    for col, (names, _, xlabel) in enumerate(FIG11_SWEEPS):
         series = collections.defaultdict(list)
-        for variant, p in pts:
-            params = p.get("params", {})
-            x = point_param(p, *names)
-            if x is None:
-                continue
-            # The point belongs to this sweep when every other swept parameter is at nominal.
-            others = [n for i, (ns, _) in enumerate(FIG11_SWEEPS) if i != col for n in ns]
-            off = [n for n in others if n in params and
-                   abs(float(params[n]) - nominal[{0: "altitude", 1: "resolution", 2: "noise"}[
-                       [i for i, (ns, _) in enumerate(FIG11_SWEEPS) if n in ns][0]]]) > 1e-9]
-            if off:
-                continue
-            series[variant].append((float(x), p))
+        for c in scans:
+            for p in c.get("points", []):
+                x = point_param(p, *names)
+                det = mean_value(p, "safe_site_detection")
+                sel = proportion(p, "selected_truly_safe")
+                if x is None or det is None or sel is None or not on_nominal_except(p, col):
+                    continue
+                series[variant_of(c, p)].append((float(x), det, sel, p))
         for variant, vp in sorted(series.items()):
             vp.sort(key=lambda t: t[0])
-            xs = [x for x, _ in vp]
-            det = [p["detection"] for _, p in vp]
-            sel = [p["selection"] for _, p in vp]
-            axes[0][col].errorbar(xs, [d["mean"] for d in det],
-                                  yerr=[[d["mean"] - d["ci95"][0] for d in det],
-                                        [d["ci95"][1] - d["mean"] for d in det]],
+            xs = [t[0] for t in vp]
+            axes[0][col].errorbar(xs, [d["mean"] for _, d, _, _ in vp],
+                                  yerr=[[d["mean"] - d["mean_t95"][0] for _, d, _, _ in vp],
+                                        [d["mean_t95"][1] - d["mean"] for _, d, _, _ in vp]],
                                   marker="o", capsize=3, label=variant)
-            axes[1][col].errorbar(xs, [s["p"] for s in sel],
-                                  yerr=[[s["p"] - s["wilson"][0] for s in sel],
-                                        [s["wilson"][1] - s["p"] for s in sel]],
+            axes[1][col].errorbar(xs, [s["p"] for _, _, s, _ in vp],
+                                  yerr=[[s["p"] - s["wilson95"][0] for _, _, s, _ in vp],
+                                        [s["wilson95"][1] - s["p"] for _, _, s, _ in vp]],
                                   marker="o", capsize=3, label=variant)
-            for x, p in vp:
+            for x, d, s, p in vp:
+                t = mean_value(p, "detection_time_ms")
                 rows.append([xlabel.split(" [")[0], fmt(x), html.escape(variant),
-                             fmt(p["detection"]["mean"], 3), interval(*p["detection"]["ci95"]),
-                             f"{p['selection']['safe']} / {p['selection']['n']}",
-                             fmt(p["selection"]["p"], 3), interval(*p["selection"]["wilson"]),
-                             fmt(p.get("mean_detection_time_ms"), 3)])
-        axes[0][col].set_xlabel(xlabel)
-        axes[0][col].set_ylabel("safe-site detection probability [fraction of safe cells]")
-        axes[1][col].set_xlabel(xlabel)
-        axes[1][col].set_ylabel("safe landing probability [fraction of scans]")
-        for r in (0, 1):
-            axes[r][col].set_ylim(0, 1.02)
-            axes[r][col].grid(True, alpha=0.3)
-            axes[r][col].legend(fontsize=7)
+                             fmt(d["mean"], 3), interval(*d["mean_t95"]),
+                             f"{s['successes']} / {s['n']}", fmt(s["p"], 3),
+                             interval(*s["wilson95"]), fmt(t["mean"], 3) if t else "—"])
+        for r, ylabel in ((0, "safe-site detection probability [fraction of safe cells]"),
+                          (1, "safe landing probability [fraction of scans]")):
+            ax = axes[r][col]
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(ylabel)
+            ax.set_ylim(0, 1.02)
+            ax.grid(True, alpha=0.3)
+            if ax.lines:
+                ax.legend(fontsize=7)
+    if not rows:
+        plt.close(fig)
+        rep.note_missing("Fig. 11", "the scan campaigns hold no sweep over altitude, resolution "
+                         "or range noise")
+        return
     img = rep.figure(fig, "fig11.png",
                      "The paper's Fig. 11 reproduced: single-scan safe-site detection and safe "
                      "landing (selection) probability against lidar altitude, scan resolution and "
                      "range noise, per hazard-detection variant, 95% intervals")
     rep.section("Fig. 11 — single-scan hazard avoidance against lidar parameters",
-                img + table(["sweep", "value", "variant", "P(detect safe)", "95% CI",
+                img + table(["sweep", "value", "variant", "P(detect safe)", "95% t interval",
                              "safe / scans", "P(selected safe)", "95% Wilson",
                              "detection time [ms]"], rows))
 
