@@ -5,12 +5,18 @@
 //   area       time against window side at k = 0.20, 1 core
 //   density    time against k for the footprint, 1 core
 //   process    time of each process (DEM + fractal, craters, rocks) for the footprint's tiles
+//   landing    what terrain costs one closed-loop landing: the scene set-up (a new TiledTerrain
+//              per landing, as hil_bridge's Simulator makes), one tile, and the 90 m footprint's
+//              tiles at Table 1's 0.1 m and k = 0.20, CPU time against the ~1 s CPU a landing may
+//              cost a campaign of thousands; and per tile with rock cycles 1 vs the default
 // Every timed run starts from a fresh TiledTerrain (empty cache); the figure is the median of
 // the repetitions and the minimum is printed beside it.
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <string>
@@ -221,6 +227,67 @@ void processes(int reps) {
   }
 }
 
+void landing(int reps) {
+  // CPU time on one thread (the campaign runs one landing per core).
+  const TerrainConfig config = scene(0.20);
+  const Box window = centred(90.0);
+  const Timing setup = time_runs(std::max(reps, 9), [&] {
+    TerrainConfig c = lidar_hil::terrain::default_scene();  // as the Simulator builds its scene
+    c.rocks.rock_density = 0.20;
+    const TiledTerrain terrain(c);
+  });
+  emit("terrain_landing", "scene_setup_k0.20", "cpu_time", setup.cpu_median_s * 1e3, "ms",
+       ", \"wall_ms\": " + std::to_string(setup.median_s * 1e3) +
+           ", \"note\": \"default_scene() + TiledTerrain construction, once per landing\"");
+
+  // One tile at a time: every tile of the footprint generated alone, median over tiles and runs.
+  for (const int cycles : {1, 3}) {
+    TerrainConfig c = config;
+    c.rocks.cycles = cycles;
+    const lidar_hil::terrain::TerrainGenerator generator(c);
+    const TiledTerrain probe(c);
+    const auto [lo, hi] = probe.tile_range(window);
+    std::vector<double> per_tile;
+    for (int r = 0; r < reps; ++r) {
+      for (std::int32_t ty = lo.y; ty <= hi.y; ++ty) {
+        for (std::int32_t tx = lo.x; tx <= hi.x; ++tx) {
+          const double c0 = process_cpu_s();
+          const auto tile = generator.generate({tx, ty});
+          per_tile.push_back(process_cpu_s() - c0);
+          if (tile.surface_m.empty()) {
+            std::abort();
+          }
+        }
+      }
+    }
+    std::sort(per_tile.begin(), per_tile.end());
+    const double median_ms = per_tile[per_tile.size() / 2] * 1e3;
+    const int tile_cells = c.tile_cells;
+    emit("terrain_landing",
+         "one_tile_" + std::to_string(tile_cells) + "cells_k0.20_cycles" + std::to_string(cycles),
+         "cpu_time", median_ms, "ms",
+         ", \"min_ms\": " + std::to_string(per_tile.front() * 1e3) +
+             ", \"max_ms\": " + std::to_string(per_tile.back() * 1e3) +
+             ", \"samples\": " + std::to_string(per_tile.size()));
+  }
+
+  std::size_t tiles = 0;
+  const Timing fp = time_runs(reps, [&] {
+    const TiledTerrain terrain(config);
+    tiles = terrain.tiles_covering(window, 1).size();
+  });
+  const double per_landing_ms = (setup.cpu_median_s + fp.cpu_median_s) * 1e3;
+  emit("terrain_landing", "footprint_90m_k0.20", "cpu_time", fp.cpu_median_s * 1e3, "ms",
+       ", \"tiles\": " + std::to_string(tiles) +
+           ", \"per_tile_ms\": " + std::to_string(fp.cpu_median_s * 1e3 / static_cast<double>(tiles)) +
+           ", \"wall_ms\": " + std::to_string(fp.median_s * 1e3) + load_note());
+  emit("terrain_landing", "per_landing_setup_plus_footprint", "share_of_1s_budget",
+       per_landing_ms / 1000.0, "fraction",
+       ", \"cpu_ms\": " + std::to_string(per_landing_ms) +
+           ", \"note\": \"the cache keeps the footprint's tiles for every later scan of the "
+           "landing; a divert to another footprint adds its new tiles at per_tile_ms each\"");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -237,7 +304,7 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr,
                    "usage: %s [--json] [--repetitions=N] [--case=footprint|full_map|area|density|"
-                   "process]...\nunknown argument: %s\n",
+                   "process|landing]...\nunknown argument: %s\n",
                    argv[0], arg.c_str());
       return 2;
     }
@@ -248,6 +315,7 @@ int main(int argc, char** argv) {
   if (want("footprint")) footprint(reps);
   if (want("density")) density(reps);
   if (want("process")) processes(reps);
+  if (want("landing")) landing(reps);
   if (want("area")) area(reps);
   if (want("full_map")) full_map(std::min(reps, 2));
   return 0;

@@ -24,6 +24,7 @@ lidar_hil_target_defaults(lidar-hil-terrain)
 lidar_hil_test(NAME emulator_terrain_test
   SOURCES
     counter_rng_test.cpp
+    scratch_buffer_test.cpp
     terrain_config_test.cpp
     coarse_dem_test.cpp
     fractal_base_test.cpp

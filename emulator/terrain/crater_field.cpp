@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "emulator/terrain/counter_rng.hpp"
+#include "emulator/terrain/scratch_buffer.hpp"
 
 namespace lidar_hil::terrain {
 namespace {
@@ -165,7 +166,7 @@ void CraterField::add_to(long i0, long j0, int nx, int ny, double cell_m, double
   const Box box = node_box(i0, j0, nx, ny, cell_m);
   const std::vector<Crater> craters = touching(box);
   const auto n_nodes = static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny);
-  std::vector<double> layer(n_nodes, 0.0);
+  ScratchDoubles layer(ScratchSlot::crater, n_nodes);
   for (const Crater& c : craters) {
     const double reach = influence_radius_m(c);
     const NodeSpan xs = node_span(c.x_m, reach, cell_m, i0, nx);

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "emulator/terrain/counter_rng.hpp"
+#include "emulator/terrain/scratch_buffer.hpp"
 
 namespace lidar_hil::terrain {
 namespace {
@@ -122,7 +123,7 @@ void FractalBase::add_to(long i0, long j0, int nx, int ny, double cell_m, double
   // over the nodes. The per-node arithmetic is exactly height_m's, octave by octave, so a node
   // gets the same bits from any block; the octave sum is kept per node in `acc` in the same order.
   const auto n_nodes = static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny);
-  std::vector<double> acc(n_nodes, 0.0);
+  ScratchDoubles acc(ScratchSlot::fractal, n_nodes);
   std::vector<long> col_ix(static_cast<std::size_t>(nx));
   std::vector<double> col_s(static_cast<std::size_t>(nx));
   std::vector<std::size_t> col_k(static_cast<std::size_t>(nx));

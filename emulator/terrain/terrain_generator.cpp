@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "emulator/terrain/scratch_buffer.hpp"
+
 namespace lidar_hil::terrain {
 namespace {
 
@@ -40,7 +42,7 @@ void TerrainGenerator::generate_block(long i0, long j0, int nx, int ny,
                                       std::vector<float>* smooth_m,
                                       std::vector<float>* surface_m) const {
   const auto n = static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny);
-  std::vector<double> smooth(n, 0.0);
+  ScratchDoubles smooth(ScratchSlot::smooth, n);
   if (dem_) {
     dem_->add_to(i0, j0, nx, ny, config_.cell_m, smooth.data());
   }
@@ -48,11 +50,12 @@ void TerrainGenerator::generate_block(long i0, long j0, int nx, int ny,
   craters_.add_to(i0, j0, nx, ny, config_.cell_m, smooth.data());
   if (smooth_m != nullptr) {
     smooth_m->resize(n);
-    std::transform(smooth.begin(), smooth.end(), smooth_m->begin(),
-                   [](double z) { return static_cast<float>(z); });
+    for (std::size_t k = 0; k < n; ++k) {
+      (*smooth_m)[k] = static_cast<float>(smooth[k]);
+    }
   }
   if (surface_m != nullptr) {
-    std::vector<double> rock(n, 0.0);
+    ScratchDoubles rock(ScratchSlot::rock, n);
     rocks_.max_into(i0, j0, nx, ny, config_.cell_m, rock.data());
     surface_m->resize(n);
     for (std::size_t k = 0; k < n; ++k) {
