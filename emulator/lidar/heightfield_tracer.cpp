@@ -122,6 +122,7 @@ HeightfieldTracer::HeightfieldTracer(std::shared_ptr<const terrain::HeightSource
         "HeightfieldTracer: min_height_m must be finite and <= max_height_m");
   }
   inv_cell_m_ = 1.0 / cell_m_;
+  inv_tile_m_ = 1.0 / (cell_m_ * tile_cells_);
   tiles_x_ = tile_max_.x - tile_min_.x + 1;
   tiles_y_ = tile_max_.y - tile_min_.y + 1;
   const double tile_m = cell_m_ * tile_cells_;
@@ -423,6 +424,11 @@ double HeightfieldTracer::height_at(double x_m, double y_m) const {
 HeightBounds HeightfieldTracer::height_bounds(double x0_m, double y0_m, double x1_m,
                                               double y1_m) const {
   const CallGuard guard(*this);
+  return height_bounds_impl(x0_m, y0_m, x1_m, y1_m);
+}
+
+HeightBounds HeightfieldTracer::height_bounds_impl(double x0_m, double y0_m, double x1_m,
+                                                   double y1_m) const {
   HeightBounds out;
   if (x0_m > x1_m) {
     std::swap(x0_m, x1_m);
@@ -599,8 +605,8 @@ RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) c
   const double bx = ray.direction.x();
   const double by = ray.direction.y();
   const double bz = ray.direction.z();
-  const double inv_tile_m = 1.0 / (cell_m_ * tile_cells_);
-  const double inv_cell = 1.0 / cell_m_;
+  const double inv_tile_m = inv_tile_m_;
+  const double inv_cell = inv_cell_m_;
   const double bxs = bx * inv_cell;  // [cells/m]
   const double bys = by * inv_cell;
   const int step_x = bx > 0.0 ? 1 : -1;
@@ -828,7 +834,7 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
     if (!(x0 >= map_x0_m_ && x1 <= map_x1_m_ && y0 >= map_y0_m_ && y1 <= map_y1_m_)) {
       return BundleBound{};
     }
-    const HeightBounds hb = height_bounds(x0, y0, x1, y1);
+    const HeightBounds hb = height_bounds_impl(x0, y0, x1, y1);
     const double next = std::min(z_top, hb.max_m);
     const bool converged = next >= z_top - 1e-6;
     z_top = next;
@@ -848,6 +854,183 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
     ++level;
   }
   out.level = level;
+  return out;
+}
+
+RayHit HeightfieldTracer::walk_cells(const Ray& ray, const PreparedTile& tile, double t0,
+                                     double t1, bool& left_tile) const {
+  // Level 0 only: the caller's segment crosses a few cells of this one tile.
+  left_tile = false;
+  const double az = ray.origin_m.z();
+  const double bz = ray.direction.z();
+  const double lax = (ray.origin_m.x() - tile.x0_m) * inv_cell_m_;  // origin in tile cells
+  const double lay = (ray.origin_m.y() - tile.y0_m) * inv_cell_m_;
+  const double bxs = ray.direction.x() * inv_cell_m_;  // [cells/m]
+  const double bys = ray.direction.y() * inv_cell_m_;
+  const int n = tile.n;
+  const int step_x = bxs > 0.0 ? 1 : -1;
+  const int step_y = bys > 0.0 ? 1 : -1;
+  const double inv_bxs = bxs == 0.0 ? 0.0 : 1.0 / bxs;
+  const double inv_bys = bys == 0.0 ? 0.0 : 1.0 / bys;
+  int ci = entry_index(lax + bxs * t0, bxs);
+  int cj = entry_index(lay + bys * t0, bys);
+  if (ci < 0 || ci >= n || cj < 0 || cj >= n) {
+    left_tile = true;
+    return {};
+  }
+  double t = t0;
+  for (int guard = 0; guard < 4 * n + 4; ++guard) {
+    const double tx_exit =
+        bxs == 0.0 ? kInf : (static_cast<double>(ci + (step_x > 0 ? 1 : 0)) - lax) * inv_bxs;
+    const double ty_exit =
+        bys == 0.0 ? kInf : (static_cast<double>(cj + (step_y > 0 ? 1 : 0)) - lay) * inv_bys;
+    double t_exit = std::min(std::min(tx_exit, ty_exit), t1);
+    if (t_exit < t) {
+      t_exit = t;
+    }
+    const CellCorners k = tile.corners(ci, cj);
+    const double cell_max = std::max(std::max(k.h00, k.h10), std::max(k.h01, k.h11));
+    // A descending ray is lowest at the segment's end: skip the cell if it is above every node.
+    if (!(bz < 0.0) || az + bz * t_exit <= cell_max) {
+      CellSegment seg;
+      seg.u0 = std::clamp(lax + bxs * t - ci, 0.0, 1.0);
+      seg.v0 = std::clamp(lay + bys * t - cj, 0.0, 1.0);
+      seg.z0 = az + bz * t;
+      seg.du = bxs;
+      seg.dv = bys;
+      seg.dz = bz;
+      seg.length_m = t_exit - t;
+      const double s = intersect_cell(k, seg, model_);
+      if (s >= 0.0) {
+        return finish_hit(ray, Clip{}, tile, ci, cj, t + s);
+      }
+    }
+    if (t_exit >= t1) {
+      return {};
+    }
+    if (tx_exit <= ty_exit) {
+      ci += step_x;
+    } else {
+      cj += step_y;
+    }
+    if (ci < 0 || ci >= n || cj < 0 || cj >= n) {
+      left_tile = true;
+      return {};
+    }
+    t = t_exit;
+  }
+  left_tile = true;  // not reached: a segment inside a tile crosses at most 2n cells
+  return {};
+}
+
+FootprintPlane HeightfieldTracer::footprint_plane(const BundleBound& bound) const {
+  const CallGuard guard(*this);
+  FootprintPlane out;
+  if (!bound.valid) {
+    return out;
+  }
+  const int n = tile_cells_;
+  // The global cells meeting the box (clamped to the map), and their nodes c0..c1+1, r0..r1+1.
+  const int gx0 = tile_min_.x * n;
+  const int gx1 = (tile_max_.x + 1) * n - 1;
+  const int gy0 = tile_min_.y * n;
+  const int gy1 = (tile_max_.y + 1) * n - 1;
+  const int c0 = std::clamp(floor_index(bound.x0_m * inv_cell_m_), gx0, gx1);
+  const int c1 = std::clamp(floor_index(bound.x1_m * inv_cell_m_), gx0, gx1);
+  const int r0 = std::clamp(floor_index(bound.y0_m * inv_cell_m_), gy0, gy1);
+  const int r1 = std::clamp(floor_index(bound.y1_m * inv_cell_m_), gy0, gy1);
+  constexpr int kMaxNodesPerSide = 64;
+  if (c1 - c0 + 2 > kMaxNodesPerSide || r1 - r0 + 2 > kMaxNodesPerSide) {
+    return out;
+  }
+  // Visit every node once: tile (tx, ty) gives its nodes up to, not including, its last row and
+  // column, except the box's last tile on each axis (neighbours share those nodes bit for bit).
+  // f(i, j, h, h_right, h_up): global node (i, j), its height, and its neighbours' (NaN where the
+  // neighbour's cell is outside the box).
+  const auto for_each_node = [&](auto&& f) {
+    const int tx0 = floor_index(static_cast<double>(c0) / n);
+    const int tx1 = std::min(floor_index(static_cast<double>(c1 + 1) / n), tile_max_.x);
+    const int ty0 = floor_index(static_cast<double>(r0) / n);
+    const int ty1 = std::min(floor_index(static_cast<double>(r1 + 1) / n), tile_max_.y);
+    for (int ty = ty0; ty <= ty1; ++ty) {
+      for (int tx = tx0; tx <= tx1; ++tx) {
+        const PreparedTile& t = prepared(tx, ty);
+        const int i_lo = std::max(c0, tx * n);
+        const int i_hi = tx == tx1 ? c1 + 1 : std::min(c1 + 1, tx * n + n - 1);
+        const int j_lo = std::max(r0, ty * n);
+        const int j_hi = ty == ty1 ? r1 + 1 : std::min(r1 + 1, ty * n + n - 1);
+        for (int j = j_lo; j <= j_hi; ++j) {
+          for (int i = i_lo; i <= i_hi; ++i) {
+            const int li = i - tx * n;
+            const int lj = j - ty * n;
+            const double h = t.node(li, lj);
+            const double right = (i <= c1 && li < n) ? static_cast<double>(t.node(li + 1, lj))
+                                                     : std::numeric_limits<double>::quiet_NaN();
+            const double up = (j <= r1 && lj < n) ? static_cast<double>(t.node(li, lj + 1))
+                                                  : std::numeric_limits<double>::quiet_NaN();
+            f(i, j, h, right, up);
+          }
+        }
+      }
+    }
+  };
+  // Least squares on the node grid, coordinates centred on the grid: the x, y sums vanish.
+  const double ic = 0.5 * (c0 + c1 + 1);
+  const double jc = 0.5 * (r0 + r1 + 1);
+  double sum_h = 0.0;
+  double sum_xh = 0.0;
+  double sum_yh = 0.0;
+  double sum_xx = 0.0;
+  double sum_yy = 0.0;
+  int count = 0;
+  double gx_lo = kInf;
+  double gx_hi = -kInf;
+  double gy_lo = kInf;
+  double gy_hi = -kInf;
+  for_each_node([&](int i, int j, double h, double right, double up) {
+    const double x = i - ic;
+    const double y = j - jc;
+    sum_h += h;
+    sum_xh += x * h;
+    sum_yh += y * h;
+    sum_xx += x * x;
+    sum_yy += y * y;
+    ++count;
+    // Gradient bounds: on a bilinear (or Embree-triangulated) cell, dh/du lies between its two
+    // x edge differences and dh/dv between its two y edge differences.
+    if (right == right) {
+      gx_lo = std::min(gx_lo, right - h);
+      gx_hi = std::max(gx_hi, right - h);
+    }
+    if (up == up) {
+      gy_lo = std::min(gy_lo, up - h);
+      gy_hi = std::max(gy_hi, up - h);
+    }
+  });
+  const int expected = (c1 - c0 + 2) * (r1 - r0 + 2);
+  if (count != expected || !(gx_lo <= gx_hi) || !(gy_lo <= gy_hi)) {
+    return out;  // not reached for a box inside the map
+  }
+  const double mean = sum_h / count;
+  const double px = sum_xh / sum_xx;  // [m per cell]
+  const double py = sum_yh / sum_yy;
+  // The surface minus the plane is bilinear (or linear) on every cell: its extremes are at nodes.
+  double dev = 0.0;
+  for_each_node([&](int i, int j, double h, double, double) {
+    dev = std::max(dev, std::abs(h - (mean + px * (i - ic) + py * (j - jc))));
+  });
+  out.valid = true;
+  out.x_c_m = ic * cell_m_;
+  out.y_c_m = jc * cell_m_;
+  out.z_c_m = mean;
+  out.slope_x = px * inv_cell_m_;
+  out.slope_y = py * inv_cell_m_;
+  // Rounding of the sums and residuals (float node heights, double arithmetic).
+  out.deviation_m = dev * (1.0 + 1e-12) + 1e-9;
+  out.grad_x_lo = gx_lo * inv_cell_m_;
+  out.grad_x_hi = gx_hi * inv_cell_m_;
+  out.grad_y_lo = gy_lo * inv_cell_m_;
+  out.grad_y_hi = gy_hi * inv_cell_m_;
   return out;
 }
 
@@ -877,6 +1060,19 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
     return;
   }
   const double az = origin_m.z();
+  // When the bound's box lies in one tile and its relief is a few cells deep, every ray's piece
+  // [t(Z), t(L)] crosses a few cells of that tile: walk them directly.
+  constexpr int kMaxCellWalkLevel = 3;
+  const PreparedTile* local = nullptr;
+  if (bound.valid && bound.level <= kMaxCellWalkLevel) {
+    const int tx0 = floor_index(bound.x0_m * inv_tile_m_);
+    const int ty0 = floor_index(bound.y0_m * inv_tile_m_);
+    if (tx0 == floor_index(bound.x1_m * inv_tile_m_) &&
+        ty0 == floor_index(bound.y1_m * inv_tile_m_) && tx0 >= tile_min_.x &&
+        tx0 <= tile_max_.x && ty0 >= tile_min_.y && ty0 <= tile_max_.y) {
+      local = &prepared(tx0, ty0);
+    }
+  }
   for (std::size_t k = 0; k < directions.size(); ++k) {
     ray.direction = directions[k];
     const double bz = ray.direction.z();
@@ -896,7 +1092,13 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
     Clip c;
     c.t0 = t_start;
     c.t1 = std::min(max_range_m, t_end);
-    hits[k] = walk(ray, c, bound.level);
+    bool left_tile = true;
+    if (local != nullptr) {
+      hits[k] = walk_cells(ray, *local, c.t0, c.t1, left_tile);
+    }
+    if (left_tile) {
+      hits[k] = walk(ray, c, bound.level);
+    }
     if (!hits[k].hit() && c.t1 < max_range_m) {
       // Never expected (the ray meets the terrain by t_low inside the box); rounding at the box's
       // rim can only be caught here, by the full walk.

@@ -102,6 +102,23 @@ struct BundleBound {
   double y1_m = 0.0;
 };
 
+// A plane fitted (least squares on the nodes) to the terrain under a bundle bound's box, how far
+// the surface strays from it there, and the range of the surface gradient there.
+struct FootprintPlane {
+  bool valid = false;  // false: no bound, or the box spans more than 63 cells on a side
+  double x_c_m = 0.0;  // [m] the plane is z = z_c + slope_x (x - x_c) + slope_y (y - y_c)
+  double y_c_m = 0.0;
+  double z_c_m = 0.0;
+  double slope_x = 0.0;      // [m/m]
+  double slope_y = 0.0;      // [m/m]
+  double deviation_m = 0.0;  // [m] max |surface - plane| over every cell meeting the box (exact:
+                             // surface minus plane is bilinear per cell, extreme at its nodes)
+  double grad_x_lo = 0.0;    // [m/m] bounds of dh/dx and dh/dy of the surface over those cells
+  double grad_x_hi = 0.0;
+  double grad_y_lo = 0.0;
+  double grad_y_hi = 0.0;
+};
+
 class HeightfieldTracer {
  public:
   // Throws std::invalid_argument when the source is null or reports a cell size, tile size or
@@ -135,6 +152,8 @@ class HeightfieldTracer {
   // invalid bound traces each ray alone). Each hit is the one trace() finds. Throws like trace().
   void trace_bundle(const Eigen::Vector3d& origin_m, std::span<const Eigen::Vector3d> directions,
                     double max_range_m, const BundleBound& bound, std::span<RayHit> hits) const;
+  // The plane and its deviation over the cells meeting bound's box (for adaptive bundles).
+  [[nodiscard]] FootprintPlane footprint_plane(const BundleBound& bound) const;
   // The paper's slab-clipped cell march, for tests: same result, no hierarchy.
   [[nodiscard]] RayHit trace_reference(const Ray& ray) const;
 
@@ -173,6 +192,10 @@ class HeightfieldTracer {
   };
   [[nodiscard]] bool clip(const Ray& ray, Clip& out) const;
   [[nodiscard]] RayHit walk(const Ray& ray, const Clip& c, int first_level) const;
+  [[nodiscard]] RayHit walk_cells(const Ray& ray, const PreparedTile& tile, double t0, double t1,
+                                  bool& left_tile) const;
+  [[nodiscard]] HeightBounds height_bounds_impl(double x0_m, double y0_m, double x1_m,
+                                                double y1_m) const;
   // Counts a public call in flight, so dropped tiles are freed only when none is.
   class CallGuard;
   void evict_locked(const PreparedTile* keep) const;
@@ -187,6 +210,7 @@ class HeightfieldTracer {
   SurfaceModel model_;
   double cell_m_;
   double inv_cell_m_;
+  double inv_tile_m_;
   int tile_cells_;
   terrain::TileIndex tile_min_;
   terrain::TileIndex tile_max_;

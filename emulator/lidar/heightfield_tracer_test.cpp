@@ -3,7 +3,9 @@
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <vector>
 
+#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
 #include "emulator/terrain/function_height_source.hpp"
@@ -250,6 +252,178 @@ TEST(HeightfieldTracer, StartHintAtAnyLevelGivesTheSameHit) {
     }
   }
   EXPECT_GT(hits, 2000);
+}
+
+TEST(HeightfieldTracer, BundlesGiveTheReferenceHitOfEveryRay) {
+  // Bundles of near-parallel rays from one origin (lidar beams of 1-20 mrad, and packets of
+  // raster neighbours), nadir to grazing, over rocks and across tile borders (48-cell tiles):
+  // every ray's hit is the reference march's.
+  auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
+  for (const auto model : {SurfaceModel::kBilinear, SurfaceModel::kTriangulated}) {
+    const HeightfieldTracer tracer(src, model);
+    std::mt19937_64 rng(17);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int hits = 0;
+    int bounded = 0;
+    for (int b = 0; b < 1500; ++b) {
+      const Vector3d origin(8.0 * u(rng), 8.0 * u(rng), 3.3 + 12.0 * (0.5 + 0.5 * u(rng)));
+      const double off = (b % 4 == 3 ? 1.4 : 0.9) * (0.5 + 0.5 * u(rng));  // up to ~80 deg
+      const double az = M_PI * u(rng);
+      const Vector3d axis(std::sin(off) * std::cos(az), std::sin(off) * std::sin(az), -std::cos(off));
+      const Vector3d ex = axis.unitOrthogonal();
+      const Vector3d ey = axis.cross(ex);
+      const double spread = 0.02 * (0.5 + 0.5 * u(rng));  // [rad]
+      std::vector<Vector3d> dirs;
+      for (int k = 0; k < 19; ++k) {
+        dirs.push_back((axis + spread * (u(rng) * ex + u(rng) * ey)).normalized());
+      }
+      const BundleBound bound = tracer.bound_bundle(origin, dirs);
+      bounded += bound.valid ? 1 : 0;
+      std::vector<RayHit> got(dirs.size());
+      tracer.trace_bundle(origin, dirs, 500.0, bound, got);
+      for (std::size_t k = 0; k < dirs.size(); ++k) {
+        const RayHit ref = tracer.trace_reference(Ray{origin, dirs[k], 500.0});
+        ASSERT_EQ(got[k].kind, ref.kind) << "bundle " << b << " ray " << k;
+        if (ref.hit()) {
+          ++hits;
+          ASSERT_NEAR(got[k].range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m)) << b << " " << k;
+          EXPECT_NEAR(got[k].normal.dot(ref.normal), 1.0, 1e-9);
+        }
+      }
+    }
+    EXPECT_GT(hits, 15000);
+    EXPECT_GT(bounded, 800);  // most share a bound; the rest (paths off the map) go alone
+  }
+}
+
+TEST(HeightfieldTracer, BundleBoundHoldsEveryHitBetweenItsHeights) {
+  auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
+  const HeightfieldTracer tracer(src);
+  std::mt19937_64 rng(19);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int b = 0; b < 300; ++b) {
+    const Vector3d origin(3.0 * u(rng), 3.0 * u(rng), 8.0 + 4.0 * u(rng));
+    const Vector3d axis = Vector3d(0.15 * u(rng), 0.15 * u(rng), -1.0).normalized();
+    std::vector<Vector3d> dirs;
+    for (int k = 0; k < 7; ++k) {
+      dirs.push_back((axis + 0.002 * Vector3d(u(rng), u(rng), 0.0)).normalized());
+    }
+    const BundleBound bound = tracer.bound_bundle(origin, dirs);
+    ASSERT_TRUE(bound.valid);
+    for (const Vector3d& d : dirs) {
+      const RayHit ref = tracer.trace_reference(Ray{origin, d});
+      ASSERT_EQ(ref.kind, HitKind::kSurface);
+      EXPECT_LE(ref.point_m.z(), bound.top_m + 1e-9);
+      EXPECT_GE(ref.point_m.z(), bound.low_m - 1e-9);
+      EXPECT_GE(ref.point_m.x(), bound.x0_m - 1e-9);
+      EXPECT_LE(ref.point_m.x(), bound.x1_m + 1e-9);
+      EXPECT_GE(ref.point_m.y(), bound.y0_m - 1e-9);
+      EXPECT_LE(ref.point_m.y(), bound.y1_m + 1e-9);
+    }
+  }
+}
+
+TEST(HeightfieldTracer, BundleOfUpwardOrBelowSurfaceRaysIsTracedAlone) {
+  auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
+  const HeightfieldTracer tracer(src);
+  const std::vector<Vector3d> mixed = {Vector3d(0.0, 0.0, -1.0), Vector3d(0.6, 0.0, 0.8)};
+  const BundleBound none = tracer.bound_bundle({0.2, 0.3, 6.0}, mixed);
+  EXPECT_FALSE(none.valid);
+  std::vector<RayHit> got(2);
+  tracer.trace_bundle({0.2, 0.3, 6.0}, mixed, 100.0, none, got);
+  EXPECT_EQ(got[0].kind, HitKind::kSurface);
+  EXPECT_EQ(got[1].kind, HitKind::kMiss);
+  // An origin under the surface: every ray reports it.
+  const std::vector<Vector3d> down = {Vector3d(0.0, 0.0, -1.0), Vector3d(0.0, 0.6, -0.8)};
+  tracer.trace_bundle({0.2, 0.3, 0.5}, down, 100.0, tracer.bound_bundle({0.2, 0.3, 0.5}, down),
+                      got);
+  EXPECT_EQ(got[0].kind, HitKind::kOriginBelowSurface);
+  EXPECT_EQ(got[1].kind, HitKind::kOriginBelowSurface);
+  std::vector<RayHit> wrong(1);
+  EXPECT_THROW(tracer.trace_bundle({0.0, 0.0, 6.0}, down, 100.0, none, wrong),
+               std::invalid_argument);
+  const std::vector<Vector3d> not_unit = {Vector3d(0.0, 0.0, -2.0)};
+  EXPECT_THROW((void)tracer.bound_bundle({0.0, 0.0, 6.0}, not_unit), std::invalid_argument);
+}
+
+TEST(HeightfieldTracer, TileMemoryStaysUnderItsCapAndResultsDoNotChange) {
+  // 10 x 10 tiles of 48 cells; a cap of ~3 tiles. Rays sweep the whole map, so tiles are dropped
+  // and rebuilt; after every call the held bytes are within the cap, and every hit is the one an
+  // uncapped tracer finds.
+  auto src = make_source(rough, 0.1, 48, {-5, -5}, {4, 4}, 0.0, 3.2);
+  const HeightfieldTracer uncapped(src);
+  (void)uncapped.trace(make_ray({0.0, 0.0, 5.0}, {0.0, 0.0, -1.0}));
+  const std::size_t one_tile = uncapped.held_bytes();
+  ASSERT_GT(one_tile, 49U * 49U * sizeof(float));
+  const HeightfieldTracer capped(src, SurfaceModel::kBilinear, TracerLimits{3 * one_tile + 100});
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int k = 0; k < 3000; ++k) {
+    const Vector3d origin(23.0 * u(rng), 23.0 * u(rng), 4.0 + 3.0 * (0.5 + 0.5 * u(rng)));
+    const Ray ray = make_ray(origin, {u(rng), u(rng), -0.2 - 0.5 * (0.5 + 0.5 * u(rng))});
+    const RayHit a = capped.trace(ray);
+    const RayHit b = uncapped.trace(ray);
+    ASSERT_EQ(a.kind, b.kind) << k;
+    if (b.hit()) {
+      ASSERT_EQ(a.range_m, b.range_m) << k;
+    }
+    ASSERT_LE(capped.held_bytes(), 3 * one_tile + 100) << k;
+    ASSERT_LE(capped.tiles_prepared(), 3U);
+  }
+  EXPECT_GT(capped.tiles_evicted(), 100U);
+  EXPECT_GT(capped.tiles_built(), 100U);
+  EXPECT_EQ(uncapped.tiles_evicted(), 0U);
+  // A cap below one tile still works: one tile at a time.
+  const HeightfieldTracer tiny(src, SurfaceModel::kBilinear, TracerLimits{1});
+  const Ray across = make_ray({-23.0, 0.5, 3.4}, {1.0, 0.0, -0.002});
+  EXPECT_EQ(tiny.trace(across).range_m, uncapped.trace(across).range_m);
+  EXPECT_LE(tiny.held_bytes(), one_tile);
+  EXPECT_THROW(HeightfieldTracer(src, SurfaceModel::kBilinear, TracerLimits{0}),
+               std::invalid_argument);
+}
+
+TEST(HeightfieldTracer, FootprintPlaneOfATiltedPlaneIsExactAndBoundsRoughness) {
+  // A plane (dyadic grid, exact in float) is its own fit: zero deviation, gradient bounds equal to
+  // its slopes. Adding +-a bumps on the nodes gives a deviation of at most a (plus the fit's shift).
+  const double sx = 0.25;
+  const double sy = -0.375;
+  auto plane = make_source([&](double x, double y) { return sx * x + sy * y + 10.0; }, 0.125, 32,
+                           {-4, -4}, {3, 3}, -20.0, 40.0);
+  const HeightfieldTracer tracer(plane);
+  const std::vector<Vector3d> dirs = {Vector3d(0.0, 0.0, -1.0),
+                                      Vector3d(0.01, 0.0, -1.0).normalized(),
+                                      Vector3d(0.0, 0.01, -1.0).normalized()};
+  const BundleBound bound = tracer.bound_bundle({1.3, -0.7, 100.0}, dirs);
+  ASSERT_TRUE(bound.valid);
+  const FootprintPlane fp = tracer.footprint_plane(bound);
+  ASSERT_TRUE(fp.valid);
+  EXPECT_NEAR(fp.slope_x, sx, 1e-12);
+  EXPECT_NEAR(fp.slope_y, sy, 1e-12);
+  EXPECT_NEAR(fp.z_c_m, sx * fp.x_c_m + sy * fp.y_c_m + 10.0, 1e-9);
+  EXPECT_LT(fp.deviation_m, 1e-8);
+  EXPECT_NEAR(fp.grad_x_lo, sx, 1e-9);
+  EXPECT_NEAR(fp.grad_x_hi, sx, 1e-9);
+  EXPECT_NEAR(fp.grad_y_lo, sy, 1e-9);
+  EXPECT_NEAR(fp.grad_y_hi, sy, 1e-9);
+
+  // Checkerboard bumps of +-0.01 m: the fitted plane stays the tilted one (the bumps average out
+  // over an even grid, or shift it by at most 0.01), so the deviation is in [0.01, 0.02].
+  auto bumpy = make_source(
+      [&](double x, double y) {
+        const auto i = static_cast<long>(std::lround(x / 0.125));
+        const auto j = static_cast<long>(std::lround(y / 0.125));
+        return sx * x + sy * y + 10.0 + ((i + j) % 2 == 0 ? 0.01 : -0.01);
+      },
+      0.125, 32, {-4, -4}, {3, 3}, -20.0, 40.0);
+  const HeightfieldTracer tb(bumpy);
+  const FootprintPlane fb = tb.footprint_plane(tb.bound_bundle({1.3, -0.7, 100.0}, dirs));
+  ASSERT_TRUE(fb.valid);
+  EXPECT_GE(fb.deviation_m, 0.01 - 1e-6);
+  EXPECT_LE(fb.deviation_m, 0.02 + 1e-6);
+  // Edge differences are sx * 0.125 +- 0.02: gradients sx +- 0.16.
+  // (float node heights near 10 m: ~1e-6 m steps, 1e-5 in gradient)
+  EXPECT_NEAR(fb.grad_x_lo, sx - 0.16, 2e-5);
+  EXPECT_NEAR(fb.grad_x_hi, sx + 0.16, 2e-5);
 }
 
 TEST(HeightfieldTracer, PrefetchChangesNothing) {

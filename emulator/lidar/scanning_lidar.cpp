@@ -172,29 +172,11 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
     return weight * link_k * cos_i / (r * r);
   };
 
-  // Adaptive: the centre ray alone when the footprint's height bounds pin every ray's range.
-  // bound_bundle proved that no ray meets the terrain above bound.top_m, and that each ray's
-  // path down to bound.low_m runs over terrain no lower than bound.low_m: every ray's range lies
-  // in [t_k(top_m), t_k(low_m)], and so do the detected range and the centre ray's.
+  // Adaptive: when the terrain under the footprint is within deviation_m of a plane (any slope),
+  // the bundle's ranges and energies follow from the plane, with rigorous bounds (header).
   if (config_.adaptive_bundle && n > 1 && bound.valid && out.centre.kind == HitKind::kSurface) {
-    double t_first = std::numeric_limits<double>::infinity();
-    double t_last = 0.0;
-    for (const Eigen::Vector3d& d : dirs) {
-      t_first = std::min(t_first, (bound.top_m - origin_m.z()) / d.z());
-      t_last = std::max(t_last, (bound.low_m - origin_m.z()) / d.z());
-    }
-    const double bound_m = t_last - t_first;
-    if (bound_m <= config_.adaptive_tolerance_m) {
-      out.rays_traced = 1;
-      out.single_ray = true;
-      out.bound_m = bound_m;
-      const double e = energy_of(out.centre, axis, 1.0);
-      out.detected = e >= lb.detection_threshold_J && out.centre.range_m <= config_.max_range_m;
-      if (out.detected) {
-        out.range_m = out.centre.range_m;
-        out.energy_J = e;
-        out.returns = 1;
-      }
+    if (adaptive_from_plane(origin_m, std::span<const Eigen::Vector3d>(dirs).subspan(1), bound,
+                            out)) {
       return out;
     }
   }
@@ -274,6 +256,133 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
     out.map_edge = chosen.map_edge;
   }
   return out;
+}
+
+bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
+                                        std::span<const Eigen::Vector3d> dirs,
+                                        const BundleBound& bound, PulseRange& out) const {
+  const FootprintPlane fp = tracer_->footprint_plane(bound);
+  if (!fp.valid) {
+    return false;
+  }
+  const LinkBudget& lb = config_.link;
+  const double link_k = lb.pulse_energy_J * lb.optics_efficiency * lb.atmosphere_transmission *
+                        lb.atmosphere_transmission * lb.reflectance * lb.receiver_area_m2 /
+                        std::numbers::pi;
+  // Bounds of cos(incidence) = -b . n over the gradient box: the numerator is linear in the
+  // gradient (extremes at the box's corners), the norm sqrt(1 + |g|^2) is bounded by the box's
+  // nearest and farthest points from 0.
+  const auto nearest = [](double lo, double hi) { return lo > 0.0 ? lo : (hi < 0.0 ? -hi : 0.0); };
+  const auto farthest = [](double lo, double hi) { return std::max(std::abs(lo), std::abs(hi)); };
+  const double gn = std::hypot(nearest(fp.grad_x_lo, fp.grad_x_hi), nearest(fp.grad_y_lo, fp.grad_y_hi));
+  const double gf = std::hypot(farthest(fp.grad_x_lo, fp.grad_x_hi), farthest(fp.grad_y_lo, fp.grad_y_hi));
+  const double norm_lo = std::sqrt(1.0 + gn * gn);
+  const double norm_hi = std::sqrt(1.0 + gf * gf);
+  const double plane_norm = std::sqrt(1.0 + fp.slope_x * fp.slope_x + fp.slope_y * fp.slope_y);
+  const double plane_offset =
+      fp.z_c_m + fp.slope_x * (origin_m.x() - fp.x_c_m) + fp.slope_y * (origin_m.y() - fp.y_c_m) -
+      origin_m.z();  // plane height under the origin minus the origin's [m], < 0 above it
+  thread_local std::vector<RayReturn> model;
+  thread_local std::vector<RayReturn> early;  // earliest ranges, largest energies
+  thread_local std::vector<RayReturn> late;   // latest ranges, smallest energies
+  model.clear();
+  early.clear();
+  late.clear();
+  const auto insert = [](std::vector<RayReturn>& v, const RayReturn& r) {
+    v.push_back(r);
+    std::size_t j = v.size() - 1;
+    while (j > 0 && v[j - 1].range_m > r.range_m) {
+      v[j] = v[j - 1];
+      --j;
+    }
+    v[j] = r;
+  };
+  double t_min = std::numeric_limits<double>::infinity();
+  double t_max = 0.0;
+  double e_lo_total = 0.0;
+  double e_hi_total = 0.0;
+  double e_model_total = 0.0;
+  const std::size_t n = bundle_.rays.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const Eigen::Vector3d& d = dirs[k];
+    // Ray against the plane: a_z + t b_z = z_c + s_x (a_x + t b_x - x_c) + s_y (...).
+    const double denom = d.z() - fp.slope_x * d.x() - fp.slope_y * d.y();
+    if (!(denom < -1e-6)) {
+      return false;  // grazing or leaving the plane
+    }
+    const double t_plane = plane_offset / denom;
+    const double e = fp.deviation_m / -denom;  // the terrain is within +-deviation of the plane
+    // Every ray's hit lies in [t(top), t(low)] as well (bound_bundle).
+    const double t_top = (bound.top_m - origin_m.z()) / d.z();
+    const double t_low = (bound.low_m - origin_m.z()) / d.z();
+    const double lo = std::max(t_plane - e, t_top);
+    const double hi = std::min(t_plane + e, t_low);
+    if (!(lo <= hi) || !(hi <= config_.max_range_m) || !(lo > kMinLinkRange_m)) {
+      return false;
+    }
+    const double w = bundle_.rays[k].weight * link_k;
+    const double num_plane = fp.slope_x * d.x() + fp.slope_y * d.y() - d.z();
+    const double cos_plane = std::max(0.0, num_plane / plane_norm);
+    double num_lo = std::numeric_limits<double>::infinity();
+    double num_hi = -num_lo;
+    for (const double gx : {fp.grad_x_lo, fp.grad_x_hi}) {
+      for (const double gy : {fp.grad_y_lo, fp.grad_y_hi}) {
+        const double v = gx * d.x() + gy * d.y() - d.z();
+        num_lo = std::min(num_lo, v);
+        num_hi = std::max(num_hi, v);
+      }
+    }
+    const double cos_lo = std::max(0.0, num_lo) / norm_hi;
+    const double cos_hi = std::max(0.0, num_hi) / norm_lo;
+    const double t_model = std::clamp(t_plane, lo, hi);
+    const RayReturn m{t_model, w * cos_plane / (t_model * t_model), false};
+    const RayReturn a{lo, w * cos_hi / (lo * lo), false};
+    const RayReturn b{hi, w * cos_lo / (hi * hi), false};
+    insert(model, m);
+    insert(early, a);
+    insert(late, b);
+    t_min = std::min(t_min, lo);
+    t_max = std::max(t_max, hi);
+    e_lo_total += b.energy_J;
+    e_hi_total += a.energy_J;
+    e_model_total += m.energy_J;
+  }
+  // One return for certain (no gap can exceed the separation), detected for certain.
+  if (t_max - t_min > config_.return_separation_m) {
+    return false;
+  }
+  const double f = config_.discriminator == Discriminator::kThreshold ? 0.0 : config_.constant_fraction;
+  const double level_model = std::max(lb.detection_threshold_J, f * e_model_total);
+  const double level_lo = std::max(lb.detection_threshold_J, f * e_lo_total);
+  const double level_hi = std::max(lb.detection_threshold_J, f * e_hi_total);
+  if (!(e_lo_total >= level_hi) || !(e_model_total >= level_model)) {
+    return false;  // detection or its crossing not certain from the bounds
+  }
+  const auto crossing = [](const std::vector<RayReturn>& v, double level) {
+    double cumulative = 0.0;
+    for (const RayReturn& r : v) {
+      cumulative += r.energy_J;
+      if (cumulative >= level) {
+        return r.range_m;
+      }
+    }
+    return v.back().range_m;
+  };
+  const double t_model = crossing(model, level_model);
+  const double t_lo = crossing(early, level_lo);
+  const double t_hi = crossing(late, level_hi);
+  const double bound_m = std::max(t_hi - t_model, t_model - t_lo);
+  if (!(bound_m <= config_.adaptive_tolerance_m)) {
+    return false;
+  }
+  out.rays_traced = 1;
+  out.single_ray = true;
+  out.bound_m = std::max(bound_m, 0.0);
+  out.detected = true;
+  out.range_m = t_model;
+  out.energy_J = e_model_total;
+  out.returns = 1;
+  return true;
 }
 
 Scan ScanningLidar::scan(const PoseFunction& pose, double start_time_s,

@@ -40,6 +40,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include <Eigen/Core>
@@ -185,6 +186,12 @@ class ScanningLidar {
   [[nodiscard]] const std::vector<PatternPoint>& pattern() const { return pattern_; }
 
  private:
+  // The adaptive single-ray model (header); false when its bound exceeds the tolerance or does
+  // not apply, and the bundle is traced instead.
+  [[nodiscard]] bool adaptive_from_plane(const Eigen::Vector3d& origin_m,
+                                         std::span<const Eigen::Vector3d> dirs,
+                                         const BundleBound& bound, PulseRange& out) const;
+
   std::shared_ptr<const HeightfieldTracer> tracer_;
   LidarConfig config_;
   BeamBundle bundle_;

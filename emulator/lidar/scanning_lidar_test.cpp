@@ -317,6 +317,72 @@ TEST(ScanningLidar, AdaptiveErrorStaysWithinTheStatedBoundOnRoughGround) {
   EXPECT_LT(single, 900);  // the steps need the full bundle
 }
 
+TEST(ScanningLidar, AdaptiveBundleUsesOneRayOnASlopedPlaneWithinItsBound) {
+  // A 20 deg slope with 2 mm node jitter, 19-ray bundle from 300 m, 5 deg field: the footprint's
+  // height range is ~0.2 m (the old height-range bound kept every ray), but the terrain is within
+  // a few mm of a plane, so the plane model's ranges carry a bound of about a centimetre.
+  LidarConfig c = ideal(12);
+  c.pattern.fov_rad = 5.0 * std::numbers::pi / 180.0;
+  c.bundle_rays = 19;
+  c.adaptive_bundle = true;
+  c.adaptive_tolerance_m = 0.02;
+  const double slope = std::tan(20.0 * std::numbers::pi / 180.0);
+  const auto sloped = tracer_for(
+      [slope](double x, double y) {
+        const auto i = static_cast<long>(std::lround(x / 0.1));
+        const auto j = static_cast<long>(std::lround(y / 0.1));
+        const double jitter = 0.002 * std::sin(12.9898 * static_cast<double>(i) +
+                                               78.233 * static_cast<double>(j));
+        return 50.0 + slope * x + jitter;
+      },
+      -60.0, 160.0);
+  const ScanningLidar adaptive(sloped, c);
+  c.adaptive_bundle = false;
+  const ScanningLidar full(sloped, c);
+  const Scan a = adaptive.scan(hover({0.0, 0.0, 350.0}), 0.0, 0);
+  const Scan f = full.scan(hover({0.0, 0.0, 350.0}), 0.0, 0);
+  int single = 0;
+  double worst_ratio = 0.0;
+  for (std::size_t k = 0; k < a.samples.size(); ++k) {
+    ASSERT_TRUE(f.samples[k].flags & kSampleValid);
+    ASSERT_TRUE(a.samples[k].flags & kSampleValid);
+    if (a.samples[k].flags & kSampleAdaptiveSingleRay) {
+      ++single;
+      EXPECT_EQ(a.truth[k].rays_traced, 1);
+      const double err = std::abs(a.samples[k].range_m - f.samples[k].range_m);
+      EXPECT_LE(err, a.truth[k].adaptive_bound_m + 1e-9) << k;
+      EXPECT_LE(a.truth[k].adaptive_bound_m, c.adaptive_tolerance_m);
+      worst_ratio = std::max(worst_ratio, err / (a.truth[k].adaptive_bound_m + 1e-12));
+    } else {
+      EXPECT_DOUBLE_EQ(a.samples[k].range_m, f.samples[k].range_m);
+    }
+  }
+  EXPECT_GT(single, 130);  // of 144 pulses
+  EXPECT_LE(worst_ratio, 1.0);
+}
+
+TEST(ScanningLidar, AdaptiveBundleKeepsTheFullBundleOnRocks) {
+  // Rocks of 0.3 m in the footprint: no plane is within 2 cm, every pulse near one traces all rays.
+  LidarConfig c = ideal(10);
+  c.pattern.fov_rad = 2.0 * std::numbers::pi / 180.0;
+  c.bundle_rays = 19;
+  c.adaptive_bundle = true;
+  c.adaptive_tolerance_m = 0.02;
+  const auto rocky = tracer_for(
+      [](double x, double y) {
+        const double cx = std::round(x / 0.8) * 0.8;
+        const double cy = std::round(y / 0.8) * 0.8;
+        const double r2 = (x - cx) * (x - cx) + (y - cy) * (y - cy);
+        return r2 < 0.09 ? std::sqrt(0.09 - r2) : 0.0;
+      },
+      0.0, 0.31);
+  const Scan a = ScanningLidar(rocky, c).scan(hover({0.0, 0.0, 200.0}), 0.0, 0);
+  for (std::size_t k = 0; k < a.samples.size(); ++k) {
+    EXPECT_FALSE(a.samples[k].flags & kSampleAdaptiveSingleRay) << k;
+    EXPECT_EQ(a.truth[k].rays_traced, 19);
+  }
+}
+
 TEST(ScanningLidar, SameSeedSameScanAndScansDiffer) {
   LidarConfig c;
   c.pattern.samples_per_line = 20;
