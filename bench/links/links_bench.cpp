@@ -23,7 +23,6 @@
 
 #include <sys/resource.h>
 
-#include "drivers/link/can_bus_model.hpp"
 #include "drivers/link/loopback_link.hpp"
 #include "drivers/socketcan/socketcan_link.hpp"
 #include "drivers/udp/udp_link.hpp"
@@ -306,8 +305,6 @@ void bench_case(const Case& c) {
          ", \"note\": \"send + receive, both ends in one process, paced in 1 ms blocks\"");
     if (c.can) {
       double protocol_exact_s = 0.0;
-      double model_s = 0.0;
-      std::uint64_t model_bits = 0;
       std::uint64_t protocol_bits = 0;
       std::vector<std::uint8_t> payload(c.payload);
       for (std::uint32_t i = 0; i < n; ++i) {
@@ -318,26 +315,20 @@ void bench_case(const Case& c) {
         f.brs = c.fd;
         f.len = static_cast<std::uint8_t>(c.payload);
         std::copy(payload.begin(), payload.end(), f.data.begin());
-        protocol_exact_s += proto::duration_s(proto::frame_bits(f), f.brs,
-                                              c.rates.nominal_bit_rate_bps,
+        const proto::CanFrameBits bits = proto::frame_bits(f);
+        protocol_exact_s += proto::duration_s(bits, f.brs, c.rates.nominal_bit_rate_bps,
                                               c.rates.data_bit_rate_bps);
-        const CanFrameBits ours = can_frame_bits(c.id, false, c.fd, c.fd, payload);
-        model_s += can_frame_time_s(ours, c.rates);
-        model_bits += ours.nominal_bits + ours.data_bits;
-        protocol_bits += proto::frame_bits(f).total();
+        protocol_bits += bits.total();
       }
-      // Two exact bit counts written apart (drivers' loopback model, protocols' arithmetic).
-      emit("bus_load", c.name, "bits_per_frame_drivers_model",
-           static_cast<double>(model_bits) / static_cast<double>(n), "bits",
-           ", \"protocol\": " +
-               std::to_string(static_cast<double>(protocol_bits) / static_cast<double>(n)) +
-               ", \"ratio\": " +
-               std::to_string(static_cast<double>(model_bits) /
-                              static_cast<double>(protocol_bits)));
+      emit("bus_load", c.name, "bits_per_frame_protocol_exact",
+           static_cast<double>(protocol_bits) / static_cast<double>(n), "bits",
+           ", \"protocol_worst_case\": " +
+               std::to_string(proto::worst_case_frame_bits(c.payload, c.fd, false).total()));
       const double measured =
           p.loopback != nullptr
               ? static_cast<double>(p.loopback->bus_stats().busy_ns - busy0) * 1e-9 / r.elapsed_s
-              : model_s / r.elapsed_s;
+              : protocol_exact_s * static_cast<double>(r.received) / static_cast<double>(n) /
+                    r.elapsed_s;
       const double protocol_worst_s =
           static_cast<double>(n) *
           proto::duration_s(proto::worst_case_frame_bits(c.payload, c.fd, false), c.fd,

@@ -8,6 +8,9 @@
 #include <string>
 #include <vector>
 
+#include "protocols/bus_load.hpp"
+#include "protocols/can_frame.hpp"
+
 namespace lidar_hil::drivers {
 
 namespace {
@@ -30,6 +33,22 @@ struct Channel {
   std::size_t head = 0;
   std::size_t count = 0;
 };
+
+// [s] on the bus for a CAN or CAN FD frame: the protocol's exact bit count of its bytes.
+double can_frame_time_s(const LoopbackConfig& config, const Frame& frame) noexcept {
+  protocols::CanFrame f;
+  f.id = frame.id;
+  f.extended = (frame.flags & kFrameExtendedId) != 0;
+  f.fd = config.bus == BusModel::can_fd && (frame.flags & kFrameCanFd) != 0;
+  f.brs = f.fd && (frame.flags & kFrameBitRateSwitch) != 0;
+  // send() refuses longer payloads before timing them; clamp so that any frame gets a time.
+  const std::size_t n =
+      std::min(frame.payload.size(), f.fd ? protocols::kCanFdMaxData : protocols::kClassicCanMaxData);
+  std::copy_n(frame.payload.begin(), n, f.data.begin());  // the padding up to len stays zero
+  f.len = f.fd ? protocols::round_up_fd_length(n) : static_cast<std::uint8_t>(n);
+  return protocols::duration_s(protocols::frame_bits(f), f.brs, config.rates.nominal_bit_rate_bps,
+                               config.rates.data_bit_rate_bps);
+}
 
 }  // namespace
 
@@ -54,16 +73,8 @@ std::int64_t loopback_frame_time_ns(const LoopbackConfig& config, const Frame& f
     case BusModel::none:
       return 0;
     case BusModel::classic_can:
-      t_s = can_frame_time_s(can_frame_bits(frame.id, (frame.flags & kFrameExtendedId) != 0, false,
-                                            false, frame.payload),
-                             config.rates);
-      break;
     case BusModel::can_fd:
-      t_s =
-          can_frame_time_s(can_frame_bits(frame.id, (frame.flags & kFrameExtendedId) != 0,
-                                          (frame.flags & kFrameCanFd) != 0,
-                                          (frame.flags & kFrameBitRateSwitch) != 0, frame.payload),
-                           config.rates);
+      t_s = can_frame_time_s(config, frame);
       break;
     case BusModel::byte_rate:
       t_s = static_cast<double>(frame.payload.size()) * kBitsPerByte /

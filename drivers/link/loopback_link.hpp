@@ -4,6 +4,10 @@
 // bus shared by both directions (CAN is a half-duplex bus), so a "1 Mbit/s classic CAN" loopback
 // carries no more than that bus could. Without a model frames are delivered at once.
 //
+// The CAN bit counts are the protocol's (protocols/bus_load.hpp: exact bits of each frame's
+// actual bytes, stuffing and CRC included; a CAN FD payload counted at its wire length, 9 bytes
+// as 12), so the loopback's bus and the protocol's bus-load arithmetic cannot disagree.
+//
 // Memory is allocated once, at construction: `capacity` slots of `max_payload_bytes` per
 // direction. A full queue answers queue_full (back-pressure, the frame is not taken).
 #pragma once
@@ -14,14 +18,18 @@
 #include <memory>
 #include <utility>
 
-#include "drivers/link/can_bus_model.hpp"
 #include "drivers/link/link.hpp"
 
 namespace lidar_hil::drivers {
 
+struct CanBitRates {
+  double nominal_bit_rate_bps = 1.0e6;  // [bit/s] arbitration phase
+  double data_bit_rate_bps = 1.0e6;     // [bit/s] CAN FD data phase (used only with BRS)
+};
+
 enum class BusModel : std::uint8_t {
   none,         // deliver at once
-  classic_can,  // exact classic CAN bit count (can_bus_model.hpp) at nominal_bit_rate_bps
+  classic_can,  // exact classic CAN bit count (protocols::frame_bits) at nominal_bit_rate_bps
   can_fd,       // exact CAN FD bit count, data phase at data_bit_rate_bps when BRS is set
   byte_rate,    // full duplex, payload bytes * 8 / nominal_bit_rate_bps per frame (e.g. a serial
                 // line)

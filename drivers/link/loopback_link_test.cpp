@@ -94,7 +94,7 @@ TEST(LoopbackLink, BitRateModelDeliversNoFasterThanTheBus) {
   const Frame f{0x000, 0, data};
   const std::int64_t frame_ns =
       loopback_frame_time_ns(config_of(BusModel::classic_can, 8, kBitRate, kBitRate), f);
-  // 8 zero bytes with id 0: heavily stuffed; the exact count is checked in can_bus_model_test.
+  // 8 zero bytes with id 0: heavily stuffed; the exact count is checked in loopback_bus_test.
   ASSERT_GT(frame_ns, static_cast<std::int64_t>(111.0 / kBitRate * 1e9));
   constexpr int kFrames = 20;
   const std::int64_t t0 = realtime_now_ns();

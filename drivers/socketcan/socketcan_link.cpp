@@ -1,10 +1,12 @@
 #include "drivers/socketcan/socketcan_link.hpp"
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <mutex>
 #include <poll.h>
 #include <stdexcept>
+#include <string>
 #include <unistd.h>
 
 #include <linux/can.h>
@@ -35,8 +37,15 @@ struct SocketCanLink::Impl {
   LinkCounters counters;
   std::uint32_t last_overflow = 0;
   std::uint32_t last_error_class = 0;
+  SocketCanStats stats;
   std::chrono::steady_clock::time_point backoff_until{};
   bool open = true;
+
+  // A refusal by the kernel: hold sends for the current back-off, double the next one.
+  void back_off(std::chrono::steady_clock::time_point now) {
+    backoff_until = std::max(backoff_until, now + stats.next_backoff);
+    stats.next_backoff = std::min(2 * stats.next_backoff, config.max_backoff);
+  }
 };
 
 SocketCanLink::SocketCanLink(const SocketCanConfig& config) : impl_(std::make_unique<Impl>()) {
@@ -45,10 +54,26 @@ SocketCanLink::SocketCanLink(const SocketCanConfig& config) : impl_(std::make_un
                                 config.interface + "'");
   }
   if (config.backoff.count() <= 0) {
-    throw std::invalid_argument("SocketCanConfig.backoff must be > 0 us");
+    throw std::invalid_argument("SocketCanConfig.backoff must be > 0 us, got " +
+                                std::to_string(config.backoff.count()));
+  }
+  if (config.max_backoff < config.backoff) {
+    throw std::invalid_argument("SocketCanConfig.max_backoff must be >= backoff (" +
+                                std::to_string(config.backoff.count()) + " us), got " +
+                                std::to_string(config.max_backoff.count()) + " us");
+  }
+  if (config.bus_off_backoff.count() <= 0) {
+    throw std::invalid_argument("SocketCanConfig.bus_off_backoff must be > 0 us, got " +
+                                std::to_string(config.bus_off_backoff.count()));
+  }
+  if ((config.error_mask & ~CAN_ERR_MASK) != 0) {
+    throw std::invalid_argument(
+        "SocketCanConfig.error_mask must be within CAN_ERR_MASK (0x1FFFFFFF), got " +
+        std::to_string(config.error_mask));
   }
   Impl& m = *impl_;
   m.config = config;
+  m.stats.next_backoff = config.backoff;
   m.fd = socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC | SOCK_NONBLOCK, CAN_RAW);
   if (m.fd < 0) {
     throw std::system_error(errno, std::generic_category(),
@@ -82,7 +107,7 @@ SocketCanLink::SocketCanLink(const SocketCanConfig& config) : impl_(std::make_un
       fail("CAN_RAW_FILTER");
     }
   }
-  const can_err_mask_t err_mask = CAN_ERR_MASK;
+  const can_err_mask_t err_mask = config.error_mask;
   if (setsockopt(m.fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &err_mask, sizeof err_mask) != 0) {
     fail("CAN_RAW_ERR_FILTER");
   }
@@ -134,8 +159,10 @@ LinkStatus SocketCanLink::send(const Frame& frame) {
   if (!m.open) {
     return LinkStatus::closed;
   }
-  if (std::chrono::steady_clock::now() < m.backoff_until) {
+  const auto now = std::chrono::steady_clock::now();
+  if (now < m.backoff_until) {
     ++m.counters.backpressure;
+    ++m.stats.tx_held;
     return LinkStatus::would_block;
   }
   canfd_frame f{};
@@ -148,14 +175,17 @@ LinkStatus SocketCanLink::send(const Frame& frame) {
     std::memcpy(f.data, frame.payload.data(), frame.payload.size());
   }
   const std::size_t mtu = is_fd ? CANFD_MTU : CAN_MTU;
+  ++m.stats.send_calls;
   const ssize_t n = ::send(m.fd, &f, mtu, MSG_DONTWAIT);
   if (n == static_cast<ssize_t>(mtu)) {
     ++m.counters.sent;
+    m.stats.next_backoff = m.config.backoff;
     return LinkStatus::ok;
   }
   const int e = errno;
   if (e == EAGAIN || e == ENOBUFS) {
-    m.backoff_until = std::chrono::steady_clock::now() + m.config.backoff;
+    ++(e == ENOBUFS ? m.stats.tx_no_buffer : m.stats.tx_would_block);
+    m.back_off(now);
     ++m.counters.backpressure;
     return LinkStatus::would_block;
   }
@@ -213,12 +243,24 @@ LinkStatus SocketCanLink::receive(std::span<std::uint8_t> buffer, ReceivedFrame&
     if ((f.can_id & CAN_EFF_FLAG) != 0) flags |= kFrameExtendedId;
     if ((f.can_id & CAN_ERR_FLAG) != 0) {
       ++m.counters.errors;
+      ++m.stats.error_frames;
       m.last_error_class = f.can_id & CAN_ERR_MASK;
+      if ((m.last_error_class & CAN_ERR_RESTARTED) != 0) {
+        ++m.stats.restarted_reports;
+        m.stats.bus_off = false;
+        m.backoff_until = {};  // the controller is back: send at once
+        m.stats.next_backoff = m.config.backoff;
+      }
       if ((m.last_error_class & CAN_ERR_BUSOFF) != 0) {
-        m.backoff_until = std::chrono::steady_clock::now() + m.config.backoff;
+        ++m.stats.bus_off_reports;
+        m.stats.bus_off = true;
+        m.backoff_until = std::chrono::steady_clock::now() + m.config.bus_off_backoff;
       }
       if (!m.config.deliver_error_frames) continue;
       flags |= kFrameErrorReport;
+    } else if (m.stats.bus_off) {
+      m.stats.bus_off = false;  // a controller in bus-off receives nothing: it is back
+      m.backoff_until = {};
     }
     if (f.len > buffer.size()) {
       ++m.counters.rejected;
@@ -259,6 +301,11 @@ std::size_t SocketCanLink::max_payload_bytes() const {
 std::uint32_t SocketCanLink::last_error_class() const {
   std::lock_guard lock(impl_->mutex);
   return impl_->last_error_class;
+}
+
+SocketCanStats SocketCanLink::stats() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->stats;
 }
 
 void SocketCanLink::close() {

@@ -1,11 +1,20 @@
 // Runs inside the VM rig (tests/vm), where vcan0 (mtu 72) exists: the common link suite on
-// classic CAN and CAN FD, filters, and can-utils (cansend, candump) as independent peers.
+// classic CAN and CAN FD, filters, can-utils (cansend, candump) as independent peers, error
+// frames written onto vcan0 by a raw socket of the test's own, and a full transmit queue
+// (ENOBUFS) made by a plug qdisc (tc, sch_plug) that holds every frame until released.
 #include "drivers/socketcan/socketcan_link.hpp"
 
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <string>
+
+#include <linux/can.h>
+#include <linux/can/error.h>
+#include <net/if.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <gtest/gtest.h>
 
@@ -234,6 +243,263 @@ TEST(SocketCanLink, MissingInterfaceIsNamed) {
   } catch (const std::system_error& e) {
     EXPECT_NE(std::string(e.what()).find("nocan7"), std::string::npos) << e.what();
   }
+}
+
+
+// ---- Error frames, bus-off, a full transmit queue ------------------------------------------
+
+// Writes one error frame onto vcan0 the way a CAN controller's driver reports one: can_id =
+// CAN_ERR_FLAG | class, 8 data bytes (linux/can/error.h). vcan passes it to every raw socket whose
+// CAN_RAW_ERR_FILTER has that class; it is written with a plain socket, not our link.
+void inject_error_frame(std::uint32_t error_class, std::uint8_t controller_status = 0) {
+  const int s = socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
+  ASSERT_GE(s, 0) << std::strerror(errno);
+  sockaddr_can addr{};
+  addr.can_family = AF_CAN;
+  addr.can_ifindex = static_cast<int>(if_nametoindex(kInterface));
+  ASSERT_EQ(bind(s, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  can_frame f{};
+  f.can_id = CAN_ERR_FLAG | error_class;
+  f.len = CAN_ERR_DLC;
+  f.data[1] = controller_status;
+  ASSERT_EQ(write(s, &f, sizeof f), static_cast<ssize_t>(sizeof f)) << std::strerror(errno);
+  close(s);
+}
+
+// Reads until `done` holds or `patience` passes (error frames not delivered make receive()
+// answer would_block while the link counts them).
+template <typename Done>
+bool read_until(SocketCanLink& link, Done done,
+                std::chrono::milliseconds patience = std::chrono::milliseconds(2000)) {
+  std::uint8_t buf[64];
+  ReceivedFrame rx;
+  const auto deadline = std::chrono::steady_clock::now() + patience;
+  while (!done() && std::chrono::steady_clock::now() < deadline) {
+    if (link.receive(buf, rx) != LinkStatus::ok) {
+      static_cast<void>(link.wait_readable(std::chrono::milliseconds(20)));
+    }
+  }
+  return done();
+}
+
+TEST(SocketCanErrors, ErrorFrameIsReportedWithItsClassAndBytesAndCounted) {
+  SocketCanConfig c = config(false, false);
+  c.deliver_error_frames = true;
+  SocketCanLink link(c);
+  inject_error_frame(CAN_ERR_CRTL, CAN_ERR_CRTL_RX_WARNING);
+  std::uint8_t buf[8];
+  ReceivedFrame rx;
+  ASSERT_TRUE(receive_within(link, buf, rx, std::chrono::milliseconds(2000)));
+  EXPECT_EQ(rx.flags, kFrameErrorReport);
+  EXPECT_EQ(rx.id, CAN_ERR_CRTL);
+  ASSERT_EQ(rx.size, static_cast<std::size_t>(CAN_ERR_DLC));
+  EXPECT_EQ(buf[1], CAN_ERR_CRTL_RX_WARNING);
+  EXPECT_EQ(link.counters().errors, 1U);
+  EXPECT_EQ(link.counters().received, 1U);
+  EXPECT_EQ(link.last_error_class(), CAN_ERR_CRTL);
+  EXPECT_EQ(link.stats().error_frames, 1U);
+  EXPECT_FALSE(link.stats().bus_off);
+}
+
+TEST(SocketCanErrors, ErrorMaskPassesOnlyItsClassesAndUndeliveredOnesAreStillCounted) {
+  SocketCanConfig only_bus_off = config(false, false);
+  only_bus_off.error_mask = CAN_ERR_BUSOFF;  // not delivered: counted, receive() skips them
+  SocketCanLink bus_off_link(only_bus_off);
+  SocketCanConfig none = config(false, false);
+  none.error_mask = 0;
+  SocketCanLink deaf(none);
+  SocketCanLink all(config(false, false));
+  inject_error_frame(CAN_ERR_CRTL, CAN_ERR_CRTL_RX_WARNING);
+  inject_error_frame(CAN_ERR_BUSOFF);
+  ASSERT_TRUE(read_until(all, [&] { return all.stats().error_frames == 2; }));
+  // can_rcv() hands a frame to every matching socket in one pass: once `all` has both, the
+  // others have whatever they were going to get.
+  ASSERT_TRUE(read_until(bus_off_link, [&] { return bus_off_link.stats().error_frames >= 1; }));
+  const auto a_little = std::chrono::milliseconds(100);
+  static_cast<void>(read_until(deaf, [] { return false; }, a_little));
+  static_cast<void>(read_until(bus_off_link, [] { return false; }, a_little));
+  EXPECT_EQ(bus_off_link.stats().error_frames, 1U);
+  EXPECT_EQ(bus_off_link.last_error_class(), CAN_ERR_BUSOFF);
+  EXPECT_EQ(bus_off_link.counters().errors, 1U);
+  EXPECT_EQ(bus_off_link.counters().received, 0U);  // not delivered
+  EXPECT_EQ(all.counters().errors, 2U);
+  EXPECT_EQ(all.last_error_class(), CAN_ERR_BUSOFF);
+  EXPECT_EQ(deaf.stats().error_frames, 0U);
+  EXPECT_EQ(deaf.counters().errors, 0U);
+}
+
+// vcan has no controller state machine (it does not use can-dev), so no kernel path puts it in
+// bus-off; the link is driven by the error frames that report it, as a real driver sends them
+// (can_bus_off(): CAN_ERR_BUSOFF; can_restart(): CAN_ERR_RESTARTED).
+TEST(SocketCanErrors, BusOffHoldsSendsWithoutSystemCallsUntilRestarted) {
+  SocketCanConfig c = config(false, false);
+  c.bus_off_backoff = std::chrono::seconds(30);  // far beyond the test: only a restart ends it
+  SocketCanLink link(c);
+  SocketCanLink listener(config(false, false));
+  const std::uint8_t d[2] = {0xB0, 0x0F};
+  ASSERT_EQ(link.send(Frame{0x101, 0, d}), LinkStatus::ok);
+  inject_error_frame(CAN_ERR_BUSOFF);
+  ASSERT_TRUE(read_until(link, [&] { return link.stats().bus_off; }));
+  const SocketCanStats before = link.stats();
+  EXPECT_EQ(before.bus_off_reports, 1U);
+  constexpr int kTries = 10'000;
+  for (int i = 0; i < kTries; ++i) {
+    ASSERT_EQ(link.send(Frame{0x102, 0, d}), LinkStatus::would_block);
+  }
+  const SocketCanStats held = link.stats();
+  EXPECT_EQ(held.send_calls, before.send_calls) << "a send during bus-off reached the kernel";
+  EXPECT_EQ(held.tx_held, before.tx_held + kTries);
+  EXPECT_EQ(link.counters().backpressure, static_cast<std::uint64_t>(kTries));
+  EXPECT_EQ(link.counters().sent, 1U);
+
+  inject_error_frame(CAN_ERR_RESTARTED);
+  ASSERT_TRUE(read_until(link, [&] { return !link.stats().bus_off; }));
+  EXPECT_EQ(link.stats().restarted_reports, 1U);
+  ASSERT_EQ(link.send(Frame{0x103, 0, d}), LinkStatus::ok);
+  std::uint8_t buf[8];
+  ReceivedFrame rx;
+  ASSERT_TRUE(receive_within(listener, buf, rx, std::chrono::milliseconds(2000)));
+  EXPECT_EQ(rx.id, 0x101U);
+  ASSERT_TRUE(receive_within(listener, buf, rx, std::chrono::milliseconds(2000)));
+  EXPECT_EQ(rx.id, 0x103U) << "a frame refused during bus-off reached the bus";
+}
+
+TEST(SocketCanErrors, BusOffIsLeftWhenADataFrameArrives) {
+  SocketCanConfig c = config(false, false);
+  c.bus_off_backoff = std::chrono::seconds(30);
+  SocketCanLink link(c);
+  SocketCanLink other(config(false, false));
+  inject_error_frame(CAN_ERR_BUSOFF);
+  ASSERT_TRUE(read_until(link, [&] { return link.stats().bus_off; }));
+  const std::uint8_t d[1] = {7};
+  EXPECT_EQ(link.send(Frame{0x104, 0, d}), LinkStatus::would_block);
+  ASSERT_EQ(other.send(Frame{0x105, 0, d}), LinkStatus::ok);  // another node is heard
+  ASSERT_TRUE(read_until(link, [&] { return !link.stats().bus_off; }));
+  EXPECT_EQ(link.send(Frame{0x104, 0, d}), LinkStatus::ok);
+}
+
+// A transmit queue that fills: vcanq gets a plug qdisc of 10 classic frames (16 bytes each in
+// the kernel) that holds them until released, as a controller's queue holds frames it cannot
+// send (no ACK, bus-off, a busy bus). The eleventh send meets ENOBUFS.
+class PluggedQueue : public ::testing::Test {
+ protected:
+  // iproute2's tc by its path: busybox's sh runs its own applets before PATH (its tc has no
+  // plug qdisc). The VM rig puts iproute2's in /usr/local/bin.
+  static std::string tc() {
+    for (const char* p : {"/usr/local/bin/tc", "/usr/sbin/tc", "/sbin/tc"}) {
+      if (access(p, X_OK) == 0) return p;
+    }
+    return "tc";
+  }
+  static constexpr char kPlugged[] = "vcanq";
+  static constexpr int kQueueFrames = 10;
+  void SetUp() override {
+    const std::string setup = std::string("ip link add dev ") + kPlugged +
+                              " type vcan && ip link set " + kPlugged + " up && " + tc() + " qdisc add dev " +
+                              kPlugged + " root plug limit " + std::to_string(16 * kQueueFrames);
+    ASSERT_EQ(std::system(setup.c_str()), 0) << setup << " (needs tc and sch_plug)";
+  }
+  void TearDown() override {
+    static_cast<void>(std::system((std::string("ip link del dev ") + kPlugged).c_str()));
+  }
+  static void release() {
+    const std::string cmd =
+        tc() + " qdisc change dev " + kPlugged + " root plug release_indefinite";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  }
+  static SocketCanConfig plugged_config() {
+    SocketCanConfig c = config(false, false);
+    c.interface = kPlugged;
+    c.backoff = std::chrono::microseconds(500);
+    c.max_backoff = std::chrono::microseconds(16'000);
+    return c;
+  }
+};
+
+TEST_F(PluggedQueue, FullQueueAnswersWouldBlockBacksOffDoublingAndNeverSpins) {
+  SocketCanLink link(plugged_config());
+  SocketCanLink listener(plugged_config());
+  std::uint8_t d[8] = {};
+  std::uint32_t seq = 0;
+  auto send_next = [&] {
+    std::memcpy(d, &seq, sizeof seq);
+    const LinkStatus s = link.send(Frame{0x200, 0, d});
+    if (s == LinkStatus::ok) ++seq;
+    return s;
+  };
+  for (int i = 0; i < kQueueFrames; ++i) ASSERT_EQ(send_next(), LinkStatus::ok) << i;
+  EXPECT_EQ(send_next(), LinkStatus::would_block);
+  SocketCanStats st = link.stats();
+  EXPECT_EQ(st.tx_no_buffer, 1U);
+  EXPECT_EQ(st.send_calls, static_cast<std::uint64_t>(kQueueFrames) + 1);
+  EXPECT_EQ(st.next_backoff, std::chrono::microseconds(1'000));  // 500 us armed, next doubled
+
+  // A sender retrying in a tight loop for 200 ms: every call inside a back-off is answered
+  // without a system call. Probes at 0, 0.5, 1.5, 3.5, 7.5, 15.5 ms, then every 16 ms: at most
+  // 6 + 200/16 + 1 = 19 within 200 ms, however slow the clock runs.
+  const auto t0 = std::chrono::steady_clock::now();
+  std::uint64_t tries = 0;
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(200)) {
+    ASSERT_EQ(send_next(), LinkStatus::would_block);
+    ++tries;
+  }
+  st = link.stats();
+  EXPECT_LE(st.send_calls - (kQueueFrames + 1), 19U) << "the link spun on the kernel";
+  EXPECT_GE(st.send_calls - (kQueueFrames + 1), 5U) << "the link stopped probing";
+  EXPECT_EQ(st.tx_no_buffer, st.send_calls - kQueueFrames);
+  EXPECT_EQ(st.tx_held + st.tx_no_buffer, tries + 1);
+  EXPECT_EQ(st.next_backoff, std::chrono::microseconds(16'000));  // capped at max_backoff
+  EXPECT_EQ(link.counters().backpressure, tries + 1);
+  EXPECT_EQ(link.counters().sent, static_cast<std::uint64_t>(kQueueFrames));
+
+  // Released, the queue drains; the first send after the back-off goes through and resets it.
+  release();
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+  while (send_next() != LinkStatus::ok && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_EQ(seq, static_cast<std::uint32_t>(kQueueFrames) + 1);
+  EXPECT_EQ(link.stats().next_backoff, std::chrono::microseconds(500));
+  for (int i = 0; i < 50; ++i) ASSERT_EQ(send_next(), LinkStatus::ok) << i;
+
+  // The other node heard exactly the frames send() took, in order: none of the refused ones.
+  std::uint8_t buf[8];
+  ReceivedFrame rx;
+  for (std::uint32_t expect = 0; expect < seq; ++expect) {
+    ASSERT_TRUE(receive_within(listener, buf, rx, std::chrono::milliseconds(2000))) << expect;
+    std::uint32_t got = 0;
+    std::memcpy(&got, buf, sizeof got);
+    ASSERT_EQ(got, expect);
+  }
+  EXPECT_FALSE(receive_within(listener, buf, rx, std::chrono::milliseconds(100)));
+  EXPECT_EQ(listener.counters().dropped, 0U);
+}
+
+TEST(SocketCanLink, BadBackOffAndErrorMaskAreNamed) {
+  SocketCanConfig c = config(false, false);
+  c.max_backoff = std::chrono::microseconds(100);  // below backoff (500)
+  EXPECT_THROW(
+      {
+        try {
+          SocketCanLink l(c);
+        } catch (const std::invalid_argument& e) {
+          EXPECT_NE(std::string(e.what()).find("max_backoff"), std::string::npos) << e.what();
+          throw;
+        }
+      },
+      std::invalid_argument);
+  c = config(false, false);
+  c.error_mask = 0x20000000U;  // CAN_ERR_FLAG itself is not a class
+  EXPECT_THROW(
+      {
+        try {
+          SocketCanLink l(c);
+        } catch (const std::invalid_argument& e) {
+          EXPECT_NE(std::string(e.what()).find("error_mask"), std::string::npos) << e.what();
+          throw;
+        }
+      },
+      std::invalid_argument);
 }
 
 }  // namespace

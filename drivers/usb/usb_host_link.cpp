@@ -301,6 +301,8 @@ struct UsbHostLink::Impl {
     libusb_config_descriptor* cd = nullptr;
     std::uint8_t found_in = 0;
     std::uint8_t found_out = 0;
+    std::uint16_t packet_in = 0;
+    std::uint16_t packet_out = 0;
     if (libusb_get_active_config_descriptor(libusb_get_device(h), &cd) == 0) {
       for (int i = 0; i < cd->bNumInterfaces; ++i) {
         const libusb_interface& itf = cd->interface[i];
@@ -313,8 +315,10 @@ struct UsbHostLink::Impl {
               continue;
             if ((ep.bEndpointAddress & LIBUSB_ENDPOINT_IN) != 0) {
               found_in = ep.bEndpointAddress;
+              packet_in = ep.wMaxPacketSize;
             } else {
               found_out = ep.bEndpointAddress;
+              packet_out = ep.wMaxPacketSize;
             }
           }
         }
@@ -328,10 +332,17 @@ struct UsbHostLink::Impl {
       close_wrapped_fd();
       return false;
     }
+    const int libusb_speed = libusb_get_device_speed(libusb_get_device(h));
+    const UsbSpeed speed = libusb_speed >= LIBUSB_SPEED_LOW && libusb_speed <= LIBUSB_SPEED_SUPER
+                               ? static_cast<UsbSpeed>(libusb_speed)
+                               : UsbSpeed::unknown;
     std::lock_guard lock(mutex);
     handle = h;
     ep_in = found_in;
     ep_out = found_out;
+    stats.speed = speed;
+    stats.max_packet_in = packet_in;
+    stats.max_packet_out = packet_out;
     connected = true;
     departed = false;
     if (ever_connected) ++stats.reconnects;

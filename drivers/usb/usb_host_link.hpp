@@ -37,6 +37,9 @@ struct UsbHostConfig {
   std::chrono::milliseconds open_timeout{5'000};  // constructor: wait this long for the device
 };
 
+// The bus speed a device enumerated at (the values of libusb_speed).
+enum class UsbSpeed : std::uint8_t { unknown = 0, low = 1, full = 2, high = 3, super = 4 };
+
 struct UsbHostStats {
   std::uint64_t acknowledged = 0;   // OUT messages whose transfer completed
   std::uint64_t retransmitted = 0;  // OUT messages sent again after a reconnection
@@ -44,6 +47,12 @@ struct UsbHostStats {
   std::uint64_t reconnects = 0;
   std::uint64_t malformed_transfers = 0;  // IN transfers that were not one framed message
   bool connected = false;
+  // Of the device as last opened: the speed it enumerated at (unknown where libusb cannot tell)
+  // and the bulk endpoints' wMaxPacketSize [bytes] in that speed's descriptors (64 at full
+  // speed, 512 at high speed).
+  UsbSpeed speed = UsbSpeed::unknown;
+  std::uint16_t max_packet_in = 0;
+  std::uint16_t max_packet_out = 0;
 };
 
 class UsbHostLink final : public Link {

@@ -1,7 +1,11 @@
 // Runs inside the VM rig: our FunctionFS gadget bound to dummy_hcd's UDC, enumerated by the
 // same kernel's host side, opened with libusb. The common link suite (a = host, b = gadget),
 // then the gadget unbound and re-bound mid-stream.
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <set>
+#include <string>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -153,6 +157,80 @@ TEST(UsbHotplug, UnbindMidStreamLosesNoAcknowledgedMessage) {
               static_cast<unsigned long long>(hs.disconnects),
               static_cast<unsigned long long>(hs.retransmitted),
               static_cast<unsigned long long>(hs.acknowledged));
+}
+
+// The speed the rig asked dummy_hcd for: LIDAR_HIL_USB_SPEED=full when the guest loaded it with
+// is_high_speed=0 (then every test of this binary runs at full speed, 64-byte bulk packets),
+// high otherwise (dummy_hcd's default).
+bool expect_full_speed() {
+  const char* v = std::getenv("LIDAR_HIL_USB_SPEED");
+  return v != nullptr && std::string(v) == "full";
+}
+
+// The kernel's own view of the device, apart from libusb: /sys/bus/usb/devices/*/speed in Mbit/s.
+std::string sysfs_speed_of(std::uint16_t vid, std::uint16_t pid) {
+  namespace fs = std::filesystem;
+  auto read = [](const fs::path& p) {
+    std::ifstream f(p);
+    std::string v;
+    f >> v;
+    return v;
+  };
+  char want_vid[8];
+  char want_pid[8];
+  std::snprintf(want_vid, sizeof want_vid, "%04x", vid);
+  std::snprintf(want_pid, sizeof want_pid, "%04x", pid);
+  std::error_code ec;
+  for (const auto& d : fs::directory_iterator("/sys/bus/usb/devices", ec)) {
+    if (read(d.path() / "idVendor") == want_vid && read(d.path() / "idProduct") == want_pid) {
+      return read(d.path() / "speed");
+    }
+  }
+  return "absent";
+}
+
+TEST(UsbSpeed, EnumeratesAtTheRigsSpeedWithThatSpeedsBulkPacketSize) {
+  UsbGadget gadget(UsbGadgetConfig{});
+  UsbDeviceConfig dc;
+  dc.ffs_mount = gadget.ffs_mount();
+  UsbDeviceLink device(dc);
+  gadget.bind();
+  UsbHostLink host(UsbHostConfig{});
+  ASSERT_TRUE(device.wait_enabled(std::chrono::seconds(5)));
+  const bool full = expect_full_speed();
+  const UsbHostStats hs = host.stats();
+  // USB 2.0 9.6.6: bulk wMaxPacketSize is 64 at full speed (8..64), 512 at high speed.
+  const std::uint16_t packet = full ? 64 : 512;
+  EXPECT_EQ(sysfs_speed_of(0x1209, 0x0001), full ? "12" : "480");
+  EXPECT_EQ(hs.max_packet_in, packet);
+  EXPECT_EQ(hs.max_packet_out, packet);
+  if (hs.speed != UsbSpeed::unknown) {
+    EXPECT_EQ(hs.speed, full ? UsbSpeed::full : UsbSpeed::high);
+  }
+  // Messages that are not a multiple of the packet size, shorter than one packet, and spanning
+  // many packets (4096 bytes: 64 packets at full speed) cross intact both ways.
+  for (const std::size_t size : {std::size_t{1}, std::size_t{63}, std::size_t{64},
+                                 std::size_t{65}, std::size_t{1000}, std::size_t{4096}}) {
+    std::vector<std::uint8_t> out(size);
+    for (std::size_t i = 0; i < size; ++i) out[i] = static_cast<std::uint8_t>(i * 7 + size);
+    ASSERT_EQ(host.send(Frame{0, 0, out}), LinkStatus::ok) << size;
+    ASSERT_EQ(device.send(Frame{0, 0, out}), LinkStatus::ok) << size;
+    for (Link* l : {static_cast<Link*>(&device), static_cast<Link*>(&host)}) {
+      std::vector<std::uint8_t> in(4096);
+      ReceivedFrame rx;
+      const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+      LinkStatus s = LinkStatus::would_block;
+      while ((s = l->receive(in, rx)) == LinkStatus::would_block &&
+             std::chrono::steady_clock::now() < deadline) {
+        static_cast<void>(l->wait_readable(std::chrono::milliseconds(20)));
+      }
+      ASSERT_EQ(s, LinkStatus::ok) << size;
+      ASSERT_EQ(rx.size, size);
+      EXPECT_TRUE(std::equal(out.begin(), out.end(), in.begin())) << size;
+    }
+  }
+  host.close();
+  device.close();
 }
 
 TEST(UsbHostLinkVm, AbsentDeviceIsNamedAfterTheTimeout) {

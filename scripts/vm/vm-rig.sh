@@ -42,6 +42,9 @@ can_utils=(candump cansend canplayer isotpsend isotprecv)
 for t in "${can_utils[@]}"; do
   command -v "$t" >/dev/null || missing "$t (Debian package can-utils)"
 done
+# tc (iproute2) puts a plug qdisc on a vcan to fill its transmit queue (the ENOBUFS tests).
+tc_bin=$(command -v tc || true)
+[ -n "$tc_bin" ] || missing "tc (Debian package iproute2)"
 for p in "${programs[@]}"; do [ -x "$p" ] || missing "test program $p (build it first)"; done
 [ -f "$guest_script" ] || missing "guest script $guest_script"
 
@@ -84,6 +87,9 @@ copy_with_libs() {  # copy_with_libs SRC DEST_DIR
   done
 }
 for t in "${can_utils[@]}"; do copy_with_libs "$(command -v "$t")" "$root/bin"; done
+# busybox's own tc knows no plug qdisc, and its sh runs its applets before PATH: iproute2's tc
+# goes to /usr/local/bin, where the tests call it by path.
+mkdir -p "$root/usr/local/bin" && copy_with_libs "$tc_bin" "$root/usr/local/bin"
 for p in "${programs[@]}"; do copy_with_libs "$p" "$root/bin"; done
 for f in "${files[@]}"; do
   src=${f%%:*}; dest=${f#*:}; [ "$dest" = "$f" ] && dest=/work/$(basename "$src")
@@ -95,7 +101,7 @@ modules=(net/can/can.ko drivers/net/can/dev/can-dev.ko net/can/can-raw.ko driver
          net/can/can-isotp.ko fs/configfs/configfs.ko drivers/usb/common/usb-common.ko
          drivers/usb/core/usbcore.ko drivers/usb/roles/roles.ko drivers/usb/gadget/udc/udc-core.ko
          drivers/usb/gadget/libcomposite.ko drivers/usb/gadget/udc/dummy_hcd.ko
-         drivers/usb/gadget/function/usb_f_fs.ko)
+         drivers/usb/gadget/function/usb_f_fs.ko net/sched/sch_plug.ko)
 mkdir -p "$root/lib/modules/kernel"
 for m in "${modules[@]}"; do
   [ -f "$moddir/$m" ] || missing "kernel module $m in $(basename "$deb")"
@@ -105,7 +111,7 @@ cp "$guest_script" "$root/guest.sh"
 cat > "$root/init" <<INIT
 #!/bin/busybox sh
 /bin/busybox --install -s /bin
-export PATH=/bin:/sbin
+export PATH=/bin:/sbin:/usr/local/bin
 mount -t proc proc /proc
 mount -t sysfs sys /sys
 mount -t devtmpfs dev /dev
