@@ -31,6 +31,13 @@ NodeSpan node_span(double centre_m, double reach_m, double cell_m, long k0, int 
 
 CraterField::CraterField(const CraterConfig& config, std::uint64_t seed)
     : config_(config), seed_(seed) {
+  const double extent = config_.ejecta_extent_radii;
+  const double e3 = 1.0 / (extent * extent * extent);
+  const double e4 = e3 / extent;
+  extent2_ = extent * extent;
+  ejecta_c1_ = 3.0 * e4;
+  ejecta_c0_ = -e3 - 3.0 * e4 * extent;
+  inv_norm_ = 1.0 / (1.0 - e3 + 3.0 * e4 * (1.0 - extent));
   if (!config_.enabled || config_.sfd_coefficient <= 0.0) {
     return;
   }
@@ -134,29 +141,41 @@ std::vector<Crater> CraterField::touching(const Box& box) const {
   return out;
 }
 
-double CraterField::profile_m(const Crater& c, double r_m) const {
+CraterField::Terms CraterField::terms_of(const Crater& c) const {
   const double radius = 0.5 * c.diameter_m;
-  const double e = config_.ejecta_extent_radii;
-  const double rho = r_m / radius;
-  if (!(rho < e)) {
+  Terms t;
+  t.inv_radius2 = 1.0 / (radius * radius);
+  t.floor_m = c.rim_height_m - c.depth_m;
+  t.depth_m = c.depth_m;
+  t.rim_scaled_m = c.rim_height_m * inv_norm_;
+  t.blend_m = 0.5 * c.degradation * c.depth_m;
+  t.inv_4blend = t.blend_m > 0.0 ? 1.0 / (4.0 * t.blend_m) : 0.0;
+  return t;
+}
+
+double CraterField::profile_at(const Terms& t, double r2_m2) const {
+  const double rho2 = r2_m2 * t.inv_radius2;
+  if (!(rho2 < extent2_)) {
     return 0.0;
   }
-  const double d = c.depth_m;
-  const double h = c.rim_height_m;
-  const double f_in = h - d + d * rho * rho;
-  const double e3 = 1.0 / (e * e * e);
-  const double e4 = e3 / e;
-  const double norm = 1.0 - e3 + 3.0 * e4 * (1.0 - e);
-  // Inside ρ < 1/2 the exterior term is far above the bowl; skip the cube there.
-  const double f_out =
-      rho > 0.5 ? h * (1.0 / (rho * rho * rho) - e3 + 3.0 * e4 * (rho - e)) / norm : h + d * 8.0;
-  const double k = 0.5 * c.degradation * d;
+  const double f_in = t.floor_m + t.depth_m * rho2;
+  // Inside ρ <= 1/2 the exterior term is far above the bowl (f_out - f_in >= 8.75 d > k), so the
+  // smooth minimum is the bowl itself.
+  if (rho2 <= 0.25) {
+    return f_in;
+  }
+  const double rho = std::sqrt(rho2);
+  const double f_out = t.rim_scaled_m * (1.0 / (rho2 * rho) + ejecta_c1_ * rho + ejecta_c0_);
   const double lower = std::min(f_in, f_out);
-  if (k <= 0.0) {
+  if (t.blend_m <= 0.0) {
     return lower;
   }
-  const double blend = std::max(k - std::abs(f_in - f_out), 0.0);
-  return lower - blend * blend / (4.0 * k);
+  const double blend = std::max(t.blend_m - std::abs(f_in - f_out), 0.0);
+  return lower - blend * blend * t.inv_4blend;
+}
+
+double CraterField::profile_m(const Crater& c, double r_m) const {
+  return profile_at(terms_of(c), r_m * r_m);
 }
 
 void CraterField::add_to(long i0, long j0, int nx, int ny, double cell_m, double* out) const {
@@ -168,17 +187,23 @@ void CraterField::add_to(long i0, long j0, int nx, int ny, double cell_m, double
   const auto n_nodes = static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny);
   ScratchDoubles layer(ScratchSlot::crater, n_nodes);
   for (const Crater& c : craters) {
+    const Terms terms = terms_of(c);
     const double reach = influence_radius_m(c);
-    const NodeSpan xs = node_span(c.x_m, reach, cell_m, i0, nx);
+    const double reach2 = reach * reach;
     const NodeSpan ys = node_span(c.y_m, reach, cell_m, j0, ny);
     for (long j = ys.first; j <= ys.last; ++j) {
       const double dy = static_cast<double>(j0 + j) * cell_m - c.y_m;
+      // Only the chord of the influence disc on this row (a little wider than exact, the
+      // r² test below decides); the span is in global node indices, so it does not depend on
+      // the block either.
+      const double half_chord = std::sqrt(std::max(reach2 - dy * dy, 0.0)) * (1.0 + 1e-12) + 1e-12;
+      const NodeSpan xs = node_span(c.x_m, half_chord, cell_m, i0, nx);
       double* row = layer.data() + static_cast<std::size_t>(j) * static_cast<std::size_t>(nx);
       for (long i = xs.first; i <= xs.last; ++i) {
         const double dx = static_cast<double>(i0 + i) * cell_m - c.x_m;
         const double r2 = dx * dx + dy * dy;
-        if (r2 < reach * reach) {
-          row[i] += profile_m(c, std::sqrt(r2));
+        if (r2 < reach2) {
+          row[i] += profile_at(terms, r2);
         }
       }
     }

@@ -98,7 +98,24 @@ class CraterField {
   };
   void collect(const Box& box, double margin_factor, bool by_centre,
                std::vector<Crater>& out) const;
+  // One crater's profile terms, so a node costs a few multiplies (and a square root outside
+  // ρ = 1/2): profile_m and add_to evaluate the same terms, so they agree bit for bit at the
+  // same squared distance.
+  struct Terms {
+    double inv_radius2 = 0.0;  // [1/m²]
+    double floor_m = 0.0;      // h - d
+    double depth_m = 0.0;      // d
+    double rim_scaled_m = 0.0; // h / norm
+    double blend_m = 0.0;      // k = g d / 2
+    double inv_4blend = 0.0;   // [1/m] 1 / (4 k), 0 if k = 0
+  };
+  [[nodiscard]] Terms terms_of(const Crater& crater) const;
+  [[nodiscard]] double profile_at(const Terms& t, double r2_m2) const;
   CraterConfig config_;
+  double extent2_ = 0.0;    // E²
+  double ejecta_c0_ = 0.0;  // -E^-3 - 3 E^-4 E: f_out / (h / norm) = ρ^-3 + c1 ρ + c0
+  double ejecta_c1_ = 0.0;  // 3 E^-4
+  double inv_norm_ = 0.0;   // 1 / (1 - E^-3 + 3 E^-4 (1 - E))
   std::uint64_t seed_;
   std::vector<Bin> bins_;
 };

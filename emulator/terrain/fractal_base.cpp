@@ -126,7 +126,15 @@ void FractalBase::add_to(long i0, long j0, int nx, int ny, double cell_m, double
   ScratchDoubles acc(ScratchSlot::fractal, n_nodes);
   std::vector<long> col_ix(static_cast<std::size_t>(nx));
   std::vector<double> col_s(static_cast<std::size_t>(nx));
-  std::vector<std::size_t> col_k(static_cast<std::size_t>(nx));
+  // Runs of columns between the same two lattice columns: the node loop is then a contiguous,
+  // vectorisable pass per run (same arithmetic per node as before).
+  struct Run {
+    std::size_t k = 0;  // lattice column (relative to lx0)
+    int begin = 0;      // node columns [begin, end)
+    int end = 0;
+  };
+  std::vector<Run> runs;
+  runs.reserve(static_cast<std::size_t>(nx));
   std::vector<double> lattice;
   std::vector<double> column;  // lattice values interpolated to the current node row
   for (std::size_t o = 0; o < wavelength_m_.size(); ++o) {
@@ -145,9 +153,14 @@ void FractalBase::add_to(long i0, long j0, int nx, int ny, double cell_m, double
     const long lx1 = col_ix.back() + 1;
     const auto lw = static_cast<std::size_t>(lx1 - lx0 + 1);
     column.resize(lw);
+    runs.clear();
     for (int i = 0; i < nx; ++i) {
-      col_k[static_cast<std::size_t>(i)] =
-          static_cast<std::size_t>(col_ix[static_cast<std::size_t>(i)] - lx0);
+      const auto k = static_cast<std::size_t>(col_ix[static_cast<std::size_t>(i)] - lx0);
+      if (runs.empty() || runs.back().k != k) {
+        runs.push_back({k, i, i + 1});
+      } else {
+        runs.back().end = i + 1;
+      }
     }
     const auto ty_of = [&](int j) {
       return static_cast<double>(j0 + j) * cell_m * inv + offset_y_[o];
@@ -172,11 +185,13 @@ void FractalBase::add_to(long i0, long j0, int nx, int ny, double cell_m, double
         column[k] = row0[k] + sy * (row1[k] - row0[k]);
       }
       double* dst = acc.data() + static_cast<std::size_t>(j) * static_cast<std::size_t>(nx);
-      for (int i = 0; i < nx; ++i) {
-        const auto k = col_k[static_cast<std::size_t>(i)];
-        const double sx = col_s[static_cast<std::size_t>(i)];
-        const double c0 = column[k];
-        dst[i] += a * (c0 + sx * (column[k + 1] - c0));
+      const double* sx = col_s.data();
+      for (const Run& run : runs) {
+        const double c0 = column[run.k];
+        const double dc = column[run.k + 1] - c0;
+        for (int i = run.begin; i < run.end; ++i) {
+          dst[i] += a * (c0 + sx[i] * dc);
+        }
       }
     }
   }

@@ -168,17 +168,32 @@ void RockField::collect(const Box& box, bool by_centre, std::vector<Rock>& out) 
             }
           }
           rock.diameter_m = d;
+          // The rest of the rock's draws, in their fixed order; its shape is worked out only
+          // if it is kept (most of a tile's margin cells hold rocks that miss the box).
           const double aspect0 = rng.uniform(config_.min_aspect, 1.0);
+          const double azimuth = rng.uniform(0.0, std::numbers::pi);
+          const double height_draw = rng.uniform();
+          const double burial0 = rng.uniform(0.0, config_.max_burial);
           const double aspect = fresh ? aspect0 : 1.0 - (1.0 - aspect0) * gen.elongation_kept;
           const double root = std::sqrt(aspect);
           rock.semi_major_m = 0.5 * d / root;
+          if (by_centre) {
+            if (!(rock.x_m >= box.x_min_m && rock.x_m < box.x_max_m && rock.y_m >= box.y_min_m &&
+                  rock.y_m < box.y_max_m)) {
+              continue;
+            }
+          } else {
+            const double dx = std::max({box.x_min_m - rock.x_m, 0.0, rock.x_m - box.x_max_m});
+            const double dy = std::max({box.y_min_m - rock.y_m, 0.0, rock.y_m - box.y_max_m});
+            if (!(dx * dx + dy * dy < rock.semi_major_m * rock.semi_major_m)) {
+              continue;
+            }
+          }
           rock.semi_minor_m = 0.5 * d * root;
-          const double azimuth = rng.uniform(0.0, std::numbers::pi);
           rock.cos_azimuth = std::cos(azimuth);
           rock.sin_azimuth = std::sin(azimuth);
           rock.height_m = config_.height_to_diameter * d *
-                          (1.0 + config_.height_scatter * (2.0 * rng.uniform() - 1.0));
-          const double burial0 = rng.uniform(0.0, config_.max_burial);
+                          (1.0 + config_.height_scatter * (2.0 * height_draw - 1.0));
           if (fresh) {
             rock.burial = burial0;
           } else {
@@ -186,18 +201,7 @@ void RockField::collect(const Box& box, bool by_centre, std::vector<Rock>& out) 
             rock.height_m *= gen.exposed_height_kept * std::sqrt(1.0 - burial0 * burial0) /
                              std::sqrt(1.0 - rock.burial * rock.burial);
           }
-          if (by_centre) {
-            if (rock.x_m >= box.x_min_m && rock.x_m < box.x_max_m && rock.y_m >= box.y_min_m &&
-                rock.y_m < box.y_max_m) {
-              out.push_back(rock);
-            }
-          } else {
-            const double dx = std::max({box.x_min_m - rock.x_m, 0.0, rock.x_m - box.x_max_m});
-            const double dy = std::max({box.y_min_m - rock.y_m, 0.0, rock.y_m - box.y_max_m});
-            if (dx * dx + dy * dy < rock.semi_major_m * rock.semi_major_m) {
-              out.push_back(rock);
-            }
-          }
+          out.push_back(rock);
         }
       }
     }
