@@ -1,0 +1,122 @@
+#include "hil_bridge/campaign/results_file.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+namespace lidar_hil::campaign {
+namespace {
+
+using nlohmann::json;
+
+CampaignDefinition definition(double altitude_m = 500.0) {
+  return parse_definition(json{{"kind", "landing"},
+                               {"runs_per_point", 3},
+                               {"base", {{"vehicle", {{"altitude_m", altitude_m}}}}},
+                               {"grid", {{"scene.rock_density", {0.1, 0.2}}}}});
+}
+
+std::filesystem::path temp_file(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("campaign_results_test_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto path = dir / name;
+  std::filesystem::remove(path);
+  return path;
+}
+
+json run_line(std::size_t point, std::uint64_t run, const std::string& exit = "touchdown") {
+  return {{"type", "run"}, {"point", point}, {"run", run}, {"seed", 1},
+          {"outcome", {{"exit", exit}, {"truly_safe", exit == "touchdown"}}}};
+}
+
+TEST(ResultsFile, NewFileGetsAHeaderWithHashCommitAndMachine) {
+  const auto path = temp_file("new.jsonl");
+  const ResultsContent c = open_results(path, definition(), false);
+  const ResultsContent read = read_results(path);
+  ASSERT_TRUE(read.header.is_object());
+  EXPECT_EQ(read.header["format"], kResultsFormat);
+  EXPECT_EQ(read.header["definition_hash"], definition_hash(definition()));
+  EXPECT_TRUE(read.header.contains("git_commit"));
+  EXPECT_TRUE(read.header["machine"].contains("cpus"));
+  EXPECT_EQ(read.header["definition"]["runs_per_point"], 3);
+  EXPECT_TRUE(read.runs.empty());
+  EXPECT_EQ(c.header["definition_hash"], read.header["definition_hash"]);
+}
+
+TEST(ResultsFile, ExistingFileIsRefusedWithoutResumeAndOnAnotherDefinition) {
+  const auto path = temp_file("refuse.jsonl");
+  (void)open_results(path, definition(), false);
+  EXPECT_THROW((void)open_results(path, definition(), false), std::runtime_error);
+  try {
+    (void)open_results(path, definition(400.0), true);
+    FAIL() << "a different definition resumed";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("refusing to resume"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(definition_hash(definition())), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find(definition_hash(definition(400.0))), std::string::npos);
+  }
+  EXPECT_NO_THROW((void)open_results(path, definition(), true));
+}
+
+TEST(ResultsFile, RunsAreKeyedAndTheLastLineOfAKeyWins) {
+  const auto path = temp_file("keys.jsonl");
+  (void)open_results(path, definition(), false);
+  {
+    ResultsWriter w(path);
+    w.write(run_line(0, 0));
+    w.write(run_line(1, 2, "error: boom"));
+    w.write(run_line(1, 2));  // retried
+    w.write({{"type", "session"}, {"runs", 3}});
+  }
+  const ResultsContent c = read_results(path);
+  ASSERT_EQ(c.runs.size(), 2u);
+  EXPECT_FALSE(is_error_run(c.runs.at({1, 2})));
+  EXPECT_TRUE(is_error_run(run_line(0, 0, "error: x")));
+  EXPECT_EQ(c.sessions.size(), 1u);
+  EXPECT_FALSE(c.torn_tail);
+}
+
+TEST(ResultsFile, ATornLastLineIsCutOffOnResume) {
+  const auto path = temp_file("torn.jsonl");
+  (void)open_results(path, definition(), false);
+  {
+    ResultsWriter w(path);
+    w.write(run_line(0, 0));
+    w.write(run_line(0, 1));
+  }
+  const auto whole = std::filesystem::file_size(path);
+  {
+    std::ofstream out(path, std::ios::app);
+    out << R"({"type":"run","point":1,"run":0,"se)";  // killed mid-write
+  }
+  const ResultsContent torn = read_results(path);
+  EXPECT_TRUE(torn.torn_tail);
+  EXPECT_EQ(torn.good_bytes, whole);
+  EXPECT_EQ(torn.runs.size(), 2u);
+  const ResultsContent resumed = open_results(path, definition(), true);
+  EXPECT_EQ(std::filesystem::file_size(path), whole);
+  EXPECT_EQ(resumed.runs.size(), 2u);
+  ResultsWriter(path).write(run_line(1, 0));
+  EXPECT_EQ(read_results(path).runs.size(), 3u);
+}
+
+TEST(ResultsFile, ABadLineInTheMiddleIsAnErrorNamingTheLine) {
+  const auto path = temp_file("bad.jsonl");
+  (void)open_results(path, definition(), false);
+  {
+    std::ofstream out(path, std::ios::app);
+    out << "not json\n" << run_line(0, 0).dump() << "\n";
+  }
+  try {
+    (void)read_results(path);
+    FAIL() << "read a bad line";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path.string() + ":2"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace lidar_hil::campaign
