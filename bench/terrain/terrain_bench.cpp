@@ -55,6 +55,7 @@ struct Timing {
   double median_s = 0.0;      // wall
   double min_s = 0.0;         // wall
   double cpu_median_s = 0.0;  // CPU time of the process (all its threads)
+  double cpu_min_s = 0.0;
 };
 
 double process_cpu_s() {
@@ -76,7 +77,7 @@ Timing time_runs(int repetitions, const std::function<void()>& run) {
   }
   std::sort(t.begin(), t.end());
   std::sort(cpu.begin(), cpu.end());
-  return {t[t.size() / 2], t.front(), cpu[cpu.size() / 2]};
+  return {t[t.size() / 2], t.front(), cpu[cpu.size() / 2], cpu.front()};
 }
 
 double load_average_1min() {
@@ -134,7 +135,9 @@ void footprint(int reps) {
                             ", \"nodes\": " + std::to_string(nodes) + ", \"target_ms\": 200";
   emit("terrain", "footprint_90m_k0.20_1core", "wall_time", t.median_s * 1e3, "ms",
        extra + load_note());
-  emit("terrain", "footprint_90m_k0.20_1core", "cpu_time", t.cpu_median_s * 1e3, "ms");
+  emit("terrain", "footprint_90m_k0.20_1core", "cpu_time", t.cpu_median_s * 1e3, "ms",
+       ", \"cpu_min_ms\": " + std::to_string(t.cpu_min_s * 1e3) +
+           ", \"note\": \"first runs in a fresh process pay page faults for new heap memory\"");
   g_footprint_s = t.median_s;
   emit("terrain", "footprint_90m_k0.20_1core", "time_per_node",
        t.median_s * 1e9 / static_cast<double>(nodes), "ns");
@@ -279,6 +282,7 @@ void landing(int reps) {
   const double per_landing_ms = (setup.cpu_median_s + fp.cpu_median_s) * 1e3;
   emit("terrain_landing", "footprint_90m_k0.20", "cpu_time", fp.cpu_median_s * 1e3, "ms",
        ", \"tiles\": " + std::to_string(tiles) +
+           ", \"cpu_min_ms\": " + std::to_string(fp.cpu_min_s * 1e3) +
            ", \"per_tile_ms\": " + std::to_string(fp.cpu_median_s * 1e3 / static_cast<double>(tiles)) +
            ", \"wall_ms\": " + std::to_string(fp.median_s * 1e3) + load_note());
   emit("terrain_landing", "per_landing_setup_plus_footprint", "share_of_1s_budget",
