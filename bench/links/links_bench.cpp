@@ -386,7 +386,7 @@ int main(int argc, char** argv) {
       "usage: links_bench [--json] [--vm] [--case NAME]... [--repeat N]\n"
       "  --vm      add vcan0 (classic, FD) and USB through dummy_hcd (inside the VM rig)\n"
       "  --case    run only the named cases (loopback, loopback_can_1M, loopback_canfd_1M_5M,\n"
-      "            udp_127.0.0.1, vcan_classic, vcan_fd, usb_dummy_hcd)\n"
+      "            udp_127.0.0.1, vcan_classic, vcan_classic_recvmsg, vcan_fd, usb_dummy_hcd)\n"
       "  --repeat  run every case N times (1 to 100), each figure tagged with its run\n";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -442,9 +442,12 @@ int main(int argc, char** argv) {
     cases.push_back(c);
   }
   if (vm) {
-    for (bool fd : {false, true}) {
+    // vcan_classic_recvmsg: the classic case with one recvmsg per frame (receive_batch 1), to
+    // set the recvmmsg batching against it inside the same run.
+    for (const auto& [fd, batch] : {std::pair{false, std::size_t{16}}, std::pair{true, std::size_t{16}},
+                                    std::pair{false, std::size_t{1}}}) {
       Case c;
-      c.name = fd ? "vcan_fd" : "vcan_classic";
+      c.name = fd ? "vcan_fd" : (batch == 1 ? "vcan_classic_recvmsg" : "vcan_classic");
       c.can = true;
       c.fd = fd;
       c.id = 0x123;
@@ -454,11 +457,14 @@ int main(int argc, char** argv) {
       c.frames = 20'000;
       c.kernel_drops = true;
       c.rates = fd ? CanBitRates{1e6, 5e6} : CanBitRates{1e6, 1e6};
-      c.make = [fd] {
+      c.make = [fd, batch] {
         SocketCanConfig cfg;
         cfg.interface = "vcan0";
         cfg.fd = fd;
-        cfg.receive_buffer_bytes = 1 << 20;
+        cfg.receive_batch = batch;
+        // 4 MB (the kernel doubles it): ~5 000 classic frames, a second at the target rate, for a
+        // reader descheduled under emulation while the unpaced sender runs at full speed.
+        cfg.receive_buffer_bytes = 4 << 20;
         Pair p;
         p.a = std::make_unique<SocketCanLink>(cfg);
         p.b = std::make_unique<SocketCanLink>(cfg);

@@ -1,6 +1,8 @@
 #include "drivers/socketcan/socketcan_link.hpp"
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <cerrno>
 #include <cstring>
 #include <mutex>
@@ -24,6 +26,7 @@ constexpr std::int64_t kNsPerS = 1'000'000'000;
 constexpr std::size_t kControlBytes = 256;
 constexpr std::size_t kClassicMax = CAN_MAX_DLEN;
 constexpr std::size_t kFdMax = CANFD_MAX_DLEN;
+constexpr std::size_t kMaxReceiveBatch = 64;
 
 bool valid_fd_length(std::size_t n) {
   return n <= 8 || n == 12 || n == 16 || n == 20 || n == 24 || n == 32 || n == 48 || n == 64;
@@ -33,18 +36,93 @@ bool valid_fd_length(std::size_t n) {
 struct SocketCanLink::Impl {
   int fd = -1;
   SocketCanConfig config;
-  mutable std::mutex mutex;
-  LinkCounters counters;
+  std::atomic<bool> open{true};
+
+  // Sending and receiving take separate locks, so that a sending and a receiving thread do not
+  // wait on each other's system calls (on vcan a send delivers the frame to every reader inside
+  // the call). Lock order: rx_mutex before tx_mutex (an error frame read changes the send state).
+  mutable std::mutex tx_mutex;
+  LinkCounters tx_counters;  // sent, backpressure, errors of send()
+  SocketCanStats tx_stats;   // send_calls, tx_*, bus_off, next_backoff
+  std::chrono::steady_clock::time_point backoff_until{};
+
+  mutable std::mutex rx_mutex;
+  LinkCounters rx_counters;  // received, dropped, rejected, errors of receive()
+  SocketCanStats rx_stats;   // error_frames, bus_off_reports, restarted_reports
   std::uint32_t last_overflow = 0;
   std::uint32_t last_error_class = 0;
-  SocketCanStats stats;
-  std::chrono::steady_clock::time_point backoff_until{};
-  bool open = true;
+  // recvmmsg batch: frames taken from the kernel in one call and handed out one per receive().
+  std::array<canfd_frame, kMaxReceiveBatch> frames{};
+  struct alignas(cmsghdr) ControlBuffer {
+    std::array<std::uint8_t, kControlBytes> bytes;
+  };
+  std::array<ControlBuffer, kMaxReceiveBatch> control{};
+  std::array<iovec, kMaxReceiveBatch> iov{};
+  std::array<mmsghdr, kMaxReceiveBatch> msgs{};
+  std::size_t batch_count = 0;
+  std::size_t batch_next = 0;
 
-  // A refusal by the kernel: hold sends for the current back-off, double the next one.
+  // With tx_mutex: a refusal by the kernel holds sends for the current back-off and doubles the
+  // next one.
   void back_off(std::chrono::steady_clock::time_point now) {
-    backoff_until = std::max(backoff_until, now + stats.next_backoff);
-    stats.next_backoff = std::min(2 * stats.next_backoff, config.max_backoff);
+    backoff_until = std::max(backoff_until, now + tx_stats.next_backoff);
+    tx_stats.next_backoff = std::min(2 * tx_stats.next_backoff, config.max_backoff);
+  }
+
+  // With rx_mutex: takes up to receive_batch frames from the kernel.
+  LinkStatus refill() {
+    for (;;) {
+      for (std::size_t i = 0; i < config.receive_batch; ++i) {
+        iov[i] = iovec{&frames[i], sizeof(canfd_frame)};
+        msghdr& h = msgs[i].msg_hdr;
+        h = msghdr{};
+        h.msg_iov = &iov[i];
+        h.msg_iovlen = 1;
+        h.msg_control = control[i].bytes.data();
+        h.msg_controllen = control[i].bytes.size();
+        msgs[i].msg_len = 0;
+      }
+      ++rx_stats.receive_calls;
+      const int n = recvmmsg(fd, msgs.data(), static_cast<unsigned>(config.receive_batch),
+                             MSG_DONTWAIT, nullptr);
+      if (n > 0) {
+        batch_count = static_cast<std::size_t>(n);
+        batch_next = 0;
+        return LinkStatus::ok;
+      }
+      const int e = errno;
+      if (n == 0 || e == EAGAIN || e == EWOULDBLOCK) return LinkStatus::would_block;
+      if (e == EINTR) continue;
+      if (e == ENETDOWN || e == ENODEV) return LinkStatus::closed;
+      ++rx_counters.errors;
+      return LinkStatus::io_error;
+    }
+  }
+
+  // With rx_mutex: what an error frame says about the controller, for the sending side.
+  void note_error_frame(std::uint32_t error_class) {
+    ++rx_counters.errors;
+    ++rx_stats.error_frames;
+    last_error_class = error_class;
+    std::lock_guard tx(tx_mutex);
+    if ((error_class & CAN_ERR_RESTARTED) != 0) {
+      ++rx_stats.restarted_reports;
+      tx_stats.bus_off = false;
+      backoff_until = {};  // the controller is back: send at once
+      tx_stats.next_backoff = config.backoff;
+    }
+    if ((error_class & CAN_ERR_BUSOFF) != 0) {
+      ++rx_stats.bus_off_reports;
+      tx_stats.bus_off = true;
+      backoff_until = std::chrono::steady_clock::now() + config.bus_off_backoff;
+    }
+  }
+  void note_data_frame() {
+    std::lock_guard tx(tx_mutex);
+    if (tx_stats.bus_off) {
+      tx_stats.bus_off = false;  // a controller in bus-off receives nothing: it is back
+      backoff_until = {};
+    }
   }
 };
 
@@ -71,9 +149,13 @@ SocketCanLink::SocketCanLink(const SocketCanConfig& config) : impl_(std::make_un
         "SocketCanConfig.error_mask must be within CAN_ERR_MASK (0x1FFFFFFF), got " +
         std::to_string(config.error_mask));
   }
+  if (config.receive_batch < 1 || config.receive_batch > kMaxReceiveBatch) {
+    throw std::invalid_argument("SocketCanConfig.receive_batch must be 1 to 64 frames, got " +
+                                std::to_string(config.receive_batch));
+  }
   Impl& m = *impl_;
   m.config = config;
-  m.stats.next_backoff = config.backoff;
+  m.tx_stats.next_backoff = config.backoff;
   m.fd = socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC | SOCK_NONBLOCK, CAN_RAW);
   if (m.fd < 0) {
     throw std::system_error(errno, std::generic_category(),
@@ -142,7 +224,7 @@ int SocketCanLink::native_handle() const { return impl_->fd; }
 
 LinkStatus SocketCanLink::send(const Frame& frame) {
   Impl& m = *impl_;
-  std::lock_guard lock(m.mutex);
+  std::lock_guard lock(m.tx_mutex);
   const std::size_t max = m.config.fd ? kFdMax : kClassicMax;
   LinkStatus check = check_frame(frame, max);
   const bool is_fd = (frame.flags & kFrameCanFd) != 0;
@@ -153,7 +235,7 @@ LinkStatus SocketCanLink::send(const Frame& frame) {
                                                            : LinkStatus::malformed;
   }
   if (check != LinkStatus::ok) {
-    ++m.counters.errors;
+    ++m.tx_counters.errors;
     return check;
   }
   if (!m.open) {
@@ -161,8 +243,8 @@ LinkStatus SocketCanLink::send(const Frame& frame) {
   }
   const auto now = std::chrono::steady_clock::now();
   if (now < m.backoff_until) {
-    ++m.counters.backpressure;
-    ++m.stats.tx_held;
+    ++m.tx_counters.backpressure;
+    ++m.tx_stats.tx_held;
     return LinkStatus::would_block;
   }
   canfd_frame f{};
@@ -175,51 +257,42 @@ LinkStatus SocketCanLink::send(const Frame& frame) {
     std::memcpy(f.data, frame.payload.data(), frame.payload.size());
   }
   const std::size_t mtu = is_fd ? CANFD_MTU : CAN_MTU;
-  ++m.stats.send_calls;
+  ++m.tx_stats.send_calls;
   const ssize_t n = ::send(m.fd, &f, mtu, MSG_DONTWAIT);
   if (n == static_cast<ssize_t>(mtu)) {
-    ++m.counters.sent;
-    m.stats.next_backoff = m.config.backoff;
+    ++m.tx_counters.sent;
+    m.tx_stats.next_backoff = m.config.backoff;
     return LinkStatus::ok;
   }
   const int e = errno;
   if (e == EAGAIN || e == ENOBUFS) {
-    ++(e == ENOBUFS ? m.stats.tx_no_buffer : m.stats.tx_would_block);
+    ++(e == ENOBUFS ? m.tx_stats.tx_no_buffer : m.tx_stats.tx_would_block);
     m.back_off(now);
-    ++m.counters.backpressure;
+    ++m.tx_counters.backpressure;
     return LinkStatus::would_block;
   }
   if (e == ENETDOWN || e == ENXIO || e == ENODEV) {
     return LinkStatus::closed;
   }
-  ++m.counters.errors;
+  ++m.tx_counters.errors;
   return LinkStatus::io_error;
 }
 
 LinkStatus SocketCanLink::receive(std::span<std::uint8_t> buffer, ReceivedFrame& out) {
   Impl& m = *impl_;
-  std::lock_guard lock(m.mutex);
+  std::lock_guard lock(m.rx_mutex);
   if (!m.open) {
     return LinkStatus::closed;
   }
   for (;;) {
-    canfd_frame f{};
-    std::uint8_t control[kControlBytes];
-    iovec iov{&f, sizeof f};
-    msghdr msg{};
-    msg.msg_iov = &iov;
-    msg.msg_iovlen = 1;
-    msg.msg_control = control;
-    msg.msg_controllen = sizeof control;
-    const ssize_t n = recvmsg(m.fd, &msg, MSG_DONTWAIT);
-    if (n < 0) {
-      const int e = errno;
-      if (e == EAGAIN || e == EWOULDBLOCK) return LinkStatus::would_block;
-      if (e == EINTR) continue;
-      if (e == ENETDOWN || e == ENODEV) return LinkStatus::closed;
-      ++m.counters.errors;
-      return LinkStatus::io_error;
+    if (m.batch_next == m.batch_count) {
+      const LinkStatus s = m.refill();
+      if (s != LinkStatus::ok) return s;
     }
+    const std::size_t i = m.batch_next++;
+    const canfd_frame& f = m.frames[i];
+    msghdr& msg = m.msgs[i].msg_hdr;
+    const auto n = static_cast<std::size_t>(m.msgs[i].msg_len);
     std::int64_t stamp_ns = 0;
     for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
       if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_TIMESTAMPNS) {
@@ -229,41 +302,27 @@ LinkStatus SocketCanLink::receive(std::span<std::uint8_t> buffer, ReceivedFrame&
       } else if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
         std::uint32_t overflow = 0;
         std::memcpy(&overflow, CMSG_DATA(c), sizeof overflow);
-        m.counters.dropped += overflow - m.last_overflow;
+        m.rx_counters.dropped += overflow - m.last_overflow;
         m.last_overflow = overflow;
       }
     }
-    const bool fd_frame = n == static_cast<ssize_t>(CANFD_MTU);
-    if (n != static_cast<ssize_t>(CAN_MTU) && !fd_frame) {
-      ++m.counters.errors;  // not a frame this API knows
+    const bool fd_frame = n == CANFD_MTU;
+    if (n != CAN_MTU && !fd_frame) {
+      ++m.rx_counters.errors;  // not a frame this API knows
       continue;
     }
     std::uint32_t flags = fd_frame ? kFrameCanFd : 0U;
     if (fd_frame && (f.flags & CANFD_BRS) != 0) flags |= kFrameBitRateSwitch;
     if ((f.can_id & CAN_EFF_FLAG) != 0) flags |= kFrameExtendedId;
     if ((f.can_id & CAN_ERR_FLAG) != 0) {
-      ++m.counters.errors;
-      ++m.stats.error_frames;
-      m.last_error_class = f.can_id & CAN_ERR_MASK;
-      if ((m.last_error_class & CAN_ERR_RESTARTED) != 0) {
-        ++m.stats.restarted_reports;
-        m.stats.bus_off = false;
-        m.backoff_until = {};  // the controller is back: send at once
-        m.stats.next_backoff = m.config.backoff;
-      }
-      if ((m.last_error_class & CAN_ERR_BUSOFF) != 0) {
-        ++m.stats.bus_off_reports;
-        m.stats.bus_off = true;
-        m.backoff_until = std::chrono::steady_clock::now() + m.config.bus_off_backoff;
-      }
+      m.note_error_frame(f.can_id & CAN_ERR_MASK);
       if (!m.config.deliver_error_frames) continue;
       flags |= kFrameErrorReport;
-    } else if (m.stats.bus_off) {
-      m.stats.bus_off = false;  // a controller in bus-off receives nothing: it is back
-      m.backoff_until = {};
+    } else {
+      m.note_data_frame();
     }
     if (f.len > buffer.size()) {
-      ++m.counters.rejected;
+      ++m.rx_counters.rejected;
       return LinkStatus::oversized;
     }
     std::memcpy(buffer.data(), f.data, f.len);
@@ -273,7 +332,7 @@ LinkStatus SocketCanLink::receive(std::span<std::uint8_t> buffer, ReceivedFrame&
     out.size = f.len;
     out.rx_time_ns = stamp_ns != 0 ? stamp_ns : realtime_now_ns();
     out.kernel_timestamp = stamp_ns != 0;
-    ++m.counters.received;
+    ++m.rx_counters.received;
     return LinkStatus::ok;
   }
 }
@@ -281,8 +340,8 @@ LinkStatus SocketCanLink::receive(std::span<std::uint8_t> buffer, ReceivedFrame&
 bool SocketCanLink::wait_readable(std::chrono::nanoseconds timeout) {
   Impl& m = *impl_;
   {
-    std::lock_guard lock(m.mutex);
-    if (!m.open) return true;
+    std::lock_guard lock(m.rx_mutex);
+    if (!m.open || m.batch_next < m.batch_count) return true;
   }
   pollfd p{m.fd, POLLIN, 0};
   const auto ms = std::chrono::ceil<std::chrono::milliseconds>(timeout).count();
@@ -290,8 +349,14 @@ bool SocketCanLink::wait_readable(std::chrono::nanoseconds timeout) {
 }
 
 LinkCounters SocketCanLink::counters() const {
-  std::lock_guard lock(impl_->mutex);
-  return impl_->counters;
+  const Impl& m = *impl_;
+  std::lock_guard rx(m.rx_mutex);
+  std::lock_guard tx(m.tx_mutex);
+  LinkCounters c = m.rx_counters;
+  c.sent = m.tx_counters.sent;
+  c.backpressure = m.tx_counters.backpressure;
+  c.errors += m.tx_counters.errors;
+  return c;
 }
 
 std::size_t SocketCanLink::max_payload_bytes() const {
@@ -299,18 +364,27 @@ std::size_t SocketCanLink::max_payload_bytes() const {
 }
 
 std::uint32_t SocketCanLink::last_error_class() const {
-  std::lock_guard lock(impl_->mutex);
+  std::lock_guard lock(impl_->rx_mutex);
   return impl_->last_error_class;
 }
 
 SocketCanStats SocketCanLink::stats() const {
-  std::lock_guard lock(impl_->mutex);
-  return impl_->stats;
+  const Impl& m = *impl_;
+  std::lock_guard rx(m.rx_mutex);
+  std::lock_guard tx(m.tx_mutex);
+  SocketCanStats s = m.tx_stats;
+  s.error_frames = m.rx_stats.error_frames;
+  s.bus_off_reports = m.rx_stats.bus_off_reports;
+  s.restarted_reports = m.rx_stats.restarted_reports;
+  s.receive_calls = m.rx_stats.receive_calls;
+  return s;
 }
 
 void SocketCanLink::close() {
   Impl& m = *impl_;
-  std::lock_guard lock(m.mutex);
+  std::lock_guard rx(m.rx_mutex);
+  std::lock_guard tx(m.tx_mutex);
+  m.batch_next = m.batch_count = 0;
   if (m.open) {
     m.open = false;
     ::close(m.fd);

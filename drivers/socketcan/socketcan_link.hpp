@@ -6,6 +6,9 @@
 // - Our own frames are not looped back to this socket (CAN_RAW_RECV_OWN_MSGS off).
 // - Kernel receive timestamps (SO_TIMESTAMPNS); kernel receive-queue overflow counted in
 //   `dropped` (SO_RXQ_OVFL).
+// - Frames are read from the kernel in batches (recvmmsg, `receive_batch` at a time) and handed
+//   out one per receive(): a reader that fell behind catches up with one system call per batch
+//   instead of one per frame. wait_readable() answers true while a batch is not used up.
 // - Error frames: the kernel passes those whose class (CAN_ERR_* bits of the id) meets
 //   `error_mask` (CAN_RAW_ERR_FILTER); each is counted in `errors` and in stats(), remembered
 //   (last_error_class()), and, with `deliver_error_frames`, returned with kFrameErrorReport, the
@@ -23,7 +26,8 @@
 //   nothing). The link learns of error frames only by reading: the receiving side must run.
 // - The interface going down (ENETDOWN) is reported as closed: CAN has no peer to lose, the
 //   medium itself is what goes away.
-// Thread use: one sending and one receiving thread may run at once; close() must not race them.
+// Thread use: one sending and one receiving thread may run at once (they take separate locks);
+// close() must not race them.
 #pragma once
 
 #include <chrono>
@@ -53,6 +57,8 @@ struct SocketCanConfig {
   std::chrono::microseconds max_backoff{32'000};  // longest (doubling) back-off, >= backoff
   std::chrono::microseconds bus_off_backoff{100'000};  // sends held after a bus-off report, > 0
   int receive_buffer_bytes = 0;  // [bytes] SO_RCVBUF(FORCE); 0 keeps the kernel default
+  // Frames taken from the kernel per recvmmsg call, 1 to 64 (1: one recvmsg per frame).
+  std::size_t receive_batch = 16;
 };
 
 // What the link saw of the bus and of its transmit path (beyond LinkCounters).
@@ -60,6 +66,7 @@ struct SocketCanStats {
   std::uint64_t error_frames = 0;    // error frames received (each also counted in `errors`)
   std::uint64_t bus_off_reports = 0;  // of them with CAN_ERR_BUSOFF
   std::uint64_t restarted_reports = 0;  // of them with CAN_ERR_RESTARTED
+  std::uint64_t receive_calls = 0;    // recvmmsg system calls made (each up to receive_batch)
   std::uint64_t send_calls = 0;       // send system calls made
   std::uint64_t tx_no_buffer = 0;     // of them refused with ENOBUFS (controller queue/qdisc full)
   std::uint64_t tx_would_block = 0;   // of them refused with EAGAIN (socket send buffer full)

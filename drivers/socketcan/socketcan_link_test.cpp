@@ -475,6 +475,43 @@ TEST_F(PluggedQueue, FullQueueAnswersWouldBlockBacksOffDoublingAndNeverSpins) {
   EXPECT_EQ(listener.counters().dropped, 0U);
 }
 
+// 40 frames waiting are read with ceil(40 / 16) = 3 recvmmsg calls (and one more that finds the
+// queue empty), handed out one per receive() in order, each with its own kernel timestamp; with
+// receive_batch 1 the same takes one call per frame.
+TEST(SocketCanLink, BatchedReceiveTakesFramesSixteenAtATimeInOrderWithTheirOwnStamps) {
+  for (const std::size_t batch : {std::size_t{16}, std::size_t{1}}) {
+    SocketCanConfig c = config(false, false);
+    c.receive_batch = batch;
+    SocketCanLink rx_link(c);
+    SocketCanLink tx_link(config(false, false));
+    constexpr std::uint32_t kFrames = 40;
+    for (std::uint32_t i = 0; i < kFrames; ++i) {
+      std::uint8_t d[4];
+      std::memcpy(d, &i, sizeof i);
+      ASSERT_EQ(tx_link.send(Frame{0x300, 0, d}), LinkStatus::ok);
+      if (i % 10 == 9) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    std::uint8_t buf[8];
+    ReceivedFrame rx;
+    std::int64_t last_stamp = 0;
+    std::int64_t first_stamp = 0;
+    for (std::uint32_t i = 0; i < kFrames; ++i) {
+      ASSERT_EQ(rx_link.receive(buf, rx), LinkStatus::ok) << "batch " << batch << " frame " << i;
+      std::uint32_t got = 0;
+      std::memcpy(&got, buf, sizeof got);
+      EXPECT_EQ(got, i);
+      EXPECT_TRUE(rx.kernel_timestamp);
+      EXPECT_GE(rx.rx_time_ns, last_stamp);
+      if (i == 0) first_stamp = rx.rx_time_ns;
+      last_stamp = rx.rx_time_ns;
+    }
+    EXPECT_GE(last_stamp - first_stamp, 6'000'000) << "three 2 ms pauses between the stamps";
+    EXPECT_EQ(rx_link.receive(buf, rx), LinkStatus::would_block);
+    const std::uint64_t calls = rx_link.stats().receive_calls;
+    EXPECT_EQ(calls, batch == 16 ? 4U : kFrames + 1) << "batch " << batch;
+  }
+}
+
 TEST(SocketCanLink, BadBackOffAndErrorMaskAreNamed) {
   SocketCanConfig c = config(false, false);
   c.max_backoff = std::chrono::microseconds(100);  // below backoff (500)

@@ -33,9 +33,10 @@ set(guest_lines
   "  name=$1"
   "  shift"
   "  echo \"@@VM-SUITE-BEGIN $name\""
+  "  t0=$(date +%s)"
   "  \"$@\" 2>&1"
   "  rc=$?"
-  "  echo \"@@VM-SUITE-END $name rc=$rc\""
+  "  echo \"@@VM-SUITE-END $name rc=$rc wall_s=$(( $(date +%s) - t0 ))\""
   "}")
 set(vm_programs "")
 foreach(entry IN LISTS vm_suites)
