@@ -18,6 +18,7 @@ lidar_hil_test(NAME fsw_hazard_test
     hazard_config_test.cpp
     hazard_detector_test.cpp
     plane_fit_test.cpp
+    smooth_surface_test.cpp
   LIBS fsw_hazard
   LABELS unit
   TIMEOUT 60)

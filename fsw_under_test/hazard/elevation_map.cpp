@@ -16,10 +16,7 @@ constexpr int kNeighbourCols[8] = {-1, 0, 1, -1, 1, -1, 0, 1};
 void ElevationMap::allocate(int cells_per_side) {
   n_ = cells_per_side;
   half_ = 0.5 * static_cast<double>(n_ - 1);
-  e_.allocate(n_, n_, 0.0);
-  w_.allocate(n_, n_, 0.0);
-  ex_.allocate(n_, n_, 0.0);
-  ey_.allocate(n_, n_, 0.0);
+  acc_.allocate(n_, n_, Accumulator{});
   z_.allocate(n_, n_, 0.0F);
   dx_.allocate(n_, n_, 0.0F);
   dy_.allocate(n_, n_, 0.0F);
@@ -35,10 +32,11 @@ void ElevationMap::begin(double cell_size_m, double centre_x_m, double centre_y_
   y0_ = centre_y_m;
   z_ref_ = reference_z_m;
   measured_ = 0;
-  e_.fill(0.0);
-  w_.fill(0.0);
-  ex_.fill(0.0);
-  ey_.fill(0.0);
+  // A scan that begins without finishing the last leaves accumulations behind: clear them.
+  if (!finished_) {
+    acc_.fill(Accumulator{});
+  }
+  finished_ = false;
 }
 
 bool ElevationMap::splat(double x_local_m, double y_local_m, double z_local_m) {
@@ -67,10 +65,11 @@ bool ElevationMap::splat(double x_local_m, double y_local_m, double z_local_m) {
   const double dy0 = p * cell_m_;
   const double dy1 = (p - 1.0) * cell_m_;
   const auto add = [&](int rr, int cc, double w, double dx, double dy) {
-    e_.at(rr, cc) += w * z_local_m;
-    w_.at(rr, cc) += w;
-    ex_.at(rr, cc) += w * dx;
-    ey_.at(rr, cc) += w * dy;
+    Accumulator& a = acc_.at(rr, cc);
+    a.e += w * z_local_m;
+    a.w += w;
+    a.ex += w * dx;
+    a.ey += w * dy;
   };
   add(r0, c0, w00, dx0, dy0);
   add(r1, c0, w10, dx0, r1 == r0 ? dy0 : dy1);
@@ -81,15 +80,21 @@ bool ElevationMap::splat(double x_local_m, double y_local_m, double z_local_m) {
 
 int ElevationMap::finish(int max_hole_cells) {
   measured_ = 0;
+  finished_ = true;
   for (int r = 0; r < n_; ++r) {
     for (int c = 0; c < n_; ++c) {
-      const double w = w_.at(r, c);
+      Accumulator& a = acc_.at(r, c);
+      const double w = a.w;
+      const double e = a.e;
+      const double ex = a.ex;
+      const double ey = a.ey;
+      a = Accumulator{};  // ready for the next scan
       dx_.at(r, c) = 0.0F;
       dy_.at(r, c) = 0.0F;
       if (w > kMinWeight) {
-        z_.at(r, c) = static_cast<float>(e_.at(r, c) / w);
-        dx_.at(r, c) = static_cast<float>(ex_.at(r, c) / w);
-        dy_.at(r, c) = static_cast<float>(ey_.at(r, c) / w);
+        z_.at(r, c) = static_cast<float>(e / w);
+        dx_.at(r, c) = static_cast<float>(ex / w);
+        dy_.at(r, c) = static_cast<float>(ey / w);
         state_.at(r, c) = CellState::measured;
         ++measured_;
       } else {

@@ -77,6 +77,9 @@ class ElevationMap {
   [[nodiscard]] float height_m(int r, int c) const { return z_.at(r, c); }
   [[nodiscard]] const Grid<float>& heights() const { return z_; }
   [[nodiscard]] const Grid<CellState>& states() const { return state_; }
+  // Centroid offsets from the cell centres [m] (0 for filled and unknown cells).
+  [[nodiscard]] const Grid<float>& offsets_x_m() const { return dx_; }
+  [[nodiscard]] const Grid<float>& offsets_y_m() const { return dy_; }
   [[nodiscard]] int measured_cells() const { return measured_; }
 
  private:
@@ -89,10 +92,15 @@ class ElevationMap {
   double y0_ = 0.0;
   double z_ref_ = 0.0;
   int measured_ = 0;
-  Grid<double> e_;   // elevation accumulator E [m]
-  Grid<double> w_;   // weight accumulator W
-  Grid<double> ex_;  // weighted x offset from the cell centre [m]
-  Grid<double> ey_;  // weighted y offset from the cell centre [m]
+  bool finished_ = true;  // the accumulators are all zero (finish() ran after the last begin())
+  // The accumulators of one cell together (a splat touches 2 x 2 cells: 2 cache lines, not 8).
+  struct Accumulator {
+    double e = 0.0;   // elevation E [m]
+    double w = 0.0;   // weight W
+    double ex = 0.0;  // weighted x offset from the cell centre [m]
+    double ey = 0.0;  // weighted y offset from the cell centre [m]
+  };
+  Grid<Accumulator> acc_;  // all zero between scans: finish() clears what it reads
   Grid<float> z_;
   Grid<float> dx_;  // centroid offset from the cell centre [m]
   Grid<float> dy_;

@@ -102,6 +102,9 @@ void RobustPlaneFit::allocate(int max_points) {
   residuals_.assign(static_cast<std::size_t>(max_points), 0.0);
   inliers_.assign(static_cast<std::size_t>(max_points), Eigen::Vector3d::Zero());
   flags_.assign(static_cast<std::size_t>(max_points), 0U);
+  scored_x_.assign(static_cast<std::size_t>(max_points), 0.0);
+  scored_y_.assign(static_cast<std::size_t>(max_points), 0.0);
+  scored_z_.assign(static_cast<std::size_t>(max_points), 0.0);
 }
 
 bool RobustPlaneFit::fit(std::span<const Eigen::Vector3d> points, const RobustFitSettings& settings,
@@ -142,6 +145,13 @@ bool RobustPlaneFit::fit(std::span<const Eigen::Vector3d> points, const RobustFi
   const int stride = (m + max_scored - 1) / max_scored;
   const int scored = (m + stride - 1) / stride;
   const auto median_index = static_cast<std::ptrdiff_t>(scored / 2);
+  for (int k = 0; k < scored; ++k) {
+    const Eigen::Vector3d& p =
+        points[static_cast<std::size_t>(k) * static_cast<std::size_t>(stride)];
+    scored_x_[static_cast<std::size_t>(k)] = p.x();
+    scored_y_[static_cast<std::size_t>(k)] = p.y();
+    scored_z_[static_cast<std::size_t>(k)] = p.z();
+  }
   double best_median = std::numeric_limits<double>::infinity();
   Plane best;
   Plane candidate;
@@ -161,20 +171,22 @@ bool RobustPlaneFit::fit(std::span<const Eigen::Vector3d> points, const RobustFi
     }
     ++result.triples_tried;
     // The candidate's median beats the best only if more than m / 2 squared residuals lie below
-    // the best median: count them, stop as soon as that is out of reach, and sort only then.
+    // the best median: count them (all of them, branch-free over the scored points' separate
+    // coordinate arrays, which the compiler vectorises), and select the median only then. The
+    // residual is n . p + d summed in Eigen's order for a 3-vector dot product, so it is the
+    // same number plane_distance_m gives.
     const int needed = static_cast<int>(median_index) + 1;
+    const double nx = candidate.normal.x();
+    const double ny = candidate.normal.y();
+    const double nz = candidate.normal.z();
+    const double d = candidate.d;
     int below = 0;
-    int above = 0;
-    for (int k = 0; k < scored && above <= scored - needed; ++k) {
-      const double r = plane_distance_m(
-          candidate, points[static_cast<std::size_t>(k) * static_cast<std::size_t>(stride)]);
+    for (int k = 0; k < scored; ++k) {
+      const auto uk = static_cast<std::size_t>(k);
+      const double r = ((nx * scored_x_[uk] + ny * scored_y_[uk]) + nz * scored_z_[uk]) + d;
       const double r2 = r * r;
-      residuals_[static_cast<std::size_t>(k)] = r2;
-      if (r2 < best_median) {
-        ++below;
-      } else {
-        ++above;
-      }
+      residuals_[uk] = r2;
+      below += r2 < best_median ? 1 : 0;
     }
     if (below < needed) {
       continue;
@@ -241,28 +253,13 @@ bool RobustPlaneFit::fit(std::span<const Eigen::Vector3d> points, const RobustFi
 
 bool fit_plane_from_sums(const PlaneSums& s, Plane& plane) {
   plane.valid = false;
-  if (s.n < 3.0) {
+  RegressionFit fit;
+  if (!solve_regression(s, fit)) {
     return false;
   }
-  const double inv_n = 1.0 / s.n;
-  const double mx = s.x * inv_n;
-  const double my = s.y * inv_n;
-  const double mz = s.z * inv_n;
-  const double cxx = s.xx - s.x * mx;
-  const double cxy = s.xy - s.x * my;
-  const double cyy = s.yy - s.y * my;
-  const double cxz = s.xz - s.x * mz;
-  const double cyz = s.yz - s.y * mz;
-  const double det = cxx * cyy - cxy * cxy;
-  const double trace = cxx + cyy;
-  if (!(det > kMinEigenRatio * trace * trace) || !std::isfinite(det)) {
-    return false;
-  }
-  const double a = (cxz * cyy - cyz * cxy) / det;
-  const double b = (cyz * cxx - cxz * cxy) / det;
-  const Eigen::Vector3d n(-a, -b, 1.0);
+  const Eigen::Vector3d n(-fit.a, -fit.b, 1.0);
   plane.normal = n.normalized();
-  plane.centroid = Eigen::Vector3d(mx, my, mz);
+  plane.centroid = Eigen::Vector3d(fit.mx, fit.my, fit.mz);
   plane.d = -plane.normal.dot(plane.centroid);
   plane.valid = plane.normal.allFinite();
   return plane.valid;

@@ -27,6 +27,7 @@
 // Deterministic: randomness comes from a SplitMix64 the caller seeds. No allocation after
 // allocate(), no exceptions.
 
+#include <cmath>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -122,6 +123,9 @@ class RobustPlaneFit {
   std::vector<double> residuals_;
   std::vector<Eigen::Vector3d> inliers_;
   std::vector<std::uint8_t> flags_;  // inlier flags of the last classification pass
+  std::vector<double> scored_x_;     // the scored points, coordinate by coordinate [m]
+  std::vector<double> scored_y_;
+  std::vector<double> scored_z_;
 };
 
 // Sums over a set of points (x, y, z), for window fits from integral images.
@@ -138,8 +142,82 @@ struct PlaneSums {
   double cells = 0.0;  // known cells of the window (coverage); not used by the fit
 };
 
-// The regression plane z = a x + b y + c of the summed points; false if fewer than 3 points or
-// their (x, y) are collinear.
+// The regression z = mz + a (x - mx) + b (y - my) of summed points, from the centred second
+// moments: (mx, my, mz) the centroid, (a, b) the gradient.
+struct RegressionFit {
+  double mx = 0.0;  // [m]
+  double my = 0.0;  // [m]
+  double mz = 0.0;  // [m]
+  double a = 0.0;   // dz/dx
+  double b = 0.0;   // dz/dy
+  [[nodiscard]] double height_m(double x_m, double y_m) const {
+    return mz + a * (x_m - mx) + b * (y_m - my);
+  }
+};
+
+// A scatter whose smaller principal value is below this fraction of the trace is a line.
+inline constexpr double kMinRegressionDet = 1e-12;
+
+// False if fewer than 3 points, their (x, y) are collinear, or the gradient is not finite.
+// Inline: the per-cell variants call it once per cell.
+[[nodiscard]] inline bool solve_regression(const PlaneSums& s, RegressionFit& fit) {
+  if (s.n < 3.0) {
+    return false;
+  }
+  const double inv_n = 1.0 / s.n;
+  const double mx = s.x * inv_n;
+  const double my = s.y * inv_n;
+  const double mz = s.z * inv_n;
+  const double cxx = s.xx - s.x * mx;
+  const double cxy = s.xy - s.x * my;
+  const double cyy = s.yy - s.y * my;
+  const double cxz = s.xz - s.x * mz;
+  const double cyz = s.yz - s.y * mz;
+  const double det = cxx * cyy - cxy * cxy;
+  const double trace = cxx + cyy;
+  if (!(det > kMinRegressionDet * trace * trace) || !std::isfinite(det)) {
+    return false;
+  }
+  const double inv_det = 1.0 / det;
+  fit.mx = mx;
+  fit.my = my;
+  fit.mz = mz;
+  fit.a = (cxz * cyy - cyz * cxy) * inv_det;
+  fit.b = (cyz * cxx - cxz * cxy) * inv_det;
+  return std::isfinite(fit.a) && std::isfinite(fit.b) && std::isfinite(mz);
+}
+
+// The incidence angle atan(|gradient|) [rad] of a plane with gradient (a, b), i.e. acos(n_z):
+// Cephes' single-precision arctangent (range reduction at tan(pi/8) and tan(3 pi/8), a degree-9
+// odd polynomial), within 1e-7 rad of std::atan and several times faster; inlined because the
+// per-cell variants need one per cell. (acos(n_z) in float, the obvious alternative, loses
+// ~3e-4 rad near vertical normals: its argument's spacing near 1 is 6e-8.)
+[[nodiscard]] inline float incidence_from_gradient(double a, double b) {
+  constexpr double kTan3PiOver8 = 2.414213562373095;
+  constexpr double kTanPiOver8 = 0.41421356237309503;
+  constexpr double kPiOver2 = 1.5707963267948966;
+  constexpr double kPiOver4 = 0.7853981633974483;
+  double x = std::sqrt(a * a + b * b);
+  if (!(x <= 1e300)) {
+    return static_cast<float>(kPiOver2);  // infinite (or NaN) gradient: vertical
+  }
+  double offset = 0.0;
+  if (x > kTan3PiOver8) {
+    offset = kPiOver2;
+    x = -1.0 / x;
+  } else if (x > kTanPiOver8) {
+    offset = kPiOver4;
+    x = (x - 1.0) / (x + 1.0);
+  }
+  const double z = x * x;
+  const double p = (((8.05374449538e-2 * z - 1.38776856032e-1) * z + 1.99777106478e-1) * z -
+                    3.33329491539e-1) *
+                       z * x +
+                   x;
+  return static_cast<float>(offset + p);
+}
+
+// The same regression as a Plane (unit normal (-a, -b, 1) / |.|, through the centroid).
 [[nodiscard]] bool fit_plane_from_sums(const PlaneSums& sums, Plane& plane);
 
 }  // namespace lidar_hil::hazard

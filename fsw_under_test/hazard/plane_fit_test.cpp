@@ -1,6 +1,9 @@
 #include "fsw_under_test/hazard/plane_fit.hpp"
+#include "fsw_under_test/hazard/hazard_config.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -229,6 +232,33 @@ TEST(PlaneFit, CleanPatchesSkipTheTriplesAndRockyOnesDoNot) {
   EXPECT_EQ(result.inliers, 48);
   EXPECT_EQ(mask[24], 0U);
   EXPECT_NEAR(incidence_rad(result.plane), 5.0 * M_PI / 180.0, 0.2 * M_PI / 180.0);
+}
+
+}  // namespace
+}  // namespace lidar_hil::hazard
+
+namespace lidar_hil::hazard {
+namespace {
+
+TEST(PlaneFit, IncidenceFromGradientMatchesTheArctangent) {
+  // Against std::atan in double over slopes from 0 to near vertical, across both range-reduction
+  // boundaries (tan(pi/8), tan(3 pi/8)), in every gradient direction.
+  double worst = 0.0;
+  for (int i = 0; i <= 20000; ++i) {
+    const double g = std::pow(10.0, -6.0 + 10.0 * i / 20000.0);  // |gradient| 1e-6 .. 1e4
+    const double dir = 0.37 * i;
+    const double a = g * std::cos(dir);
+    const double b = g * std::sin(dir);
+    const double expected = std::atan(std::hypot(a, b));
+    worst = std::max(worst, std::abs(static_cast<double>(incidence_from_gradient(a, b)) - expected));
+  }
+  EXPECT_LT(worst, 1e-7);
+  EXPECT_EQ(incidence_from_gradient(0.0, 0.0), 0.0F);
+  EXPECT_NEAR(incidence_from_gradient(std::tan(13.0 * kDegree), 0.0), 13.0 * kDegree, 1e-7);
+  EXPECT_FLOAT_EQ(incidence_from_gradient(std::numeric_limits<double>::infinity(), 0.0),
+                  static_cast<float>(M_PI / 2));
+  EXPECT_FLOAT_EQ(incidence_from_gradient(std::numeric_limits<double>::quiet_NaN(), 0.0),
+                  static_cast<float>(M_PI / 2));
 }
 
 }  // namespace

@@ -37,7 +37,7 @@ void SmoothSurface::allocate(int cells_per_side, int max_footprint_cells) {
   node_limit_m_.allocate(n_, n_, 0.0F);
   node_height_m_.allocate(n_, n_, 0.0F);
   node_incidence_rad_.allocate(n_, n_, 0.0F);
-  moments_.allocate(n_ + 1, n_ + 1, PlaneSums{});
+  column_sums_.assign(static_cast<std::size_t>(n_), PlaneSums{});
   const int half = window_half_width(max_footprint_cells);
   const int window = (2 * half + 1) * (2 * half + 1);
   robust_.allocate(window);
@@ -52,12 +52,13 @@ void SmoothSurface::compute(const ElevationMap& map, const SurfaceSettings& sett
   half_ = window_half_width(l_);
   planes_fitted_ = 0;
   planes_failed_ = 0;
-  valid_.fill(0U);
-  smooth_m_.fill(0.0F);
-  incidence_rad_.fill(0.0F);
-  roughness_m_.fill(0.0F);
   switch (settings.variant) {
     case PlaneFitVariant::paper_coarse_grid:
+      // fit_per_cell writes every cell; interpolate_coarse only the known ones.
+      valid_.fill(0U);
+      smooth_m_.fill(0.0F);
+      incidence_rad_.fill(0.0F);
+      roughness_m_.fill(0.0F);
       fit_coarse(map, settings, rng);
       interpolate_coarse(map);
       break;
@@ -204,52 +205,104 @@ void SmoothSurface::interpolate_coarse(const ElevationMap& map) {
 
 void SmoothSurface::fit_per_cell(const ElevationMap& map, const SurfaceSettings& settings,
                                  bool robust) {
-  // Integral image of the moments: moments_(r, c) sums cells i < r, j < c. The counted cells
-  // are the known ones (least_squares) or the known inliers (per_cell_robust).
-  for (int c = 0; c <= n_; ++c) {
-    moments_.at(0, c) = PlaneSums{};
-  }
-  for (int r = 0; r < n_; ++r) {
-    PlaneSums row{};
-    moments_.at(r + 1, 0) = PlaneSums{};
-    for (int c = 0; c < n_; ++c) {
-      const bool known = map.known(r, c);
-      row.cells += known ? 1.0 : 0.0;
-      if (known && (!robust || inlier_.at(r, c) != 0U)) {
-        const double x = map.sample_x_m(r, c);
-        const double y = map.sample_y_m(r, c);
-        const double z = static_cast<double>(map.height_m(r, c));
-        row.n += 1.0;
-        row.x += x;
-        row.y += y;
-        row.z += z;
-        row.xx += x * x;
-        row.xy += x * y;
-        row.yy += y * y;
-        row.xz += x * z;
-        row.yz += y * z;
-      }
-      moments_.at(r + 1, c + 1) = add(moments_.at(r, c + 1), row);
+  // Window sums of the moments (n, x, y, z, xx, xy, yy, xz, yz, cells) as a separable running
+  // box sum: column_sums_[c] holds column c's sum over the window's rows, updated by one row in
+  // and one row out per map row; each row then slides its window along the columns. Counted
+  // cells: the known ones (least_squares) or the known inliers (per_cell_robust); `cells`
+  // counts every known cell (coverage). O(1) per cell, O(N) memory, one pass over the map.
+  const int n = n_;
+  const int h = half_;
+  const auto un = static_cast<std::size_t>(n);
+  const CellState* state = map.states().values().data();
+  const float* height = map.heights().values().data();
+  const float* offset_x = map.offsets_x_m().values().data();
+  const float* offset_y = map.offsets_y_m().values().data();
+  const std::uint8_t* inlier = inlier_.values().data();
+  // Cell (r, c)'s moments into or out of s (sign +1 or -1; exact: the sign flips no digit).
+  const auto accumulate = [&](int r, int c, double sign, PlaneSums& s) {
+    const std::size_t i = static_cast<std::size_t>(r) * un + static_cast<std::size_t>(c);
+    if (state[i] == CellState::unknown) {
+      return;
+    }
+    s.cells += sign;
+    if (robust && inlier[i] == 0U) {
+      return;
+    }
+    const double x = map.local_x_m(c) + static_cast<double>(offset_x[i]);
+    const double y = map.local_y_m(r) + static_cast<double>(offset_y[i]);
+    const double z = static_cast<double>(height[i]);
+    const double sx = sign * x;
+    const double sy = sign * y;
+    s.n += sign;
+    s.x += sx;
+    s.y += sy;
+    s.z += sign * z;
+    s.xx += sx * x;
+    s.xy += sx * y;
+    s.yy += sy * y;
+    s.xz += sx * z;
+    s.yz += sy * z;
+  };
+  const auto add_cell = [&](int r, int c, PlaneSums& s) { accumulate(r, c, 1.0, s); };
+  const auto remove_cell = [&](int r, int c, PlaneSums& s) { accumulate(r, c, -1.0, s); };
+  for (int c = 0; c < n; ++c) {
+    PlaneSums& col = column_sums_[static_cast<std::size_t>(c)];
+    col = PlaneSums{};
+    for (int r = 0; r <= std::min(h, n - 1); ++r) {
+      add_cell(r, c, col);
     }
   }
   const int needed = required_cells(half_, settings.min_window_coverage);
-  for (int r = 0; r < n_; ++r) {
-    for (int c = 0; c < n_; ++c) {
+  for (int r = 0; r < n; ++r) {
+    if (r > 0) {
+      for (int c = 0; c < n; ++c) {
+        PlaneSums& col = column_sums_[static_cast<std::size_t>(c)];
+        if (r + h < n) {
+          add_cell(r + h, c, col);
+        }
+        if (r - h - 1 >= 0) {
+          remove_cell(r - h - 1, c, col);
+        }
+      }
+    }
+    PlaneSums s{};
+    for (int c = 0; c <= std::min(h, n - 1); ++c) {
+      s = add(s, column_sums_[static_cast<std::size_t>(c)]);
+    }
+    for (int c = 0; c < n; ++c) {
+      if (c > 0) {
+        if (c + h < n) {
+          s = add(s, column_sums_[static_cast<std::size_t>(c + h)]);
+        }
+        if (c - h - 1 >= 0) {
+          s = sub(s, column_sums_[static_cast<std::size_t>(c - h - 1)]);
+        }
+      }
+      smooth_m_.at(r, c) = 0.0F;
+      incidence_rad_.at(r, c) = 0.0F;
+      roughness_m_.at(r, c) = 0.0F;
+      valid_.at(r, c) = 0U;
       if (!map.known(r, c)) {
         continue;
       }
-      const CellWindow w = centred_window(r, c, half_, n_, n_);
-      const PlaneSums s =
-          add(sub(sub(moments_.at(w.r1, w.c1), moments_.at(w.r0, w.c1)), moments_.at(w.r1, w.c0)),
-              moments_.at(w.r0, w.c0));
       // Coverage counts known cells. If LMedSq left too few inliers for a plane of the cell's
       // own (a window over a rock field), the cell takes its patch's robust plane instead.
       if (s.cells + 0.5 < static_cast<double>(needed)) {
         ++planes_failed_;
         continue;
       }
-      Plane plane;
-      if (!fit_plane_from_sums(s, plane)) {
+      const double xs = map.sample_x_m(r, c);
+      const double ys = map.sample_y_m(r, c);
+      double smooth = 0.0;
+      double zs = 0.0;
+      float incidence = 0.0F;
+      RegressionFit fit;
+      if (solve_regression(s, fit)) {
+        // Z_s at the cell centre (the map); R where Z was measured, at the samples' centroid.
+        smooth = fit.height_m(map.local_x_m(c), map.local_y_m(r));
+        zs = fit.height_m(xs, ys);
+        incidence = incidence_from_gradient(fit.a, fit.b);  // acos(n_z) = atan(|gradient|)
+      } else {
         const Plane* patch = robust ? &nodes_.at(std::min(r / l_, nodes_per_side_ - 1),
                                                  std::min(c / l_, nodes_per_side_ - 1))
                                     : nullptr;
@@ -257,16 +310,13 @@ void SmoothSurface::fit_per_cell(const ElevationMap& map, const SurfaceSettings&
           ++planes_failed_;
           continue;
         }
-        plane = *patch;
+        smooth = plane_height_m(*patch, map.local_x_m(c), map.local_y_m(r));
+        zs = plane_height_m(*patch, xs, ys);
+        incidence = std::acos(std::clamp(static_cast<float>(patch->normal.z()), -1.0F, 1.0F));
       }
       ++planes_fitted_;
-      // Z_s at the cell centre (the map); R where Z was measured, at the samples' centroid.
-      smooth_m_.at(r, c) =
-          static_cast<float>(plane_height_m(plane, map.local_x_m(c), map.local_y_m(r)));
-      const double zs = plane_height_m(plane, map.sample_x_m(r, c), map.sample_y_m(r, c));
-      // Single precision is ample for the angle (1e-7 rad) and twice as fast as double.
-      incidence_rad_.at(r, c) =
-          std::acos(std::clamp(static_cast<float>(plane.normal.z()), -1.0F, 1.0F));
+      smooth_m_.at(r, c) = static_cast<float>(smooth);
+      incidence_rad_.at(r, c) = incidence;
       roughness_m_.at(r, c) =
           static_cast<float>(std::abs(static_cast<double>(map.height_m(r, c)) - zs));
       valid_.at(r, c) = 1U;

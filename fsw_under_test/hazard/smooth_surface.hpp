@@ -16,8 +16,9 @@
 //  - per_cell_robust: the same coarse LMedSq fits classify every cell of a patch as inlier or
 //    rock; each cell then gets its own least-squares plane over the inliers of its own window
 //    (or, when fewer than three non-collinear inliers remain, its patch's LMedSq plane).
-//    Window sums come from an integral image of the moments (n, x, y, z, xx, xy, yy, xz, yz), so
-//    a cell costs O(1) whatever l is.
+//    Window sums of the moments (n, x, y, z, xx, xy, yy, xz, yz) are separable running box sums
+//    (one row in, one row out per map row; one column in, one out per cell), so a cell costs
+//    O(1) whatever l is, with O(N) scratch.
 //  - least_squares: per-cell least squares over every known cell of the window (no rejection).
 // The per-cell variants place each cell's height at its samples' centroid (ElevationMap::
 // sample_x_m), so planar ground gives exact planes and zero roughness; paper_coarse_grid uses
@@ -83,7 +84,7 @@ class SmoothSurface {
   Grid<float> node_limit_m_;        // rejection distance k sigma_r of each node's fit [m]
   Grid<float> node_height_m_;       // z_s of each node's plane at the node centre [m]
   Grid<float> node_incidence_rad_;  // [rad]
-  Grid<PlaneSums> moments_;         // integral image of the window moments, (N + 1)^2
+  std::vector<PlaneSums> column_sums_;  // per column: moments over the window's rows
   RobustPlaneFit robust_;
   std::vector<Eigen::Vector3d> patch_points_;
   // Bilinear interpolation between node centres, per row (and, the map being square, column).
