@@ -424,11 +424,11 @@ double HeightfieldTracer::height_at(double x_m, double y_m) const {
 HeightBounds HeightfieldTracer::height_bounds(double x0_m, double y0_m, double x1_m,
                                               double y1_m) const {
   const CallGuard guard(*this);
-  return height_bounds_impl(x0_m, y0_m, x1_m, y1_m);
+  return height_bounds_impl(x0_m, y0_m, x1_m, y1_m, 4);
 }
 
 HeightBounds HeightfieldTracer::height_bounds_impl(double x0_m, double y0_m, double x1_m,
-                                                   double y1_m) const {
+                                                   double y1_m, int blocks_per_span) const {
   HeightBounds out;
   if (x0_m > x1_m) {
     std::swap(x0_m, x1_m);
@@ -461,8 +461,9 @@ HeightBounds HeightfieldTracer::height_bounds_impl(double x0_m, double y0_m, dou
       const int cy1 = std::clamp(floor_index((y1_m - t.y0_m) / cell_m_), 0, n - 1);
       const int span = std::max(cx1 - cx0, cy1 - cy0) + 1;
       int l = 0;
-      // Blocks of at most a quarter of the box: a cover of up to ~6 x 6 blocks, tight bounds.
-      while (l < t.top && (1 << (l + 1)) * 4 <= span) {
+      // Blocks of at most 1 / blocks_per_span of the box: a cover of up to about
+      // (blocks_per_span + 2)^2 blocks.
+      while (l < t.top && (1 << (l + 1)) * blocks_per_span <= span) {
         ++l;
       }
       if (l == 0) {
@@ -823,7 +824,10 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
     y0 = origin_m.y() + std::min(dt * sy_lo, db * sy_lo);
     y1 = origin_m.y() + std::max(dt * sy_hi, db * sy_hi);
   };
-  constexpr int kRounds = 8;
+  constexpr int kRounds = 3;
+  constexpr int kBundleBlocksPerSpan = 4;
+  // Any height the rounds reach is a valid bound; stop once a round gains less than this.
+  constexpr double kBundleConverged_m = 0.01;
   for (int round = 0; round < kRounds; ++round) {
     double x0 = 0.0;
     double y0 = 0.0;
@@ -834,9 +838,10 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
     if (!(x0 >= map_x0_m_ && x1 <= map_x1_m_ && y0 >= map_y0_m_ && y1 <= map_y1_m_)) {
       return BundleBound{};
     }
-    const HeightBounds hb = height_bounds_impl(x0, y0, x1, y1);
+    // A coarse cover (<= ~4 x 4 blocks): the rounds refine it, and the rays' walks start low.
+    const HeightBounds hb = height_bounds_impl(x0, y0, x1, y1, kBundleBlocksPerSpan);
     const double next = std::min(z_top, hb.max_m);
-    const bool converged = next >= z_top - 1e-6;
+    const bool converged = next >= z_top - kBundleConverged_m;
     z_top = next;
     z_low = std::max(z_low, hb.min_m);
     if (converged) {
@@ -868,16 +873,35 @@ RayHit HeightfieldTracer::walk_cells(const Ray& ray, const PreparedTile& tile, d
   const double bxs = ray.direction.x() * inv_cell_m_;  // [cells/m]
   const double bys = ray.direction.y() * inv_cell_m_;
   const int n = tile.n;
-  const int step_x = bxs > 0.0 ? 1 : -1;
-  const int step_y = bys > 0.0 ? 1 : -1;
-  const double inv_bxs = bxs == 0.0 ? 0.0 : 1.0 / bxs;
-  const double inv_bys = bys == 0.0 ? 0.0 : 1.0 / bys;
   int ci = entry_index(lax + bxs * t0, bxs);
   int cj = entry_index(lay + bys * t0, bys);
   if (ci < 0 || ci >= n || cj < 0 || cj >= n) {
     left_tile = true;
     return {};
   }
+  // Most pieces (near-nadir beams over gentle relief) lie in one cell: the cell the ray is in
+  // just before t1 is its entry cell seen backwards. Then one intersection, no stepping.
+  if (entry_index(lax + bxs * t1, -bxs) == ci && entry_index(lay + bys * t1, -bys) == cj) {
+    const CellCorners k = tile.corners(ci, cj);
+    CellSegment seg;
+    seg.u0 = std::clamp(lax + bxs * t0 - ci, 0.0, 1.0);
+    seg.v0 = std::clamp(lay + bys * t0 - cj, 0.0, 1.0);
+    seg.z0 = az + bz * t0;
+    seg.du = bxs;
+    seg.dv = bys;
+    seg.dz = bz;
+    seg.length_m = t1 - t0;
+    const double s = intersect_cell(k, seg, model_);
+    if (s >= 0.0) {
+      return finish_hit(ray, Clip{}, tile, ci, cj, t0 + s);
+    }
+    left_tile = true;  // not expected on a bundle piece: let the caller's full walk decide
+    return {};
+  }
+  const int step_x = bxs > 0.0 ? 1 : -1;
+  const int step_y = bys > 0.0 ? 1 : -1;
+  const double inv_bxs = bxs == 0.0 ? 0.0 : 1.0 / bxs;
+  const double inv_bys = bys == 0.0 ? 0.0 : 1.0 / bys;
   double t = t0;
   for (int guard = 0; guard < 4 * n + 4; ++guard) {
     const double tx_exit =

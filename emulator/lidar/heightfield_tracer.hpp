@@ -195,7 +195,7 @@ class HeightfieldTracer {
   [[nodiscard]] RayHit walk_cells(const Ray& ray, const PreparedTile& tile, double t0, double t1,
                                   bool& left_tile) const;
   [[nodiscard]] HeightBounds height_bounds_impl(double x0_m, double y0_m, double x1_m,
-                                                double y1_m) const;
+                                                double y1_m, int blocks_per_span) const;
   // Counts a public call in flight, so dropped tiles are freed only when none is.
   class CallGuard;
   void evict_locked(const PreparedTile* keep) const;

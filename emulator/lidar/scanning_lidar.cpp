@@ -158,7 +158,8 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
   }
   // A height above which no ray of the bundle (nor the axis) can meet the terrain, and one every
   // ray has met it by.
-  const BundleBound bound = tracer_->bound_bundle(origin_m, dirs);
+  // (A one-ray bundle gains nothing from it: its own hierarchical walk is cheaper.)
+  const BundleBound bound = n > 1 ? tracer_->bound_bundle(origin_m, dirs) : BundleBound{};
   tracer_->trace_bundle(origin_m, std::span(dirs).first(1), config_.max_range_m, bound,
                         std::span(hits).first(1));
   out.centre = hits[0];
