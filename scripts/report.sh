@@ -50,7 +50,7 @@ summaries=()
 for f in campaigns/results/*.jsonl; do
   [ -e "$f" ] || continue
   s="$out/$(basename "${f%.jsonl}").summary.json"
-  build/release/hil_bridge/campaign/lidar-hil-campaign summary --json "$f" >"$s"
+  build/release/hil_bridge/campaign/lidar-hil-campaign summary "$f" --json "$s" >/dev/null
   summaries+=("$s")
 done
 

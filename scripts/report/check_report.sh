@@ -4,9 +4,11 @@
 # plots as the generator wrote (figures.json, whose axes make_report.py has checked for labels
 # with units), and a screenshot of the page is left beside it (screenshot.png) to look at.
 #
-#   scripts/report/check_report.sh reports/campaign
+#   scripts/report/check_report.sh reports/report [--no-screenshot]
 set -euo pipefail
-dir=${1:?usage: check_report.sh REPORT_DIR}
+dir=${1:?usage: check_report.sh REPORT_DIR [--no-screenshot]}
+screenshot=1
+[ "${2:-}" = "--no-screenshot" ] && screenshot=0
 page="$(cd "$dir" && pwd)/index.html"
 [ -f "$page" ] || { echo "check_report: no $page" >&2; exit 1; }
 browser=$(command -v chromium || command -v chromium-browser || true)
@@ -26,6 +28,8 @@ if [ "$broken" != 0 ] || [ "$images" != "$expected" ]; then
   exit 1
 fi
 # A screenshot as tall as the page, to look at.
-timeout 120 "$browser" "${flags[@]}" --window-size=1280,9000 --screenshot="$(cd "$dir" && pwd)/screenshot.png" \
+[ "$screenshot" = 1 ] && timeout 120 "$browser" "${flags[@]}" --window-size=1280,9000 --screenshot="$(cd "$dir" && pwd)/screenshot.png" \
   "file://$page" >/dev/null 2>&1 || true
-echo "check_report: $images plots load in $(basename "$browser") ($("$browser" --version 2>/dev/null | head -1)); screenshot in $dir/screenshot.png"
+shot=""
+[ "$screenshot" = 1 ] && shot="; screenshot in $dir/screenshot.png"
+echo "check_report: $images plots load in $("$browser" --version 2>/dev/null | head -1)$shot"
