@@ -95,10 +95,12 @@ void CraterField::collect(const Box& box, double margin_factor, bool by_centre,
     const double u_hi = std::pow(bin.d_hi_m, -b);
     for (long cy = cy0; cy <= cy1; ++cy) {
       for (long cx = cx0; cx <= cx1; ++cx) {
-        CounterRng rng(feature_key(seed_, Process::crater, bin.stream, cx, cy));
+        const std::uint64_t cell_key = feature_key(seed_, Process::crater, bin.stream, cx, cy);
+        CounterRng rng(cell_key);
         const int n = rng.poisson(bin.mean_per_cell);
         for (int k = 0; k < n; ++k) {
           Crater c;
+          c.id = mix64(cell_key ^ static_cast<std::uint64_t>(k));
           c.x_m = (static_cast<double>(cx) + rng.uniform()) * bin.cell_m;
           c.y_m = (static_cast<double>(cy) + rng.uniform()) * bin.cell_m;
           // Inverse CDF of the truncated power law: D^-b uniform between D_lo^-b and D_hi^-b.

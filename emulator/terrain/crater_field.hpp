@@ -42,6 +42,8 @@ struct Crater {
   double rim_height_m = 0.0;  // [m] rim crest above the pre-impact surface
   double degradation = 0.0;   // [-] 0 fresh .. 1 fully degraded
   int epoch = 0;              // 0 the oldest
+  std::uint64_t id = 0;       // a key unique to the crater (its feature cell and index): the
+                              // counter RNG key of features tied to it (its ejecta blocks)
 };
 
 struct Box {

@@ -40,11 +40,25 @@
 //   lower than a fresh rock's (H / D falls with g) and lower-sided (β_g grows with g).
 //   Rounding: the elongation 1 - α of the footprint falls as (1 - r)^g.
 // With G = 1 (or p = 0) the field is the single fresh population of the plain model.
+//
+// Ejecta blocks (RockConfig::ejecta_share f, given a CraterField): generation g goes with crater
+// epoch e = epochs - 1 - g. Its rocks are two independent Poisson populations with the same size
+// law and shapes: background, uniform at (1 - f) n_g, and blocks around each crater of epoch e
+// with D >= ejecta_min_crater_m, at areal density Λ_g (R / r)^3 for R <= r < E R. With the
+// crater SFD n_e(D) = (c b / epochs) D^(-b-1), one crater's blocks integrate to
+// Λ_g 2π R² (1 - 1/E), so the expected block density over the plane is Λ_g C_e with
+// C_e = ∫ n_e(D) 2π (D/2)² (1 - 1/E) dD over [D_b, D_max]; Λ_g = f n_g / C_e makes it f n_g and
+// the generation's expected density (hence its fractional-area law) is unchanged. Blocks are
+// drawn per (crater, rock cell) with the crater's own key, candidates uniform at Λ_g in the cell
+// and kept with probability (R / r)^3 inside the blanket, so a tile finds the same blocks as its
+// neighbours.
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
-#include "emulator/terrain/crater_field.hpp"  // Box
+#include "emulator/terrain/counter_rng.hpp"
+#include "emulator/terrain/crater_field.hpp"
 #include "emulator/terrain/terrain_config.hpp"
 
 namespace lidar_hil::terrain {
@@ -72,12 +86,15 @@ struct RockGeneration {
   double elongation_kept = 1.0;        // [-] (1 - r)^g
   double burial_lo = 0.0;      // [-] β_g of a rock emplaced with β_0 = 0
   double burial_hi = 0.0;      // [-] β_g of a rock emplaced with β_0 = max_burial
-  double mean_per_cell = 0.0;  // rocks per feature cell
+  double mean_per_cell = 0.0;  // background rocks per feature cell
+  int crater_epoch = -1;       // the crater epoch whose ejecta hold its blocks; -1 none
+  double ejecta_rim_density_per_m2 = 0.0;  // [1/m²] Λ_g, block density at the rim
 };
 
 class RockField {
  public:
-  RockField(const RockConfig& config, std::uint64_t seed);
+  // `craters` (optional; copied) holds the ejecta blocks' craters.
+  RockField(const RockConfig& config, std::uint64_t seed, const CraterField* craters = nullptr);
 
   [[nodiscard]] std::vector<Rock> centred_in(const Box& box) const;
   // Rocks whose footprint's bounding circle (radius semi_major_m) overlaps the box.
@@ -101,9 +118,13 @@ class RockField {
 
  private:
   void collect(const Box& box, bool by_centre, std::vector<Rock>& out) const;
+  // Draws one rock's diameter and shape after its position; true if it is kept for the box.
+  bool finish_rock(CounterRng& rng, std::size_t generation, const Box& box, bool by_centre,
+                   Rock& rock) const;
   // n_0(D) / n(D) for the fresh generation, 1 - sum_{g>=1} w_g exp(-(q_g - q)(D - D_min)).
   [[nodiscard]] double fresh_fraction(double d_m) const;
   RockConfig config_;
+  std::optional<CraterField> craters_;
   std::vector<RockGeneration> generations_;
   std::uint64_t seed_;
   double q_ = 0.0;

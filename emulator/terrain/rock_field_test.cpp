@@ -303,3 +303,99 @@ TEST(RockField, ZeroDensityHasNoRocks) {
 
 }  // namespace
 }  // namespace lidar_hil::terrain
+
+namespace lidar_hil::terrain {
+namespace {
+
+// The default craters (terrain_config.hpp) and rocks at k = 0.2 with their ejecta blocks.
+struct EjectaScene {
+  CraterConfig craters;
+  RockConfig rocks;
+  EjectaScene() { rocks.rock_density = 0.2; }
+};
+
+TEST(RockField, EjectaBlocksKeepTheExposedLawOverALargeArea) {
+  const EjectaScene s;
+  ASSERT_GT(s.rocks.ejecta_share, 0.0) << "the default must throw blocks";
+  const CraterField craters(s.craters, 23);
+  const RockField field(s.rocks, 23, &craters);
+  const double side = 500.0;
+  const auto rocks = field.centred_in({0.0, 0.0, side, side});
+  for (const double d : {0.1, 0.2, 0.3, 0.5, 0.8}) {
+    const AreaEstimate measured = fractional_area(rocks, side, d);
+    EXPECT_NEAR(measured.fraction, golombek_rapp(0.2, d), 0.10 * golombek_rapp(0.2, d)) << d;
+  }
+}
+
+TEST(RockField, EjectaBlocksCrowdTheRimsOfTheirEpochsCraters) {
+  // Generation 0 goes with the youngest crater epoch (2 of 3). Around its craters of D >= 10 m,
+  // block density Λ (R / r)^3 on [R, 2R) over a background (1 - f) n_0, with
+  // Λ = f n_0 / C_e, C_e = (c b / epochs) (π / 2) (1 - 1/E) ln(D_max / D_b) for b = 2, worked out
+  // here from the configuration: 0.077 * 2 / 3 * π / 2 * 0.5 * ln(6.4).
+  const EjectaScene s;
+  const CraterField craters(s.craters, 31);
+  const RockField field(s.rocks, 31, &craters);
+  const double f = s.rocks.ejecta_share;
+  const double c_e = 0.077 * 2.0 / 3.0 * 0.5 * std::numbers::pi * 0.5 * std::log(64.0 / 10.0);
+  const double n0 = field.generations().front().number_density_per_m2;
+  const double lambda = f * n0 / c_e;
+  const Box area{0.0, 0.0, 400.0, 400.0};
+  const auto rocks = field.centred_in(area);
+  double near_count = 0.0;   // fresh rocks with r in [R, 1.25 R)
+  double near_expect = 0.0;  // this crater's blocks + background there
+  double far_count = 0.0;    // r in [1.75 R, 2 R)
+  double far_expect = 0.0;
+  int used = 0;
+  for (const Crater& c : craters.centred_in({70.0, 70.0, 330.0, 330.0})) {
+    if (c.epoch != 2 || c.diameter_m < 10.0) {
+      continue;
+    }
+    ++used;
+    const double r_m = 0.5 * c.diameter_m;
+    for (const Rock& rock : rocks) {
+      if (rock.generation != 0) {
+        continue;
+      }
+      const double rho = std::hypot(rock.x_m - c.x_m, rock.y_m - c.y_m) / r_m;
+      near_count += (rho >= 1.0 && rho < 1.25) ? 1.0 : 0.0;
+      far_count += (rho >= 1.75 && rho < 2.0) ? 1.0 : 0.0;
+    }
+    // This crater's blocks, the background, and the other craters' blocks: the craters are a
+    // Poisson process, so the others are independent of this one and add f n_0 per m² on
+    // average (exactly what Λ was scaled to give).
+    const auto expected = [&](double a1, double a2) {
+      return 2.0 * std::numbers::pi * lambda * r_m * r_m * (1.0 / a1 - 1.0 / a2) +
+             n0 * std::numbers::pi * r_m * r_m * (a2 * a2 - a1 * a1);
+    };
+    near_expect += expected(1.0, 1.25);
+    far_expect += expected(1.75, 2.0);
+  }
+  ASSERT_GE(used, 5);
+  // The other craters' blocks come mostly from a few large craters, so their share varies from
+  // place to place by more than Poisson noise: tolerances of 15-25 %.
+  EXPECT_GT(near_count, 0.85 * near_expect);
+  EXPECT_LT(near_count, 1.2 * near_expect);
+  EXPECT_GT(far_count, 0.85 * far_expect);
+  EXPECT_LT(far_count, 1.25 * far_expect);
+  // Per unit area the rim is more than twice as crowded as the blanket's edge (expected 2.4;
+  // without rim clustering it would be 1).
+  const double near_area_density = near_count / (1.25 * 1.25 - 1.0);
+  const double far_area_density = far_count / (4.0 - 1.75 * 1.75);
+  EXPECT_GT(near_area_density, 1.8 * far_area_density);
+}
+
+TEST(RockField, NoEjectaShareOrNoCratersIsTheBackgroundAlone) {
+  EjectaScene s;
+  s.rocks.ejecta_share = 0.0;
+  const CraterField craters(s.craters, 4);
+  const auto with = RockField(s.rocks, 4, &craters).centred_in({0.0, 0.0, 30.0, 30.0});
+  const auto without = RockField(s.rocks, 4).centred_in({0.0, 0.0, 30.0, 30.0});
+  ASSERT_EQ(with.size(), without.size());
+  for (std::size_t i = 0; i < with.size(); ++i) {
+    ASSERT_EQ(with[i].x_m, without[i].x_m);
+    ASSERT_EQ(with[i].height_m, without[i].height_m);
+  }
+}
+
+}  // namespace
+}  // namespace lidar_hil::terrain

@@ -85,6 +85,8 @@ void validate(const TerrainConfig& c) {
   check("rocks.burial_per_cycle", r.burial_per_cycle, 0.0, 0.9);
   check("rocks.breakdown_per_cycle", r.breakdown_per_cycle, 0.0, 0.5);
   check("rocks.rounding_per_cycle", r.rounding_per_cycle, 0.0, 1.0);
+  check("rocks.ejecta_share", r.ejecta_share, 0.0, 0.9);
+  check("rocks.ejecta_min_crater_m", r.ejecta_min_crater_m, 0.0, 1000.0);
 
   if (c.dem) {
     validate(*c.dem);

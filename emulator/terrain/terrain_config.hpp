@@ -97,6 +97,18 @@ struct RockConfig {
                                      //     sizes (q_g = q / (1 - b)^g), in [0, 0.5]
   double rounding_per_cycle = 0.3;   // [-] fraction of the footprint's elongation 1 - aspect
                                      //     removed by one cycle, in [0, 1]
+  // Ejecta blocks: generation g is emplaced with crater epoch (craters.epochs - 1 - g), and this
+  // share of its rocks lies on the ejecta blankets of that epoch's craters of diameter at least
+  // ejecta_min_crater_m, at an areal density falling as (R / r)^3 from the rim (r = R) to the
+  // end of the ejecta (r = E R), like the ejecta thickness; the rest is background. Blocks come
+  // from craters that dig through the regolith into coherent rock; a crater excavates to about
+  // a tenth of its diameter (Melosh 1989, "Impact Cratering"), so with about a metre of
+  // regolith (engineering default) craters of 10 m and more throw blocks. The share 0.3 keeps the
+  // background the larger part. The expected density over any area is unchanged by the
+  // clustering, so the rock law holds over large areas. 0 = all background. Without craters (or
+  // for generations older than the oldest epoch) every rock is background.
+  double ejecta_share = 0.3;          // [-] in [0, 0.9]
+  double ejecta_min_crater_m = 10.0;  // [m] in [0, 1000]
 };
 
 struct TerrainConfig {

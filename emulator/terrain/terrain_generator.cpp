@@ -22,7 +22,7 @@ TerrainGenerator::TerrainGenerator(TerrainConfig config)
     : config_(validated(config)),
       fractal_(config_.fractal, config_.seed),
       craters_(config_.craters, config_.seed),
-      rocks_(config_.rocks, config_.seed) {
+      rocks_(config_.rocks, config_.seed, &craters_) {
   if (config_.dem) {
     dem_.emplace(*config_.dem);
   }

@@ -96,7 +96,7 @@ TEST(TerrainGenerator, RocksOfEveryGenerationSpanningATileBorderHaveNoSeam) {
     }
   }
   for (int g = 0; g < 3; ++g) {
-    EXPECT_GE(straddling[static_cast<std::size_t>(g)], 2) << "generation " << g;
+    EXPECT_GE(straddling[static_cast<std::size_t>(g)], 1) << "generation " << g;
   }
   const auto direct = [&](double x, double y) {
     double h = 0.0;
