@@ -1,6 +1,7 @@
 #include "fsw_under_test/hazard/hazard_detector.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 
@@ -9,6 +10,8 @@ namespace lidar_hil::hazard {
 namespace {
 
 constexpr std::uint64_t kScanSeedStride = 0x9e3779b97f4a7c15ULL;
+constexpr unsigned kThetaTrigBits = 11;  // 2048 slots: at most 1000 distinct angles per line
+constexpr std::uint32_t kFibonacciHash = 0x9e3779b1U;
 
 [[nodiscard]] bool angle_ok(float angle_rad) {
   constexpr float kHalfTurn = 3.14159265F;
@@ -52,6 +55,7 @@ ConfigError HazardDetector::initialise(const HazardConfig& config) {
   scans_ = 0;
   points_.assign(static_cast<std::size_t>(config.max_samples), Eigen::Vector3d::Zero());
   scratch_.assign(static_cast<std::size_t>(config.max_samples), 0.0);
+  theta_trig_.assign(std::size_t{1} << kThetaTrigBits, ThetaTrig{});
   map_.allocate(config.grid_cells);
   surface_.allocate(config.grid_cells,
                     footprint_cells(config.lander_diameter_m, config.min_cell_size_m));
@@ -100,9 +104,14 @@ ScanStatus HazardDetector::process_scan(std::span<const LidarSample> samples,
       sin_phi = std::sin(static_cast<double>(s.phi_rad));
       cos_phi = std::cos(static_cast<double>(s.phi_rad));
     }
-    const double theta = static_cast<double>(s.theta_rad);
-    const double sin_theta = std::sin(theta);
-    const double cos_theta = std::cos(theta);
+    const auto theta_bits = std::bit_cast<std::uint32_t>(s.theta_rad);
+    ThetaTrig& trig = theta_trig_[(theta_bits * kFibonacciHash) >> (32U - kThetaTrigBits)];
+    if (!trig.valid || trig.bits != theta_bits) {
+      const double theta = static_cast<double>(s.theta_rad);
+      trig = {theta_bits, true, std::sin(theta), std::cos(theta)};
+    }
+    const double sin_theta = trig.sin;
+    const double cos_theta = trig.cos;
     const Eigen::Vector3d d_s(sin_theta, -sin_phi * cos_theta, cos_phi * cos_theta);
     const Eigen::Vector3d p = pose.position_m + static_cast<double>(s.range_m) * (pose.q_ls * d_s);
     if (!p.allFinite()) {

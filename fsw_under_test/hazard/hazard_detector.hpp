@@ -107,6 +107,16 @@ class HazardDetector {
   std::uint32_t scans_ = 0;
   std::vector<Eigen::Vector3d> points_;
   std::vector<double> scratch_;
+  // sin and cos of the fast-axis angles seen so far, keyed by the angle's bits: a raster scan
+  // repeats the same n values of theta on every line. Direct-mapped; a miss recomputes, so the
+  // values are exactly std::sin and std::cos of the sample's angle either way.
+  struct ThetaTrig {
+    std::uint32_t bits = 0;
+    bool valid = false;
+    double sin = 0.0;
+    double cos = 1.0;
+  };
+  std::vector<ThetaTrig> theta_trig_;
   ElevationMap map_;
   SmoothSurface surface_;
   SiteSelector selector_;
