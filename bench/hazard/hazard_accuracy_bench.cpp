@@ -63,7 +63,26 @@ struct Tally {
   int scene_has_safe = 0;  // scans whose examined truth had a safe site
   double cpu_ms = 0.0;
   double wall_ms = 0.0;
+  // Per-scan detection fractions (scans with a truly safe site): sites within one scan are
+  // correlated, so the interval over scans is the honest one; the pooled Wilson interval over
+  // sites is printed beside it.
+  int detection_scans = 0;
+  double detection_sum = 0.0;
+  double detection_sum_sq = 0.0;
 };
+
+// Mean and 95% interval half-width of per-scan values (Student t, t_0.975 ~ 1.96 + 2.5 / df:
+// within 0.02 of the table for df >= 5).
+void mean_interval(int k, double sum, double sum_sq, double& mean, double& half) {
+  mean = k > 0 ? sum / k : 0.0;
+  half = 1.0;
+  if (k < 2) {
+    return;
+  }
+  const double var = std::max(0.0, (sum_sq - sum * mean) / (k - 1));
+  const double t = 1.96 + 2.5 / (k - 1);
+  half = t * std::sqrt(var / k);
+}
 
 // 95% Wilson score interval of k successes in n.
 void wilson(long k, long n, double& lo, double& hi) {
@@ -114,6 +133,11 @@ void run_scan(const Options& options, const Point& pt, std::uint64_t seed,
     t.scene_has_safe += r.any_truly_safe ? 1 : 0;
     t.with_site += r.site_found ? 1 : 0;
     t.site_truly_safe += r.selected_truly_safe ? 1 : 0;
+    if (r.any_truly_safe) {
+      ++t.detection_scans;
+      t.detection_sum += r.safe_site_detection;
+      t.detection_sum_sq += r.safe_site_detection * r.safe_site_detection;
+    }
   }
 }
 
@@ -146,7 +170,16 @@ void report(bool json, const Point& pt, const std::vector<Tally>& tallies, int t
     wilson(t.site_truly_safe, t.scans, alo, ahi);
     const double selection_all =
         t.scans > 0 ? static_cast<double>(t.site_truly_safe) / t.scans : 0.0;
+    double scan_mean = 0;
+    double scan_half = 0;
+    mean_interval(t.detection_scans, t.detection_sum, t.detection_sum_sq, scan_mean, scan_half);
     if (json) {
+      std::printf(
+          "{\"bench\": \"hazard_accuracy\", \"case\": \"%s\", \"metric\": "
+          "\"safe_detection_per_scan\", \"value\": %.4f, \"unit\": \"1\", \"ci95_lo\": %.4f, "
+          "\"ci95_hi\": %.4f, \"scans\": %d}\n",
+          kase.c_str(), scan_mean, std::max(0.0, scan_mean - scan_half),
+          std::min(1.0, scan_mean + scan_half), t.detection_scans);
       std::printf(
           "{\"bench\": \"hazard_accuracy\", \"case\": \"%s\", \"metric\": "
           "\"safe_detection_probability\", \"value\": %.4f, \"unit\": \"1\", \"ci95_lo\": %.4f, "
@@ -173,9 +206,10 @@ void report(bool json, const Point& pt, const std::vector<Tally>& tallies, int t
           kase.c_str(), ms, wall_ms, t.scans);
     } else {
       std::printf(
-          "%-10s %-44s %-18s detect %.3f [%.3f,%.3f]  select %.3f [%.3f,%.3f] (%d/%d)  all-scans "
+          "%-10s %-44s %-18s detect %.3f +-%.3f (per scan; pooled [%.3f,%.3f])  select %.3f [%.3f,%.3f] (%d/%d)  all-scans "
           "%.3f  false-safe %.3f  %.2f ms\n",
-          pt.sweep.c_str(), pt.name().c_str(), variant.c_str(), detection, dlo, dhi, selection, slo,
+          pt.sweep.c_str(), pt.name().c_str(), variant.c_str(), scan_mean, scan_half, dlo, dhi,
+          selection, slo,
           shi, t.with_site, t.scans, selection_all, false_safe, ms);
     }
   }
