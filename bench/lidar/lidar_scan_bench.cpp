@@ -145,8 +145,8 @@ int main(int argc, char** argv) {
         const double t_ref0 = thread_cpu_s();
         const Scan ref = reference.scan(pose, 0.0, 0);
         const double t_ref = thread_cpu_s() - t_ref0;
-        emit(scene + "/" + view + "/reference_" + std::to_string(reference_rays), "time_per_scan_incl_tile_prep", t_ref * 1e3,
-             "ms");
+        emit(scene + "/" + view + "/reference_" + std::to_string(reference_rays),
+             "time_per_scan_incl_tile_prep", t_ref * 1e3, "ms");
 
         for (const Case& c : cases) {
           if (!case_filter.empty() &&

@@ -6,6 +6,11 @@
 // origins and directions. Our tracer runs twice: with the triangulated surface Embree uses (the
 // 1 mm agreement check) and with the bilinear patch (the emulator's default surface).
 //
+// Two ways to trace: one ray at a time (our trace(), Embree's rtcIntersect1), and coherent
+// packets of neighbouring raster rays (ours: 8 x 8 rays per bound_bundle + trace_bundle; Embree:
+// rtcIntersect16 on 4 x 4 rays with the coherent context flag, four per 8 x 8 block). Both see
+// the same rays in the same order. Every packet hit is checked against our single-ray hit.
+//
 // Usage: lidar_trace_bench [--json] [--rays N] [--repeats R]
 
 #include <algorithm>
@@ -28,10 +33,14 @@
 
 namespace {
 
+constexpr int kPacket = 8;  // our packets: kPacket x kPacket neighbouring rays
+
 using lidar_hil::bench::BenchTerrain;
 using lidar_hil::bench::BenchTerrainConfig;
+using lidar_hil::lidar::BundleBound;
 using lidar_hil::lidar::HeightfieldTracer;
 using lidar_hil::lidar::Ray;
+using lidar_hil::lidar::RayHit;
 using lidar_hil::lidar::SurfaceModel;
 
 constexpr double kDeg = std::numbers::pi / 180.0;
@@ -83,17 +92,22 @@ RaySet make_rays(const BenchTerrain& terrain, double off_nadir_rad, int n) {
   RaySet set;
   set.origin.reserve(static_cast<std::size_t>(n) * static_cast<std::size_t>(n));
   set.dir.reserve(set.origin.capacity());
-  for (int j = 0; j < n; ++j) {
-    for (int i = 0; i < n; ++i) {
-      const double theta = -0.5 * kFov_rad + (i + 0.5) * kFov_rad / n;
-      const double phi = -0.5 * kFov_rad + (j + 0.5) * kFov_rad / n;
-      // d_S = (sin th, -sin ph cos th, cos ph cos th), docs/conventions.md.
-      const Eigen::Vector3d ds(std::sin(theta), -std::sin(phi) * std::cos(theta),
-                               std::cos(phi) * std::cos(theta));
-      const Eigen::Vector3d d = (ds.x() * ex + ds.y() * ey + ds.z() * ez).normalized();
-      set.origin.push_back(origin.cast<float>());
-      set.dir.push_back(d.cast<float>());
-    }
+  // Packet order: 8 x 8 blocks of the raster, row-major inside a block, blocks row-major (n is a
+  // multiple of 8).
+  for (int k = 0; k < n * n; ++k) {
+    const int block = k / (kPacket * kPacket);
+    const int in = k % (kPacket * kPacket);
+    const int blocks_per_row = n / kPacket;
+    const int i = (block % blocks_per_row) * kPacket + in % kPacket;
+    const int j = (block / blocks_per_row) * kPacket + in / kPacket;
+    const double theta = -0.5 * kFov_rad + (i + 0.5) * kFov_rad / n;
+    const double phi = -0.5 * kFov_rad + (j + 0.5) * kFov_rad / n;
+    // d_S = (sin th, -sin ph cos th, cos ph cos th), docs/conventions.md.
+    const Eigen::Vector3d ds(std::sin(theta), -std::sin(phi) * std::cos(theta),
+                             std::cos(phi) * std::cos(theta));
+    const Eigen::Vector3d d = (ds.x() * ex + ds.y() * ey + ds.z() * ez).normalized();
+    set.origin.push_back(origin.cast<float>());
+    set.dir.push_back(d.cast<float>());
   }
   return set;
 }
@@ -184,6 +198,7 @@ int main(int argc, char** argv) {
       g_json = true;
     } else if (arg == "--rays" && a + 1 < argc) {
       raster = static_cast<int>(std::lround(std::sqrt(std::stod(argv[++a]))));
+      raster = std::max(kPacket, raster / kPacket * kPacket);
     } else if (arg == "--repeats" && a + 1 < argc) {
       repeats = std::stoi(argv[++a]);
     } else {
@@ -256,6 +271,84 @@ int main(int argc, char** argv) {
                          : std::numeric_limits<float>::infinity();
         }
       });
+      // Coherent packets. Ours: one bound per 8 x 8 block, then its rays.
+      std::vector<double> r_pkt(count);
+      std::vector<RayHit> pkt_hits(static_cast<std::size_t>(kPacket * kPacket));
+      std::vector<Eigen::Vector3d> pkt_dirs(static_cast<std::size_t>(kPacket * kPacket));
+      const auto run_packets = [&](const HeightfieldTracer& tracer) {
+        for (std::size_t b = 0; b < count; b += pkt_dirs.size()) {
+          for (std::size_t k = 0; k < pkt_dirs.size(); ++k) {
+            pkt_dirs[k] = ours[b + k].direction;
+          }
+          const Eigen::Vector3d& o = ours[b].origin_m;
+          const BundleBound bound = tracer.bound_bundle(o, pkt_dirs);
+          tracer.trace_bundle(o, pkt_dirs, std::numeric_limits<double>::infinity(), bound,
+                              pkt_hits);
+          for (std::size_t k = 0; k < pkt_dirs.size(); ++k) {
+            r_pkt[b + k] = pkt_hits[k].range_m;
+          }
+        }
+      };
+      std::size_t pkt_mismatch = 0;
+      const auto check_packets = [&](const std::vector<double>& single) {
+        for (std::size_t k = 0; k < count; ++k) {
+          const bool same = std::isfinite(single[k]) == std::isfinite(r_pkt[k]) &&
+                            (!std::isfinite(single[k]) ||
+                             std::abs(single[k] - r_pkt[k]) <= 1e-9 * (1.0 + single[k]));
+          pkt_mismatch += same ? 0 : 1;
+        }
+      };
+      const double t_tri_pkt = best_seconds(repeats, [&] { run_packets(tri); });
+      check_packets(r_tri);
+      const double t_bil_pkt = best_seconds(repeats, [&] { run_packets(bil); });
+      check_packets(r_bil);
+      // Embree: rtcIntersect16 on 4 x 4 rays of each 8 x 8 block.
+      std::vector<float> r_emb_pkt(count);
+      const double t_emb_pkt = best_seconds(repeats, [&] {
+        alignas(64) RTCRayHit16 rh;
+        alignas(64) int valid[16];
+        RTCIntersectContext pctx;
+        for (std::size_t b = 0; b < count; b += kPacket * kPacket) {
+          for (int q = 0; q < 4; ++q) {
+            const int qi = (q % 2) * 4;
+            const int qj = (q / 2) * 4;
+            rtcInitIntersectContext(&pctx);
+            pctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+            std::size_t idx[16];
+            for (int m = 0; m < 16; ++m) {
+              idx[m] = b + static_cast<std::size_t>((qj + m / 4) * kPacket + qi + m % 4);
+              const std::size_t k = idx[m];
+              valid[m] = -1;
+              rh.ray.org_x[m] = rays.origin[k].x();
+              rh.ray.org_y[m] = rays.origin[k].y();
+              rh.ray.org_z[m] = rays.origin[k].z();
+              rh.ray.dir_x[m] = rays.dir[k].x();
+              rh.ray.dir_y[m] = rays.dir[k].y();
+              rh.ray.dir_z[m] = rays.dir[k].z();
+              rh.ray.tnear[m] = 0.0F;
+              rh.ray.tfar[m] = std::numeric_limits<float>::infinity();
+              rh.ray.time[m] = 0.0F;
+              rh.ray.mask[m] = 0xFFFFFFFFU;
+              rh.ray.id[m] = static_cast<unsigned>(m);
+              rh.ray.flags[m] = 0;
+              rh.hit.geomID[m] = RTC_INVALID_GEOMETRY_ID;
+            }
+            rtcIntersect16(valid, es.scene, &pctx, &rh);
+            for (int m = 0; m < 16; ++m) {
+              r_emb_pkt[idx[m]] = rh.hit.geomID[m] != RTC_INVALID_GEOMETRY_ID
+                                      ? rh.ray.tfar[m] * rays.dir[idx[m]].norm()
+                                      : std::numeric_limits<float>::infinity();
+            }
+          }
+        }
+      });
+      std::size_t emb_pkt_mismatch = 0;
+      for (std::size_t k = 0; k < count; ++k) {
+        const bool same = std::isfinite(r_emb[k]) == std::isfinite(r_emb_pkt[k]) &&
+                          (!std::isfinite(r_emb[k]) || std::abs(r_emb[k] - r_emb_pkt[k]) <= 1e-3F);
+        emb_pkt_mismatch += same ? 0 : 1;
+      }
+
       // Agreement.
       std::size_t both = 0;
       std::size_t hit_mismatch = 0;
@@ -313,6 +406,25 @@ int main(int argc, char** argv) {
       emit(name, "rays_per_s_triangulated_vs_embree", n / t_tri, "rays/s", cmp(n / t_tri));
       emit(name, "rays_per_s_bilinear_vs_embree", n / t_bil, "rays/s", cmp(n / t_bil));
       emit(name, "rays_per_s_embree", emb_rate, "rays/s");
+      const double emb_pkt_rate = n / t_emb_pkt;
+      const auto cmp_pkt = [&](double ours_rate) {
+        char buf[260];
+        std::snprintf(buf, sizeof buf,
+                      ", \"ours\": %.6g, \"embree\": %.6g, \"ratio\": %.3f, \"rays\": %zu, "
+                      "\"embree_single_ray\": %.6g, \"ratio_vs_embree_single_ray\": %.3f",
+                      ours_rate, emb_pkt_rate, ours_rate / emb_pkt_rate, count, emb_rate,
+                      ours_rate / emb_rate);
+        return std::string(buf);
+      };
+      emit(name, "rays_per_s_packets_triangulated_vs_embree_packets", n / t_tri_pkt, "rays/s",
+           cmp_pkt(n / t_tri_pkt));
+      emit(name, "rays_per_s_packets_bilinear_vs_embree_packets", n / t_bil_pkt, "rays/s",
+           cmp_pkt(n / t_bil_pkt));
+      emit(name, "rays_per_s_embree_packets16", emb_pkt_rate, "rays/s");
+      emit(name, "packet_hits_differing_from_single_ray_ours", static_cast<double>(pkt_mismatch),
+           "rays");
+      emit(name, "packet_hits_differing_from_single_ray_embree_over_1mm",
+           static_cast<double>(emb_pkt_mismatch), "rays");
       emit(name, "first_pass_incl_tile_prep_s", prep_s, "s");
       emit(name, "hit_fraction", static_cast<double>(both) / n, "1");
       emit(name, "hit_miss_disagreements", static_cast<double>(hit_mismatch), "rays");

@@ -73,7 +73,7 @@ struct HeightfieldTracer::PreparedTile {
   std::vector<float> max_storage;
   std::vector<float> min_storage;
   std::size_t slot = 0;
-  std::size_t held = 0;                           // [bytes] this tile keeps alive
+  std::size_t held = 0;                            // [bytes] this tile keeps alive
   mutable std::atomic<std::uint64_t> last_use{0};  // epoch of the last access (LRU)
 
   [[nodiscard]] float node(int i, int j) const {
@@ -641,8 +641,10 @@ RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) c
     double t = t_cur;
     if (l < tile.top) {
       const int dl = tile.level[static_cast<std::size_t>(l)].dim;
-      ci = std::clamp(entry_index((lax + bxs * t) * kInvPow2[static_cast<std::size_t>(l)], bxs), 0, dl - 1);
-      cj = std::clamp(entry_index((lay + bys * t) * kInvPow2[static_cast<std::size_t>(l)], bys), 0, dl - 1);
+      ci = std::clamp(entry_index((lax + bxs * t) * kInvPow2[static_cast<std::size_t>(l)], bxs), 0,
+                      dl - 1);
+      cj = std::clamp(entry_index((lay + bys * t) * kInvPow2[static_cast<std::size_t>(l)], bys), 0,
+                      dl - 1);
     }
     for (;;) {
       const int x0 = ci << l;
@@ -862,8 +864,8 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
   return out;
 }
 
-RayHit HeightfieldTracer::walk_cells(const Ray& ray, const PreparedTile& tile, double t0,
-                                     double t1, bool& left_tile) const {
+RayHit HeightfieldTracer::walk_cells(const Ray& ray, const PreparedTile& tile, double t0, double t1,
+                                     bool& left_tile) const {
   // Level 0 only: the caller's segment crosses a few cells of this one tile.
   left_tile = false;
   const double az = ray.origin_m.z();
@@ -1064,9 +1066,9 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
                                      std::span<RayHit> hits) const {
   const CallGuard guard(*this);
   if (hits.size() != directions.size()) {
-    throw std::invalid_argument("trace_bundle: hits.size() = " + std::to_string(hits.size()) +
-                                " must equal directions.size() = " +
-                                std::to_string(directions.size()));
+    throw std::invalid_argument(
+        "trace_bundle: hits.size() = " + std::to_string(hits.size()) +
+        " must equal directions.size() = " + std::to_string(directions.size()));
   }
   validate_origin(origin_m, max_range_m);
   for (const Eigen::Vector3d& d : directions) {
@@ -1092,8 +1094,8 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
     const int tx0 = floor_index(bound.x0_m * inv_tile_m_);
     const int ty0 = floor_index(bound.y0_m * inv_tile_m_);
     if (tx0 == floor_index(bound.x1_m * inv_tile_m_) &&
-        ty0 == floor_index(bound.y1_m * inv_tile_m_) && tx0 >= tile_min_.x &&
-        tx0 <= tile_max_.x && ty0 >= tile_min_.y && ty0 <= tile_max_.y) {
+        ty0 == floor_index(bound.y1_m * inv_tile_m_) && tx0 >= tile_min_.x && tx0 <= tile_max_.x &&
+        ty0 >= tile_min_.y && ty0 <= tile_max_.y) {
       local = &prepared(tx0, ty0);
     }
   }

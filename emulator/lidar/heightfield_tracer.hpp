@@ -92,11 +92,11 @@ struct TracerLimits {
 
 // The shared bound of a bundle of rays from one origin (see the header comment).
 struct BundleBound {
-  bool valid = false;       // false: no shared bound (upward ray, box off the map); trace alone
-  double top_m = 0.0;       // [m] Z: no ray meets the terrain above this height
-  double low_m = 0.0;       // [m] L: the terrain in the box is at or above this height
-  int level = 0;            // hierarchy level to start the walks at
-  double x0_m = 0.0;        // [m] the box holding every ray's path from Z down to L
+  bool valid = false;  // false: no shared bound (upward ray, box off the map); trace alone
+  double top_m = 0.0;  // [m] Z: no ray meets the terrain above this height
+  double low_m = 0.0;  // [m] L: the terrain in the box is at or above this height
+  int level = 0;       // hierarchy level to start the walks at
+  double x0_m = 0.0;   // [m] the box holding every ray's path from Z down to L
   double y0_m = 0.0;
   double x1_m = 0.0;
   double y1_m = 0.0;
@@ -194,8 +194,8 @@ class HeightfieldTracer {
   [[nodiscard]] RayHit walk(const Ray& ray, const Clip& c, int first_level) const;
   [[nodiscard]] RayHit walk_cells(const Ray& ray, const PreparedTile& tile, double t0, double t1,
                                   bool& left_tile) const;
-  [[nodiscard]] HeightBounds height_bounds_impl(double x0_m, double y0_m, double x1_m,
-                                                double y1_m, int blocks_per_span) const;
+  [[nodiscard]] HeightBounds height_bounds_impl(double x0_m, double y0_m, double x1_m, double y1_m,
+                                                int blocks_per_span) const;
   // Counts a public call in flight, so dropped tiles are freed only when none is.
   class CallGuard;
   void evict_locked(const PreparedTile* keep) const;

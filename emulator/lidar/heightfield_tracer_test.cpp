@@ -269,7 +269,8 @@ TEST(HeightfieldTracer, BundlesGiveTheReferenceHitOfEveryRay) {
       const Vector3d origin(8.0 * u(rng), 8.0 * u(rng), 3.3 + 12.0 * (0.5 + 0.5 * u(rng)));
       const double off = (b % 4 == 3 ? 1.4 : 0.9) * (0.5 + 0.5 * u(rng));  // up to ~80 deg
       const double az = M_PI * u(rng);
-      const Vector3d axis(std::sin(off) * std::cos(az), std::sin(off) * std::sin(az), -std::cos(off));
+      const Vector3d axis(std::sin(off) * std::cos(az), std::sin(off) * std::sin(az),
+                          -std::cos(off));
       const Vector3d ex = axis.unitOrthogonal();
       const Vector3d ey = axis.cross(ex);
       const double spread = 0.02 * (0.5 + 0.5 * u(rng));  // [rad]
@@ -384,7 +385,8 @@ TEST(HeightfieldTracer, TileMemoryStaysUnderItsCapAndResultsDoNotChange) {
 
 TEST(HeightfieldTracer, FootprintPlaneOfATiltedPlaneIsExactAndBoundsRoughness) {
   // A plane (dyadic grid, exact in float) is its own fit: zero deviation, gradient bounds equal to
-  // its slopes. Adding +-a bumps on the nodes gives a deviation of at most a (plus the fit's shift).
+  // its slopes. Adding +-a bumps on the nodes gives a deviation of at most a (plus the fit's
+  // shift).
   const double sx = 0.25;
   const double sy = -0.375;
   auto plane = make_source([&](double x, double y) { return sx * x + sy * y + 10.0; }, 0.125, 32,

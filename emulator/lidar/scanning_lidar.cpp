@@ -275,8 +275,10 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
   // nearest and farthest points from 0.
   const auto nearest = [](double lo, double hi) { return lo > 0.0 ? lo : (hi < 0.0 ? -hi : 0.0); };
   const auto farthest = [](double lo, double hi) { return std::max(std::abs(lo), std::abs(hi)); };
-  const double gn = std::hypot(nearest(fp.grad_x_lo, fp.grad_x_hi), nearest(fp.grad_y_lo, fp.grad_y_hi));
-  const double gf = std::hypot(farthest(fp.grad_x_lo, fp.grad_x_hi), farthest(fp.grad_y_lo, fp.grad_y_hi));
+  const double gn =
+      std::hypot(nearest(fp.grad_x_lo, fp.grad_x_hi), nearest(fp.grad_y_lo, fp.grad_y_hi));
+  const double gf =
+      std::hypot(farthest(fp.grad_x_lo, fp.grad_x_hi), farthest(fp.grad_y_lo, fp.grad_y_hi));
   const double norm_lo = std::sqrt(1.0 + gn * gn);
   const double norm_hi = std::sqrt(1.0 + gf * gf);
   const double plane_norm = std::sqrt(1.0 + fp.slope_x * fp.slope_x + fp.slope_y * fp.slope_y);
@@ -352,7 +354,8 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
   if (t_max - t_min > config_.return_separation_m) {
     return false;
   }
-  const double f = config_.discriminator == Discriminator::kThreshold ? 0.0 : config_.constant_fraction;
+  const double f =
+      config_.discriminator == Discriminator::kThreshold ? 0.0 : config_.constant_fraction;
   const double level_model = std::max(lb.detection_threshold_J, f * e_model_total);
   const double level_lo = std::max(lb.detection_threshold_J, f * e_lo_total);
   const double level_hi = std::max(lb.detection_threshold_J, f * e_hi_total);

@@ -88,9 +88,8 @@ TEST(ScanningLidar, ScanInPiecesIsBitIdenticalToOneScan) {
   c.range_noise_sigma_m = 0.05;  // noise and pointing error: the per-pulse generators matter
   c.pointing_sigma_theta_rad = 1e-4;
   c.range_resolution_m = 0.02;
-  const ScanningLidar lidar(tracer_for([](double x, double y) { return 0.1 * x - 0.05 * y; },
-                                       -400.0, 400.0),
-                            c);
+  const ScanningLidar lidar(
+      tracer_for([](double x, double y) { return 0.1 * x - 0.05 * y; }, -400.0, 400.0), c);
   const PoseFunction pose = [](double t) {
     return SensorPose{Vector3d(5.0 * t, 0.0, 200.0 - 20.0 * t), kNadir};
   };
@@ -331,8 +330,8 @@ TEST(ScanningLidar, AdaptiveBundleUsesOneRayOnASlopedPlaneWithinItsBound) {
       [slope](double x, double y) {
         const auto i = static_cast<long>(std::lround(x / 0.1));
         const auto j = static_cast<long>(std::lround(y / 0.1));
-        const double jitter = 0.002 * std::sin(12.9898 * static_cast<double>(i) +
-                                               78.233 * static_cast<double>(j));
+        const double jitter =
+            0.002 * std::sin(12.9898 * static_cast<double>(i) + 78.233 * static_cast<double>(j));
         return 50.0 + slope * x + jitter;
       },
       -60.0, 160.0);
