@@ -18,6 +18,7 @@
 #include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <map>
 #include <memory>
 #include <numbers>
 #include <string>
@@ -113,7 +114,9 @@ int main(int argc, char** argv) {
           {"bundle_19", 19, lidar::BundleLayout::kHexagonal, false, 0.0},
           {"bundle_37", 37, lidar::BundleLayout::kHexagonal, false, 0.0},
           {"bundle_61", 61, lidar::BundleLayout::kHexagonal, false, 0.0},
+          {"adaptive_19_tol_5mm", 19, lidar::BundleLayout::kHexagonal, true, 0.005},
           {"adaptive_19_tol_2cm", 19, lidar::BundleLayout::kHexagonal, true, 0.02},
+          {"adaptive_37_tol_2cm", 37, lidar::BundleLayout::kHexagonal, true, 0.02},
           {"adaptive_61_tol_2cm", 61, lidar::BundleLayout::kHexagonal, true, 0.02},
           {"adaptive_61_tol_10cm", 61, lidar::BundleLayout::kHexagonal, true, 0.10},
       };
@@ -148,6 +151,7 @@ int main(int argc, char** argv) {
         emit(scene + "/" + view + "/reference_" + std::to_string(reference_rays),
              "time_per_scan_incl_tile_prep", t_ref * 1e3, "ms");
 
+        std::map<int, Scan> full_by_rays;  // the non-adaptive scans, for the adaptive cases' check
         for (const Case& c : cases) {
           if (!case_filter.empty() &&
               (std::string(view) + "/" + c.name).find(case_filter) == std::string::npos) {
@@ -203,10 +207,28 @@ int main(int argc, char** argv) {
           emit(name, "max_range_error_vs_1000_rays", max_abs, "m");
           emit(name, "rays_per_pulse",
                static_cast<double>(rays) / static_cast<double>(s.samples.size()), "rays");
-          if (c.adaptive) {
+          if (!c.adaptive) {
+            full_by_rays[c.rays] = s;
+          } else {
             emit(name, "single_ray_fraction",
                  static_cast<double>(single) / static_cast<double>(s.samples.size()), "1");
             emit(name, "max_stated_bound_single_ray", max_bound, "m");
+            // The stated bound checked live: single-ray pulses against the full bundle.
+            if (const auto it = full_by_rays.find(c.rays); it != full_by_rays.end()) {
+              double max_err = 0.0;
+              std::size_t over = 0;
+              for (std::size_t k = 0; k < s.samples.size(); ++k) {
+                if (!(s.samples[k].flags & lidar::kSampleAdaptiveSingleRay)) {
+                  continue;
+                }
+                const double e =
+                    std::abs(s.truth[k].detected_range_m - it->second.truth[k].detected_range_m);
+                max_err = std::max(max_err, e);
+                over += e > s.truth[k].adaptive_bound_m + 1e-9 ? 1 : 0;
+              }
+              emit(name, "max_single_ray_error_vs_full_bundle", max_err, "m");
+              emit(name, "single_ray_pulses_over_their_bound", static_cast<double>(over), "pulses");
+            }
           }
         }
       }
