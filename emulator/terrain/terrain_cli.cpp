@@ -11,7 +11,7 @@
 //   lidar-hil-terrain serve     [scene] [--port N] [--threads N]  (requests may override cell_m, k)
 // scene: [--seed N] [--rock-density K] [--cell M] [--size M] [--dem FILE.asc | --no-dem]
 //        [--no-craters] [--epochs N] [--rock-cycles N] [--rock-survival P] [--rock-burial C]
-//        [--rock-breakdown B]
+//        [--rock-breakdown B] [--rock-ejecta F]
 // Windows are in landing-frame metres (x east, y north). Errors name the option and exit with 2.
 
 #include <chrono>
@@ -57,7 +57,8 @@ constexpr const char* kUsage =
     "scene options: --seed N --rock-density K --cell M --size M --dem FILE.asc --no-dem\n"
     "               --no-craters --epochs N\n"
     "               --rock-cycles N --rock-survival P --rock-burial C --rock-breakdown B\n"
-    "               (rock generations, and per cycle: survivors, buried height, size loss)\n";
+    "               (rock generations, and per cycle: survivors, buried height, size loss)\n"
+    "               --rock-ejecta F (share of each generation on its craters' ejecta)\n";
 
 struct Args {
   std::string command;
@@ -70,7 +71,8 @@ const std::vector<std::string> kValueOptions = {
     "--sun-elevation", "--exaggeration", "--spacing",      "--footprint", "--max-roughness",
     "--max-slope",     "--seed",         "--rock-density", "--cell",      "--size",
     "--dem",           "--epochs",       "--port",         "--threads",   "--zoom",
-    "--rock-cycles",   "--rock-survival", "--rock-burial",  "--rock-breakdown"};
+    "--rock-cycles",   "--rock-survival", "--rock-burial",  "--rock-breakdown",
+    "--rock-ejecta"};
 const std::vector<std::string> kFlagOptions = {"--no-dem", "--no-craters"};
 
 bool contains(const std::vector<std::string>& v, const std::string& s) {
@@ -176,6 +178,7 @@ TerrainConfig scene_of(const Args& args) {
   c.rocks.burial_per_cycle = number(args, "--rock-burial", c.rocks.burial_per_cycle, 0.0, 0.9);
   c.rocks.breakdown_per_cycle =
       number(args, "--rock-breakdown", c.rocks.breakdown_per_cycle, 0.0, 0.5);
+  c.rocks.ejecta_share = number(args, "--rock-ejecta", c.rocks.ejecta_share, 0.0, 0.9);
   if (contains(args.flags, "--no-craters")) {
     c.craters.enabled = false;
   }
@@ -259,7 +262,9 @@ int run(const Args& args) {
                              {"share_at_min_diameter", g.share_at_min},
                              {"rocks_per_m2", g.number_density_per_m2},
                              {"burial_range", {g.burial_lo, g.burial_hi}},
-                             {"exposed_height_kept", g.exposed_height_kept}});
+                             {"exposed_height_kept", g.exposed_height_kept},
+                             {"crater_epoch", g.crater_epoch},
+                             {"ejecta_rim_rocks_per_m2", g.ejecta_rim_density_per_m2}});
     }
     j["rock_generations"] = generations;
     j["craters"] = config.craters.enabled;

@@ -80,6 +80,9 @@ TEST(TerrainConfig, NegativeOrAbsurdParametersNameTheFieldAndRange) {
                   "rocks.breakdown_per_cycle");
   expect_rejected([](TerrainConfig& c) { c.rocks.rounding_per_cycle = 1.5; },
                   "rocks.rounding_per_cycle");
+  expect_rejected([](TerrainConfig& c) { c.rocks.ejecta_share = 0.95; }, "rocks.ejecta_share");
+  expect_rejected([](TerrainConfig& c) { c.rocks.ejecta_min_crater_m = -1.0; },
+                  "rocks.ejecta_min_crater_m");
   expect_rejected([](TerrainConfig& c) { c.cache_bytes = 10; }, "cache_bytes");
   expect_rejected([](TerrainConfig& c) { c.dem->spacing_m = -1.0; }, "dem.spacing_m");
   expect_rejected([](TerrainConfig& c) { c.dem->heights_m.pop_back(); }, "dem.heights_m");
