@@ -4,6 +4,7 @@
 #include <sys/utsname.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
@@ -204,6 +205,64 @@ ResultsContent open_results(const std::filesystem::path& path,
     content.torn_tail = false;
   }
   return content;
+}
+
+std::filesystem::path shard_file(const std::filesystem::path& path, int rank) {
+  return path.string() + ".shard-" + std::to_string(rank);
+}
+
+std::vector<std::filesystem::path> shard_files(const std::filesystem::path& path) {
+  std::vector<std::pair<int, std::filesystem::path>> found;
+  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
+  const std::string prefix = path.filename().string() + ".shard-";
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(prefix, 0) != 0) continue;
+    const std::string rank = name.substr(prefix.size());
+    if (rank.empty() || rank.find_first_not_of("0123456789") != std::string::npos) continue;
+    found.emplace_back(std::stoi(rank), entry.path());
+  }
+  std::sort(found.begin(), found.end());
+  std::vector<std::filesystem::path> out;
+  for (auto& [rank, p] : found) out.push_back(std::move(p));
+  return out;
+}
+
+ResultsContent merge_shards(const std::filesystem::path& path,
+                            const std::vector<std::filesystem::path>& shards,
+                            const std::vector<json>& sessions) {
+  ResultsContent merged = read_results(path);
+  if (merged.header.is_null()) {
+    throw std::runtime_error("campaign results: '" + path.string() + "' has no header");
+  }
+  const std::string hash = merged.header.value("definition_hash", "");
+  for (const std::filesystem::path& shard : shards) {
+    const ResultsContent part = read_results(shard);
+    if (!part.header.is_null() && part.header.value("definition_hash", "") != hash) {
+      throw std::runtime_error("campaign results: shard '" + shard.string() +
+                               "' is of definition " + part.header.value("definition_hash", "?") +
+                               ", not " + hash + " of '" + path.string() + "'");
+    }
+    for (const auto& [key, line] : part.runs) merged.runs[key] = line;
+    for (const json& s : part.sessions) merged.sessions.push_back(s);
+  }
+  for (const json& s : sessions) merged.sessions.push_back(s);
+  const std::filesystem::path temporary = path.string() + ".merging";
+  {
+    std::ofstream out(temporary, std::ios::trunc);
+    if (!out) throw std::runtime_error("campaign results: cannot write '" + temporary.string() + "'");
+    out << merged.header.dump() << "\n";
+    for (const auto& [key, line] : merged.runs) out << line.dump() << "\n";
+    for (const json& s : merged.sessions) out << s.dump() << "\n";
+    out.flush();
+    if (!out) throw std::runtime_error("campaign results: writing '" + temporary.string() + "' failed");
+  }
+  std::filesystem::rename(temporary, path);
+  for (const std::filesystem::path& shard : shards) std::filesystem::remove(shard);
+  merged.good_bytes = std::filesystem::file_size(path);
+  merged.torn_tail = false;
+  return merged;
 }
 
 }  // namespace lidar_hil::campaign

@@ -71,4 +71,17 @@ class ResultsWriter {
 [[nodiscard]] ResultsContent open_results(const std::filesystem::path& path,
                                           const CampaignDefinition& definition, bool resume);
 
+// The shard files of `path` left by the MPI runner ("<path>.shard-<rank>"), in rank order.
+[[nodiscard]] std::vector<std::filesystem::path> shard_files(const std::filesystem::path& path);
+[[nodiscard]] std::filesystem::path shard_file(const std::filesystem::path& path, int rank);
+
+// Merges the shards into `path` (which must exist with a header): every run of the file and the
+// shards once (a shard's line wins over the file's), sorted by (point, run), then the file's
+// session lines and `sessions`; written to a temporary file and renamed over `path`, then the
+// shards are removed. A shard of another definition is refused (std::runtime_error). Returns
+// the merged content.
+ResultsContent merge_shards(const std::filesystem::path& path,
+                            const std::vector<std::filesystem::path>& shards,
+                            const std::vector<nlohmann::json>& sessions = {});
+
 }  // namespace lidar_hil::campaign

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
@@ -116,6 +117,61 @@ TEST(ResultsFile, ABadLineInTheMiddleIsAnErrorNamingTheLine) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find(path.string() + ":2"), std::string::npos) << e.what();
   }
+}
+
+}  // namespace
+}  // namespace lidar_hil::campaign
+
+namespace lidar_hil::campaign {
+namespace {
+
+TEST(ResultsFile, ShardsMergeSortedOnceEachAndAreRemoved) {
+  const auto path = temp_file("merge.jsonl");
+  (void)open_results(path, definition(), false);
+  ResultsWriter(path).write(run_line(1, 0, "error: old"));
+  for (int rank : {0, 1}) {
+    const auto shard = shard_file(path, rank);
+    std::filesystem::remove(shard);
+    (void)open_results(shard, definition(), false);
+    ResultsWriter w(shard);
+    // Rank r took runs r, r + 2, ... of (point 1, runs 0..2) then (point 0, runs 0..2).
+    for (int i = rank; i < 6; i += 2) w.write(run_line(i < 3 ? 1 : 0, static_cast<std::uint64_t>(i % 3)));
+  }
+  {
+    std::ofstream torn(shard_file(path, 1), std::ios::app);
+    torn << R"({"type":"run","po)";
+  }
+  const auto shards = shard_files(path);
+  ASSERT_EQ(shards.size(), 2u);
+  EXPECT_EQ(shards[1], shard_file(path, 1));
+  const ResultsContent merged =
+      merge_shards(path, shards, {json{{"type", "session"}, {"runner", "mpi"}, {"runs", 6}}});
+  EXPECT_TRUE(shard_files(path).empty());
+  const ResultsContent read = read_results(path);
+  ASSERT_EQ(read.runs.size(), 6u);
+  EXPECT_FALSE(is_error_run(read.runs.at({1, 0})));  // the shard's line replaced the error
+  ASSERT_EQ(read.sessions.size(), 1u);
+  // Lines are in (point, run) order.
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);  // header
+  std::vector<RunKey> order;
+  while (std::getline(in, line)) {
+    const json j = json::parse(line);
+    if (j["type"] == "run") order.emplace_back(j["point"].get<std::size_t>(), j["run"].get<std::uint64_t>());
+  }
+  EXPECT_TRUE(std::is_sorted(order.begin(), order.end()));
+  EXPECT_EQ(merged.runs.size(), 6u);
+}
+
+TEST(ResultsFile, AShardOfAnotherDefinitionIsRefused) {
+  const auto path = temp_file("merge_other.jsonl");
+  (void)open_results(path, definition(), false);
+  const auto shard = shard_file(path, 0);
+  std::filesystem::remove(shard);
+  (void)open_results(shard, definition(400.0), false);
+  EXPECT_THROW((void)merge_shards(path, {shard}), std::runtime_error);
+  EXPECT_TRUE(std::filesystem::exists(shard));
 }
 
 }  // namespace
