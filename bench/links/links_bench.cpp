@@ -386,7 +386,8 @@ int main(int argc, char** argv) {
       "usage: links_bench [--json] [--vm] [--case NAME]... [--repeat N]\n"
       "  --vm      add vcan0 (classic, FD) and USB through dummy_hcd (inside the VM rig)\n"
       "  --case    run only the named cases (loopback, loopback_can_1M, loopback_canfd_1M_5M,\n"
-      "            udp_127.0.0.1, vcan_classic, vcan_classic_recvmsg, vcan_fd, usb_dummy_hcd)\n"
+      "            udp_127.0.0.1, vcan_classic, vcan_fd, usb_dummy_hcd; and, only when named,\n"
+      "            vcan_classic_recvmsg: vcan_classic with one recvmsg per frame)\n"
       "  --repeat  run every case N times (1 to 100), each figure tagged with its run\n";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -498,6 +499,12 @@ int main(int argc, char** argv) {
     };
     cases.push_back(c);
   }
+  // Opt-in cases (a comparison for the report, not needed in every CI run): only when named.
+  const std::vector<std::string> opt_in = {"vcan_classic_recvmsg"};
+  auto selected = [&](const Case& c) {
+    if (only.empty()) return std::find(opt_in.begin(), opt_in.end(), c.name) == opt_in.end();
+    return std::find(only.begin(), only.end(), c.name) != only.end();
+  };
   for (const std::string& name : only) {
     if (std::none_of(cases.begin(), cases.end(), [&](const Case& c) { return c.name == name; })) {
       std::fprintf(stderr, "links_bench: no case '%s'%s\n%s", name.c_str(),
@@ -509,9 +516,7 @@ int main(int argc, char** argv) {
     for (int run_index = 0; run_index < repeat; ++run_index) {
       if (repeat > 1) g_run = ", \"run\": " + std::to_string(run_index + 1);
       for (const Case& c : cases) {
-        if (only.empty() || std::find(only.begin(), only.end(), c.name) != only.end()) {
-          bench_case(c);
-        }
+        if (selected(c)) bench_case(c);
       }
     }
   } catch (const std::exception& e) {

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <set>
 #include <string>
 
 #include <linux/can.h>
@@ -489,23 +490,24 @@ TEST(SocketCanLink, BatchedReceiveTakesFramesSixteenAtATimeInOrderWithTheirOwnSt
       std::uint8_t d[4];
       std::memcpy(d, &i, sizeof i);
       ASSERT_EQ(tx_link.send(Frame{0x300, 0, d}), LinkStatus::ok);
-      if (i % 10 == 9) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
     std::uint8_t buf[8];
     ReceivedFrame rx;
-    std::int64_t last_stamp = 0;
-    std::int64_t first_stamp = 0;
+    // Each frame keeps its own kernel stamp: frames 1 ms apart give ~40 distinct stamps, and at
+    // least 10 even with a 4 ms clock, where a batch sharing one control buffer would give at
+    // most 3. Not checked: that stamps never decrease. Under emulation the guest's
+    // CLOCK_REALTIME was seen to step back 14 ms between two frames on a loaded host.
+    std::set<std::int64_t> stamps;
     for (std::uint32_t i = 0; i < kFrames; ++i) {
       ASSERT_EQ(rx_link.receive(buf, rx), LinkStatus::ok) << "batch " << batch << " frame " << i;
       std::uint32_t got = 0;
       std::memcpy(&got, buf, sizeof got);
-      EXPECT_EQ(got, i);
+      EXPECT_EQ(got, i) << "batch " << batch;
       EXPECT_TRUE(rx.kernel_timestamp);
-      EXPECT_GE(rx.rx_time_ns, last_stamp);
-      if (i == 0) first_stamp = rx.rx_time_ns;
-      last_stamp = rx.rx_time_ns;
+      stamps.insert(rx.rx_time_ns);
     }
-    EXPECT_GE(last_stamp - first_stamp, 6'000'000) << "three 2 ms pauses between the stamps";
+    EXPECT_GE(stamps.size(), 8U) << "batch " << batch << ": frames share stamps";
     EXPECT_EQ(rx_link.receive(buf, rx), LinkStatus::would_block);
     const std::uint64_t calls = rx_link.stats().receive_calls;
     EXPECT_EQ(calls, batch == 16 ? 4U : kFrames + 1) << "batch " << batch;

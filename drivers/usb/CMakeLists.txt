@@ -1,10 +1,10 @@
 lidar_hil_library(NAME drivers_usb
-  SOURCES usb_framing.cpp usb_host_link.cpp usb_device_link.cpp usb_gadget.cpp
+  SOURCES usb_framing.cpp usb_queues.cpp usb_host_link.cpp usb_device_link.cpp usb_gadget.cpp
   PUBLIC_LIBS drivers_link
   PRIVATE_LIBS PkgConfig::LIBUSB Threads::Threads)
 
 lidar_hil_test(NAME drivers_usb_test
-  SOURCES usb_framing_test.cpp
+  SOURCES usb_framing_test.cpp usb_queues_test.cpp
   LIBS drivers_usb
   LABELS unit TIMEOUT 30)
 

@@ -20,6 +20,7 @@
 #include <system_error>
 
 #include "drivers/usb/usb_framing.hpp"
+#include "drivers/usb/usb_queues.hpp"
 
 namespace lidar_hil::drivers {
 
@@ -83,18 +84,9 @@ long io_getevents(aio_context_t ctx, long min, long max, io_event* ev, timespec*
 }  // namespace
 
 struct UsbDeviceLink::Impl {
-  struct Slot {
+  // Reads use the buffer and state only; writes are send slots.
+  struct Slot : SendSlot {
     iocb cb{};
-    std::vector<std::uint8_t> buffer;
-    std::size_t length = 0;   // writes: the framed length
-    std::uint64_t order = 0;  // writes: send() order
-    enum class State : std::uint8_t { free, queued, in_flight } state = State::free;
-    bool resent = false;
-  };
-  struct Message {
-    std::vector<std::uint8_t> bytes;
-    std::size_t size = 0;
-    std::int64_t rx_time_ns = 0;
   };
 
   UsbDeviceConfig config;
@@ -107,9 +99,7 @@ struct UsbDeviceLink::Impl {
   mutable std::condition_variable changed;
   std::vector<Slot> reads;
   std::vector<Slot> writes;
-  std::vector<Message> rx;
-  std::size_t rx_head = 0;
-  std::size_t rx_count = 0;
+  MessageRing rx{1, 1};  // sized by the constructor
   std::uint64_t next_order = 0;
   LinkCounters counters;
   UsbDeviceStats stats;
@@ -147,15 +137,12 @@ struct UsbDeviceLink::Impl {
     if (!enabled) return;
     for (Slot& s : reads) {
       if (s.state != Slot::State::free) continue;
-      if (rx_count + reads_in_flight() >= rx.size()) break;
+      if (rx.size() + reads_in_flight() >= rx.capacity()) break;
       prepare(s, ep_out, IOCB_CMD_PREAD, s.buffer.size());
       if (!submit(s)) break;
     }
     for (;;) {
-      Slot* next = nullptr;
-      for (Slot& s : writes) {
-        if (s.state == Slot::State::queued && (next == nullptr || s.order < next->order)) next = &s;
-      }
+      Slot* next = next_queued(writes);
       if (next == nullptr) break;
       prepare(*next, ep_in, IOCB_CMD_PWRITE, next->length);
       if (!submit(*next)) break;
@@ -172,19 +159,12 @@ struct UsbDeviceLink::Impl {
         ++counters.errors;
         return;
       }
-      Message& m = rx[(rx_head + rx_count) % rx.size()];  // room was reserved at submission
-      std::memcpy(m.bytes.data(), payload.data(), payload.size());
-      m.size = payload.size();
-      m.rx_time_ns = realtime_now_ns();
-      ++rx_count;
-    } else if (res == static_cast<std::int64_t>(s->length)) {
-      s->state = Slot::State::free;
-      ++stats.acknowledged;
-      if (s->resent) ++stats.rewritten;
-      s->resent = false;
+      // Room was reserved at submission, so the push cannot fail.
+      static_cast<void>(rx.push(payload, realtime_now_ns()));
     } else {
-      s->state = Slot::State::queued;  // not acknowledged: written again after the next ENABLE
-      s->resent = true;
+      // Not acknowledged: written again after the next ENABLE.
+      settle(*s, res == static_cast<std::int64_t>(s->length), stats.acknowledged,
+             stats.rewritten);
     }
     changed.notify_all();
   }
@@ -273,8 +253,7 @@ UsbDeviceLink::UsbDeviceLink(const UsbDeviceConfig& config) : impl_(std::make_un
   for (auto& s : m.reads) s.buffer.resize(transfer_bytes);
   m.writes.resize(config.write_slots);
   for (auto& s : m.writes) s.buffer.resize(transfer_bytes);
-  m.rx.resize(config.receive_queue);
-  for (auto& msg : m.rx) msg.bytes.resize(config.max_payload_bytes);
+  m.rx = MessageRing(config.receive_queue, config.max_payload_bytes);
 
   const std::string ep0_path = config.ffs_mount + "/ep0";
   m.ep0 = ::open(ep0_path.c_str(), O_RDWR | O_CLOEXEC);
@@ -324,35 +303,26 @@ LinkStatus UsbDeviceLink::send(const Frame& frame) {
   }
   if (!m.open) return LinkStatus::closed;
   if (!m.enabled) return LinkStatus::peer_closed;
-  for (Impl::Slot& s : m.writes) {
-    if (s.state != Impl::Slot::State::free) continue;
-    s.length = usb_frame(frame.payload, s.buffer);
-    s.order = m.next_order++;
-    s.state = Impl::Slot::State::queued;
-    s.resent = false;
-    ++m.counters.sent;
-    m.pump();
-    return LinkStatus::ok;
+  if (queue_message(m.writes, frame.payload, m.next_order) == nullptr) {
+    ++m.counters.backpressure;
+    return LinkStatus::would_block;
   }
-  ++m.counters.backpressure;
-  return LinkStatus::would_block;
+  ++m.counters.sent;
+  m.pump();
+  return LinkStatus::ok;
 }
 
 LinkStatus UsbDeviceLink::receive(std::span<std::uint8_t> buffer, ReceivedFrame& out) {
   Impl& m = *impl_;
   std::lock_guard lock(m.mutex);
   if (!m.open) return LinkStatus::closed;
-  if (m.rx_count == 0) return m.enabled ? LinkStatus::would_block : LinkStatus::peer_closed;
-  Impl::Message& msg = m.rx[m.rx_head];
-  m.rx_head = (m.rx_head + 1) % m.rx.size();
-  --m.rx_count;
+  if (m.rx.empty()) return m.enabled ? LinkStatus::would_block : LinkStatus::peer_closed;
+  const LinkStatus popped = m.rx.pop(buffer, out);
   m.pump();  // room again: another read may go out
-  if (msg.size > buffer.size()) {
+  if (popped == LinkStatus::oversized) {
     ++m.counters.rejected;
     return LinkStatus::oversized;
   }
-  std::memcpy(buffer.data(), msg.bytes.data(), msg.size);
-  out = ReceivedFrame{0, 0, msg.size, msg.rx_time_ns, false};
   ++m.counters.received;
   return LinkStatus::ok;
 }
@@ -360,7 +330,7 @@ LinkStatus UsbDeviceLink::receive(std::span<std::uint8_t> buffer, ReceivedFrame&
 bool UsbDeviceLink::wait_readable(std::chrono::nanoseconds timeout) {
   Impl& m = *impl_;
   std::unique_lock lock(m.mutex);
-  return m.changed.wait_for(lock, timeout, [&] { return !m.open || m.rx_count > 0 || !m.enabled; });
+  return m.changed.wait_for(lock, timeout, [&] { return !m.open || !m.rx.empty() || !m.enabled; });
 }
 
 bool UsbDeviceLink::wait_enabled(std::chrono::nanoseconds timeout) const {

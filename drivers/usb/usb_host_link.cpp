@@ -18,6 +18,7 @@
 #include <libusb.h>
 
 #include "drivers/usb/usb_framing.hpp"
+#include "drivers/usb/usb_queues.hpp"
 
 namespace lidar_hil::drivers {
 
@@ -39,19 +40,10 @@ struct UsbHostLink::Impl {
     std::vector<std::uint8_t> buffer;
     bool submitted = false;
     bool held = false;  // completed with a message that found the queue full
+    std::uint64_t held_order = 0;  // when it was held: held messages go in oldest first
   };
-  struct OutSlot {
+  struct OutSlot : SendSlot {
     libusb_transfer* transfer = nullptr;
-    std::vector<std::uint8_t> buffer;
-    std::size_t length = 0;
-    std::uint64_t order = 0;  // send() order
-    enum class State : std::uint8_t { free, queued, in_flight } state = State::free;
-    bool resent = false;
-  };
-  struct Message {
-    std::vector<std::uint8_t> bytes;
-    std::size_t size = 0;
-    std::int64_t rx_time_ns = 0;
   };
 
   UsbHostConfig config;
@@ -66,10 +58,9 @@ struct UsbHostLink::Impl {
   mutable std::condition_variable changed;
   std::vector<InSlot> in;
   std::vector<OutSlot> out;
-  std::vector<Message> rx;  // ring
-  std::size_t rx_head = 0;
-  std::size_t rx_count = 0;
+  MessageRing rx{1, 1};  // sized by the constructor
   std::uint64_t next_order = 0;
+  std::uint64_t next_held = 0;
   LinkCounters counters;
   UsbHostStats stats;
   bool open = true;
@@ -107,11 +98,7 @@ struct UsbHostLink::Impl {
   void submit_out_in_order() {
     if (!connected) return;
     for (;;) {
-      OutSlot* next = nullptr;
-      for (OutSlot& s : out) {
-        if (s.state == OutSlot::State::queued && (next == nullptr || s.order < next->order))
-          next = &s;
-      }
+      OutSlot* next = next_queued(out);
       if (next == nullptr) return;
       libusb_fill_bulk_transfer(next->transfer, handle, ep_out, next->buffer.data(),
                                 static_cast<int>(next->length), on_out, this, 0);
@@ -134,13 +121,8 @@ struct UsbHostLink::Impl {
     }
     changed.notify_all();
   }
-  bool push_rx(const std::uint8_t* data, std::size_t size) {
-    if (rx_count == rx.size()) return false;
-    Message& m = rx[(rx_head + rx_count) % rx.size()];
-    std::memcpy(m.bytes.data(), data, size);
-    m.size = size;
-    m.rx_time_ns = realtime_now_ns();
-    ++rx_count;
+  bool push_rx(std::span<const std::uint8_t> message) {
+    if (!rx.push(message, realtime_now_ns())) return false;
     changed.notify_all();
     return true;
   }
@@ -158,8 +140,9 @@ struct UsbHostLink::Impl {
       if (!usb_unframe({t->buffer, static_cast<std::size_t>(t->actual_length)}, payload)) {
         ++stats.malformed_transfers;
         ++counters.errors;
-      } else if (!push_rx(payload.data(), payload.size())) {
+      } else if (!push_rx(payload)) {
         slot->held = true;  // resubmitted by receive() once there is room
+        slot->held_order = next_held++;
         return;
       }
       submit_in(*slot);
@@ -171,17 +154,11 @@ struct UsbHostLink::Impl {
     std::lock_guard lock(mutex);
     for (OutSlot& s : out) {
       if (s.transfer != t) continue;
-      if (t->status == LIBUSB_TRANSFER_COMPLETED &&
-          t->actual_length == static_cast<int>(s.length)) {
-        s.state = OutSlot::State::free;
-        ++stats.acknowledged;
-        if (s.resent) ++stats.retransmitted;
-        s.resent = false;
-      } else {
-        s.state = OutSlot::State::queued;  // not acknowledged: goes again after reconnection
-        s.resent = true;
-        lose_device();
-      }
+      const bool acknowledged = t->status == LIBUSB_TRANSFER_COMPLETED &&
+                                t->actual_length == static_cast<int>(s.length);
+      // Not acknowledged: queued again, goes out again after the reconnection.
+      settle(s, acknowledged, stats.acknowledged, stats.retransmitted);
+      if (!acknowledged) lose_device();
     }
     changed.notify_all();
   }
@@ -394,8 +371,7 @@ UsbHostLink::UsbHostLink(const UsbHostConfig& config) : impl_(std::make_unique<I
     s.transfer = libusb_alloc_transfer(0);
     s.buffer.resize(transfer_bytes);
   }
-  m.rx.resize(config.receive_queue);
-  for (Impl::Message& msg : m.rx) msg.bytes.resize(config.max_payload_bytes);
+  m.rx = MessageRing(config.receive_queue, config.max_payload_bytes);
   m.register_hotplug();
   m.events = std::thread([&m] { m.run(); });
   if (!wait_connected(config.open_timeout)) {
@@ -432,46 +408,43 @@ LinkStatus UsbHostLink::send(const Frame& frame) {
   }
   if (!m.open) return LinkStatus::closed;
   if (!m.connected) return LinkStatus::peer_closed;
-  for (Impl::OutSlot& s : m.out) {
-    if (s.state != Impl::OutSlot::State::free) continue;
-    s.length = usb_frame(frame.payload, s.buffer);
-    s.order = m.next_order++;
-    s.state = Impl::OutSlot::State::queued;
-    s.resent = false;
-    ++m.counters.sent;
-    m.submit_out_in_order();
-    return LinkStatus::ok;
+  if (queue_message(m.out, frame.payload, m.next_order) == nullptr) {
+    ++m.counters.backpressure;
+    return LinkStatus::would_block;
   }
-  ++m.counters.backpressure;
-  return LinkStatus::would_block;
+  ++m.counters.sent;
+  m.submit_out_in_order();
+  return LinkStatus::ok;
 }
 
 LinkStatus UsbHostLink::receive(std::span<std::uint8_t> buffer, ReceivedFrame& out) {
   Impl& m = *impl_;
   std::lock_guard lock(m.mutex);
   if (!m.open) return LinkStatus::closed;
-  if (m.rx_count == 0) return m.connected ? LinkStatus::would_block : LinkStatus::peer_closed;
-  Impl::Message& msg = m.rx[m.rx_head];
-  m.rx_head = (m.rx_head + 1) % m.rx.size();
-  --m.rx_count;
-  // Room again: a held IN transfer's message goes in, and the transfer is resubmitted.
+  if (m.rx.empty()) return m.connected ? LinkStatus::would_block : LinkStatus::peer_closed;
+  // The message is copied out before a held transfer's message may take its place.
+  const LinkStatus popped = m.rx.pop(buffer, out);
+  // Room again: the oldest held IN transfer's message goes in (several transfers in flight may
+  // all have found the queue full; their messages are in the order they were held), and the
+  // transfer is resubmitted.
+  Impl::InSlot* oldest = nullptr;
   for (Impl::InSlot& s : m.in) {
-    if (!s.held) continue;
-    std::span<const std::uint8_t> payload;
-    if (usb_unframe({s.transfer->buffer, static_cast<std::size_t>(s.transfer->actual_length)},
-                    payload) &&
-        m.push_rx(payload.data(), payload.size())) {
-      s.held = false;
-      m.submit_in(s);
-    }
-    break;
+    if (s.held && (oldest == nullptr || s.held_order < oldest->held_order)) oldest = &s;
   }
-  if (msg.size > buffer.size()) {
+  if (oldest != nullptr) {
+    std::span<const std::uint8_t> payload;
+    if (usb_unframe(
+            {oldest->transfer->buffer, static_cast<std::size_t>(oldest->transfer->actual_length)},
+            payload) &&
+        m.push_rx(payload)) {
+      oldest->held = false;
+      m.submit_in(*oldest);
+    }
+  }
+  if (popped == LinkStatus::oversized) {
     ++m.counters.rejected;
     return LinkStatus::oversized;
   }
-  std::memcpy(buffer.data(), msg.bytes.data(), msg.size);
-  out = ReceivedFrame{0, 0, msg.size, msg.rx_time_ns, false};
   ++m.counters.received;
   return LinkStatus::ok;
 }
@@ -480,7 +453,7 @@ bool UsbHostLink::wait_readable(std::chrono::nanoseconds timeout) {
   Impl& m = *impl_;
   std::unique_lock lock(m.mutex);
   return m.changed.wait_for(lock, timeout,
-                            [&] { return !m.open || m.rx_count > 0 || !m.connected; });
+                            [&] { return !m.open || !m.rx.empty() || !m.connected; });
 }
 
 bool UsbHostLink::wait_connected(std::chrono::nanoseconds timeout) const {

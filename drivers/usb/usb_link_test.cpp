@@ -1,6 +1,7 @@
 // Runs inside the VM rig: our FunctionFS gadget bound to dummy_hcd's UDC, enumerated by the
 // same kernel's host side, opened with libusb. The common link suite (a = host, b = gadget),
 // then the gadget unbound and re-bound mid-stream.
+#include <atomic>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -229,6 +230,66 @@ TEST(UsbSpeed, EnumeratesAtTheRigsSpeedWithThatSpeedsBulkPacketSize) {
       EXPECT_TRUE(std::equal(out.begin(), out.end(), in.begin())) << size;
     }
   }
+  host.close();
+  device.close();
+}
+
+// The device streams faster than the host reads: the host's receive queue (8) fills, its IN
+// transfers are held, the device's writes stall and its send() answers would_block. Read late,
+// every message arrives once, in order: back-pressure, not loss or duplication.
+TEST(UsbHostLinkVm, FullReceiveQueueHoldsTransfersAndLosesNothing) {
+  UsbGadget gadget(UsbGadgetConfig{});
+  UsbDeviceConfig dc;
+  dc.ffs_mount = gadget.ffs_mount();
+  UsbDeviceLink device(dc);
+  gadget.bind();
+  UsbHostConfig hc;
+  hc.receive_queue = 8;
+  UsbHostLink host(hc);
+  ASSERT_TRUE(device.wait_enabled(std::chrono::seconds(5)));
+  constexpr std::uint32_t kMessages = 300;
+  std::atomic<std::uint64_t> refused{0};
+  std::atomic<bool> give_up{false};
+  std::thread writer([&] {
+    std::vector<std::uint8_t> payload(100);
+    for (std::uint32_t q = 0; q < kMessages && !give_up;) {
+      for (std::size_t i = 0; i < 4; ++i) payload[i] = static_cast<std::uint8_t>(q >> (8 * i));
+      payload[4] = static_cast<std::uint8_t>(q * 13U);
+      const LinkStatus st = device.send(Frame{0, 0, payload});
+      if (st == LinkStatus::ok) {
+        ++q;
+      } else {
+        EXPECT_EQ(st, LinkStatus::would_block) << to_string(st);
+        if (st != LinkStatus::would_block) return;
+        ++refused;
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+    }
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let every queue fill
+  std::vector<std::uint8_t> buf(4096);
+  ReceivedFrame rx;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  std::uint32_t expect = 0;
+  bool in_order = true;
+  while (in_order && expect < kMessages && std::chrono::steady_clock::now() < deadline) {
+    const LinkStatus st = host.receive(buf, rx);
+    if (st == LinkStatus::ok) {
+      EXPECT_EQ(rx.size, 100U);
+      EXPECT_EQ(buf[4], static_cast<std::uint8_t>(seq_of(buf.data()) * 13U));
+      in_order = seq_of(buf.data()) == expect;
+      EXPECT_TRUE(in_order) << "got message " << seq_of(buf.data()) << ", expected " << expect
+                            << ": reordered, lost or duplicated under back-pressure";
+      ++expect;
+    } else {
+      static_cast<void>(host.wait_readable(std::chrono::milliseconds(20)));
+    }
+  }
+  give_up = true;
+  writer.join();
+  ASSERT_EQ(expect, kMessages);
+  EXPECT_GT(refused.load(), 0U) << "the device never met back-pressure: the test did not fill";
+  EXPECT_EQ(host.counters().received, kMessages);
   host.close();
   device.close();
 }
