@@ -9,6 +9,7 @@
 
 #include "hil_bridge/hazard_eval/emulated_scan.hpp"
 #include "hil_bridge/hazard_eval/hazard_render.hpp"
+#include "hil_bridge/hazard_eval/scan_trial.hpp"
 #include "hil_bridge/hazard_eval/scene_setup.hpp"
 #include "emulator/terrain/function_height_source.hpp"
 #include "fsw_under_test/hazard/hazard_detector.hpp"
@@ -107,6 +108,36 @@ TEST(HazardVsTruth, CellsMarkedSafeAreTrulySafe) {
         << hazard::to_string(v);
     EXPECT_GT(static_cast<double>(found) / static_cast<double>(truly_safe), 0.3)
         << hazard::to_string(v);
+  }
+}
+
+TEST(HazardVsTruth, RealLidarModelScansAtTheNominalPointSelectTrulySafeSites) {
+  // The Fig. 11 trial (hazard_eval::run_scan_trial): the emulator's ScanningLidar with the
+  // Table 1 beam divergence as a 19-ray bundle, pointing and range noise and quantisation, its
+  // samples decoded as the target receives them. Over six terrains every variant selects a
+  // truly safe site, marks few truly unsafe cells safe (the keep-out of L makes it
+  // conservative), and still finds a useful share of the truly safe ground.
+  const PlaneFitVariant variants[] = {PlaneFitVariant::paper_coarse_grid,
+                                      PlaneFitVariant::per_cell_robust,
+                                      PlaneFitVariant::least_squares};
+  for (std::uint64_t seed = 31; seed <= 36; ++seed) {
+    hazard_eval::ScanTrialConfig config;
+    config.seed = seed;
+    const auto results = hazard_eval::run_scan_trial_variants(config, variants);
+    for (std::size_t i = 0; i < results.size(); ++i) {
+      const hazard_eval::ScanTrialResult& r = results[i];
+      const char* name = hazard::to_string(variants[i]).data();
+      ASSERT_EQ(r.status, hazard::ScanStatus::ok) << seed << " " << name;
+      EXPECT_EQ(r.samples_valid, 10000) << seed << " " << name;
+      ASSERT_TRUE(r.any_truly_safe) << seed;
+      ASSERT_TRUE(r.site_found) << seed << " " << name;
+      EXPECT_TRUE(r.selected_truly_safe)
+          << "seed " << seed << " " << name << ": slope " << r.site_truth_slope_rad * 180 / M_PI
+          << " deg, roughness " << r.site_truth_roughness_m << " m";
+      ASSERT_GT(r.marked_safe, 100) << seed << " " << name;
+      EXPECT_LT(static_cast<double>(r.false_safe) / r.marked_safe, 0.1) << seed << " " << name;
+      EXPECT_GT(r.safe_site_detection, 0.3) << seed << " " << name;
+    }
   }
 }
 
