@@ -25,15 +25,27 @@
 //     encoder steps (delta_theta, delta_phi): the commanded angles as in the paper
 //     (kCommanded: the pointing error is unobserved), or the actual ones (kActual).
 //
-// Adaptive bundles ("model only what a scene needs"): before tracing, the bundle's paths are
-// bounded with the tracer's min-max hierarchy: starting from the map's maximum height, the box
-// holding every ray's path down to the current lower bound gives a new [h_lo, h_hi], repeated
-// until h_hi stops dropping. No ray can meet the terrain above h_hi, and none can pass below
-// h_lo inside the box, so every ray's range lies in [t_k(h_hi), t_k(h_lo)] (its parameters at
-// those heights), and so do any detection rule's range and the centre ray's. When that interval,
-// [min_k t_k(h_hi), max_k t_k(h_lo)], is shorter than adaptive_tolerance_m, the centre ray alone
-// is traced and reported, with the interval's length as its error bound (PulseTruth); otherwise
-// the full bundle is traced. The same h_hi starts every ray's walk low in the hierarchy.
+// Adaptive bundles ("model only what a scene needs"): the bundle's paths are first bounded with
+// the tracer's min-max hierarchy (HeightfieldTracer::bound_bundle): no ray meets the terrain
+// above Z, and inside the box B holding every path from Z down to L the terrain is at or above L,
+// so every hit lies in B. A plane P is fitted to the nodes of the cells meeting B
+// (footprint_plane); the surface minus P is bilinear per cell, so its largest |deviation| delta
+// over B is attained at a node and is exact, and the surface gradient over B lies in the box
+// spanned by the cells' edge differences. For ray k (unit b_k, origin a):
+//   range on the plane     t_k = (P(a_xy) - a_z) / D_k,   D_k = b_kz - s_x b_kx - s_y b_ky < 0,
+//   true range             in [lo_k, hi_k] = [max(t_k - e_k, t_k(Z)), min(t_k + e_k, t_k(L))],
+//                          e_k = delta / |D_k|  (the terrain lies between P - delta and P + delta),
+//   true energy            in [E_lo,k, E_hi,k] from W_k K cos(i) / R^2 with R in [lo_k, hi_k] and
+//                          cos(i) bounded over the gradient box.
+// The detected range is where the cumulative energy, nearest first, reaches the level, so it lies
+// in [t_lo, t_hi]: t_lo the crossing of (lo_k, E_hi,k), t_hi that of (hi_k, E_lo,k) (for the
+// constant-fraction rule with the level's own bounds). When detection is certain (sum E_lo
+// reaches the level), all ranges fit in one return (max hi - min lo <= return_separation_m) and
+// the stated bound max(t_hi - t_model, t_model - t_lo) is <= adaptive_tolerance_m, the pulse
+// reports t_model, the same detector run on the plane's ranges and energies (t_k, plane normal),
+// with that bound in PulseTruth::adaptive_bound_m; only the beam axis is traced (for the truth).
+// Otherwise the full bundle is traced. A sloped footprint within a few mm of a plane thus takes
+// one ray; a rough one (rocks, 0.1 m roughness above the tolerance) keeps the bundle.
 // Randomness: each pulse draws from its own generator seeded by (seed, scan_id, pulse index), so
 // a scan is bit-reproducible on any thread count.
 
