@@ -113,9 +113,12 @@ TEST(TerrainGenerator, RocksOfEveryGenerationSpanningATileBorderHaveNoSeam) {
       ASSERT_EQ(a.surface_at(100, j), b.surface_at(0, j)) << ty << " " << j;
       ASSERT_EQ(a.smooth_at(100, j), b.smooth_at(0, j)) << ty << " " << j;
       const double y = (ty * 100 + j) * cell;
-      const double layer_a99 = static_cast<double>(a.surface_at(99, j)) - a.smooth_at(99, j);
-      const double layer_border = static_cast<double>(a.surface_at(100, j)) - a.smooth_at(100, j);
-      const double layer_b1 = static_cast<double>(b.surface_at(1, j)) - b.smooth_at(1, j);
+      const auto layer = [](const TileHeights& t, int i, int jj) {
+        return static_cast<double>(t.surface_at(i, jj)) - static_cast<double>(t.smooth_at(i, jj));
+      };
+      const double layer_a99 = layer(a, 99, j);
+      const double layer_border = layer(a, 100, j);
+      const double layer_b1 = layer(b, 1, j);
       // float heights of a few metres: rounding below 1e-5 m.
       EXPECT_NEAR(layer_a99, direct(9.9, y), 1e-5) << ty << " " << j;
       EXPECT_NEAR(layer_border, direct(10.0, y), 1e-5) << ty << " " << j;
