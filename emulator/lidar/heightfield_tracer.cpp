@@ -950,6 +950,18 @@ RayHit HeightfieldTracer::walk_cells(const Ray& ray, const PreparedTile& tile, d
 }
 
 FootprintPlane HeightfieldTracer::footprint_plane(const BundleBound& bound) const {
+  return footprint_plane_impl(bound, nullptr);
+}
+
+FootprintPlane HeightfieldTracer::footprint_plane(const BundleBound& bound,
+                                                  const Eigen::Vector3d& anchor_m, double slope_x,
+                                                  double slope_y, double max_deviation_m) const {
+  const PlaneAnchor a{anchor_m, slope_x, slope_y, max_deviation_m};
+  return footprint_plane_impl(bound, &a);
+}
+
+FootprintPlane HeightfieldTracer::footprint_plane_impl(const BundleBound& bound,
+                                                       const PlaneAnchor* anchor) const {
   const CallGuard guard(*this);
   FootprintPlane out;
   if (!bound.valid) {
@@ -994,12 +1006,56 @@ FootprintPlane HeightfieldTracer::footprint_plane(const BundleBound& bound) cons
                                                      : std::numeric_limits<double>::quiet_NaN();
             const double up = (j <= r1 && lj < n) ? static_cast<double>(t.node(li, lj + 1))
                                                   : std::numeric_limits<double>::quiet_NaN();
-            f(i, j, h, right, up);
+            if (!f(i, j, h, right, up)) {
+              return false;
+            }
           }
         }
       }
     }
+    return true;
   };
+  if (anchor != nullptr) {
+    // One pass: deviation from the given plane (stopping once past max_deviation_m) and the
+    // gradient bounds.
+    const double px = anchor->slope_x * cell_m_;  // [m per cell]
+    const double py = anchor->slope_y * cell_m_;
+    const double ai = anchor->point_m.x() * inv_cell_m_;
+    const double aj = anchor->point_m.y() * inv_cell_m_;
+    const double az = anchor->point_m.z();
+    double dev = 0.0;
+    double gx_lo = kInf;
+    double gx_hi = -kInf;
+    double gy_lo = kInf;
+    double gy_hi = -kInf;
+    const bool complete = for_each_node([&](int i, int j, double h, double right, double up) {
+      dev = std::max(dev, std::abs(h - (az + px * (i - ai) + py * (j - aj))));
+      if (right == right) {
+        gx_lo = std::min(gx_lo, right - h);
+        gx_hi = std::max(gx_hi, right - h);
+      }
+      if (up == up) {
+        gy_lo = std::min(gy_lo, up - h);
+        gy_hi = std::max(gy_hi, up - h);
+      }
+      return dev <= anchor->max_deviation_m;
+    });
+    if (!complete || !(gx_lo <= gx_hi) || !(gy_lo <= gy_hi)) {
+      return out;
+    }
+    out.valid = true;
+    out.x_c_m = anchor->point_m.x();
+    out.y_c_m = anchor->point_m.y();
+    out.z_c_m = az;
+    out.slope_x = anchor->slope_x;
+    out.slope_y = anchor->slope_y;
+    out.deviation_m = dev * (1.0 + 1e-12) + 1e-9;
+    out.grad_x_lo = gx_lo * inv_cell_m_;
+    out.grad_x_hi = gx_hi * inv_cell_m_;
+    out.grad_y_lo = gy_lo * inv_cell_m_;
+    out.grad_y_hi = gy_hi * inv_cell_m_;
+    return out;
+  }
   // Least squares on the node grid, coordinates centred on the grid: the x, y sums vanish.
   const double ic = 0.5 * (c0 + c1 + 1);
   const double jc = 0.5 * (r0 + r1 + 1);
@@ -1032,6 +1088,7 @@ FootprintPlane HeightfieldTracer::footprint_plane(const BundleBound& bound) cons
       gy_lo = std::min(gy_lo, up - h);
       gy_hi = std::max(gy_hi, up - h);
     }
+    return true;
   });
   const int expected = (c1 - c0 + 2) * (r1 - r0 + 2);
   if (count != expected || !(gx_lo <= gx_hi) || !(gy_lo <= gy_hi)) {
@@ -1044,6 +1101,7 @@ FootprintPlane HeightfieldTracer::footprint_plane(const BundleBound& bound) cons
   double dev = 0.0;
   for_each_node([&](int i, int j, double h, double, double) {
     dev = std::max(dev, std::abs(h - (mean + px * (i - ic) + py * (j - jc))));
+    return true;
   });
   out.valid = true;
   out.x_c_m = ic * cell_m_;

@@ -152,8 +152,14 @@ class HeightfieldTracer {
   // invalid bound traces each ray alone). Each hit is the one trace() finds. Throws like trace().
   void trace_bundle(const Eigen::Vector3d& origin_m, std::span<const Eigen::Vector3d> directions,
                     double max_range_m, const BundleBound& bound, std::span<RayHit> hits) const;
-  // The plane and its deviation over the cells meeting bound's box (for adaptive bundles).
+  // The least-squares plane and its deviation over the cells meeting bound's box.
   [[nodiscard]] FootprintPlane footprint_plane(const BundleBound& bound) const;
+  // The same for a given plane through anchor_m with slopes (dz/dx, dz/dy) [m/m], in one pass
+  // over the nodes; invalid as soon as the deviation passes max_deviation_m [m] (a cheap
+  // rejection for the adaptive bundle, which anchors the plane at the beam axis' hit).
+  [[nodiscard]] FootprintPlane footprint_plane(const BundleBound& bound,
+                                               const Eigen::Vector3d& anchor_m, double slope_x,
+                                               double slope_y, double max_deviation_m) const;
   // The paper's slab-clipped cell march, for tests: same result, no hierarchy.
   [[nodiscard]] RayHit trace_reference(const Ray& ray) const;
 
@@ -192,6 +198,14 @@ class HeightfieldTracer {
   };
   [[nodiscard]] bool clip(const Ray& ray, Clip& out) const;
   [[nodiscard]] RayHit walk(const Ray& ray, const Clip& c, int first_level) const;
+  struct PlaneAnchor {
+    Eigen::Vector3d point_m;
+    double slope_x;
+    double slope_y;
+    double max_deviation_m;
+  };
+  [[nodiscard]] FootprintPlane footprint_plane_impl(const BundleBound& bound,
+                                                    const PlaneAnchor* anchor) const;
   [[nodiscard]] RayHit walk_cells(const Ray& ray, const PreparedTile& tile, double t0, double t1,
                                   bool& left_tile) const;
   [[nodiscard]] HeightBounds height_bounds_impl(double x0_m, double y0_m, double x1_m, double y1_m,

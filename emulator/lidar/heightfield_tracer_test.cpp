@@ -423,6 +423,18 @@ TEST(HeightfieldTracer, FootprintPlaneOfATiltedPlaneIsExactAndBoundsRoughness) {
   EXPECT_GE(fb.deviation_m, 0.01 - 1e-6);
   EXPECT_LE(fb.deviation_m, 0.02 + 1e-6);
   // Edge differences are sx * 0.125 +- 0.02: gradients sx +- 0.16.
+  // The anchored one-pass variant: the plane itself gives exactly the bump amplitude, and a
+  // smaller allowed deviation rejects it.
+  const BundleBound bb = tb.bound_bundle({1.3, -0.7, 100.0}, dirs);
+  const Vector3d anchor(1.3, -0.7, sx * 1.3 + sy * -0.7 + 10.0);
+  const FootprintPlane fa = tb.footprint_plane(bb, anchor, sx, sy, 1.0);
+  ASSERT_TRUE(fa.valid);
+  EXPECT_NEAR(fa.deviation_m, 0.01, 1e-5);
+  EXPECT_NEAR(fa.grad_x_lo, fb.grad_x_lo, 1e-12);
+  EXPECT_FALSE(tb.footprint_plane(bb, anchor, sx, sy, 0.005).valid);
+  const FootprintPlane exact = tracer.footprint_plane(bound, anchor, sx, sy, 1e-3);
+  ASSERT_TRUE(exact.valid);
+  EXPECT_LT(exact.deviation_m, 1e-8);
   // (float node heights near 10 m: ~1e-6 m steps, 1e-5 in gradient)
   EXPECT_NEAR(fb.grad_x_lo, sx - 0.16, 2e-5);
   EXPECT_NEAR(fb.grad_x_hi, sx + 0.16, 2e-5);

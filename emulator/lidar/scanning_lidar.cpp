@@ -262,7 +262,19 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
 bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
                                         std::span<const Eigen::Vector3d> dirs,
                                         const BundleBound& bound, PulseRange& out) const {
-  const FootprintPlane fp = tracer_->footprint_plane(bound);
+  // The plane through the beam axis' hit with its local slope: on a smooth footprint the best
+  // one to within rounding, and a rough one is rejected after a few nodes (deviation alone would
+  // put every ray's range interval past the tolerance: e_k >= deviation / sqrt(1 + |slope|^2)).
+  const Eigen::Vector3d& n_c = out.centre.normal;
+  if (!(n_c.z() > 0.05)) {
+    return false;
+  }
+  const double slope_x = -n_c.x() / n_c.z();
+  const double slope_y = -n_c.y() / n_c.z();
+  const double max_deviation_m =
+      config_.adaptive_tolerance_m * std::sqrt(1.0 + slope_x * slope_x + slope_y * slope_y);
+  const FootprintPlane fp =
+      tracer_->footprint_plane(bound, out.centre.point_m, slope_x, slope_y, max_deviation_m);
   if (!fp.valid) {
     return false;
   }
