@@ -208,7 +208,7 @@ void bench_case(const Case& c) {
       // The kernel drops what the receiver's socket cannot hold, and the sender is not told, so
       // an unpaced run may measure loss, not the rate (and, sharing the CPUs with the reader,
       // may run slower than a paced one). Pace as well: from 1 000 frames/s up by factors of
-      // 1.5 while a run of half a second (at least 2 000 frames) loses nothing and the sender
+      // 1.5 while a run of half a second (at least 1 000 frames) loses nothing and the sender
       // keeps the pace; the figure is the best zero-loss rate of both ways.
       if (!zero_loss) {
         emit("links", c.name, "unpaced_rate_with_loss", static_cast<double>(r.sent) / r.elapsed_s,
@@ -222,7 +222,7 @@ void bench_case(const Case& c) {
       double stop_rate = 0.0;
       int failed_attempts = 0;
       for (double rate = 1'000.0; rate < 2.0e6; rate *= 1.5) {
-        const auto n = static_cast<std::size_t>(std::clamp(rate * 0.5, 2'000.0, 100'000.0));
+        const auto n = static_cast<std::size_t>(std::clamp(rate * 0.5, 1'000.0, 100'000.0));
         bool passed = false;
         for (int attempt = 0; attempt < 2 && !passed; ++attempt) {
           Pair q = c.make();
