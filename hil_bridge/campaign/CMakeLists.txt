@@ -10,7 +10,7 @@ target_compile_definitions(hil_bridge_campaign PRIVATE LIDAR_HIL_SOURCE_DIR="${P
 
 lidar_hil_test(NAME hil_bridge_campaign_test
   SOURCES campaign_definition_test.cpp statistics_test.cpp results_file_test.cpp
-          progress_test.cpp runner_test.cpp summary_test.cpp executor_test.cpp
+          progress_test.cpp runner_test.cpp summary_test.cpp executor_test.cpp scan_kind_test.cpp
   LIBS hil_bridge_campaign
   TIMEOUT 60)
 

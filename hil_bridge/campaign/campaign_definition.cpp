@@ -38,7 +38,7 @@ void check_config(RunKind kind, const json& config_json) {
     bridge::apply_json(config_json, c);
     bridge::validate(c);
   } else {
-    (void)scan_config_from_json(config_json);
+    (void)scan_config_from_json(config_json);  // throws naming the field
   }
 }
 

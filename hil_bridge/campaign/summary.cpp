@@ -84,6 +84,7 @@ CampaignSummary summarize(const ResultsContent& results) {
   s.name = definition.value("name", "");
   s.kind = definition.value("kind", "");
   s.runs_per_point = definition.value("runs_per_point", std::uint64_t{0});
+  s.base = definition.value("base", json::object());
   s.definition_hash = header.is_object() ? header.value("definition_hash", "") : "";
   s.git_commit = header.is_object() ? header.value("git_commit", "") : "";
   std::vector<Reference> references;
@@ -128,11 +129,11 @@ CampaignSummary summarize(const ResultsContent& results) {
       numbers["wall_s"].push_back(wall_s);
       all_wall_s.push_back(wall_s);
     }
-    // A proportion is over every run of the point: a run that ended in an error without the
-    // flag counts as false (a landing that did not happen did not land safely).
+    // A proportion is over the runs that carry the flag: a landing that ended in an error
+    // carries truly_safe = false (it did not land safely); a scan without a site carries no
+    // selected_truly_safe (the paper counts selection over scans with a site).
     for (const auto& [name, count] : bool_counts) {
-      (void)count;
-      ps.proportions[name] = proportion(true_counts[name], ps.runs);
+      ps.proportions[name] = proportion(true_counts[name], count);
     }
     for (const auto& [name, v] : numbers) ps.values[name] = value_stats(v);
     s.points.push_back(std::move(ps));
@@ -248,6 +249,7 @@ json to_json(const CampaignSummary& s) {
             {"definition_hash", s.definition_hash},
             {"git_commit", s.git_commit},
             {"runs_per_point", s.runs_per_point},
+            {"base", s.base},
             {"serial_wall_per_1000_s", s.serial_wall_per_1000_s}};
   json points = json::array();
   for (const PointSummary& p : s.points) {

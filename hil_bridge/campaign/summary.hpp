@@ -1,5 +1,5 @@
 #pragma once
-// The summary of a campaign's results: per point, every boolean outcome as a proportion with
+// The summary of a campaign's results: per point, every boolean outcome as a proportion (over the runs that carry it) with
 // 95% Wilson and Clopper-Pearson intervals, every numeric outcome as mean (with a 95% Student t
 // interval), percentiles and range; runs that ended in an error; the serial wall time per run;
 // and, from the session lines, the campaign's wall time per 1 000 runs for each runner and job
@@ -60,6 +60,7 @@ struct CampaignSummary {
   std::string definition_hash;
   std::string git_commit;
   std::uint64_t runs_per_point = 0;
+  nlohmann::json base;                // the definition's base configuration
   std::vector<PointSummary> points;   // points with at least one run, in point order
   std::vector<ThroughputStats> throughput;
   double serial_wall_per_1000_s = 0.0;  // [s] the mean run's wall time x 1000 (one job)

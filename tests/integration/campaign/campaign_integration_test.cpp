@@ -91,10 +91,13 @@ std::vector<std::string> campaign_run(const std::filesystem::path& out,
   return args;
 }
 
+// Run lines without what a clock measured (wall time; a scan's detection time).
 std::map<RunKey, json> runs_without_wall(const std::filesystem::path& path) {
   std::map<RunKey, json> out;
   for (auto [key, line] : read_results(path).runs) {
     line.erase("wall_s");
+    line["outcome"].erase("detection_time_ms");
+    line["outcome"].erase("detection_cpu_ms");
     out[key] = line;
   }
   return out;
@@ -206,14 +209,15 @@ TEST(CampaignProgram, BadDefinitionsAndArgumentsNameTheProblem) {
 }
 
 #ifdef LIDAR_HIL_CAMPAIGN_MPI_PROGRAM
-std::vector<std::string> mpirun(const std::filesystem::path& out, std::vector<std::string> extra = {}) {
+std::vector<std::string> mpirun(const std::filesystem::path& out, std::vector<std::string> extra = {},
+                                const std::filesystem::path& definition = kSmoke) {
   // Two ranks on this host, traffic on the loopback only; root needs the two OMPI variables.
   ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
   ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
   std::vector<std::string> args = {LIDAR_HIL_MPIEXEC, "-np", "2", "--oversubscribe",
                                    "--mca", "btl", "self,tcp", "--mca", "btl_tcp_if_include", "lo",
                                    "--mca", "oob_tcp_if_include", "lo",
-                                   LIDAR_HIL_CAMPAIGN_MPI_PROGRAM, kSmoke.string(), "--out",
+                                   LIDAR_HIL_CAMPAIGN_MPI_PROGRAM, definition.string(), "--out",
                                    out.string()};
   args.insert(args.end(), extra.begin(), extra.end());
   return args;
@@ -252,6 +256,26 @@ TEST(CampaignMpi, ResumesAPartialCampaignAndShardsLeftBehind) {
   ASSERT_EQ(f.code, 0) << f.output;
   EXPECT_NE(f.output.find("3 runs in"), std::string::npos) << f.output;  // 6 - 2 - 1 from the shard
   EXPECT_EQ(runs_without_wall(path), runs_without_wall(reference()));
+}
+TEST(CampaignMpi, ScanTrialsToo) {
+  const auto definition = std::filesystem::path(LIDAR_HIL_SOURCE_DIR) / "campaigns/smoke_scan.json";
+  const auto forked = work_dir() / "scan_fork.jsonl";
+  const auto sharded = work_dir() / "scan_mpi.jsonl";
+  Finished f = run({LIDAR_HIL_CAMPAIGN_PROGRAM, "run", definition.string(), "--out",
+                    forked.string(), "--jobs", "2"});
+  ASSERT_EQ(f.code, 0) << f.output;
+  f = run(mpirun(sharded, {}, definition));
+  ASSERT_EQ(f.code, 0) << f.output;
+  const auto runs = runs_without_wall(forked);
+  ASSERT_EQ(runs.size(), 4u);
+  EXPECT_EQ(runs, runs_without_wall(sharded));
+  for (const auto& [key, line] : runs) {
+    EXPECT_EQ(line["outcome"]["exit"], "ok") << line.dump();
+    EXPECT_GT(line["outcome"]["samples_valid"].get<int>(), 0);
+  }
+  // Common random numbers: both variants saw the same scan (same truth sites and samples).
+  EXPECT_EQ(runs.at({0, 0})["outcome"]["truth_sites"], runs.at({1, 0})["outcome"]["truth_sites"]);
+  EXPECT_EQ(runs.at({0, 1})["outcome"]["samples_valid"], runs.at({1, 1})["outcome"]["samples_valid"]);
 }
 #else
 TEST(CampaignMpi, NeedsMpi) {
