@@ -120,6 +120,16 @@ class JsonLines : public benchmark::BenchmarkReporter {
                     run.report_label.c_str(), run.error_message.c_str());
         continue;
       }
+      // With --benchmark_repetitions Google Benchmark adds aggregates of the repetitions: keep
+      // the median (the figure to quote on a shared machine) and the standard deviation, each
+      // named; the coefficient of variation is a ratio, not a time, and is left out.
+      std::string aggregate;
+      if (run.run_type == Run::RT_Aggregate) {
+        if (run.aggregate_name != "median" && run.aggregate_name != "stddev") {
+          continue;
+        }
+        aggregate = run.aggregate_name;
+      }
       // Both in the benchmark's unit (ms). CPU time is the figure for "one core": on a shared
       // machine the wall clock also counts the time other processes hold the core.
       const double ms = run.GetAdjustedCPUTime();
@@ -131,9 +141,11 @@ class JsonLines : public benchmark::BenchmarkReporter {
           "{\"bench\": \"hazard_timing\", \"case\": \"%s\", \"metric\": \"cpu_time_per_scan\", "
           "\"value\": %.4f, \"unit\": \"ms\", \"wall_ms\": %.4f, \"target_ms\": %.1f, "
           "\"samples\": %d, \"iterations\": %lld, \"cell_size_m\": %.4f, \"footprint_cells\": "
-          "%.0f}\n",
+          "%.0f%s%s%s}\n",
           label.c_str(), ms, wall_ms, target_ms, n * n, static_cast<long long>(run.iterations),
-          run.counters.at("cell_size_m").value, run.counters.at("footprint_cells").value);
+          run.counters.at("cell_size_m").value, run.counters.at("footprint_cells").value,
+          aggregate.empty() ? "" : ", \"aggregate\": \"", aggregate.c_str(),
+          aggregate.empty() ? "" : "\"");
     }
   }
 };
