@@ -551,7 +551,11 @@ RayHit HeightfieldTracer::finish_hit(const Ray& ray, const Clip& c, const Prepar
   const double u = std::clamp((hit.point_m.x() - tile.x0_m) * inv_cell_m_ - ci, 0.0, 1.0);
   const double v = std::clamp((hit.point_m.y() - tile.y0_m) * inv_cell_m_ - cj, 0.0, 1.0);
   const SurfaceGradient g = surface_gradient(tile.corners(ci, cj), u, v, model_);
-  hit.normal = Eigen::Vector3d(-g.dh_du * inv_cell_m_, -g.dh_dv * inv_cell_m_, 1.0).normalized();
+  // (-gx, -gy, 1) / sqrt(1 + gx^2 + gy^2): one division instead of normalized()'s three.
+  const double gx = g.dh_du * inv_cell_m_;
+  const double gy = g.dh_dv * inv_cell_m_;
+  const double inv_norm = 1.0 / std::sqrt(1.0 + gx * gx + gy * gy);
+  hit.normal = Eigen::Vector3d(-gx * inv_norm, -gy * inv_norm, inv_norm);
   return hit;
 }
 
