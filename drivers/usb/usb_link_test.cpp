@@ -67,6 +67,22 @@ LinkSuiteParam usb_param() {
 
 INSTANTIATE_TEST_SUITE_P(Usb, LinkSuite, ::testing::Values(usb_param()), testing::link_suite_name);
 
+// A gadget bound to dummy_hcd's UDC, its device link, and the host link that opened it. Members
+// go in reverse: host, device (FunctionFS files closed), then the gadget.
+struct BoundGadget {
+  explicit BoundGadget(const UsbHostConfig& host_config = UsbHostConfig{})
+      : gadget(UsbGadgetConfig{}) {
+    UsbDeviceConfig dc;
+    dc.ffs_mount = gadget.ffs_mount();
+    device = std::make_unique<UsbDeviceLink>(dc);
+    gadget.bind();
+    host = std::make_unique<UsbHostLink>(host_config);
+  }
+  UsbGadget gadget;
+  std::unique_ptr<UsbDeviceLink> device;
+  std::unique_ptr<UsbHostLink> host;
+};
+
 std::uint32_t seq_of(const std::uint8_t* p) {
   return static_cast<std::uint32_t>(p[0]) | static_cast<std::uint32_t>(p[1]) << 8 |
          static_cast<std::uint32_t>(p[2]) << 16 | static_cast<std::uint32_t>(p[3]) << 24;
@@ -77,12 +93,10 @@ std::uint32_t seq_of(const std::uint8_t* p) {
 // acknowledged must have reached the device; the device sees every sequence number at least
 // once, in order apart from re-sent ones (a message cut by the disconnect may arrive twice).
 TEST(UsbHotplug, UnbindMidStreamLosesNoAcknowledgedMessage) {
-  UsbGadget gadget(UsbGadgetConfig{});
-  UsbDeviceConfig dc;
-  dc.ffs_mount = gadget.ffs_mount();
-  UsbDeviceLink device(dc);
-  gadget.bind();
-  UsbHostLink host(UsbHostConfig{});
+  BoundGadget rig;
+  UsbGadget& gadget = rig.gadget;
+  UsbDeviceLink& device = *rig.device;
+  UsbHostLink& host = *rig.host;
   ASSERT_TRUE(device.wait_enabled(std::chrono::seconds(5)));
 
   constexpr std::uint32_t kMessages = 3'000;
@@ -191,12 +205,9 @@ std::string sysfs_speed_of(std::uint16_t vid, std::uint16_t pid) {
 }
 
 TEST(UsbSpeed, EnumeratesAtTheRigsSpeedWithThatSpeedsBulkPacketSize) {
-  UsbGadget gadget(UsbGadgetConfig{});
-  UsbDeviceConfig dc;
-  dc.ffs_mount = gadget.ffs_mount();
-  UsbDeviceLink device(dc);
-  gadget.bind();
-  UsbHostLink host(UsbHostConfig{});
+  BoundGadget rig;
+  UsbDeviceLink& device = *rig.device;
+  UsbHostLink& host = *rig.host;
   ASSERT_TRUE(device.wait_enabled(std::chrono::seconds(5)));
   const bool full = expect_full_speed();
   const UsbHostStats hs = host.stats();
@@ -238,14 +249,11 @@ TEST(UsbSpeed, EnumeratesAtTheRigsSpeedWithThatSpeedsBulkPacketSize) {
 // transfers are held, the device's writes stall and its send() answers would_block. Read late,
 // every message arrives once, in order: back-pressure, not loss or duplication.
 TEST(UsbHostLinkVm, FullReceiveQueueHoldsTransfersAndLosesNothing) {
-  UsbGadget gadget(UsbGadgetConfig{});
-  UsbDeviceConfig dc;
-  dc.ffs_mount = gadget.ffs_mount();
-  UsbDeviceLink device(dc);
-  gadget.bind();
   UsbHostConfig hc;
   hc.receive_queue = 8;
-  UsbHostLink host(hc);
+  BoundGadget rig(hc);
+  UsbDeviceLink& device = *rig.device;
+  UsbHostLink& host = *rig.host;
   ASSERT_TRUE(device.wait_enabled(std::chrono::seconds(5)));
   constexpr std::uint32_t kMessages = 300;
   std::atomic<std::uint64_t> refused{0};
