@@ -54,7 +54,7 @@ foreach(entry IN LISTS vm_suites)
   list(APPEND vm_suite_names ${name})
 endforeach()
 # Last, USB again at full speed: dummy_hcd reloaded with is_high_speed=0 enumerates the gadget
-# with its full-speed descriptors (64-byte bulk packets); the speed test, the link suite and the
+# with its full-speed descriptors (64-byte bulk packets); the speed test, the link suite, the
 # unbind/rebind test and the full-receive-queue test run there too.
 if(TARGET drivers_usb_vm_test)
   list(APPEND guest_lines
