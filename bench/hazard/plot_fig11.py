@@ -18,8 +18,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 SWEEPS = [("altitude", "altitude", "lidar altitude [m]"),
           ("resolution", "samples", "scan resolution [samples per line]"),
           ("noise", "noise", "range noise sigma [m]")]
-METRICS = [("safe_detection_probability", "safe-site detection probability"),
-           ("safe_selection_probability", "safe-selection probability")]
+METRICS = [("safe_detection_per_scan", "safe-site detection (mean per scan)"),
+           ("safe_selection_probability_all_scans", "safe-selection probability (all scans)")]
 
 
 def main(path, out):
@@ -71,7 +71,8 @@ def main(path, out):
     ax.grid(True, alpha=0.3)
     axes[1][3].axis("off")
     axes[0][0].legend()
-    fig.suptitle("Hazard detection per scan against ground truth (cf. paper Fig. 11)")
+    fig.suptitle("Hazard detection per scan on the real lidar model against ground truth "
+                 "(cf. paper Fig. 11); 95% intervals")
     fig.tight_layout()
     fig.savefig(out, dpi=80)
 
