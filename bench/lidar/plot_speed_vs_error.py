@@ -40,7 +40,7 @@ def main(argv):
     if not series:
         print("no time_per_scan rows with rms_error_m in " + argv[1], file=sys.stderr)
         return 1
-    fig, ax = plt.subplots(figsize=(9, 6))
+    fig, ax = plt.subplots(figsize=(13, 6))
     markers = ["o", "s", "^", "D"]
     for k, ((scene, view), pts) in enumerate(sorted(series.items())):
         fixed = sorted(p for p in pts if p[2].startswith("bundle_"))
@@ -62,7 +62,7 @@ def main(argv):
     ax.set_ylabel("RMS range error vs 1000-ray bundle [mm]")
     ax.set_title("Lidar beam bundle (Table 1 scan, 500 m): speed against error")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(argv[2], dpi=120)
     return 0
