@@ -2,7 +2,7 @@
 //
 //   lidar-hil-campaign run DEFINITION.json --out RESULTS.jsonl [--jobs N] [--resume]
 //                      [--only field=value[,field=value]]... [--runs N] [--point-major]
-//                      [--retry-errors] [--run-timeout S] [--summary-json FILE] [--quiet]
+//                      [--retry-errors] [--run-timeout S] [--summary-json FILE] [--quiet] [--no-pin]
 //   lidar-hil-campaign summary RESULTS.jsonl [--json FILE]
 //   lidar-hil-campaign points DEFINITION.json
 //
@@ -55,6 +55,7 @@ int main(int argc, char** argv) {
   double run_timeout_s = 0.0;
   std::string summary_json;
   bool quiet = false;
+  bool no_pin = false;
   run->add_option("definition", definition_file, "campaign definition (JSON)")
       ->required()
       ->check(CLI::ExistingFile);
@@ -70,6 +71,7 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   run->add_option("--summary-json", summary_json, "write the summary as JSON here");
   run->add_flag("--quiet", quiet, "no progress bar");
+  run->add_flag("--no-pin", no_pin, "do not pin worker i to CPU i (pinning is the default)");
 
   CLI::App* summary = app.add_subcommand("summary", "summarise a results file");
   std::string results_file;
@@ -117,6 +119,7 @@ int main(int argc, char** argv) {
     options.select.retry_errors = retry_errors;
     options.progress = !quiet;
     options.run_timeout_s = run_timeout_s;
+    options.pin_cpus = !no_pin;
     options.success_field = d.kind == campaign::RunKind::landing ? "truly_safe"
                                                                  : "selected_truly_safe";
     if (!options.select.only.empty() && campaign::selected_runs(d, options.select) == 0) {

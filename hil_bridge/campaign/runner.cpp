@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sched.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -147,10 +148,11 @@ std::vector<RunSpec> pending_runs(const CampaignDefinition& d, const ResultsCont
   return out;
 }
 
-json session_json(const std::string& runner, int jobs, const RunnerReport& report) {
+json session_json(const std::string& runner, int jobs, const RunnerReport& report, bool pinned) {
   return {{"type", "session"},
           {"runner", runner},
           {"jobs", jobs},
+          {"pinned", pinned},
           {"runs", report.ran},
           {"errors", report.errors},
           {"wall_s", report.wall_s},
@@ -198,7 +200,19 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
                                                        std::max<std::size_t>(runs.size(), 1))));
   if (runs.empty()) workers.clear();
 
+  // The CPUs this process may run on, for pinning workers.
+  std::vector<int> cpus;
+  if (options.pin_cpus) {
+    cpu_set_t allowed;
+    CPU_ZERO(&allowed);
+    if (::sched_getaffinity(0, sizeof allowed, &allowed) == 0) {
+      for (int c = 0; c < CPU_SETSIZE; ++c) {
+        if (CPU_ISSET(c, &allowed)) cpus.push_back(c);
+      }
+    }
+  }
   auto spawn = [&](Worker& w) {
+    const auto slot = static_cast<std::size_t>(&w - workers.data());
     int to_child[2];
     int from_child[2];
     if (::pipe2(to_child, O_CLOEXEC) != 0 || ::pipe2(from_child, O_CLOEXEC) != 0) {
@@ -214,6 +228,12 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
       std::signal(SIGINT, SIG_IGN);
       std::signal(SIGTERM, SIG_DFL);
       std::signal(SIGPIPE, SIG_DFL);
+      if (!cpus.empty()) {
+        cpu_set_t one;
+        CPU_ZERO(&one);
+        CPU_SET(cpus[slot % cpus.size()], &one);
+        (void)::sched_setaffinity(0, sizeof one, &one);  // best effort: unpinned still works
+      }
       for (Worker& other : workers) {
         close_fd(other.to_fd);
         close_fd(other.from_fd);
@@ -353,7 +373,7 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
   state.elapsed_s = report.wall_s;
   bar.finish(state);
   if (report.ran > 0 || report.interrupted) {
-    writer.write(session_json("fork", options.jobs, report));
+    writer.write(session_json("fork", options.jobs, report, !cpus.empty()));
   }
   return report;
 }
