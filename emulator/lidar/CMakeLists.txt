@@ -23,6 +23,6 @@ lidar_hil_test(NAME emulator_lidar_test
     scan_pattern_test.cpp
     scanning_lidar_test.cpp
     scan_output_test.cpp
-  LIBS emulator_lidar emulator_terrain
+  LIBS emulator_lidar emulator_terrain Threads::Threads
   LABELS unit
   TIMEOUT 120)

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <thread>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -381,6 +382,39 @@ TEST(HeightfieldTracer, TileMemoryStaysUnderItsCapAndResultsDoNotChange) {
   EXPECT_LE(tiny.held_bytes(), one_tile);
   EXPECT_THROW(HeightfieldTracer(src, SurfaceModel::kBilinear, TracerLimits{0}),
                std::invalid_argument);
+}
+
+TEST(HeightfieldTracer, CappedTracerSharedByThreadsGivesTheUncappedHits) {
+  // Two threads trace through one tracer whose cap holds ~2 tiles, so tiles are dropped while the
+  // other thread may be walking them (retired, freed only when no call is in flight).
+  auto src = make_source(rough, 0.1, 48, {-5, -5}, {4, 4}, 0.0, 3.2);
+  const HeightfieldTracer uncapped(src);
+  (void)uncapped.trace(make_ray({0.0, 0.0, 5.0}, {0.0, 0.0, -1.0}));
+  const std::size_t one_tile = uncapped.held_bytes();
+  const HeightfieldTracer capped(src, SurfaceModel::kBilinear, TracerLimits{2 * one_tile});
+  std::vector<Ray> rays;
+  std::mt19937_64 rng(29);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int k = 0; k < 4000; ++k) {
+    const Vector3d origin(23.0 * u(rng), 23.0 * u(rng), 4.0 + 3.0 * (0.5 + 0.5 * u(rng)));
+    rays.push_back(make_ray(origin, {u(rng), u(rng), -0.2 - 0.5 * (0.5 + 0.5 * u(rng))}));
+  }
+  std::vector<double> got(rays.size());
+  const auto work = [&](std::size_t first) {
+    for (std::size_t k = first; k < rays.size(); k += 2) {
+      got[k] = capped.trace(rays[k]).range_m;
+    }
+  };
+  std::thread a(work, 0);
+  std::thread b(work, 1);
+  a.join();
+  b.join();
+  for (std::size_t k = 0; k < rays.size(); ++k) {
+    ASSERT_EQ(got[k], uncapped.trace(rays[k]).range_m) << k;
+  }
+  EXPECT_GT(capped.tiles_evicted(), 100U);
+  // Both calls have returned: every dropped tile is freed, the live ones fit the cap.
+  EXPECT_LE(capped.held_bytes(), 2 * one_tile);
 }
 
 TEST(HeightfieldTracer, FootprintPlaneOfATiltedPlaneIsExactAndBoundsRoughness) {
