@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <fstream>
@@ -95,6 +96,11 @@ std::string utc_now() {
 }
 
 std::string git_commit() {
+  // A build from an exported tree (git archive, a cluster deployment) has no .git: the
+  // deployment says which commit it is.
+  if (const char* exported = std::getenv("LIDAR_HIL_GIT_COMMIT"); exported != nullptr && *exported) {
+    return std::string(exported) + " (LIDAR_HIL_GIT_COMMIT)";
+  }
   const std::string dir = LIDAR_HIL_SOURCE_DIR;
   const std::string sha = run_command("git -C '" + dir + "' rev-parse HEAD 2>/dev/null");
   if (sha.empty()) return "unknown";

@@ -47,7 +47,9 @@ struct ResultsContent {
 // The header line for a definition: hash, definition, git commit, machine, time.
 [[nodiscard]] nlohmann::json make_header(const CampaignDefinition& definition);
 [[nodiscard]] nlohmann::json machine_json();
-[[nodiscard]] std::string git_commit();  // "<sha>" or "<sha>-dirty", "unknown" outside git
+// "<sha>" or "<sha>-dirty" of the source tree, "unknown" outside git; $LIDAR_HIL_GIT_COMMIT
+// when set (a build from an exported tree).
+[[nodiscard]] std::string git_commit();
 [[nodiscard]] std::string utc_now();     // ISO 8601
 
 // Appends whole lines, each flushed to the kernel as one write.
