@@ -15,7 +15,7 @@ packages=(
   libeigen3-dev libboost-dev libusb-1.0-0-dev libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libcli11-dev libpng-dev libembree-dev libglpk-dev glpk-utils
   # independent peers and the VM rig (real kernel CAN and USB stacks)
-  tshark qemu-system-x86 busybox-static can-utils
+  tshark qemu-system-x86 busybox-static can-utils iproute2
   # Monte Carlo campaigns beyond one machine (mpirun)
   libopenmpi-dev openmpi-bin
   # reports
