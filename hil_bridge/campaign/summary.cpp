@@ -168,25 +168,27 @@ std::string summary_table(const CampaignSummary& s) {
   for (const PointSummary& p : s.points) label_width = std::max(label_width, p.label.size());
   const bool landing = s.kind == "landing";
   const std::string primary = landing ? "truly_safe" : "selected_truly_safe";
-  out << pad("point", label_width, false) << pad("N", 7) << pad(landing ? "safe" : "sel.safe", 9)
+  out << pad("point", label_width, false) << pad("N", 7)
+      << pad(landing ? "safe/n" : "sel.safe/n", 11)
       << pad("p", 7) << pad("Wilson 95%", 17) << pad("Clopper-Pearson", 17) << pad("ref", 6);
   if (landing) {
     out << pad("landed", 7) << pad("err", 5) << pad("miss p50/p95 m", 16)
         << pad("hazard p5 m", 12) << pad("redes.", 7) << pad("fuel kg", 8);
   } else {
     out << pad("detect mean [95% t]", 26) << pad("found", 7) << pad("err", 5)
-        << pad("det. ms", 8);
+        << pad("cpu ms", 8);
   }
   out << pad("run s", 7) << "\n";
   for (const PointSummary& p : s.points) {
     out << pad(p.label, label_width, false) << pad(std::to_string(p.runs), 7);
     const auto it = p.proportions.find(primary);
     if (it != p.proportions.end()) {
-      out << pad(std::to_string(it->second.successes), 9) << pad(fixed(it->second.p, 3), 7)
+      out << pad(cat({std::to_string(it->second.successes), "/", std::to_string(it->second.n)}), 11)
+          << pad(fixed(it->second.p, 3), 7)
           << pad(interval_text(it->second.wilson, 3), 17)
           << pad(interval_text(it->second.clopper_pearson, 3), 17);
     } else {
-      out << pad("-", 9) << pad("-", 7) << pad("-", 17) << pad("-", 17);
+      out << pad("-", 11) << pad("-", 7) << pad("-", 17) << pad("-", 17);
     }
     std::string ref = "-";
     for (const Reference& r : p.references) {
@@ -215,7 +217,7 @@ std::string summary_table(const CampaignSummary& s) {
       const auto found = p.proportions.find("site_found");
       out << pad(found == p.proportions.end() ? "-" : fixed(found->second.p, 3), 7)
           << pad(std::to_string(p.errors), 5);
-      const ValueStats* ms = value("detection_time_ms");
+      const ValueStats* ms = value("detection_cpu_ms");  // CPU: wall time suffers the load
       out << pad(ms ? fixed(ms->mean, 2) : "-", 8);
     }
     const ValueStats* wall = value("wall_s");

@@ -85,6 +85,7 @@ TEST(Summary, TableAndJson) {
   const std::string table = summary_table(s);
   EXPECT_NE(table.find("scene.rock_density=0.2"), std::string::npos) << table;
   EXPECT_NE(table.find("0.700"), std::string::npos) << table;
+  EXPECT_NE(table.find("7/10"), std::string::npos) << table;
   EXPECT_NE(table.find("0.93"), std::string::npos) << table;
   EXPECT_NE(table.find("fork x2 1000 s"), std::string::npos) << table;
   const json j = to_json(s);
