@@ -24,6 +24,8 @@ constexpr double kSmallSampleCorrection = 5.0;
 constexpr int kDrawsPerTriple = 4;
 // Reject-and-refit passes after LMedSq (the first around the triple's plane).
 constexpr int kClassificationPasses = 2;
+// Safety factor on the eigenvalue bound that proves a patch is not clean (rounding of det).
+constexpr double kCleanBoundMargin = 1.01;
 
 void orient_up(Plane& plane) {
   if (plane.normal.z() < 0.0) {
@@ -38,24 +40,31 @@ double incidence_rad(const Plane& plane) {
   return std::acos(std::clamp(plane.normal.z(), -1.0, 1.0));
 }
 
-bool fit_plane_least_squares(std::span<const Eigen::Vector3d> points, Plane& plane) {
-  plane.valid = false;
+namespace {
+
+// The centroid and the centred scatter matrix of >= 3 points; false if fewer or not finite.
+[[nodiscard]] bool scatter_of(std::span<const Eigen::Vector3d> points, Eigen::Vector3d& centroid,
+                              Eigen::Matrix3d& scatter) {
   if (points.size() < 3) {
     return false;
   }
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  centroid = Eigen::Vector3d::Zero();
   for (const Eigen::Vector3d& p : points) {
     centroid += p;
   }
   centroid /= static_cast<double>(points.size());
-  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  scatter = Eigen::Matrix3d::Zero();
   for (const Eigen::Vector3d& p : points) {
     const Eigen::Vector3d q = p - centroid;
     scatter.noalias() += q * q.transpose();
   }
-  if (!scatter.allFinite()) {
-    return false;
-  }
+  return scatter.allFinite();
+}
+
+// The least-squares plane from a scatter matrix: the eigenvector of its smallest eigenvalue.
+[[nodiscard]] bool plane_from_scatter(const Eigen::Vector3d& centroid,
+                                      const Eigen::Matrix3d& scatter, Plane& plane) {
+  plane.valid = false;
   // The closed-form solver first (a few hundred ns cheaper per plane); near-repeated smallest
   // eigenvalues, where its eigenvector loses accuracy, go to the iterative QL solver.
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver;
@@ -77,6 +86,15 @@ bool fit_plane_least_squares(std::span<const Eigen::Vector3d> points, Plane& pla
   orient_up(plane);
   plane.valid = true;
   return true;
+}
+
+}  // namespace
+
+bool fit_plane_least_squares(std::span<const Eigen::Vector3d> points, Plane& plane) {
+  plane.valid = false;
+  Eigen::Vector3d centroid;
+  Eigen::Matrix3d scatter;
+  return scatter_of(points, centroid, scatter) && plane_from_scatter(centroid, scatter, plane);
 }
 
 bool plane_through(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c,
@@ -120,9 +138,23 @@ bool RobustPlaneFit::fit(std::span<const Eigen::Vector3d> points, const RobustFi
   // LMedSq to find at that resolution, and its refit of all points would be this same plane.
   // Most patches of smooth ground end here; any rock or step sends the patch on to LMedSq.
   Plane lsq;  // least squares of all points, when defined
-  if (settings.least_squares_first) {
-    if (fit_plane_least_squares(points.first(static_cast<std::size_t>(m)), lsq)) {
-      const double limit = settings.outlier_threshold_sigma * settings.min_sigma_m;
+  Eigen::Vector3d centroid;
+  Eigen::Matrix3d scatter;
+  const double clean_limit = settings.outlier_threshold_sigma * settings.min_sigma_m;
+  if (settings.least_squares_first &&
+      scatter_of(points.first(static_cast<std::size_t>(m)), centroid, scatter)) {
+    // The least-squares plane leaves sum r_i^2 = lambda_0 (the smallest eigenvalue), and
+    // lambda_0 >= 4 det / trace^2 (det = l0 l1 l2 with l1 l2 <= (trace / 2)^2). Above
+    // m limit^2 some point lies beyond the limit: the patch is not clean, and the eigen-solve is
+    // skipped (kCleanBoundMargin covers rounding). Skipping changes nothing: below, the plane
+    // is used only when every point is an inlier, and the refit of those same points in the
+    // same order gives it bit for bit.
+    const double trace = scatter.trace();
+    const double bound = 4.0 * scatter.determinant();
+    const bool surely_dirty =
+        trace > 0.0 && bound > kCleanBoundMargin * m * clean_limit * clean_limit * trace * trace;
+    if (!surely_dirty && plane_from_scatter(centroid, scatter, lsq)) {
+      const double limit = clean_limit;
       bool clean = true;
       for (int i = 0; i < m && clean; ++i) {
         clean = !(std::abs(plane_distance_m(lsq, points[static_cast<std::size_t>(i)])) > limit);

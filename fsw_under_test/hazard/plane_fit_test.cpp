@@ -234,6 +234,40 @@ TEST(PlaneFit, CleanPatchesSkipTheTriplesAndRockyOnesDoNot) {
   EXPECT_NEAR(incidence_rad(result.plane), 5.0 * M_PI / 180.0, 0.2 * M_PI / 180.0);
 }
 
+TEST(PlaneFit, CleanPatchesAtTheLimitStayCleanAndDirtyOnesMatchLmedsqAlone) {
+  // The fast path skips the eigen-solve when an eigenvalue bound proves some point lies beyond
+  // the limit. Every point at 4.7 cm of the plane (limit 2.5 x 2 cm): the sum of squared
+  // residuals is 0.88 m limit^2, just under the bound's threshold, and the patch must stay clean.
+  auto pts = plane_grid(7, 0.5, std::tan(5.0 * M_PI / 180.0), 0.02, 1.0);
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    pts[i].z() += ((i / 7 + i % 7) % 2 == 0 ? 0.047 : -0.047);
+  }
+  RobustPlaneFit fit;
+  fit.allocate(49);
+  RobustFitSettings settings;
+  SplitMix64 rng(9);
+  RobustFitResult result;
+  ASSERT_TRUE(fit.fit(pts, settings, rng, result));
+  EXPECT_EQ(result.triples_tried, 0);
+  EXPECT_EQ(result.inliers, 49);
+  // Three rocks of 0.4-0.6 m: the bound fires, and the result is bit for bit LMedSq without the
+  // least-squares fast path (same random triples, same refits).
+  pts[10].z() += 0.4;
+  pts[24].z() += 0.6;
+  pts[40].z() += 0.5;
+  SplitMix64 rng_a(21);
+  SplitMix64 rng_b(21);
+  RobustFitResult with_fast_path;
+  RobustFitResult lmedsq_only;
+  ASSERT_TRUE(fit.fit(pts, settings, rng_a, with_fast_path));
+  settings.least_squares_first = false;
+  ASSERT_TRUE(fit.fit(pts, settings, rng_b, lmedsq_only));
+  EXPECT_GT(with_fast_path.triples_tried, 0);
+  EXPECT_EQ(with_fast_path.plane.normal, lmedsq_only.plane.normal);
+  EXPECT_EQ(with_fast_path.plane.d, lmedsq_only.plane.d);
+  EXPECT_EQ(with_fast_path.inliers, 46);
+}
+
 }  // namespace
 }  // namespace lidar_hil::hazard
 
