@@ -199,7 +199,7 @@ CampaignDefinition parse_definition(const json& root) {
   try {
     check_config(d.kind, d.base);
   } catch (const std::invalid_argument& e) {
-    fail("base", std::string(": ") + e.what());
+    fail("base", std::string("is invalid: ") + e.what());
   }
   if (root.contains("grid") && root.contains("grids")) fail("grids", "and grid: give one of them");
   if (root.contains("grid")) {
