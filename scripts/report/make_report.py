@@ -606,6 +606,15 @@ def main(argv):
         hazard_section(rep, bench)
         guidance_section(rep, bench)
         links_section(rep, bench)
+        for needed, names in (("lidar benchmarks", ("lidar_trace", "lidar_scan")),
+                              ("hazard benchmarks", ("hazard_timing", "hazard_accuracy")),
+                              ("guidance benchmarks", ("guidance_fuel_vs_optimum",
+                                                       "guidance_closed_loop")),
+                              ("link benchmarks", tuple(n for n in bench if n.startswith("links"))
+                               or ("links",))):
+            if not any(n in bench for n in names):
+                rep.note_missing(needed, f"no rows of {', '.join(names)} were given "
+                                 "(run the benchmark with --json; scripts/report.sh --run-benchmarks)")
         shown = {"lidar_trace", "lidar_scan", "hazard_timing", "hazard_accuracy",
                  "guidance_fuel_vs_optimum", "guidance_closed_loop", "protocols", "protocols_codec"}
         shown |= {n for n in bench if n.startswith("links")}
