@@ -26,7 +26,7 @@ using namespace lidar_hil;
 constexpr const char* kUsage =
     "usage: hazard_maps --out DIR [--scene emulator|synthetic] [--variant "
     "paper_coarse_grid|per_cell_robust|least_squares|all]\n"
-    "                   [--samples N (2..1000)] [--altitude M (10..2000)] [--noise M (0..1)]\n"
+    "                   [--samples N (4..1000)] [--altitude M (10..2000)] [--noise M (0..1)]\n"
     "                   [--seed S] [--rock-density K (0..0.5)] [--scale PX (1..16)]\n";
 
 struct Options {
@@ -71,7 +71,7 @@ Options parse(int argc, char** argv) {
     } else if (flag == "--variant") {
       o.variant = value;
     } else if (flag == "--samples") {
-      o.samples = static_cast<int>(number(flag, value, 2, 1000));
+      o.samples = static_cast<int>(number(flag, value, 4, 1000));
     } else if (flag == "--altitude") {
       o.altitude_m = number(flag, value, 10, 2000);
     } else if (flag == "--noise") {
