@@ -122,8 +122,13 @@ def load_bench(paths):
                 if not all(k in r for k in ("bench", "case", "metric", "value")):
                     raise ReportError(f"{path}:{n}: a row needs bench, case, metric and value")
                 rows.append(r)
-        for name in sorted({r["bench"] for r in rows}):
-            by_bench[name] = [r for r in rows if r["bench"] == name]
+        # Rows measured in another environment (the VM rig: "under emulation") are a bench of
+        # their own, so that host and VM figures sit side by side rather than replace each other.
+        def key(r):
+            env = r.get("environment")
+            return f"{r['bench']} ({env})" if env and env != "host" else r["bench"]
+        for name in sorted({key(r) for r in rows}):
+            by_bench[name] = [r for r in rows if key(r) == name]
             sources[name] = path
     return by_bench, sources
 
@@ -493,26 +498,53 @@ def guidance_section(rep, bench):
 
 def links_section(rep, bench):
     body = []
-    for name in [n for n in bench if n.startswith("links") or n in ("link", "bus_load")]:
-        rows = bench[name]
-        rate = [r for r in rows if "zero_loss" in r["metric"] or "max_rate" in r["metric"]]
-        if rate:
-            fig, ax = plt.subplots(figsize=(7.5, 4.2))
-            cases = [f"{r['case']}" for r in rate]
-            ax.barh(range(len(rate)), [r["value"] for r in rate])
-            ax.set_yticks(range(len(rate)), cases, fontsize=7)
-            ax.set_xscale("log")
-            ax.axvline(1e4, color="tab:red", ls=":", label="target 10 000 samples/s")
-            ax.set_xlabel(f"zero-loss sustained rate [{rate[0].get('unit', 'samples/s')}]")
-            ax.set_ylabel("link [case]")
-            ax.legend(fontsize=7)
-            ax.grid(True, axis="x", alpha=0.3)
-            body.append(rep.figure(fig, f"{name}_rate.png",
-                                   f"{name}: sustained sample rate with zero loss per link"))
-        body.append(f"<h3>{html.escape(name)}</h3>" + bench_rows_table(rows))
+    link_sets = [n for n in bench if n.startswith("links")]
+    if link_sets:
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        rows = []
+        offset = 0
+        for name in link_sets:
+            env = name[len("links"):].strip(" ()") or "host"
+            per_case = collections.defaultdict(dict)
+            for r in bench[name]:
+                per_case[r["case"]][r["metric"]] = r["value"]
+            cases = [c for c, m in per_case.items() if "max_sustained_samples" in m]
+            ax.barh([offset + i for i in range(len(cases))],
+                    [per_case[c]["max_sustained_samples"] for c in cases], label=env)
+            for c in cases:
+                m = per_case[c]
+                rows.append([html.escape(env), html.escape(c), fmt(m["max_sustained_samples"]),
+                             fmt(bool(m.get("zero_loss_at_10000_samples_per_s",
+                                            m.get("zero_loss", 0)))),
+                             fmt(m.get("latency_p50")), fmt(m.get("latency_p99")),
+                             fmt(m.get("cpu_per_message")), fmt(m.get("cpu_per_message_saturated"))])
+            offset += len(cases)
+        labels = [r[1] + (" (VM)" if r[0] != "host" else "") for r in rows]
+        ax.set_yticks(range(len(labels)), [html.unescape(x) for x in labels], fontsize=7)
+        ax.set_xscale("log")
+        ax.axvline(1e4, color="tab:red", ls=":", label="target 10 000 samples/s")
+        ax.set_xlabel("zero-loss sustained rate [samples/s]")
+        ax.set_ylabel("link [case]")
+        ax.legend(fontsize=7)
+        ax.grid(True, axis="x", alpha=0.3)
+        body.append(rep.figure(fig, "links_rate.png", "Sustained lidar sample rate with zero loss "
+                               "per link, on the host and in the VM rig (under emulation)"))
+        body.append(table(["environment", "link", "zero-loss max [samples/s]",
+                           "zero loss at 10 000 samples/s", "latency p50 [µs]",
+                           "latency p99 [µs]", "CPU per message, paced [µs]",
+                           "CPU per message, saturated [µs]"], rows))
+    bus = [r for n in bench if n.startswith("bus_load") for r in bench[n]]
+    if bus:
+        body.append("<h3>Bus load at 10 000 samples/s, measured against the protocol's "
+                    "arithmetic</h3>")
+        body.append(table(["environment", "link", "measured load", "protocol, exact bits",
+                           "ratio", "protocol, worst-case stuffing"],
+                          [[html.escape(r.get("environment", "host")), html.escape(r["case"]),
+                            fmt(r["value"]), fmt(r.get("protocol_exact")), fmt(r.get("ratio")),
+                            fmt(r.get("protocol_worst_case"))] for r in bus]))
     proto = bench.get("protocols") or bench.get("protocols_codec")
     if proto:
-        body.append("<h3>protocol codecs and bus-load arithmetic</h3>" + bench_rows_table(proto))
+        body.append("<h3>Protocol codecs</h3>" + bench_rows_table(proto))
     if body:
         rep.section("Links — throughput, latency, bus load", "".join(body))
 
@@ -617,7 +649,7 @@ def main(argv):
                                  "(run the benchmark with --json; scripts/report.sh --run-benchmarks)")
         shown = {"lidar_trace", "lidar_scan", "hazard_timing", "hazard_accuracy",
                  "guidance_fuel_vs_optimum", "guidance_closed_loop", "protocols", "protocols_codec"}
-        shown |= {n for n in bench if n.startswith("links")}
+        shown |= {n for n in bench if n.startswith("links") or n.startswith("bus_load")}
         other_benches(rep, bench, shown)
         write_html(rep, machine, sources, a.campaign)
     except (ReportError, OSError, KeyError) as e:
