@@ -179,6 +179,8 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
   state.done = report.already_done;
   state.done_before = report.already_done;
   for (const auto& [key, line] : content.runs) {
+    // Only the runs the selection holds (a file may hold more runs per point than asked for).
+    if (key.second >= definition.runs_per_point || key.first >= definition.points().size()) continue;
     if (options.select.retry_errors && is_error_run(line)) continue;
     bool keep = options.select.only.empty();
     for (const json& s : options.select.only) {

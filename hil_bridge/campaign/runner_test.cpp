@@ -110,6 +110,16 @@ TEST(Runner, ResultsDoNotDependOnTheNumberOfWorkers) {
   ASSERT_EQ(c.sessions.size(), 1u);
   EXPECT_EQ(c.sessions[0]["jobs"], 3);
   EXPECT_EQ(c.sessions[0]["runs"], 15);
+  // Fewer runs per point than the file holds: nothing to run, and only those runs count.
+  CampaignDefinition fewer = definition();
+  fewer.runs_per_point = 2;
+  fewer.expand();
+  RunnerOptions two = options(three, 1);
+  two.resume = true;
+  const RunnerReport r2 = run_campaign(fewer, two, fake_outcome);
+  EXPECT_EQ(r2.ran, 0u);
+  EXPECT_EQ(r2.selected, 6u);
+  EXPECT_EQ(r2.already_done, 6u);
   // Nothing left: a resume runs nothing.
   RunnerOptions again = options(three, 2);
   again.resume = true;
