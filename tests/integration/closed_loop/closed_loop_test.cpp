@@ -108,6 +108,11 @@ TEST(ClosedLoop, LandsSafelyThroughInjectedFaultsAndCountsThemExactly) {
   c.faults.burst_length = 100;
   c.faults.duplicate_probability = 0.01;
   c.faults.reorder_probability = 0.01;
+  // The 100-frame burst can fall while the session waits for a ThrustCommand; then it is crossed
+  // only by NavState retransmissions, one per 20 ms of wall time: 2 s on a quiet machine, more
+  // than the default 5 s reply timeout on a loaded one (seen in CI). This test counts faults; it
+  // is not about the timeout, so give the retransmissions the time they need.
+  c.reply_timeout_s = 30.0;
   const LandingOutcome o = run_landing(c);
   ASSERT_TRUE(o.session.error.empty()) << o.session.error;
   ASSERT_TRUE(o.landed);
