@@ -163,6 +163,7 @@ class TargetProcess {
         "--variant", to_string(c.fsw.hazard_variant),
         "--scan-period", std::to_string(c.fsw.scan_period_s),
         "--min-redesignation-height", std::to_string(c.fsw.min_redesignation_height_m),
+        "--max-roughness", std::to_string(c.fsw.max_roughness_m),
         "--max-thrust", std::to_string(c.vehicle.max_thrust_n),
         "--isp", std::to_string(c.vehicle.isp_s),
         "--dry-mass", std::to_string(c.vehicle.dry_mass_kg),
@@ -225,6 +226,7 @@ target::ExecutiveConfig executive_config(const LandingConfig& c, const Vec3& pla
   e.lines = static_cast<std::uint16_t>(c.lidar.resolution);
   e.field_of_view_rad = c.lidar.field_of_view_deg * kDegree;
   e.min_redesignation_height_m = c.fsw.min_redesignation_height_m;
+  e.hazard.max_roughness_m = c.fsw.max_roughness_m;
   e.free_running_lidar = c.fsw.free_running_lidar;
   e.initial_site_m = planned_site_m;
   return e;

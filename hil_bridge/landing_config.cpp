@@ -75,6 +75,7 @@ void for_each_field(Config& c, Visitor&& v) {
   v("fsw.guidance_rate_hz", c.fsw.guidance_rate_hz, closed(1.0, 100.0));
   v("fsw.scan_period_s", c.fsw.scan_period_s, closed(0.1, 60.0));
   v("fsw.min_redesignation_height_m", c.fsw.min_redesignation_height_m, closed(0.0, 1000.0));
+  v("fsw.max_roughness_m", c.fsw.max_roughness_m, left_open(0.0, 2.0));
   v("fsw.free_running_lidar", c.fsw.free_running_lidar, closed(0, 1));
   v("faults.drop_probability", c.faults.drop_probability, closed(0.0, 1.0));
   v("faults.burst_at_frame", c.faults.burst_at_frame, closed(0, 1e9));

@@ -59,6 +59,10 @@ struct FlightSoftwareSettings {
   double guidance_rate_hz = 10.0;      // [1/s] one NavState/ThrustCommand exchange each, [1, 100]
   double scan_period_s = 1.0;          // [s] paper: once a second, in [0.1, 60]
   double min_redesignation_height_m = 20.0;  // [m] in [0, 1000]
+  // The roughness the flight software's site selection accepts (its R_max), in (0, 2]. The
+  // truth judges every touchdown against Table 1's 0.5 m; the detector's own limit may keep a
+  // margin below it for the roughness it underestimates (docs in hil_bridge/README.md).
+  double max_roughness_m = 0.5;  // [m]
   bool free_running_lidar = false;
 };
 

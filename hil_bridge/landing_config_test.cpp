@@ -1,4 +1,5 @@
 #include "hil_bridge/landing_config.hpp"
+#include "hil_bridge/landing.hpp"
 
 #include <gtest/gtest.h>
 
@@ -74,6 +75,18 @@ TEST(LandingConfig, JsonRoundTrip) {
   EXPECT_EQ(back.clock, ClockMode::real_time);
   EXPECT_EQ(back.faults.drop_probability, 0.01);
   EXPECT_EQ(to_json(back), to_json(c));
+}
+
+// The flight software's roughness limit reaches its site selection; the truth keeps Table 1's.
+TEST(LandingConfig, TheFlightSoftwaresRoughnessLimitReachesSiteSelectionOnly) {
+  LandingConfig c;
+  EXPECT_EQ(executive_config(c, Vec3::Zero()).hazard.max_roughness_m, c.fsw.max_roughness_m);
+  apply_json(nlohmann::json::parse(R"({"fsw": {"max_roughness_m": 0.3}})"), c);
+  EXPECT_EQ(executive_config(c, Vec3::Zero()).hazard.max_roughness_m, 0.3);
+  EXPECT_EQ(terrain::TruthLimits{}.max_roughness_m, 0.5);
+  EXPECT_NE(error_of(nlohmann::json::parse(R"({"fsw": {"max_roughness_m": 0}})"))
+                .find("fsw.max_roughness_m = 0 is outside (0, 2]"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -52,6 +52,7 @@ int main(int argc, char** argv) {
   std::string variant = "per_cell_robust";
   double scan_period_s = 1.0;
   double min_redesignation_height_m = 20.0;
+  double max_roughness_m = 0.5;  // [m]
   double max_thrust_n = 8000.0;
   double isp_s = 225.0;
   double dry_mass_kg = 700.0;
@@ -67,6 +68,7 @@ int main(int argc, char** argv) {
   app.add_option("--variant", variant, "paper_coarse_grid | per_cell_robust | least_squares");
   app.add_option("--scan-period", scan_period_s, "seconds between scan requests");
   app.add_option("--min-redesignation-height", min_redesignation_height_m, "[m]");
+  app.add_option("--max-roughness", max_roughness_m, "[m] site selection's R_max (0.5: Table 1)");
   app.add_option("--max-thrust", max_thrust_n, "[N]");
   app.add_option("--isp", isp_s, "[s]");
   app.add_option("--dry-mass", dry_mass_kg, "[kg]");
@@ -112,6 +114,7 @@ int main(int argc, char** argv) {
   config.lines = static_cast<std::uint16_t>(resolution);
   config.field_of_view_rad = fov_deg * kDegree;
   config.min_redesignation_height_m = min_redesignation_height_m;
+  config.hazard.max_roughness_m = max_roughness_m;
   config.free_running_lidar = free_running;
 
   lidar_hil::target::Executive executive;
