@@ -60,9 +60,10 @@ struct FlightSoftwareSettings {
   double scan_period_s = 1.0;          // [s] paper: once a second, in [0.1, 60]
   double min_redesignation_height_m = 20.0;  // [m] in [0, 1000]
   // The roughness the flight software's site selection accepts (its R_max), in (0, 2]. The
-  // truth judges every touchdown against Table 1's 0.5 m; the detector's own limit may keep a
-  // margin below it for the roughness it underestimates (docs in hil_bridge/README.md).
-  double max_roughness_m = 0.5;  // [m]
+  // truth judges every touchdown against Table 1's 0.5 m; the flight software keeps a 0.1 m
+  // margin below it for the rock heights its elevation map underestimates (measured over 1 000
+  // landings at k = 0.20: fsw_under_test/hazard/README.md, "Roughness margin").
+  double max_roughness_m = 0.4;  // [m]
   bool free_running_lidar = false;
 };
 

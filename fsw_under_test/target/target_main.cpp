@@ -52,7 +52,7 @@ int main(int argc, char** argv) {
   std::string variant = "per_cell_robust";
   double scan_period_s = 1.0;
   double min_redesignation_height_m = 20.0;
-  double max_roughness_m = 0.5;  // [m]
+  double max_roughness_m = 0.4;  // [m] Table 1's 0.5 m less the margin (hazard/README.md)
   double max_thrust_n = 8000.0;
   double isp_s = 225.0;
   double dry_mass_kg = 700.0;
@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
   app.add_option("--variant", variant, "paper_coarse_grid | per_cell_robust | least_squares");
   app.add_option("--scan-period", scan_period_s, "seconds between scan requests");
   app.add_option("--min-redesignation-height", min_redesignation_height_m, "[m]");
-  app.add_option("--max-roughness", max_roughness_m, "[m] site selection's R_max (0.5: Table 1)");
+  app.add_option("--max-roughness", max_roughness_m, "[m] site selection's R_max (Table 1: 0.5 m; default 0.4 m keeps a margin)");
   app.add_option("--max-thrust", max_thrust_n, "[N]");
   app.add_option("--isp", isp_s, "[s]");
   app.add_option("--dry-mass", dry_mass_kg, "[kg]");
