@@ -34,6 +34,9 @@ std::filesystem::path work_dir() {
   static const std::filesystem::path dir = [] {
     auto d = std::filesystem::temp_directory_path() /
              ("campaign_integration_" + std::to_string(::getpid()));
+    // Process ids come round again: an earlier run's results under this id must not look
+    // like a campaign to resume (seen in CI: "reference.jsonl exists").
+    std::filesystem::remove_all(d);
     std::filesystem::create_directories(d);
     return d;
   }();
