@@ -250,6 +250,35 @@ def campaign_table2(rep, campaigns):
     rep.section("Table 2 — safe landing against rock density", img + tab + "".join(body))
 
 
+def other_landing_campaigns(rep, campaigns):
+    """Landing campaigns over anything but rock density (e.g. the roughness margin), as tables."""
+    body = []
+    for c in campaigns:
+        if c.get("kind") != "landing":
+            continue
+        pts = [p for p in c.get("points", []) if point_param(p, "scene.rock_density") is None
+               and proportion(p, "truly_safe") and proportion(p, "truly_safe")["n"]]
+        if not pts:
+            continue
+        base = c.get("base", {})
+        rows = []
+        for p in pts:
+            s = proportion(p, "truly_safe")
+            miss = mean_value(p, "miss_distance_m")
+            rows.append([html.escape(p.get("label", "?")), f"{s['successes']} / {s['n']}",
+                         fmt(s["p"], 4), interval(*s["wilson95"]),
+                         interval(*s["clopper_pearson95"]),
+                         fmt(miss["mean"], 3) if miss else "—"])
+        body.append(f"<h3>{html.escape(c.get('name', '?'))}</h3><p>Base: <code>"
+                    f"{html.escape(json.dumps(base))}</code>; git <code>"
+                    f"{html.escape(str(c.get('git_commit', '?'))[:12])}</code>; wall time per "
+                    f"1 000 landings — {wall_per_1000(c)}.</p>")
+        body.append(table(["point", "safe / landings", "P(safe landing)", "95% Wilson",
+                           "95% Clopper–Pearson", "mean miss [m]"], rows))
+    if body:
+        rep.section("Other landing campaigns", "".join(body))
+
+
 FIG11_SWEEPS = [
     (("altitude_m", "lidar.altitude_m"), 500.0, "lidar altitude [m]"),
     (("resolution", "lidar.resolution"), 100.0, "scan resolution [samples per line]"),
@@ -633,6 +662,7 @@ def main(argv):
                 machine = json.load(f)
         rep = Report(a.out)
         campaign_table2(rep, campaigns)
+        other_landing_campaigns(rep, campaigns)
         campaign_fig11(rep, campaigns)
         lidar_section(rep, bench)
         hazard_section(rep, bench)
