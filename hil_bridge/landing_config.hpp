@@ -16,6 +16,8 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "fsw_under_test/target/executive.hpp"
+
 namespace lidar_hil::bridge {
 
 enum class LinkKind : std::uint8_t { loopback, udp, can, canfd, usb };
@@ -63,7 +65,7 @@ struct FlightSoftwareSettings {
   // truth judges every touchdown against Table 1's 0.5 m; the flight software keeps a 0.1 m
   // margin below it for the rock heights its elevation map underestimates (measured over 1 000
   // landings at k = 0.20: fsw_under_test/hazard/README.md, "Roughness margin").
-  double max_roughness_m = 0.4;  // [m]
+  double max_roughness_m = target::kFlightMaxRoughness_m;  // [m]
   bool free_running_lidar = false;
 };
 

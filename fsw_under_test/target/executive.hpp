@@ -27,6 +27,11 @@
 
 namespace lidar_hil::target {
 
+// The roughness the flight software's site selection accepts: Table 1's 0.5 m less a 0.1 m
+// margin for the rock heights the elevation map underestimates (hazard/README.md, "Roughness
+// margin"). The one default for the in-process target and lidar-hil-target alike.
+inline constexpr double kFlightMaxRoughness_m = 0.4;  // [m]
+
 struct ExecutiveConfig {
   hazard::HazardConfig hazard;
   guidance::GuidanceConfig guidance;

@@ -52,7 +52,7 @@ int main(int argc, char** argv) {
   std::string variant = "per_cell_robust";
   double scan_period_s = 1.0;
   double min_redesignation_height_m = 20.0;
-  double max_roughness_m = 0.4;  // [m] Table 1's 0.5 m less the margin (hazard/README.md)
+  double max_roughness_m = lidar_hil::target::kFlightMaxRoughness_m;  // [m]
   double max_thrust_n = 8000.0;
   double isp_s = 225.0;
   double dry_mass_kg = 700.0;
