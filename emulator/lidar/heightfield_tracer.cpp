@@ -6,6 +6,11 @@
 #include <stdexcept>
 #include <string>
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define LIDAR_HIL_HAVE_AVX2_KERNEL 1
+#endif
+
 namespace lidar_hil::lidar {
 
 namespace {
@@ -43,6 +48,255 @@ int entry_index(double p, double dir) {
 
 // floor(p) as an int, without the library call (see entry_index).
 int floor_index(double p) { return entry_index(p, 1.0); }
+
+// The ray's segment over cell (ci, cj) between t and t_exit, in the tile-local cell coordinates
+// of the caller (origin (lax, lay) [cells], rates (bxs, bys) [cells/m]).
+CellSegment cell_segment(double lax, double lay, double az, double bxs, double bys, double bz,
+                         int ci, int cj, double t, double t_exit) {
+  CellSegment seg;
+  seg.u0 = std::clamp(lax + bxs * t - ci, 0.0, 1.0);
+  seg.v0 = std::clamp(lay + bys * t - cj, 0.0, 1.0);
+  seg.z0 = az + bz * t;
+  seg.du = bxs;
+  seg.dv = bys;
+  seg.dz = bz;
+  seg.length_m = t_exit - t;
+  return seg;
+}
+
+// Up to four rays of one bundle (one origin), each with its piece [t0, t1], for the single-cell
+// kernel; and what it found.
+constexpr int kLanes = 4;
+struct PieceLanes {
+  std::array<double, kLanes> bx{};
+  std::array<double, kLanes> by{};
+  std::array<double, kLanes> bz{};
+  std::array<double, kLanes> t0{};
+  std::array<double, kLanes> t1{};
+  int count = 0;
+};
+struct PieceHits {
+  std::array<double, kLanes> t{};  // [m] range
+  std::array<double, kLanes> px{};
+  std::array<double, kLanes> py{};
+  std::array<double, kLanes> pz{};
+  std::array<double, kLanes> nx{};
+  std::array<double, kLanes> ny{};
+  std::array<double, kLanes> nz{};
+  unsigned resolved = 0;  // bit k: lane k's hit is in t, p, n
+};
+
+bool cpu_has_avx2_fma() {
+#ifdef LIDAR_HIL_HAVE_AVX2_KERNEL
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#else
+  return false;
+#endif
+}
+
+#ifdef LIDAR_HIL_HAVE_AVX2_KERNEL
+// entry_index(p, dir) on four lanes: floor(p) where `forward` (dir >= 0), else ceil(p) - 1.
+__attribute__((target("avx2,fma"))) inline __m256d entry4(__m256d p, __m256d forward) {
+  return _mm256_blendv_pd(_mm256_sub_pd(_mm256_ceil_pd(p), _mm256_set1_pd(1.0)), _mm256_floor_pd(p),
+                          forward);
+}
+
+// 0 <= c < lim on four lanes.
+__attribute__((target("avx2,fma"))) inline __m256d inside4(__m256d c, __m256d lim) {
+  return _mm256_and_pd(_mm256_cmp_pd(c, _mm256_setzero_pd(), _CMP_GE_OQ),
+                       _mm256_cmp_pd(c, lim, _CMP_LT_OQ));
+}
+
+__attribute__((target("avx2,fma"))) inline __m256d clamp01_4(__m256d x) {
+  return _mm256_min_pd(_mm256_max_pd(x, _mm256_setzero_pd()), _mm256_set1_pd(1.0));
+}
+
+// walk_cells() plus finish_hit() on the bilinear surface, four lanes at once: each lane's piece
+// [t0, t1] is walked cell by cell (at most kMaxVectorCells cells) from its entry cell at t0; a cell
+// the ray stays above at the cell's exit (the ray is lowest there) is skipped, otherwise the
+// quadratic z(s) - h(u(s), v(s)) = a s^2 + b s + c0 of intersect_bilinear (same
+// cancellation-free roots) gives the first s in [0, segment], or s = 0 when the segment starts on
+// or below the surface. A lane is resolved only by such a hit; any other outcome (more cells, the
+// piece leaving the tile or ending without a hit, the closed form outside its bracket where the
+// scalar code bisects) is left to the scalar path, which decides exactly as before. Tile-local
+// frame: heights h (row stride `stride`), n cells a side, origin corner (x0_m, y0_m).
+constexpr int kMaxVectorCells = 4;
+
+__attribute__((target("avx2,fma"))) void cell_walk_bilinear_x4(
+    const float* h, int stride, int n, double x0_m, double y0_m, double ax, double ay, double az,
+    double inv_cell, const PieceLanes& in, PieceHits& out) {
+  const __m256d zero = _mm256_setzero_pd();
+  const __m256d one = _mm256_set1_pd(1.0);
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  const __m256d inf = _mm256_set1_pd(kInf);
+  const __m256d vinv = _mm256_set1_pd(inv_cell);
+  const __m256d lax = _mm256_set1_pd((ax - x0_m) * inv_cell);
+  const __m256d lay = _mm256_set1_pd((ay - y0_m) * inv_cell);
+  const __m256d vaz = _mm256_set1_pd(az);
+  const __m256d vn = _mm256_set1_pd(static_cast<double>(n));
+  const __m256d bx = _mm256_loadu_pd(in.bx.data());
+  const __m256d by = _mm256_loadu_pd(in.by.data());
+  const __m256d bz = _mm256_loadu_pd(in.bz.data());
+  const __m256d t0 = _mm256_loadu_pd(in.t0.data());
+  const __m256d t1 = _mm256_loadu_pd(in.t1.data());
+  const __m256d bxs = _mm256_mul_pd(bx, vinv);
+  const __m256d bys = _mm256_mul_pd(by, vinv);
+  const __m256d x_pos = _mm256_cmp_pd(bxs, zero, _CMP_GT_OQ);
+  const __m256d y_pos = _mm256_cmp_pd(bys, zero, _CMP_GT_OQ);
+  const __m256d x_still = _mm256_cmp_pd(bxs, zero, _CMP_EQ_OQ);
+  const __m256d y_still = _mm256_cmp_pd(bys, zero, _CMP_EQ_OQ);
+  const __m256d inv_bxs = _mm256_div_pd(one, _mm256_blendv_pd(bxs, one, x_still));
+  const __m256d inv_bys = _mm256_div_pd(one, _mm256_blendv_pd(bys, one, y_still));
+  const __m256d step_x = _mm256_blendv_pd(_mm256_set1_pd(-1.0), one, x_pos);
+  const __m256d step_y = _mm256_blendv_pd(_mm256_set1_pd(-1.0), one, y_pos);
+  const __m256d edge_x = _mm256_and_pd(x_pos, one);  // the cell's exit edge: ci + 1 or ci
+  const __m256d edge_y = _mm256_and_pd(y_pos, one);
+  __m256d ci =
+      entry4(_mm256_add_pd(lax, _mm256_mul_pd(bxs, t0)), _mm256_cmp_pd(bxs, zero, _CMP_GE_OQ));
+  __m256d cj =
+      entry4(_mm256_add_pd(lay, _mm256_mul_pd(bys, t0)), _mm256_cmp_pd(bys, zero, _CMP_GE_OQ));
+  __m256d t = t0;
+  unsigned active =
+      static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(inside4(ci, vn), inside4(cj, vn)))) &
+      ((1U << static_cast<unsigned>(in.count)) - 1U);
+  unsigned resolved = 0;
+  __m256d hit_t = zero;
+  __m256d hit_ci = zero;
+  __m256d hit_cj = zero;
+  __m256d hit_ex = zero;
+  __m256d hit_ey = zero;
+  __m256d hit_k = zero;
+  alignas(32) double cid[kLanes];
+  alignas(32) double cjd[kLanes];
+  for (int cell = 0; cell < kMaxVectorCells && active != 0; ++cell) {
+    // The four corners of each lane's cell as one float quadruple (two 8-byte row loads), then a
+    // transpose: one vector per corner. Idle lanes read the first active lane's cell.
+    _mm256_store_pd(cid, ci);
+    _mm256_store_pd(cjd, cj);
+    const int first = __builtin_ctz(active);
+    __m128 quad[kLanes];
+    for (int k = 0; k < kLanes; ++k) {
+      const int lane = (active >> static_cast<unsigned>(k) & 1U) != 0 ? k : first;
+      const float* row0 = h +
+                          static_cast<std::size_t>(cjd[lane]) * static_cast<std::size_t>(stride) +
+                          static_cast<std::size_t>(cid[lane]);
+      const __m128 r0 = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(row0)));
+      quad[k] = _mm_loadh_pi(r0, reinterpret_cast<const __m64*>(row0 + stride));
+    }
+    _MM_TRANSPOSE4_PS(quad[0], quad[1], quad[2], quad[3]);
+    const __m256d h00 = _mm256_cvtps_pd(quad[0]);
+    const __m256d h10 = _mm256_cvtps_pd(quad[1]);
+    const __m256d h01 = _mm256_cvtps_pd(quad[2]);
+    const __m256d h11 = _mm256_cvtps_pd(quad[3]);
+    const __m256d tx_exit = _mm256_blendv_pd(
+        _mm256_mul_pd(_mm256_sub_pd(_mm256_add_pd(ci, edge_x), lax), inv_bxs), inf, x_still);
+    const __m256d ty_exit = _mm256_blendv_pd(
+        _mm256_mul_pd(_mm256_sub_pd(_mm256_add_pd(cj, edge_y), lay), inv_bys), inf, y_still);
+    const __m256d t_exit = _mm256_max_pd(_mm256_min_pd(_mm256_min_pd(tx_exit, ty_exit), t1), t);
+    const __m256d cell_max = _mm256_max_pd(_mm256_max_pd(h00, h10), _mm256_max_pd(h01, h11));
+    const __m256d reaches =
+        _mm256_cmp_pd(_mm256_add_pd(vaz, _mm256_mul_pd(bz, t_exit)), cell_max, _CMP_LE_OQ);
+    const __m256d u0 = clamp01_4(_mm256_sub_pd(_mm256_add_pd(lax, _mm256_mul_pd(bxs, t)), ci));
+    const __m256d v0 = clamp01_4(_mm256_sub_pd(_mm256_add_pd(lay, _mm256_mul_pd(bys, t)), cj));
+    const __m256d z0 = _mm256_add_pd(vaz, _mm256_mul_pd(bz, t));
+    const __m256d len = _mm256_max_pd(_mm256_sub_pd(t_exit, t), zero);
+    const __m256d ex = _mm256_sub_pd(h10, h00);
+    const __m256d ey = _mm256_sub_pd(h01, h00);
+    const __m256d kk = _mm256_add_pd(_mm256_sub_pd(_mm256_sub_pd(h00, h10), h01), h11);
+    const __m256d a = _mm256_mul_pd(_mm256_xor_pd(kk, sign), _mm256_mul_pd(bxs, bys));
+    const __m256d b = _mm256_sub_pd(
+        bz, _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(ex, bxs), _mm256_mul_pd(ey, bys)),
+                _mm256_mul_pd(kk, _mm256_add_pd(_mm256_mul_pd(u0, bys), _mm256_mul_pd(v0, bxs)))));
+    const __m256d c0 = _mm256_sub_pd(
+        z0, _mm256_add_pd(
+                _mm256_add_pd(h00, _mm256_mul_pd(ex, u0)),
+                _mm256_add_pd(_mm256_mul_pd(ey, v0), _mm256_mul_pd(kk, _mm256_mul_pd(u0, v0)))));
+    const __m256d linear = _mm256_cmp_pd(a, zero, _CMP_EQ_OQ);
+    // Linear: s = -c0 / b when b < 0. Quadratic: q = -(b + sign(b) sqrt(disc)) / 2, roots q / a
+    // and c0 / q, the smaller non-negative one.
+    const __m256d disc = _mm256_sub_pd(_mm256_mul_pd(b, b),
+                                       _mm256_mul_pd(_mm256_set1_pd(4.0), _mm256_mul_pd(a, c0)));
+    const __m256d sq = _mm256_sqrt_pd(_mm256_max_pd(disc, zero));
+    const __m256d q = _mm256_mul_pd(_mm256_set1_pd(-0.5),
+                                    _mm256_add_pd(b, _mm256_or_pd(sq, _mm256_and_pd(b, sign))));
+    const __m256d q_zero = _mm256_cmp_pd(q, zero, _CMP_EQ_OQ);
+    const __m256d r1 = _mm256_div_pd(_mm256_blendv_pd(q, _mm256_xor_pd(c0, sign), linear),
+                                     _mm256_blendv_pd(a, b, linear));
+    const __m256d r2 = _mm256_blendv_pd(_mm256_div_pd(c0, _mm256_blendv_pd(q, one, q_zero)), r1,
+                                        _mm256_or_pd(q_zero, linear));
+    const __m256d lo = _mm256_min_pd(r1, r2);
+    const __m256d hi = _mm256_max_pd(r1, r2);
+    const __m256d root = _mm256_blendv_pd(hi, lo, _mm256_cmp_pd(lo, zero, _CMP_GE_OQ));
+    const __m256d has_root = _mm256_blendv_pd(_mm256_cmp_pd(disc, zero, _CMP_GE_OQ),
+                                              _mm256_cmp_pd(b, zero, _CMP_LT_OQ), linear);
+    const __m256d in_bracket = _mm256_and_pd(
+        has_root,
+        _mm256_and_pd(_mm256_cmp_pd(root, zero, _CMP_GE_OQ), _mm256_cmp_pd(root, len, _CMP_LE_OQ)));
+    // f(len) <= 0 with no root in the bracket: the scalar code bisects; leave the lane to it.
+    const __m256d f_end =
+        _mm256_add_pd(_mm256_mul_pd(_mm256_add_pd(_mm256_mul_pd(a, len), b), len), c0);
+    const __m256d bisects = _mm256_andnot_pd(in_bracket, _mm256_cmp_pd(f_end, zero, _CMP_LE_OQ));
+    const __m256d starts_below = _mm256_cmp_pd(c0, zero, _CMP_NGT_UQ);  // !(c0 > 0)
+    const unsigned hit_bits = static_cast<unsigned>(_mm256_movemask_pd(
+                                  _mm256_and_pd(reaches, _mm256_or_pd(starts_below, in_bracket)))) &
+                              active;
+    const unsigned bisect_bits =
+        static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(reaches, bisects))) & active &
+        ~hit_bits;
+    if (hit_bits != 0) {
+      const __m256d m = _mm256_castsi256_pd(_mm256_set_epi64x(
+          -static_cast<long long>(hit_bits >> 3U & 1U),
+          -static_cast<long long>(hit_bits >> 2U & 1U),
+          -static_cast<long long>(hit_bits >> 1U & 1U), -static_cast<long long>(hit_bits & 1U)));
+      hit_t =
+          _mm256_blendv_pd(hit_t, _mm256_add_pd(t, _mm256_blendv_pd(root, zero, starts_below)), m);
+      hit_ci = _mm256_blendv_pd(hit_ci, ci, m);
+      hit_cj = _mm256_blendv_pd(hit_cj, cj, m);
+      hit_ex = _mm256_blendv_pd(hit_ex, ex, m);
+      hit_ey = _mm256_blendv_pd(hit_ey, ey, m);
+      hit_k = _mm256_blendv_pd(hit_k, kk, m);
+      resolved |= hit_bits;
+    }
+    active &= ~(hit_bits | bisect_bits);
+    // Step to the next cell; a lane whose piece ends here (no hit: not expected) or leaves the
+    // tile goes to the scalar path.
+    const unsigned ends =
+        static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(t_exit, t1, _CMP_GE_OQ)));
+    active &= ~ends;
+    const __m256d x_step = _mm256_cmp_pd(tx_exit, ty_exit, _CMP_LE_OQ);
+    ci = _mm256_add_pd(ci, _mm256_and_pd(x_step, step_x));
+    cj = _mm256_add_pd(cj, _mm256_andnot_pd(x_step, step_y));
+    active &=
+        static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(inside4(ci, vn), inside4(cj, vn))));
+    t = t_exit;
+  }
+  out.resolved = resolved;
+  if (resolved == 0) {
+    return;
+  }
+  // finish_hit(): the point, its cell coordinates and the bilinear normal there.
+  const __m256d px = _mm256_add_pd(_mm256_set1_pd(ax), _mm256_mul_pd(hit_t, bx));
+  const __m256d py = _mm256_add_pd(_mm256_set1_pd(ay), _mm256_mul_pd(hit_t, by));
+  const __m256d pz = _mm256_add_pd(vaz, _mm256_mul_pd(hit_t, bz));
+  const __m256d u = clamp01_4(
+      _mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(px, _mm256_set1_pd(x0_m)), vinv), hit_ci));
+  const __m256d v = clamp01_4(
+      _mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(py, _mm256_set1_pd(y0_m)), vinv), hit_cj));
+  const __m256d gx = _mm256_mul_pd(_mm256_add_pd(hit_ex, _mm256_mul_pd(hit_k, v)), vinv);
+  const __m256d gy = _mm256_mul_pd(_mm256_add_pd(hit_ey, _mm256_mul_pd(hit_k, u)), vinv);
+  const __m256d inv_norm =
+      _mm256_div_pd(one, _mm256_sqrt_pd(_mm256_add_pd(
+                             one, _mm256_add_pd(_mm256_mul_pd(gx, gx), _mm256_mul_pd(gy, gy)))));
+  _mm256_storeu_pd(out.t.data(), hit_t);
+  _mm256_storeu_pd(out.px.data(), px);
+  _mm256_storeu_pd(out.py.data(), py);
+  _mm256_storeu_pd(out.pz.data(), pz);
+  _mm256_storeu_pd(out.nx.data(), _mm256_mul_pd(_mm256_xor_pd(gx, sign), inv_norm));
+  _mm256_storeu_pd(out.ny.data(), _mm256_mul_pd(_mm256_xor_pd(gy, sign), inv_norm));
+  _mm256_storeu_pd(out.nz.data(), inv_norm);
+}
+#endif
 
 double exit_param(double lo, double hi, double origin, double dir) {
   if (dir > 0.0) {
@@ -121,6 +375,7 @@ HeightfieldTracer::HeightfieldTracer(std::shared_ptr<const terrain::HeightSource
     throw std::invalid_argument(
         "HeightfieldTracer: min_height_m must be finite and <= max_height_m");
   }
+  vector_bundles_ = limits_.vector_bundles && cpu_has_avx2_fma();
   inv_cell_m_ = 1.0 / cell_m_;
   inv_tile_m_ = 1.0 / (cell_m_ * tile_cells_);
   tiles_x_ = tile_max_.x - tile_min_.x + 1;
@@ -695,15 +950,8 @@ RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) c
           cj = std::clamp(pj, cj << down, std::min(((cj + 1) << down) - 1, dl - 1));
           continue;
         }
-        CellSegment seg;
-        seg.u0 = std::clamp(lax + bxs * t - ci, 0.0, 1.0);
-        seg.v0 = std::clamp(lay + bys * t - cj, 0.0, 1.0);
-        seg.z0 = az + bz * t;
-        seg.du = bxs;
-        seg.dv = bys;
-        seg.dz = bz;
-        seg.length_m = t_exit - t;
-        const double s = intersect_cell(k, seg, model_);
+        const double s =
+            intersect_cell(k, cell_segment(lax, lay, az, bxs, bys, bz, ci, cj, t, t_exit), model_);
         if (s >= 0.0) {
           return finish_hit(ray, c, tile, ci, cj, t + s);
         }
@@ -888,16 +1136,8 @@ RayHit HeightfieldTracer::walk_cells(const Ray& ray, const PreparedTile& tile, d
   // Most pieces (near-nadir beams over gentle relief) lie in one cell: the cell the ray is in
   // just before t1 is its entry cell seen backwards. Then one intersection, no stepping.
   if (entry_index(lax + bxs * t1, -bxs) == ci && entry_index(lay + bys * t1, -bys) == cj) {
-    const CellCorners k = tile.corners(ci, cj);
-    CellSegment seg;
-    seg.u0 = std::clamp(lax + bxs * t0 - ci, 0.0, 1.0);
-    seg.v0 = std::clamp(lay + bys * t0 - cj, 0.0, 1.0);
-    seg.z0 = az + bz * t0;
-    seg.du = bxs;
-    seg.dv = bys;
-    seg.dz = bz;
-    seg.length_m = t1 - t0;
-    const double s = intersect_cell(k, seg, model_);
+    const double s = intersect_cell(
+        tile.corners(ci, cj), cell_segment(lax, lay, az, bxs, bys, bz, ci, cj, t0, t1), model_);
     if (s >= 0.0) {
       return finish_hit(ray, Clip{}, tile, ci, cj, t0 + s);
     }
@@ -922,15 +1162,8 @@ RayHit HeightfieldTracer::walk_cells(const Ray& ray, const PreparedTile& tile, d
     const double cell_max = std::max(std::max(k.h00, k.h10), std::max(k.h01, k.h11));
     // A descending ray is lowest at the segment's end: skip the cell if it is above every node.
     if (!(bz < 0.0) || az + bz * t_exit <= cell_max) {
-      CellSegment seg;
-      seg.u0 = std::clamp(lax + bxs * t - ci, 0.0, 1.0);
-      seg.v0 = std::clamp(lay + bys * t - cj, 0.0, 1.0);
-      seg.z0 = az + bz * t;
-      seg.du = bxs;
-      seg.dv = bys;
-      seg.dz = bz;
-      seg.length_m = t_exit - t;
-      const double s = intersect_cell(k, seg, model_);
+      const double s =
+          intersect_cell(k, cell_segment(lax, lay, az, bxs, bys, bz, ci, cj, t, t_exit), model_);
       if (s >= 0.0) {
         return finish_hit(ray, Clip{}, tile, ci, cj, t + s);
       }
@@ -1161,6 +1394,32 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
       local = &prepared(tx0, ty0);
     }
   }
+  // Rays whose piece may lie in one cell of `local` go four at a time through the vector kernel;
+  // what it does not settle, and every other ray, takes the scalar path.
+  const bool vector = vector_bundles_ && local != nullptr && model_ == SurfaceModel::kBilinear;
+  PieceLanes lanes;
+  std::array<std::size_t, kLanes> lane_ray{};
+  const auto flush = [&] {
+    PieceHits got;
+#ifdef LIDAR_HIL_HAVE_AVX2_KERNEL
+    cell_walk_bilinear_x4(local->h, local->stride, local->n, local->x0_m, local->y0_m, origin_m.x(),
+                          origin_m.y(), az, inv_cell_m_, lanes, got);
+#endif
+    for (int l = 0; l < lanes.count; ++l) {
+      const auto li = static_cast<std::size_t>(l);
+      RayHit& hit = hits[lane_ray[li]];
+      if ((got.resolved >> static_cast<unsigned>(l) & 1U) != 0) {
+        hit.kind = HitKind::kSurface;
+        hit.range_m = got.t[li];
+        hit.point_m = Eigen::Vector3d(got.px[li], got.py[li], got.pz[li]);
+        hit.normal = Eigen::Vector3d(got.nx[li], got.ny[li], got.nz[li]);
+      } else {
+        ray.direction = directions[lane_ray[li]];
+        hit = trace_piece(ray, bound, local, lanes.t0[li], lanes.t1[li]);
+      }
+    }
+    lanes.count = 0;
+  };
   for (std::size_t k = 0; k < directions.size(); ++k) {
     ray.direction = directions[k];
     const double bz = ray.direction.z();
@@ -1177,23 +1436,47 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
       hits[k] = RayHit{};
       continue;
     }
-    Clip c;
-    c.t0 = t_start;
-    c.t1 = std::min(max_range_m, t_end);
-    bool left_tile = true;
-    if (local != nullptr) {
-      hits[k] = walk_cells(ray, *local, c.t0, c.t1, left_tile);
+    const double t1 = std::min(max_range_m, t_end);
+    if (!vector) {
+      hits[k] = trace_piece(ray, bound, local, t_start, t1);
+      continue;
     }
-    if (left_tile) {
-      hits[k] = walk(ray, c, bound.level);
-    }
-    if (!hits[k].hit() && c.t1 < max_range_m) {
-      // Never expected (the ray meets the terrain by t_low inside the box); rounding at the box's
-      // rim can only be caught here, by the full walk.
-      Clip full;
-      hits[k] = clip(ray, full) ? walk(ray, full, 64) : RayHit{};
+    const auto li = static_cast<std::size_t>(lanes.count);
+    lanes.bx[li] = ray.direction.x();
+    lanes.by[li] = ray.direction.y();
+    lanes.bz[li] = bz;
+    lanes.t0[li] = t_start;
+    lanes.t1[li] = t1;
+    lane_ray[li] = k;
+    if (++lanes.count == kLanes) {
+      flush();
     }
   }
+  if (lanes.count > 0) {
+    flush();
+  }
+}
+
+RayHit HeightfieldTracer::trace_piece(const Ray& ray, const BundleBound& bound,
+                                      const PreparedTile* local, double t0, double t1) const {
+  bool left_tile = true;
+  RayHit hit;
+  if (local != nullptr) {
+    hit = walk_cells(ray, *local, t0, t1, left_tile);
+  }
+  if (left_tile) {
+    Clip c;
+    c.t0 = t0;
+    c.t1 = t1;
+    hit = walk(ray, c, bound.level);
+  }
+  if (!hit.hit() && t1 < ray.max_range_m) {
+    // Never expected (the ray meets the terrain by t_low inside the box); rounding at the box's
+    // rim can only be caught here, by the full walk.
+    Clip full;
+    hit = clip(ray, full) ? walk(ray, full, 64) : RayHit{};
+  }
+  return hit;
 }
 
 RayHit HeightfieldTracer::trace_reference(const Ray& ray) const {

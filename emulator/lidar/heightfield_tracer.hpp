@@ -36,7 +36,10 @@
 // short piece [t(Z), t(L)], from a hierarchy level about as wide as that piece, with the
 // validation, clipping and slab entry done once for the bundle. Same hits as trace() (the same
 // exact cell intersection, started a little further along the ray: ranges agree to rounding,
-// ~1e-12 m).
+// ~1e-12 m). Where a piece lies in one cell (near-nadir beams), four rays at a time go through
+// one vector kernel (cell lookup, the bilinear quadratic, hit point and normal; AVX2/FMA when
+// the CPU has them, TracerLimits::vector_bundles); a lane it cannot settle (the piece crosses a
+// cell edge, the closed form falls outside its bracket) takes the scalar path.
 //
 // Memory: prepared tiles (the terrain's node heights, kept alive through the tile's shared_ptr,
 // and the hierarchy) are held under a cap of their own, TracerLimits::max_bytes; past it the
@@ -88,6 +91,11 @@ struct TracerLimits {
   // [bytes] prepared tiles (node heights and hierarchy) kept alive at most; >= 1. 256 MiB holds
   // ~380 tiles of 250 x 250 cells, the whole 500 m map at 0.1 m with both height layers.
   std::size_t max_bytes = std::size_t{256} << 20U;
+  // Bundles on the bilinear surface: trace four rays at a time with AVX2/FMA when the CPU has
+  // them (checked at run time; the build stays at the x86-64 baseline). false forces the scalar
+  // path everywhere. The two agree to rounding (the vector kernel fuses multiply-adds): tests
+  // compare them.
+  bool vector_bundles = true;
 };
 
 // The shared bound of a bundle of rays from one origin (see the header comment).
@@ -186,6 +194,9 @@ class HeightfieldTracer {
   [[nodiscard]] std::size_t tiles_built() const;
   [[nodiscard]] std::size_t tiles_evicted() const;
   [[nodiscard]] const TracerLimits& limits() const { return limits_; }
+  // True when trace_bundle uses the four-ray vector kernel (limits().vector_bundles and the CPU
+  // has AVX2 and FMA).
+  [[nodiscard]] bool vector_bundles_active() const { return vector_bundles_; }
 
   struct PreparedTile;
 
@@ -208,6 +219,9 @@ class HeightfieldTracer {
                                                     const PlaneAnchor* anchor) const;
   [[nodiscard]] RayHit walk_cells(const Ray& ray, const PreparedTile& tile, double t0, double t1,
                                   bool& left_tile) const;
+  // A bundle ray's piece [t0, t1] inside `bound` (the scalar path of trace_bundle).
+  [[nodiscard]] RayHit trace_piece(const Ray& ray, const BundleBound& bound,
+                                   const PreparedTile* local, double t0, double t1) const;
   [[nodiscard]] HeightBounds height_bounds_impl(double x0_m, double y0_m, double x1_m, double y1_m,
                                                 int blocks_per_span) const;
   // Counts a public call in flight, so dropped tiles are freed only when none is.
@@ -235,6 +249,7 @@ class HeightfieldTracer {
   double map_x0_m_, map_x1_m_, map_y0_m_, map_y1_m_;
 
   TracerLimits limits_;
+  bool vector_bundles_ = false;
   mutable std::mutex build_mutex_;
   mutable std::vector<std::unique_ptr<PreparedTile>> owned_;    // live tiles
   mutable std::vector<std::unique_ptr<PreparedTile>> retired_;  // dropped, maybe still in use

@@ -298,6 +298,84 @@ TEST(HeightfieldTracer, BundlesGiveTheReferenceHitOfEveryRay) {
   }
 }
 
+// The four-ray vector kernel of trace_bundle (AVX2/FMA) against the scalar path and the
+// reference march, on the cases it must get right or hand back: flat cells (the linear branch),
+// vertical rays (du = dv = 0) on nodes and cell edges, rays along grid lines, pieces crossing
+// several cells (oblique bundles), origins just above the surface, rocks, tile borders.
+TEST(HeightfieldTracer, VectorBundlesGiveTheScalarAndReferenceHits) {
+  const auto terraces = [](double x, double y) {
+    // Flat 0.5 m terraces with 0.1 m steps every 0.8 m, and a dyadic tilted strip.
+    return x < 2.0 ? 0.1 * std::floor(x / 0.8) + 0.5 : 0.25 * x - 0.125 * y + 0.5;
+  };
+  const std::vector<std::shared_ptr<FunctionHeightSource>> sources = {
+      make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2),
+      make_source(terraces, 0.125, 32, {-2, -2}, {1, 1}, -1.0, 4.0)};
+  TracerLimits scalar_limits;
+  scalar_limits.vector_bundles = false;
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int rays = 0;
+  for (const auto& src : sources) {
+    const HeightfieldTracer vec(src);
+    const HeightfieldTracer sca(src, SurfaceModel::kBilinear, scalar_limits);
+    if (!vec.vector_bundles_active()) {
+      GTEST_SKIP() << "this CPU has no AVX2/FMA: the vector kernel is not used";
+    }
+    EXPECT_FALSE(sca.vector_bundles_active());
+    const double cell = src->cell_m();
+    for (int b = 0; b < 1200; ++b) {
+      const int kind = b % 6;
+      // Origins on nodes (kinds 0, 1), on cell edges (2), anywhere (3-5); heights from just
+      // above the surface to 20 m.
+      Vector3d origin(cell * std::round(30.0 * u(rng)), cell * std::round(30.0 * u(rng)), 0.0);
+      if (kind == 2) {
+        origin.y() += 0.5 * cell * u(rng);
+      } else if (kind >= 3) {
+        origin.x() += cell * u(rng);
+        origin.y() += cell * u(rng);
+      }
+      const double ground = vec.height_at(origin.x(), origin.y());
+      origin.z() =
+          ground + (b % 12 < 6 ? 1e-6 + 0.05 * (0.5 + 0.5 * u(rng)) : 20.0 * (0.5 + 0.5 * u(rng)));
+      // Vertical (0), along x (1: b_y = 0), near nadir (2, 3), oblique up to ~60 deg (4, 5).
+      Vector3d axis(0.0, 0.0, -1.0);
+      if (kind == 1) {
+        axis = Vector3d(0.3 * u(rng), 0.0, -1.0).normalized();
+      } else if (kind == 2 || kind == 3) {
+        axis = Vector3d(0.1 * u(rng), 0.1 * u(rng), -1.0).normalized();
+      } else if (kind >= 4) {
+        axis = Vector3d(1.7 * u(rng), 1.7 * u(rng), -1.0).normalized();
+      }
+      std::vector<Vector3d> dirs{axis};
+      const double spread = kind <= 1 ? 0.0 : 0.003 * (0.5 + 0.5 * u(rng));
+      for (int k = 1; k < 19; ++k) {
+        dirs.push_back(kind == 1 ? Vector3d(axis.x() + spread * u(rng), 0.0, axis.z()).normalized()
+                                 : (axis + spread * Vector3d(u(rng), u(rng), 0.0)).normalized());
+      }
+      const BundleBound bound = vec.bound_bundle(origin, dirs);
+      std::vector<RayHit> got(dirs.size());
+      std::vector<RayHit> want(dirs.size());
+      vec.trace_bundle(origin, dirs, 100.0, bound, got);
+      sca.trace_bundle(origin, dirs, 100.0, sca.bound_bundle(origin, dirs), want);
+      for (std::size_t k = 0; k < dirs.size(); ++k) {
+        const RayHit ref = vec.trace_reference(Ray{origin, dirs[k], 100.0});
+        ASSERT_EQ(got[k].kind, want[k].kind) << "bundle " << b << " ray " << k;
+        ASSERT_EQ(got[k].kind, ref.kind) << "bundle " << b << " ray " << k;
+        if (!ref.hit()) {
+          continue;
+        }
+        ++rays;
+        EXPECT_NEAR(got[k].range_m, want[k].range_m, 1e-9 * (1.0 + ref.range_m)) << b << " " << k;
+        EXPECT_NEAR(got[k].range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m)) << b << " " << k;
+        EXPECT_LT((got[k].point_m - want[k].point_m).norm(), 1e-9 * (1.0 + ref.range_m));
+        EXPECT_NEAR(got[k].normal.dot(want[k].normal), 1.0, 1e-12) << b << " " << k;
+        EXPECT_NEAR(got[k].normal.norm(), 1.0, 1e-12);
+      }
+    }
+  }
+  EXPECT_GT(rays, 40000);
+}
+
 TEST(HeightfieldTracer, BundleBoundHoldsEveryHitBetweenItsHeights) {
   auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
   const HeightfieldTracer tracer(src);

@@ -436,6 +436,13 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
   }
   const double start_time_s = s.start_time_s;
   const std::uint64_t scan_id = s.scan_id;
+  // The footprint two pulses ahead, extrapolated from the last two boresight hits, is prefetched
+  // (a hint: no result changes) so that its node rows' cache misses overlap this pulse's work.
+  // Its half-width: the bundle's outer angle at the hit's range, stretched by 1 / |b_z|.
+  const double psi_max = 0.5 * config_.divergence_rad * config_.bundle_truncation;
+  constexpr double kPrefetchMargin_m = 0.2;
+  bool have_last_hit = false;
+  Eigen::Vector3d last_hit = Eigen::Vector3d::Zero();
   for (std::size_t k = first; k < first + count; ++k) {
     const PatternPoint& pp = pattern_[k];
     const double t = start_time_s + pp.time_offset_s;
@@ -450,6 +457,19 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
     const double phi = pp.phi_rad + config_.pointing_sigma_phi_rad * rng.normal();
     const Eigen::Matrix3d axes = p.q_LS.toRotationMatrix() * beam_axes_sensor(theta, phi);
     const PulseRange pr = range_pulse(p.position_m, axes);
+    if (pr.centre.kind == HitKind::kSurface) {
+      if (have_last_hit) {
+        const Eigen::Vector3d ahead = pr.centre.point_m + 2.0 * (pr.centre.point_m - last_hit);
+        const double r =
+            pr.centre.range_m * std::tan(psi_max) / std::max(std::abs(axes.col(2).z()), 0.2) +
+            kPrefetchMargin_m;
+        tracer_->prefetch(ahead.x() - r, ahead.y() - r, ahead.x() + r, ahead.y() + r);
+      }
+      last_hit = pr.centre.point_m;
+      have_last_hit = true;
+    } else {
+      have_last_hit = false;
+    }
 
     LidarSample smp;
     smp.index = static_cast<std::uint32_t>(k);
