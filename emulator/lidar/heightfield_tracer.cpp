@@ -701,19 +701,27 @@ HeightBounds HeightfieldTracer::height_bounds_impl(double x0_m, double y0_m, dou
   out.inside_map = true;
   out.min_m = kInf;
   out.max_m = -kInf;
-  const double tile_m = cell_m_ * tile_cells_;
-  const int tx0 = std::clamp(floor_index(x0_m / tile_m), tile_min_.x, tile_max_.x);
-  const int tx1 = std::clamp(floor_index(x1_m / tile_m), tile_min_.x, tile_max_.x);
-  const int ty0 = std::clamp(floor_index(y0_m / tile_m), tile_min_.y, tile_max_.y);
-  const int ty1 = std::clamp(floor_index(y1_m / tile_m), tile_min_.y, tile_max_.y);
+  // Cell and tile indices by multiplication with the inverses, on the box widened by a hair
+  // (kIndexPad cells): a box edge that rounds across a cell boundary then takes the neighbour
+  // cell in as well, never leaves a sliver out.
+  constexpr double kIndexPad = 1e-7;  // [cells]
+  const double pad_m = kIndexPad * cell_m_;
+  x0_m -= pad_m;
+  y0_m -= pad_m;
+  x1_m += pad_m;
+  y1_m += pad_m;
+  const int tx0 = std::clamp(floor_index(x0_m * inv_tile_m_), tile_min_.x, tile_max_.x);
+  const int tx1 = std::clamp(floor_index(x1_m * inv_tile_m_), tile_min_.x, tile_max_.x);
+  const int ty0 = std::clamp(floor_index(y0_m * inv_tile_m_), tile_min_.y, tile_max_.y);
+  const int ty1 = std::clamp(floor_index(y1_m * inv_tile_m_), tile_min_.y, tile_max_.y);
   const int n = tile_cells_;
   for (int ty = ty0; ty <= ty1; ++ty) {
     for (int tx = tx0; tx <= tx1; ++tx) {
       const PreparedTile& t = prepared(tx, ty);
-      const int cx0 = std::clamp(floor_index((x0_m - t.x0_m) / cell_m_), 0, n - 1);
-      const int cx1 = std::clamp(floor_index((x1_m - t.x0_m) / cell_m_), 0, n - 1);
-      const int cy0 = std::clamp(floor_index((y0_m - t.y0_m) / cell_m_), 0, n - 1);
-      const int cy1 = std::clamp(floor_index((y1_m - t.y0_m) / cell_m_), 0, n - 1);
+      const int cx0 = std::clamp(floor_index((x0_m - t.x0_m) * inv_cell_m_), 0, n - 1);
+      const int cx1 = std::clamp(floor_index((x1_m - t.x0_m) * inv_cell_m_), 0, n - 1);
+      const int cy0 = std::clamp(floor_index((y0_m - t.y0_m) * inv_cell_m_), 0, n - 1);
+      const int cy1 = std::clamp(floor_index((y1_m - t.y0_m) * inv_cell_m_), 0, n - 1);
       const int span = std::max(cx1 - cx0, cy1 - cy0) + 1;
       int l = 0;
       // Blocks of at most 1 / blocks_per_span of the box: a cover of up to about

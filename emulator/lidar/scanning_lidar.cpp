@@ -1,6 +1,7 @@
 #include "emulator/lidar/scanning_lidar.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
@@ -32,6 +33,13 @@ class PulseRng {
     spare_ = r * std::sin(a);
     has_spare_ = true;
     return r * std::cos(a);
+  }
+
+  // Two normal() calls without their values (no spare pending: a pair's two uniforms), for
+  // draws a zero sigma multiplies away, so that later draws keep their values.
+  void skip_normal_pair() {
+    assert(!has_spare_);
+    state_ += 2U * 0x9e3779b97f4a7c15ULL;
   }
 
  private:
@@ -160,8 +168,19 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
   // ray has met it by.
   // (A one-ray bundle gains nothing from it: its own hierarchical walk is cheaper.)
   const BundleBound bound = n > 1 ? tracer_->bound_bundle(origin_m, dirs) : BundleBound{};
-  tracer_->trace_bundle(origin_m, std::span(dirs).first(1), config_.max_range_m, bound,
-                        std::span(hits).first(1));
+  // A hexagonal or single-ray bundle's ray 0 is the beam axis. Without the adaptive mode, which
+  // needs the axis' hit first, the whole bundle goes in one call (fewer, fuller vector batches).
+  const bool ray0_is_axis =
+      bundle_.rays[0].offset_x_rad == 0.0 && bundle_.rays[0].offset_y_rad == 0.0;
+  const bool all_at_once = ray0_is_axis && !config_.adaptive_bundle;
+  if (all_at_once) {
+    tracer_->trace_bundle(origin_m, std::span(dirs).subspan(1), config_.max_range_m, bound,
+                          std::span(hits).subspan(1));
+    hits[0] = hits[1];
+  } else {
+    tracer_->trace_bundle(origin_m, std::span(dirs).first(1), config_.max_range_m, bound,
+                          std::span(hits).first(1));
+  }
   out.centre = hits[0];
   if (out.centre.kind == HitKind::kOriginBelowSurface) {
     out.rays_traced = 1;
@@ -182,15 +201,15 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
     }
   }
 
-  // The full bundle. A hexagonal or single-ray bundle's ray 0 is the beam axis: reuse its trace.
-  const bool ray0_is_axis =
-      bundle_.rays[0].offset_x_rad == 0.0 && bundle_.rays[0].offset_y_rad == 0.0;
-  const std::size_t first = ray0_is_axis ? 2 : 1;
-  if (ray0_is_axis) {
-    hits[1] = out.centre;
+  // The full bundle (the axis' trace reused as ray 0's where they coincide).
+  if (!all_at_once) {
+    const std::size_t first = ray0_is_axis ? 2 : 1;
+    if (ray0_is_axis) {
+      hits[1] = out.centre;
+    }
+    tracer_->trace_bundle(origin_m, std::span(dirs).subspan(first), config_.max_range_m, bound,
+                          std::span(hits).subspan(first));
   }
-  tracer_->trace_bundle(origin_m, std::span(dirs).subspan(first), config_.max_range_m, bound,
-                        std::span(hits).subspan(first));
   for (std::size_t k = 0; k < n; ++k) {
     const RayHit& h = hits[k + 1];
     if (h.hit() && h.kind != HitKind::kOriginBelowSurface) {
@@ -453,8 +472,16 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
                                   " s must have a finite position_m and a unit q_LS");
     }
     PulseRng rng(config_.seed, scan_id, k);
-    const double theta = pp.theta_rad + config_.pointing_sigma_theta_rad * rng.normal();
-    const double phi = pp.phi_rad + config_.pointing_sigma_phi_rad * rng.normal();
+    // Draws: the pointing pair (theta, phi), then the range noise. A zero sigma skips its draws
+    // (the same numbers follow: sigma 0 times a draw is 0).
+    double theta = pp.theta_rad;
+    double phi = pp.phi_rad;
+    if (config_.pointing_sigma_theta_rad > 0.0 || config_.pointing_sigma_phi_rad > 0.0) {
+      theta += config_.pointing_sigma_theta_rad * rng.normal();
+      phi += config_.pointing_sigma_phi_rad * rng.normal();
+    } else {
+      rng.skip_normal_pair();
+    }
     const Eigen::Matrix3d axes = p.q_LS.toRotationMatrix() * beam_axes_sensor(theta, phi);
     const PulseRange pr = range_pulse(p.position_m, axes);
     if (pr.centre.kind == HitKind::kSurface) {
@@ -479,7 +506,8 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
     const bool commanded = config_.encoder_reports == EncoderReports::kCommanded;
     smp.theta_rad = quantize(commanded ? pp.theta_rad : theta, config_.encoder_step_theta_rad);
     smp.phi_rad = quantize(commanded ? pp.phi_rad : phi, config_.encoder_step_phi_rad);
-    const double noise = config_.range_noise_sigma_m * rng.normal();
+    const double noise =
+        config_.range_noise_sigma_m > 0.0 ? config_.range_noise_sigma_m * rng.normal() : 0.0;
     if (pr.detected) {
       smp.range_m = quantize(std::max(0.0, pr.range_m + noise), config_.range_resolution_m);
       smp.intensity_J = pr.energy_J;

@@ -127,6 +127,32 @@ TEST(ScanningLidar, RangeNoiseHasTheConfiguredSigma) {
   EXPECT_NEAR(sd / 0.05, 1.0, 4.0 / std::sqrt(2.0 * n));  // 4 standard errors of a sigma estimate
 }
 
+TEST(ScanningLidar, ZeroSigmasSkipTheirDrawsAndLeaveTheOtherNumbersAsTheyWere) {
+  // A zero pointing sigma skips its two draws; the range noise must still be the third normal
+  // of the pulse's stream. Against a pointing sigma of 1e-300 rad, which draws but cannot move
+  // an angle (|theta|, |phi| >= 0.05 mrad here, 1e-300 is far below their last bit): the same
+  // samples, bit for bit. And a zero range sigma draws nothing and adds exactly nothing.
+  LidarConfig skip = ideal(10);
+  skip.range_noise_sigma_m = 0.05;
+  LidarConfig draw = skip;
+  draw.pointing_sigma_theta_rad = 1e-300;
+  draw.pointing_sigma_phi_rad = 1e-300;
+  LidarConfig quiet = ideal(10);
+  const auto tracer = tracer_for([](double, double) { return 0.0; }, 0.0, 0.0);
+  const Scan a = ScanningLidar(tracer, skip).scan(hover({0.0, 0.0, 200.0}), 0.0, 5);
+  const Scan b = ScanningLidar(tracer, draw).scan(hover({0.0, 0.0, 200.0}), 0.0, 5);
+  const Scan q = ScanningLidar(tracer, quiet).scan(hover({0.0, 0.0, 200.0}), 0.0, 5);
+  ASSERT_EQ(a.samples.size(), b.samples.size());
+  int noisy = 0;
+  for (std::size_t k = 0; k < a.samples.size(); ++k) {
+    EXPECT_EQ(a.truth[k].theta_actual_rad, b.truth[k].theta_actual_rad) << k;
+    EXPECT_EQ(a.samples[k].range_m, b.samples[k].range_m) << k;
+    EXPECT_EQ(q.samples[k].range_m, q.truth[k].detected_range_m) << k;
+    noisy += a.samples[k].range_m != a.truth[k].detected_range_m ? 1 : 0;
+  }
+  EXPECT_GT(noisy, 90);  // the noise is there
+}
+
 TEST(ScanningLidar, RangeQuantisationStepIsTheConfiguredOne) {
   LidarConfig c = ideal(30);
   c.range_resolution_m = 0.1;
