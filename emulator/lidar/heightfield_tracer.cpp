@@ -73,6 +73,9 @@ struct PieceLanes {
   std::array<double, kLanes> bz{};
   std::array<double, kLanes> t0{};
   std::array<double, kLanes> t1{};
+  std::array<const float*, kLanes> h{};  // each lane's tile: node heights,
+  std::array<double, kLanes> x0_m{};     // [m] and its corner
+  std::array<double, kLanes> y0_m{};
   int count = 0;
 };
 struct PieceHits {
@@ -119,19 +122,24 @@ __attribute__((target("avx2,fma"))) inline __m256d clamp01_4(__m256d x) {
 // or below the surface. A lane is resolved only by such a hit; any other outcome (more cells, the
 // piece leaving the tile or ending without a hit, the closed form outside its bracket where the
 // scalar code bisects) is left to the scalar path, which decides exactly as before. Tile-local
-// frame: heights h (row stride `stride`), n cells a side, origin corner (x0_m, y0_m).
-constexpr int kMaxVectorCells = 4;
+// frame of each lane's tile (in.h, in.x0_m, in.y0_m; all tiles n cells a side, row stride
+// `stride`).
+constexpr int kMaxVectorCells = 16;
 
-__attribute__((target("avx2,fma"))) void cell_walk_bilinear_x4(
-    const float* h, int stride, int n, double x0_m, double y0_m, double ax, double ay, double az,
-    double inv_cell, const PieceLanes& in, PieceHits& out) {
+__attribute__((target("avx2,fma"))) void cell_walk_bilinear_x4(int stride, int n, double ax,
+                                                               double ay, double az,
+                                                               double inv_cell,
+                                                               const PieceLanes& in,
+                                                               PieceHits& out) {
   const __m256d zero = _mm256_setzero_pd();
   const __m256d one = _mm256_set1_pd(1.0);
   const __m256d sign = _mm256_set1_pd(-0.0);
   const __m256d inf = _mm256_set1_pd(kInf);
   const __m256d vinv = _mm256_set1_pd(inv_cell);
-  const __m256d lax = _mm256_set1_pd((ax - x0_m) * inv_cell);
-  const __m256d lay = _mm256_set1_pd((ay - y0_m) * inv_cell);
+  const __m256d tile_x0 = _mm256_loadu_pd(in.x0_m.data());
+  const __m256d tile_y0 = _mm256_loadu_pd(in.y0_m.data());
+  const __m256d lax = _mm256_mul_pd(_mm256_sub_pd(_mm256_set1_pd(ax), tile_x0), vinv);
+  const __m256d lay = _mm256_mul_pd(_mm256_sub_pd(_mm256_set1_pd(ay), tile_y0), vinv);
   const __m256d vaz = _mm256_set1_pd(az);
   const __m256d vn = _mm256_set1_pd(static_cast<double>(n));
   const __m256d bx = _mm256_loadu_pd(in.bx.data());
@@ -177,7 +185,7 @@ __attribute__((target("avx2,fma"))) void cell_walk_bilinear_x4(
     __m128 quad[kLanes];
     for (int k = 0; k < kLanes; ++k) {
       const int lane = (active >> static_cast<unsigned>(k) & 1U) != 0 ? k : first;
-      const float* row0 = h +
+      const float* row0 = in.h[static_cast<std::size_t>(lane)] +
                           static_cast<std::size_t>(cjd[lane]) * static_cast<std::size_t>(stride) +
                           static_cast<std::size_t>(cid[lane]);
       const __m128 r0 = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(row0)));
@@ -279,10 +287,10 @@ __attribute__((target("avx2,fma"))) void cell_walk_bilinear_x4(
   const __m256d px = _mm256_add_pd(_mm256_set1_pd(ax), _mm256_mul_pd(hit_t, bx));
   const __m256d py = _mm256_add_pd(_mm256_set1_pd(ay), _mm256_mul_pd(hit_t, by));
   const __m256d pz = _mm256_add_pd(vaz, _mm256_mul_pd(hit_t, bz));
-  const __m256d u = clamp01_4(
-      _mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(px, _mm256_set1_pd(x0_m)), vinv), hit_ci));
-  const __m256d v = clamp01_4(
-      _mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(py, _mm256_set1_pd(y0_m)), vinv), hit_cj));
+  const __m256d u =
+      clamp01_4(_mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(px, tile_x0), vinv), hit_ci));
+  const __m256d v =
+      clamp01_4(_mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(py, tile_y0), vinv), hit_cj));
   const __m256d gx = _mm256_mul_pd(_mm256_add_pd(hit_ex, _mm256_mul_pd(hit_k, v)), vinv);
   const __m256d gy = _mm256_mul_pd(_mm256_add_pd(hit_ey, _mm256_mul_pd(hit_k, u)), vinv);
   const __m256d inv_norm =
@@ -1391,7 +1399,7 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
   const double az = origin_m.z();
   // When the bound's box lies in one tile and its relief is a few cells deep, every ray's piece
   // [t(Z), t(L)] crosses a few cells of that tile: walk them directly.
-  constexpr int kMaxCellWalkLevel = 3;
+  constexpr int kMaxCellWalkLevel = 4;
   const PreparedTile* local = nullptr;
   if (bound.valid && bound.level <= kMaxCellWalkLevel) {
     const int tx0 = floor_index(bound.x0_m * inv_tile_m_);
@@ -1402,16 +1410,20 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
       local = &prepared(tx0, ty0);
     }
   }
-  // Rays whose piece may lie in one cell of `local` go four at a time through the vector kernel;
-  // what it does not settle, and every other ray, takes the scalar path.
-  const bool vector = vector_bundles_ && local != nullptr && model_ == SurfaceModel::kBilinear;
+  // Short pieces go four at a time through the vector kernel, each in the tile where it starts
+  // (`local` when the box lies in one); what it does not settle, and every other ray, takes the
+  // scalar path.
+  const bool vector = vector_bundles_ && bound.valid && bound.level <= kMaxCellWalkLevel &&
+                      model_ == SurfaceModel::kBilinear;
   PieceLanes lanes;
   std::array<std::size_t, kLanes> lane_ray{};
+  std::array<const PreparedTile*, kLanes> lane_tile{};
+  const PreparedTile* last_tile = local;
   const auto flush = [&] {
     PieceHits got;
 #ifdef LIDAR_HIL_HAVE_AVX2_KERNEL
-    cell_walk_bilinear_x4(local->h, local->stride, local->n, local->x0_m, local->y0_m, origin_m.x(),
-                          origin_m.y(), az, inv_cell_m_, lanes, got);
+    cell_walk_bilinear_x4(tile_cells_ + 1, tile_cells_, origin_m.x(), origin_m.y(), az, inv_cell_m_,
+                          lanes, got);
 #endif
     for (int l = 0; l < lanes.count; ++l) {
       const auto li = static_cast<std::size_t>(l);
@@ -1423,7 +1435,7 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
         hit.normal = Eigen::Vector3d(got.nx[li], got.ny[li], got.nz[li]);
       } else {
         ray.direction = directions[lane_ray[li]];
-        hit = trace_piece(ray, bound, local, lanes.t0[li], lanes.t1[li]);
+        hit = trace_piece(ray, bound, lane_tile[li], lanes.t0[li], lanes.t1[li]);
       }
     }
     lanes.count = 0;
@@ -1449,7 +1461,26 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
       hits[k] = trace_piece(ray, bound, local, t_start, t1);
       continue;
     }
+    const PreparedTile* tile = local;
+    if (tile == nullptr) {
+      const int tx = floor_index((origin_m.x() + ray.direction.x() * t_start) * inv_tile_m_);
+      const int ty = floor_index((origin_m.y() + ray.direction.y() * t_start) * inv_tile_m_);
+      if (tx < tile_min_.x || tx > tile_max_.x || ty < tile_min_.y || ty > tile_max_.y) {
+        hits[k] = trace_piece(ray, bound, nullptr, t_start, t1);
+        continue;
+      }
+      const double tile_m = cell_m_ * tile_cells_;
+      tile =
+          last_tile != nullptr && last_tile->x0_m == tx * tile_m && last_tile->y0_m == ty * tile_m
+              ? last_tile
+              : &prepared(tx, ty);
+      last_tile = tile;
+    }
     const auto li = static_cast<std::size_t>(lanes.count);
+    lanes.h[li] = tile->h;
+    lanes.x0_m[li] = tile->x0_m;
+    lanes.y0_m[li] = tile->y0_m;
+    lane_tile[li] = tile;
     lanes.bx[li] = ray.direction.x();
     lanes.by[li] = ray.direction.y();
     lanes.bz[li] = bz;
