@@ -6,6 +6,9 @@
 #include <stdexcept>
 #include <string>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
 #define LIDAR_HIL_HAVE_AVX2_KERNEL 1
@@ -305,6 +308,41 @@ __attribute__((target("avx2,fma"))) void cell_walk_bilinear_x4(int stride, int n
   _mm256_storeu_pd(out.nz.data(), inv_norm);
 }
 #endif
+
+// min of mn[] and max of mx[] over blocks [bi0, bi1] x [bj0, bj1] of a level with d blocks a
+// side (row-major), folded into lo and hi: four blocks of a row at a time (SSE, the x86-64
+// baseline), the rest one by one. min and max are exact, so the order changes nothing.
+void min_max_blocks(const float* mn, const float* mx, int d, int bi0, int bi1, int bj0, int bj1,
+                    float& lo, float& hi) {
+#ifdef __SSE2__
+  __m128 vlo = _mm_set1_ps(lo);
+  __m128 vhi = _mm_set1_ps(hi);
+#endif
+  for (int bj = bj0; bj <= bj1; ++bj) {
+    const std::size_t row = static_cast<std::size_t>(bj) * static_cast<std::size_t>(d);
+    const float* rmn = mn + row;
+    const float* rmx = mx + row;
+    int bi = bi0;
+#ifdef __SSE2__
+    for (; bi + 3 <= bi1; bi += 4) {
+      vlo = _mm_min_ps(vlo, _mm_loadu_ps(rmn + bi));
+      vhi = _mm_max_ps(vhi, _mm_loadu_ps(rmx + bi));
+    }
+#endif
+    for (; bi <= bi1; ++bi) {
+      lo = std::min(lo, rmn[bi]);
+      hi = std::max(hi, rmx[bi]);
+    }
+  }
+#ifdef __SSE2__
+  alignas(16) float l4[4];
+  alignas(16) float h4[4];
+  _mm_store_ps(l4, vlo);
+  _mm_store_ps(h4, vhi);
+  lo = std::min({lo, l4[0], l4[1], l4[2], l4[3]});
+  hi = std::max({hi, h4[0], h4[1], h4[2], h4[3]});
+#endif
+}
 
 double exit_param(double lo, double hi, double origin, double dir) {
   if (dir > 0.0) {
@@ -750,14 +788,11 @@ HeightBounds HeightfieldTracer::height_bounds_impl(double x0_m, double y0_m, dou
       const int d = t.level[static_cast<std::size_t>(l)].dim;
       const float* mx = t.level[static_cast<std::size_t>(l)].max_m;
       const float* mn = t.level[static_cast<std::size_t>(l)].min_m;
-      for (int bj = cy0 >> l; bj <= (cy1 >> l); ++bj) {
-        for (int bi = cx0 >> l; bi <= (cx1 >> l); ++bi) {
-          const auto k = static_cast<std::size_t>(bj) * static_cast<std::size_t>(d) +
-                         static_cast<std::size_t>(bi);
-          out.min_m = std::min(out.min_m, static_cast<double>(mn[k]));
-          out.max_m = std::max(out.max_m, static_cast<double>(mx[k]));
-        }
-      }
+      float lo = std::numeric_limits<float>::infinity();
+      float hi = -lo;
+      min_max_blocks(mn, mx, d, cx0 >> l, cx1 >> l, cy0 >> l, cy1 >> l, lo, hi);
+      out.min_m = std::min(out.min_m, static_cast<double>(lo));
+      out.max_m = std::max(out.max_m, static_cast<double>(hi));
     }
   }
   return out;
