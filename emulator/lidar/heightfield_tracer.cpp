@@ -67,8 +67,8 @@ CellSegment cell_segment(double lax, double lay, double az, double bxs, double b
   return seg;
 }
 
-// Up to four rays of one bundle (one origin), each with its piece [t0, t1], for the single-cell
-// kernel; and what it found.
+// Up to four rays of one bundle (one origin), each with its piece [t0, t1], for the vector cell
+// walk; and what it found.
 constexpr int kLanes = 4;
 struct PieceLanes {
   std::array<double, kLanes> bx{};
@@ -117,23 +117,148 @@ __attribute__((target("avx2,fma"))) inline __m256d clamp01_4(__m256d x) {
   return _mm256_min_pd(_mm256_max_pd(x, _mm256_setzero_pd()), _mm256_set1_pd(1.0));
 }
 
-// walk_cells() plus finish_hit() on the bilinear surface, four lanes at once: each lane's piece
+// intersect_bilinear() on four lanes: s in [0, len] where `hit`; `hand_back` where the scalar
+// code bisects (the closed form outside its bracket with f(len) <= 0).
+__attribute__((target("avx2,fma"))) inline void bilinear_cell4(__m256d h00, __m256d h10,
+                                                               __m256d h01, __m256d h11, __m256d u0,
+                                                               __m256d v0, __m256d z0, __m256d bxs,
+                                                               __m256d bys, __m256d bz, __m256d len,
+                                                               __m256d& s, __m256d& hit,
+                                                               __m256d& hand_back) {
+  const __m256d zero = _mm256_setzero_pd();
+  const __m256d one = _mm256_set1_pd(1.0);
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  const __m256d ex = _mm256_sub_pd(h10, h00);
+  const __m256d ey = _mm256_sub_pd(h01, h00);
+  const __m256d kk = _mm256_add_pd(_mm256_sub_pd(_mm256_sub_pd(h00, h10), h01), h11);
+  const __m256d a = _mm256_mul_pd(_mm256_xor_pd(kk, sign), _mm256_mul_pd(bxs, bys));
+  const __m256d b = _mm256_sub_pd(
+      bz, _mm256_add_pd(
+              _mm256_add_pd(_mm256_mul_pd(ex, bxs), _mm256_mul_pd(ey, bys)),
+              _mm256_mul_pd(kk, _mm256_add_pd(_mm256_mul_pd(u0, bys), _mm256_mul_pd(v0, bxs)))));
+  const __m256d c0 = _mm256_sub_pd(
+      z0, _mm256_add_pd(
+              _mm256_add_pd(h00, _mm256_mul_pd(ex, u0)),
+              _mm256_add_pd(_mm256_mul_pd(ey, v0), _mm256_mul_pd(kk, _mm256_mul_pd(u0, v0)))));
+  const __m256d linear = _mm256_cmp_pd(a, zero, _CMP_EQ_OQ);
+  // Linear: s = -c0 / b when b < 0. Quadratic: q = -(b + sign(b) sqrt(disc)) / 2, roots q / a
+  // and c0 / q, the smaller non-negative one.
+  const __m256d disc =
+      _mm256_sub_pd(_mm256_mul_pd(b, b), _mm256_mul_pd(_mm256_set1_pd(4.0), _mm256_mul_pd(a, c0)));
+  const __m256d sq = _mm256_sqrt_pd(_mm256_max_pd(disc, zero));
+  const __m256d q = _mm256_mul_pd(_mm256_set1_pd(-0.5),
+                                  _mm256_add_pd(b, _mm256_or_pd(sq, _mm256_and_pd(b, sign))));
+  const __m256d q_zero = _mm256_cmp_pd(q, zero, _CMP_EQ_OQ);
+  const __m256d r1 = _mm256_div_pd(_mm256_blendv_pd(q, _mm256_xor_pd(c0, sign), linear),
+                                   _mm256_blendv_pd(a, b, linear));
+  const __m256d r2 = _mm256_blendv_pd(_mm256_div_pd(c0, _mm256_blendv_pd(q, one, q_zero)), r1,
+                                      _mm256_or_pd(q_zero, linear));
+  const __m256d lo = _mm256_min_pd(r1, r2);
+  const __m256d hi = _mm256_max_pd(r1, r2);
+  const __m256d root = _mm256_blendv_pd(hi, lo, _mm256_cmp_pd(lo, zero, _CMP_GE_OQ));
+  const __m256d has_root = _mm256_blendv_pd(_mm256_cmp_pd(disc, zero, _CMP_GE_OQ),
+                                            _mm256_cmp_pd(b, zero, _CMP_LT_OQ), linear);
+  const __m256d in_bracket = _mm256_and_pd(
+      has_root,
+      _mm256_and_pd(_mm256_cmp_pd(root, zero, _CMP_GE_OQ), _mm256_cmp_pd(root, len, _CMP_LE_OQ)));
+  // f(len) <= 0 with no root in the bracket: the scalar code bisects; leave the lane to it.
+  const __m256d f_end =
+      _mm256_add_pd(_mm256_mul_pd(_mm256_add_pd(_mm256_mul_pd(a, len), b), len), c0);
+  const __m256d bisects = _mm256_andnot_pd(in_bracket, _mm256_cmp_pd(f_end, zero, _CMP_LE_OQ));
+  const __m256d starts_below = _mm256_cmp_pd(c0, zero, _CMP_NGT_UQ);  // !(c0 > 0): s = 0
+  s = _mm256_blendv_pd(root, zero, starts_below);
+  hit = _mm256_or_pd(starts_below, in_bracket);
+  hand_back = _mm256_andnot_pd(hit, bisects);
+}
+
+// z(x) - (p0 + pu u(x) + pv v(x)) on four lanes: the ray's height above a plane at x.
+__attribute__((target("avx2,fma"))) inline __m256d plane_gap4(__m256d u0, __m256d v0, __m256d z0,
+                                                              __m256d bxs, __m256d bys, __m256d bz,
+                                                              __m256d p0, __m256d pu, __m256d pv,
+                                                              __m256d x) {
+  return _mm256_sub_pd(
+      _mm256_add_pd(z0, _mm256_mul_pd(bz, x)),
+      _mm256_add_pd(p0,
+                    _mm256_add_pd(_mm256_mul_pd(pu, _mm256_add_pd(u0, _mm256_mul_pd(bxs, x))),
+                                  _mm256_mul_pd(pv, _mm256_add_pd(v0, _mm256_mul_pd(bys, x))))));
+}
+
+// One planar piece of intersect_triangulated() on four lanes, heights p0 + pu u + pv v on
+// [sa, sb]: s where `hit`.
+__attribute__((target("avx2,fma"))) inline void plane_piece4(__m256d u0, __m256d v0, __m256d z0,
+                                                             __m256d bxs, __m256d bys, __m256d bz,
+                                                             __m256d p0, __m256d pu, __m256d pv,
+                                                             __m256d sa, __m256d sb, __m256d& s,
+                                                             __m256d& hit) {
+  const __m256d zero = _mm256_setzero_pd();
+  const __m256d fa = plane_gap4(u0, v0, z0, bxs, bys, bz, p0, pu, pv, sa);
+  const __m256d fb = plane_gap4(u0, v0, z0, bxs, bys, bz, p0, pu, pv, sb);
+  const __m256d starts_below = _mm256_cmp_pd(fa, zero, _CMP_NGT_UQ);
+  const __m256d crosses = _mm256_cmp_pd(fb, zero, _CMP_LE_OQ);
+  const __m256d x = _mm256_add_pd(
+      sa, _mm256_mul_pd(_mm256_sub_pd(sb, sa),
+                        _mm256_div_pd(fa, _mm256_blendv_pd(_mm256_sub_pd(fa, fb),
+                                                           _mm256_set1_pd(1.0), starts_below))));
+  s = _mm256_blendv_pd(_mm256_min_pd(_mm256_max_pd(x, sa), sb), sa, starts_below);
+  hit = _mm256_or_pd(starts_below, crosses);
+}
+
+// intersect_triangulated() on four lanes (Embree's split along the diagonal from node (1,0) to
+// node (0,1)): s in [0, len] where `hit`; it needs no fallback.
+__attribute__((target("avx2,fma"))) inline void triangulated_cell4(
+    __m256d h00, __m256d h10, __m256d h01, __m256d h11, __m256d u0, __m256d v0, __m256d z0,
+    __m256d bxs, __m256d bys, __m256d bz, __m256d len, __m256d& s, __m256d& hit) {
+  const __m256d zero = _mm256_setzero_pd();
+  const __m256d one = _mm256_set1_pd(1.0);
+  const __m256d half = _mm256_set1_pd(0.5);
+  const __m256d lo_pu = _mm256_sub_pd(h10, h00);
+  const __m256d lo_pv = _mm256_sub_pd(h01, h00);
+  const __m256d up_pu = _mm256_sub_pd(h11, h01);
+  const __m256d up_pv = _mm256_sub_pd(h11, h10);
+  const __m256d up_p0 = _mm256_sub_pd(_mm256_sub_pd(h11, up_pu), up_pv);
+  const __m256d w0 = _mm256_sub_pd(_mm256_add_pd(u0, v0), one);
+  const __m256d dw = _mm256_add_pd(bxs, bys);
+  const __m256d dw_zero = _mm256_cmp_pd(dw, zero, _CMP_EQ_OQ);
+  const __m256d split = _mm256_blendv_pd(
+      _mm256_div_pd(_mm256_xor_pd(w0, _mm256_set1_pd(-0.0)), _mm256_blendv_pd(dw, one, dw_zero)),
+      _mm256_set1_pd(-1.0), dw_zero);
+  const __m256d has_split =
+      _mm256_and_pd(_mm256_cmp_pd(split, zero, _CMP_GT_OQ), _mm256_cmp_pd(split, len, _CMP_LT_OQ));
+  // First piece [0, end_a] on the triangle its middle lies in; the second [split, len] on the
+  // other one.
+  const __m256d end_a = _mm256_blendv_pd(len, split, has_split);
+  const __m256d a_lower = _mm256_cmp_pd(
+      _mm256_add_pd(w0, _mm256_mul_pd(dw, _mm256_mul_pd(half, end_a))), zero, _CMP_LE_OQ);
+  __m256d s_a;
+  __m256d hit_a;
+  plane_piece4(u0, v0, z0, bxs, bys, bz, _mm256_blendv_pd(up_p0, h00, a_lower),
+               _mm256_blendv_pd(up_pu, lo_pu, a_lower), _mm256_blendv_pd(up_pv, lo_pv, a_lower),
+               zero, end_a, s_a, hit_a);
+  __m256d s_b;
+  __m256d hit_b;
+  plane_piece4(u0, v0, z0, bxs, bys, bz, _mm256_blendv_pd(h00, up_p0, a_lower),
+               _mm256_blendv_pd(lo_pu, up_pu, a_lower), _mm256_blendv_pd(lo_pv, up_pv, a_lower),
+               split, len, s_b, hit_b);
+  hit_b = _mm256_and_pd(hit_b, has_split);
+  s = _mm256_blendv_pd(s_b, s_a, hit_a);
+  hit = _mm256_or_pd(hit_a, hit_b);
+}
+
+// walk_cells() plus finish_hit() on either surface, four lanes at once: each lane's piece
 // [t0, t1] is walked cell by cell (at most kMaxVectorCells cells) from its entry cell at t0; a cell
 // the ray stays above at the cell's exit (the ray is lowest there) is skipped, otherwise the
-// quadratic z(s) - h(u(s), v(s)) = a s^2 + b s + c0 of intersect_bilinear (same
-// cancellation-free roots) gives the first s in [0, segment], or s = 0 when the segment starts on
-// or below the surface. A lane is resolved only by such a hit; any other outcome (more cells, the
-// piece leaving the tile or ending without a hit, the closed form outside its bracket where the
-// scalar code bisects) is left to the scalar path, which decides exactly as before. Tile-local
-// frame of each lane's tile (in.h, in.x0_m, in.y0_m; all tiles n cells a side, row stride
-// `stride`).
+// cell's intersection (bilinear_cell4 / triangulated_cell4, the scalar formulas lane by lane)
+// gives the first s in [0, segment], or s = 0 when the segment starts on or below the surface.
+// A lane is resolved only by such a hit; any other outcome (more cells, the piece leaving the
+// tile or ending without a hit, a bilinear closed form outside its bracket where the scalar code
+// bisects) is left to the scalar path, which decides exactly as before. Tile-local frame of each
+// lane's tile (in.h, in.x0_m, in.y0_m; all tiles n cells a side, row stride `stride`).
 constexpr int kMaxVectorCells = 16;
 
-__attribute__((target("avx2,fma"))) void cell_walk_bilinear_x4(int stride, int n, double ax,
-                                                               double ay, double az,
-                                                               double inv_cell,
-                                                               const PieceLanes& in,
-                                                               PieceHits& out) {
+__attribute__((target("avx2,fma"))) void cell_walk_x4(bool triangulated, int stride, int n,
+                                                      double ax, double ay, double az,
+                                                      double inv_cell, const PieceLanes& in,
+                                                      PieceHits& out) {
   const __m256d zero = _mm256_setzero_pd();
   const __m256d one = _mm256_set1_pd(1.0);
   const __m256d sign = _mm256_set1_pd(-0.0);
@@ -174,9 +299,10 @@ __attribute__((target("avx2,fma"))) void cell_walk_bilinear_x4(int stride, int n
   __m256d hit_t = zero;
   __m256d hit_ci = zero;
   __m256d hit_cj = zero;
-  __m256d hit_ex = zero;
-  __m256d hit_ey = zero;
-  __m256d hit_k = zero;
+  __m256d hit_h00 = zero;
+  __m256d hit_h10 = zero;
+  __m256d hit_h01 = zero;
+  __m256d hit_h11 = zero;
   alignas(32) double cid[kLanes];
   alignas(32) double cjd[kLanes];
   for (int cell = 0; cell < kMaxVectorCells && active != 0; ++cell) {
@@ -211,62 +337,32 @@ __attribute__((target("avx2,fma"))) void cell_walk_bilinear_x4(int stride, int n
     const __m256d v0 = clamp01_4(_mm256_sub_pd(_mm256_add_pd(lay, _mm256_mul_pd(bys, t)), cj));
     const __m256d z0 = _mm256_add_pd(vaz, _mm256_mul_pd(bz, t));
     const __m256d len = _mm256_max_pd(_mm256_sub_pd(t_exit, t), zero);
-    const __m256d ex = _mm256_sub_pd(h10, h00);
-    const __m256d ey = _mm256_sub_pd(h01, h00);
-    const __m256d kk = _mm256_add_pd(_mm256_sub_pd(_mm256_sub_pd(h00, h10), h01), h11);
-    const __m256d a = _mm256_mul_pd(_mm256_xor_pd(kk, sign), _mm256_mul_pd(bxs, bys));
-    const __m256d b = _mm256_sub_pd(
-        bz, _mm256_add_pd(
-                _mm256_add_pd(_mm256_mul_pd(ex, bxs), _mm256_mul_pd(ey, bys)),
-                _mm256_mul_pd(kk, _mm256_add_pd(_mm256_mul_pd(u0, bys), _mm256_mul_pd(v0, bxs)))));
-    const __m256d c0 = _mm256_sub_pd(
-        z0, _mm256_add_pd(
-                _mm256_add_pd(h00, _mm256_mul_pd(ex, u0)),
-                _mm256_add_pd(_mm256_mul_pd(ey, v0), _mm256_mul_pd(kk, _mm256_mul_pd(u0, v0)))));
-    const __m256d linear = _mm256_cmp_pd(a, zero, _CMP_EQ_OQ);
-    // Linear: s = -c0 / b when b < 0. Quadratic: q = -(b + sign(b) sqrt(disc)) / 2, roots q / a
-    // and c0 / q, the smaller non-negative one.
-    const __m256d disc = _mm256_sub_pd(_mm256_mul_pd(b, b),
-                                       _mm256_mul_pd(_mm256_set1_pd(4.0), _mm256_mul_pd(a, c0)));
-    const __m256d sq = _mm256_sqrt_pd(_mm256_max_pd(disc, zero));
-    const __m256d q = _mm256_mul_pd(_mm256_set1_pd(-0.5),
-                                    _mm256_add_pd(b, _mm256_or_pd(sq, _mm256_and_pd(b, sign))));
-    const __m256d q_zero = _mm256_cmp_pd(q, zero, _CMP_EQ_OQ);
-    const __m256d r1 = _mm256_div_pd(_mm256_blendv_pd(q, _mm256_xor_pd(c0, sign), linear),
-                                     _mm256_blendv_pd(a, b, linear));
-    const __m256d r2 = _mm256_blendv_pd(_mm256_div_pd(c0, _mm256_blendv_pd(q, one, q_zero)), r1,
-                                        _mm256_or_pd(q_zero, linear));
-    const __m256d lo = _mm256_min_pd(r1, r2);
-    const __m256d hi = _mm256_max_pd(r1, r2);
-    const __m256d root = _mm256_blendv_pd(hi, lo, _mm256_cmp_pd(lo, zero, _CMP_GE_OQ));
-    const __m256d has_root = _mm256_blendv_pd(_mm256_cmp_pd(disc, zero, _CMP_GE_OQ),
-                                              _mm256_cmp_pd(b, zero, _CMP_LT_OQ), linear);
-    const __m256d in_bracket = _mm256_and_pd(
-        has_root,
-        _mm256_and_pd(_mm256_cmp_pd(root, zero, _CMP_GE_OQ), _mm256_cmp_pd(root, len, _CMP_LE_OQ)));
-    // f(len) <= 0 with no root in the bracket: the scalar code bisects; leave the lane to it.
-    const __m256d f_end =
-        _mm256_add_pd(_mm256_mul_pd(_mm256_add_pd(_mm256_mul_pd(a, len), b), len), c0);
-    const __m256d bisects = _mm256_andnot_pd(in_bracket, _mm256_cmp_pd(f_end, zero, _CMP_LE_OQ));
-    const __m256d starts_below = _mm256_cmp_pd(c0, zero, _CMP_NGT_UQ);  // !(c0 > 0)
-    const unsigned hit_bits = static_cast<unsigned>(_mm256_movemask_pd(
-                                  _mm256_and_pd(reaches, _mm256_or_pd(starts_below, in_bracket)))) &
-                              active;
+    __m256d s_cell;
+    __m256d hit_cell;
+    __m256d hand_back = zero;
+    if (triangulated) {
+      triangulated_cell4(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell);
+    } else {
+      bilinear_cell4(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell,
+                     hand_back);
+    }
+    const unsigned hit_bits =
+        static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(reaches, hit_cell))) & active;
     const unsigned bisect_bits =
-        static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(reaches, bisects))) & active &
+        static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(reaches, hand_back))) & active &
         ~hit_bits;
     if (hit_bits != 0) {
       const __m256d m = _mm256_castsi256_pd(_mm256_set_epi64x(
           -static_cast<long long>(hit_bits >> 3U & 1U),
           -static_cast<long long>(hit_bits >> 2U & 1U),
           -static_cast<long long>(hit_bits >> 1U & 1U), -static_cast<long long>(hit_bits & 1U)));
-      hit_t =
-          _mm256_blendv_pd(hit_t, _mm256_add_pd(t, _mm256_blendv_pd(root, zero, starts_below)), m);
+      hit_t = _mm256_blendv_pd(hit_t, _mm256_add_pd(t, s_cell), m);
       hit_ci = _mm256_blendv_pd(hit_ci, ci, m);
       hit_cj = _mm256_blendv_pd(hit_cj, cj, m);
-      hit_ex = _mm256_blendv_pd(hit_ex, ex, m);
-      hit_ey = _mm256_blendv_pd(hit_ey, ey, m);
-      hit_k = _mm256_blendv_pd(hit_k, kk, m);
+      hit_h00 = _mm256_blendv_pd(hit_h00, h00, m);
+      hit_h10 = _mm256_blendv_pd(hit_h10, h10, m);
+      hit_h01 = _mm256_blendv_pd(hit_h01, h01, m);
+      hit_h11 = _mm256_blendv_pd(hit_h11, h11, m);
       resolved |= hit_bits;
     }
     active &= ~(hit_bits | bisect_bits);
@@ -294,8 +390,24 @@ __attribute__((target("avx2,fma"))) void cell_walk_bilinear_x4(int stride, int n
       clamp01_4(_mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(px, tile_x0), vinv), hit_ci));
   const __m256d v =
       clamp01_4(_mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(py, tile_y0), vinv), hit_cj));
-  const __m256d gx = _mm256_mul_pd(_mm256_add_pd(hit_ex, _mm256_mul_pd(hit_k, v)), vinv);
-  const __m256d gy = _mm256_mul_pd(_mm256_add_pd(hit_ey, _mm256_mul_pd(hit_k, u)), vinv);
+  // surface_gradient(): bilinear ex + k v, ey + k u; triangulated the lower triangle's where
+  // u + v <= 1, else the upper one's.
+  __m256d dh_du;
+  __m256d dh_dv;
+  if (triangulated) {
+    const __m256d lower = _mm256_cmp_pd(_mm256_add_pd(u, v), one, _CMP_LE_OQ);
+    dh_du =
+        _mm256_blendv_pd(_mm256_sub_pd(hit_h11, hit_h01), _mm256_sub_pd(hit_h10, hit_h00), lower);
+    dh_dv =
+        _mm256_blendv_pd(_mm256_sub_pd(hit_h11, hit_h10), _mm256_sub_pd(hit_h01, hit_h00), lower);
+  } else {
+    const __m256d k =
+        _mm256_add_pd(_mm256_sub_pd(_mm256_sub_pd(hit_h00, hit_h10), hit_h01), hit_h11);
+    dh_du = _mm256_add_pd(_mm256_sub_pd(hit_h10, hit_h00), _mm256_mul_pd(k, v));
+    dh_dv = _mm256_add_pd(_mm256_sub_pd(hit_h01, hit_h00), _mm256_mul_pd(k, u));
+  }
+  const __m256d gx = _mm256_mul_pd(dh_du, vinv);
+  const __m256d gy = _mm256_mul_pd(dh_dv, vinv);
   const __m256d inv_norm =
       _mm256_div_pd(one, _mm256_sqrt_pd(_mm256_add_pd(
                              one, _mm256_add_pd(_mm256_mul_pd(gx, gx), _mm256_mul_pd(gy, gy)))));
@@ -1448,8 +1560,7 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
   // Short pieces go four at a time through the vector kernel, each in the tile where it starts
   // (`local` when the box lies in one); what it does not settle, and every other ray, takes the
   // scalar path.
-  const bool vector = vector_bundles_ && bound.valid && bound.level <= kMaxCellWalkLevel &&
-                      model_ == SurfaceModel::kBilinear;
+  const bool vector = vector_bundles_ && bound.valid && bound.level <= kMaxCellWalkLevel;
   PieceLanes lanes;
   std::array<std::size_t, kLanes> lane_ray{};
   std::array<const PreparedTile*, kLanes> lane_tile{};
@@ -1457,8 +1568,8 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
   const auto flush = [&] {
     PieceHits got;
 #ifdef LIDAR_HIL_HAVE_AVX2_KERNEL
-    cell_walk_bilinear_x4(tile_cells_ + 1, tile_cells_, origin_m.x(), origin_m.y(), az, inv_cell_m_,
-                          lanes, got);
+    cell_walk_x4(model_ == SurfaceModel::kTriangulated, tile_cells_ + 1, tile_cells_, origin_m.x(),
+                 origin_m.y(), az, inv_cell_m_, lanes, got);
 #endif
     for (int l = 0; l < lanes.count; ++l) {
       const auto li = static_cast<std::size_t>(l);

@@ -299,9 +299,10 @@ TEST(HeightfieldTracer, BundlesGiveTheReferenceHitOfEveryRay) {
 }
 
 // The four-ray vector kernel of trace_bundle (AVX2/FMA) against the scalar path and the
-// reference march, on the cases it must get right or hand back: flat cells (the linear branch),
-// vertical rays (du = dv = 0) on nodes and cell edges, rays along grid lines, pieces crossing
-// several cells (oblique bundles), origins just above the surface, rocks, tile borders.
+// reference march, on both surfaces, on the cases it must get right or hand back: flat cells (the
+// linear branch), vertical rays (du = dv = 0) on nodes and cell edges, rays along grid lines,
+// pieces crossing several cells (oblique bundles), origins just above the surface, rocks, tile
+// borders.
 TEST(HeightfieldTracer, VectorBundlesGiveTheScalarAndReferenceHits) {
   const auto terraces = [](double x, double y) {
     // Flat 0.5 m terraces with 0.1 m steps every 0.8 m, and a dyadic tilted strip.
@@ -315,9 +316,12 @@ TEST(HeightfieldTracer, VectorBundlesGiveTheScalarAndReferenceHits) {
   std::mt19937_64 rng(23);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   int rays = 0;
-  for (const auto& src : sources) {
-    const HeightfieldTracer vec(src);
-    const HeightfieldTracer sca(src, SurfaceModel::kBilinear, scalar_limits);
+  for (const auto& [src, model] : {std::pair{sources[0], SurfaceModel::kBilinear},
+                                   std::pair{sources[1], SurfaceModel::kBilinear},
+                                   std::pair{sources[0], SurfaceModel::kTriangulated},
+                                   std::pair{sources[1], SurfaceModel::kTriangulated}}) {
+    const HeightfieldTracer vec(src, model);
+    const HeightfieldTracer sca(src, model, scalar_limits);
     if (!vec.vector_bundles_active()) {
       GTEST_SKIP() << "this CPU has no AVX2/FMA: the vector kernel is not used";
     }
@@ -373,7 +377,7 @@ TEST(HeightfieldTracer, VectorBundlesGiveTheScalarAndReferenceHits) {
       }
     }
   }
-  EXPECT_GT(rays, 40000);
+  EXPECT_GT(rays, 80000);
 }
 
 TEST(HeightfieldTracer, BundleBoundHoldsEveryHitBetweenItsHeights) {
