@@ -296,6 +296,40 @@ def on_nominal_except(point, col):
     return True
 
 
+# The paper gives Fig. 11 as a plot only; its text describes the trends (ERRATA item 8). These are
+# its words, the reference each sweep is read against.
+FIG11_PAPER_TRENDS = [
+    "Poor at very low altitude (the scanned terrain may hold no safe place to land), better at "
+    "moderate altitude, dropping off at high altitude (the laser footprint grows with altitude).",
+    "As resolution increases the sample spacing decreases, more hazards are detected and hazard "
+    "avoidance performs better.",
+    "Range noise is one of the three parameters investigated; the text describes no trend.",
+]
+
+
+def fig11_trend(vp, unit):
+    """One line on how a variant's sweep moves: detection at the ends and its peak, the lowest
+    selection probability, and at the sweep's start how often a scan held a truly safe site and
+    how often the detector chose one."""
+    first, last = vp[0], vp[-1]
+
+    def at(t):
+        return f"{fmt(t[0])} {unit}"
+
+    peak = max(vp, key=lambda t: t[1]["mean"])
+    worst = min(vp, key=lambda t: t[2]["p"])
+    text = (f"P(detect safe) {fmt(first[1]['mean'], 2)} at {at(first)}, peak "
+            f"{fmt(peak[1]['mean'], 2)} at {at(peak)}, {fmt(last[1]['mean'], 2)} at {at(last)}; "
+            f"P(selected safe) lowest {fmt(worst[2]['p'], 3)} "
+            f"({worst[2]['successes']} / {worst[2]['n']}) at {at(worst)}")
+    held = proportion(first[3], "any_truly_safe")
+    found = proportion(first[3], "site_found")
+    if held is not None and found is not None and held["n"]:
+        text += (f"; at {at(first)} a truly safe site was in view in {held['successes']} / "
+                 f"{held['n']} scans and a site was chosen in {found['successes']} / {found['n']}")
+    return text
+
+
 def campaign_fig11(rep, campaigns):
     scans = [c for c in campaigns if c.get("kind") == "scan"]
     if not scans:
@@ -304,6 +338,7 @@ def campaign_fig11(rep, campaigns):
         return
     fig, axes = plt.subplots(2, 3, figsize=(15, 8), squeeze=False)
     rows = []
+    trends = []
     for col, (names, _, xlabel) in enumerate(FIG11_SWEEPS):
         series = collections.defaultdict(list)
         for c in scans:
@@ -316,6 +351,8 @@ def campaign_fig11(rep, campaigns):
                 series[variant_of(c, p)].append((float(x), det, sel, p))
         for variant, vp in sorted(series.items()):
             vp.sort(key=lambda t: t[0])
+            trends.append([html.escape(xlabel), html.escape(FIG11_PAPER_TRENDS[col]),
+                           html.escape(variant), html.escape(fig11_trend(vp, xlabel.split("[")[-1].rstrip("]")))])
             xs = [t[0] for t in vp]
             axes[0][col].errorbar(xs, [d["mean"] for _, d, _, _ in vp],
                                   yerr=[[d["mean"] - d["mean_t95"][0] for _, d, _, _ in vp],
@@ -350,7 +387,10 @@ def campaign_fig11(rep, campaigns):
                      "landing (selection) probability against lidar altitude, scan resolution and "
                      "range noise, per hazard-detection variant, 95% intervals")
     rep.section("Fig. 11 — single-scan hazard avoidance against lidar parameters",
-                img + table(["sweep", "value", "variant", "P(detect safe)", "95% t interval",
+                img + "<p>The paper prints Fig. 11 as a plot without values; its text describes "
+                "the trends. Each sweep against those words:</p>"
+                + table(["sweep", "the paper (text)", "variant", "here"], trends)
+                + table(["sweep", "value", "variant", "P(detect safe)", "95% t interval",
                              "safe / scans", "P(selected safe)", "95% Wilson",
                              "detection time [ms]"], rows))
 

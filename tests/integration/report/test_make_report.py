@@ -65,6 +65,24 @@ class Loading(unittest.TestCase):
         self.assertEqual(sources["b"], b)
 
 
+class Fig11Trend(unittest.TestCase):
+    @staticmethod
+    def point(x, det, safe, found, held, trials):
+        # As the scan campaign counts them: selection over the scans that chose a site.
+        return (x, {"mean": det}, {"p": safe / found, "successes": safe, "n": found},
+                {"proportions": {"any_truly_safe": {"successes": held, "n": trials},
+                                 "site_found": {"successes": found, "n": trials}}})
+
+    def test_ends_peak_and_worst_point_are_read_from_the_sweep(self):
+        vp = [self.point(100.0, 0.25, 92, 93, 100, 100),
+              self.point(500.0, 0.70, 100, 100, 100, 100),
+              self.point(1000.0, 0.60, 99, 100, 100, 100)]
+        text = make_report.fig11_trend(vp, "m")
+        self.assertIn("P(detect safe) 0.25 at 100 m, peak 0.7 at 500 m, 0.6 at 1000 m", text)
+        self.assertIn("lowest 0.989 (92 / 93) at 100 m", text)
+        self.assertIn("in view in 100 / 100 scans and a site was chosen in 93 / 100", text)
+
+
 class WholeReport(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
