@@ -1544,8 +1544,8 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
     return;
   }
   const double az = origin_m.z();
-  // When the bound's box lies in one tile and its relief is a few cells deep, every ray's piece
-  // [t(Z), t(L)] crosses a few cells of that tile: walk them directly.
+  // When the bound's relief is a few cells deep (level <= kMaxCellWalkLevel), every ray's piece
+  // [t(Z), t(L)] crosses a few cells: walk them directly (`local` when the box lies in one tile).
   constexpr int kMaxCellWalkLevel = 4;
   const PreparedTile* local = nullptr;
   if (bound.valid && bound.level <= kMaxCellWalkLevel) {

@@ -36,10 +36,11 @@
 // short piece [t(Z), t(L)], from a hierarchy level about as wide as that piece, with the
 // validation, clipping and slab entry done once for the bundle. Same hits as trace() (the same
 // exact cell intersection, started a little further along the ray: ranges agree to rounding,
-// ~1e-12 m). Where a piece lies in one cell (near-nadir beams), four rays at a time go through
-// one vector kernel (cell lookup, the bilinear quadratic, hit point and normal; AVX2/FMA when
-// the CPU has them, TracerLimits::vector_bundles); a lane it cannot settle (the piece crosses a
-// cell edge, the closed form falls outside its bracket) takes the scalar path.
+// ~1e-12 m). Short pieces (a relief of at most 16 cells across them) go four rays at a time
+// through one vector kernel: each lane's cell walk in the tile its piece starts in, the cell
+// intersection of either surface, hit point and normal (AVX2/FMA when the CPU has them,
+// TracerLimits::vector_bundles); a lane it cannot settle (more cells, leaving the tile, a
+// bilinear closed form outside its bracket) takes the scalar path from its start.
 //
 // Memory: prepared tiles (the terrain's node heights, kept alive through the tile's shared_ptr,
 // and the hierarchy) are held under a cap of their own, TracerLimits::max_bytes; past it the
