@@ -194,6 +194,23 @@ def wall_per_1000(campaign):
                      for t in best) or "—"
 
 
+def table2_series(landing):
+    """{variant: [(rock density, truly_safe proportion)] sorted by density} over the landing
+    campaigns. Where two campaigns fly the same point (table2 and table2_variants share
+    per_cell_robust), the one with more landings stands for it."""
+    best = collections.defaultdict(dict)
+    for c in landing:
+        for p in c.get("points", []):
+            k = point_param(p, "scene.rock_density")
+            s = proportion(p, "truly_safe")
+            if k is None or not s or not s["n"]:
+                continue
+            held = best[variant_of(c, p)].get(float(k))
+            if held is None or s["n"] > held["n"]:
+                best[variant_of(c, p)][float(k)] = s
+    return {v: sorted(by_k.items()) for v, by_k in best.items()}
+
+
 def campaign_table2(rep, campaigns):
     landing = [c for c in campaigns if c.get("kind") == "landing" and
                any(proportion(p, "truly_safe") and
@@ -204,7 +221,7 @@ def campaign_table2(rep, campaigns):
         return
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
     body = []
-    series = collections.defaultdict(list)
+    series = table2_series(landing)
     rows = []
     for c in landing:
         for p in c["points"]:
@@ -213,7 +230,6 @@ def campaign_table2(rep, campaigns):
             if k is None or not s or not s["n"]:
                 continue
             variant = variant_of(c, p)
-            series[variant].append((float(k), s))
             paper = next((r["value"] for r in p.get("reference", [])
                           if r.get("outcome") == "truly_safe"), None)
             landed = proportion(p, "landed")
@@ -229,7 +245,6 @@ def campaign_table2(rep, campaigns):
                     f"per 1 000 landings — {wall_per_1000(c)}; one run after another "
                     f"{fmt(c.get('serial_wall_per_1000_s'), 4)} s.</p>")
     for variant, pts in sorted(series.items()):
-        pts.sort(key=lambda t: t[0])
         ax.errorbar([k for k, _ in pts], [s["p"] for _, s in pts],
                     yerr=[[s["p"] - s["wilson95"][0] for _, s in pts],
                           [s["wilson95"][1] - s["p"] for _, s in pts]],
@@ -244,7 +259,8 @@ def campaign_table2(rep, campaigns):
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="lower left")
     img = rep.figure(fig, "table2.png", "Safe landing probability of the full closed loop against "
-                     "rock density, with the paper's Table 2")
+                     "rock density, with the paper's Table 2 (where two campaigns hold a point, "
+                     "the one with more landings)")
     tab = table(["campaign", "variant", "rock density k", "safe / landings", "P(safe landing)",
                  "95% Wilson", "95% Clopper–Pearson", "paper", "P(landed)", "mean miss [m]"], rows)
     rep.section("Table 2 — safe landing against rock density", img + tab + "".join(body))
@@ -309,8 +325,8 @@ FIG11_PAPER_TRENDS = [
 
 def fig11_trend(vp, unit):
     """One line on how a variant's sweep moves: detection at the ends and its peak, the lowest
-    selection probability, and at the sweep's start how often a scan held a truly safe site and
-    how often the detector chose one."""
+    selection probability, the false-safe share at both ends, and at the sweep's start how often
+    a scan held a truly safe site and how often the detector chose one."""
     first, last = vp[0], vp[-1]
 
     def at(t):
@@ -322,6 +338,14 @@ def fig11_trend(vp, unit):
             f"{fmt(peak[1]['mean'], 2)} at {at(peak)}, {fmt(last[1]['mean'], 2)} at {at(last)}; "
             f"P(selected safe) lowest {fmt(worst[2]['p'], 3)} "
             f"({worst[2]['successes']} / {worst[2]['n']}) at {at(worst)}")
+    shares = []
+    for t in (first, last):
+        marked = mean_value(t[3], "marked_safe_sites")
+        false_safe = mean_value(t[3], "false_safe_sites")
+        if marked and false_safe and marked["mean"] > 0:
+            shares.append(f"{fmt(false_safe['mean'] / marked['mean'], 2)} at {at(t)}")
+    if len(shares) == 2:
+        text += f"; share of the marked sites truly hazardous {shares[0]}, {shares[1]}"
     held = proportion(first[3], "any_truly_safe")
     found = proportion(first[3], "site_found")
     if held is not None and found is not None and held["n"]:
@@ -364,8 +388,14 @@ def campaign_fig11(rep, campaigns):
                                   marker="o", capsize=3, label=variant)
             for x, d, s, p in vp:
                 t = mean_value(p, "detection_time_ms")
+                marked = mean_value(p, "marked_safe_sites")
+                false_safe = mean_value(p, "false_safe_sites")
+                share = (false_safe["mean"] / marked["mean"]
+                         if marked and false_safe and marked["mean"] > 0 else None)
                 rows.append([xlabel.split(" [")[0], fmt(x), html.escape(variant),
                              fmt(d["mean"], 3), interval(*d["mean_t95"]),
+                             fmt(marked["mean"], 4) if marked else "—",
+                             fmt(share, 3) if share is not None else "—",
                              f"{s['successes']} / {s['n']}", fmt(s["p"], 3),
                              interval(*s["wilson95"]), fmt(t["mean"], 3) if t else "—"])
         for r, ylabel in ((0, "safe-site detection probability [fraction of safe cells]"),
@@ -390,9 +420,14 @@ def campaign_fig11(rep, campaigns):
                 img + "<p>The paper prints Fig. 11 as a plot without values; its text describes "
                 "the trends. Each sweep against those words:</p>"
                 + table(["sweep", "the paper (text)", "variant", "here"], trends)
+                + "<p>Marked safe: sites the detector called safe per scan (mean); of them "
+                "truly hazardous: the mean count of those the truth calls hazardous (false "
+                "safe) over the mean count marked. A variant that detects less can still be the "
+                "better one.</p>"
                 + table(["sweep", "value", "variant", "P(detect safe)", "95% t interval",
-                             "safe / scans", "P(selected safe)", "95% Wilson",
-                             "detection time [ms]"], rows))
+                         "marked safe [sites per scan]", "of them truly hazardous",
+                         "safe / scans", "P(selected safe)", "95% Wilson",
+                         "detection time [ms]"], rows))
 
 
 # ---------------------------------------------------------------------------------------------

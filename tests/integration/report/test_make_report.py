@@ -71,7 +71,9 @@ class Fig11Trend(unittest.TestCase):
         # As the scan campaign counts them: selection over the scans that chose a site.
         return (x, {"mean": det}, {"p": safe / found, "successes": safe, "n": found},
                 {"proportions": {"any_truly_safe": {"successes": held, "n": trials},
-                                 "site_found": {"successes": found, "n": trials}}})
+                                 "site_found": {"successes": found, "n": trials}},
+                 "values": {"marked_safe_sites": {"mean": 400.0},
+                            "false_safe_sites": {"mean": x / 100.0}}})
 
     def test_ends_peak_and_worst_point_are_read_from_the_sweep(self):
         vp = [self.point(100.0, 0.25, 92, 93, 100, 100),
@@ -80,7 +82,26 @@ class Fig11Trend(unittest.TestCase):
         text = make_report.fig11_trend(vp, "m")
         self.assertIn("P(detect safe) 0.25 at 100 m, peak 0.7 at 500 m, 0.6 at 1000 m", text)
         self.assertIn("lowest 0.989 (92 / 93) at 100 m", text)
+        self.assertIn("truly hazardous 0.0025 at 100 m, 0.025 at 1000 m", text)
         self.assertIn("in view in 100 / 100 scans and a site was chosen in 93 / 100", text)
+
+
+class Table2Series(unittest.TestCase):
+    @staticmethod
+    def campaign(variant, points):
+        return {"base": {"fsw": {"hazard_variant": variant}},
+                "points": [{"params": {"scene.rock_density": k},
+                            "proportions": {"truly_safe": {"successes": ok, "n": n, "p": ok / n}}}
+                           for k, ok, n in points]}
+
+    def test_the_point_with_more_landings_stands_for_a_shared_point(self):
+        table2 = self.campaign("per_cell_robust", [(0.3, 993, 1000), (0.2, 998, 1000)])
+        variants = self.campaign("per_cell_robust", [(0.2, 100, 100), (0.3, 99, 100),
+                                                     (0.05, 100, 100)])
+        for order in ([table2, variants], [variants, table2]):
+            series = make_report.table2_series(order)
+            self.assertEqual([(k, s["n"]) for k, s in series["per_cell_robust"]],
+                             [(0.05, 100), (0.2, 1000), (0.3, 1000)])
 
 
 class WholeReport(unittest.TestCase):
