@@ -7,6 +7,17 @@ lidar_hil_library(NAME hil_bridge_campaign
   PUBLIC_LIBS hil_bridge nlohmann_json::nlohmann_json
   PRIVATE_LIBS Boost::headers)
 target_compile_definitions(hil_bridge_campaign PRIVATE LIDAR_HIL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The commit this build compiles, written at every build (not at configure time, which would go
+# stale with the next commit): results files record it, not whatever the tree is at run time.
+set(build_commit_header "${CMAKE_CURRENT_BINARY_DIR}/generated/hil_bridge/campaign/build_commit.hpp")
+add_custom_target(hil_bridge_campaign_build_commit
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${build_commit_header}
+          -P ${PROJECT_SOURCE_DIR}/cmake/write_build_commit.cmake
+  BYPRODUCTS ${build_commit_header}
+  COMMENT "Recording the build's git commit"
+  VERBATIM)
+add_dependencies(hil_bridge_campaign hil_bridge_campaign_build_commit)
+target_include_directories(hil_bridge_campaign PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated")
 
 lidar_hil_test(NAME hil_bridge_campaign_test
   SOURCES campaign_definition_test.cpp statistics_test.cpp results_file_test.cpp

@@ -14,6 +14,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include "hil_bridge/campaign/build_commit.hpp"  // generated at build time
+
 namespace lidar_hil::campaign {
 namespace {
 
@@ -95,18 +97,28 @@ std::string utc_now() {
   return buffer;
 }
 
+std::string describe_commit(const std::string& built, const std::string& tree_now) {
+  const auto known = [](const std::string& c) { return !c.empty() && c != "unknown"; };
+  if (!known(built)) return known(tree_now) ? tree_now : "unknown";
+  if (!known(tree_now) || tree_now == built) return built;
+  return built + " (source tree now " + tree_now + ")";
+}
+
 std::string git_commit() {
   // A build from an exported tree (git archive, a cluster deployment) has no .git: the
   // deployment says which commit it is.
-  if (const char* exported = std::getenv("LIDAR_HIL_GIT_COMMIT"); exported != nullptr && *exported) {
+  if (const char* exported = std::getenv("LIDAR_HIL_GIT_COMMIT");
+      exported != nullptr && *exported) {
     return std::string(exported) + " (LIDAR_HIL_GIT_COMMIT)";
   }
   const std::string dir = LIDAR_HIL_SOURCE_DIR;
-  const std::string sha = run_command("git -C '" + dir + "' rev-parse HEAD 2>/dev/null");
-  if (sha.empty()) return "unknown";
-  const std::string dirty = run_command("git -C '" + dir +
-                                        "' status --porcelain --untracked-files=no 2>/dev/null");
-  return dirty.empty() ? sha : sha + "-dirty";
+  std::string tree_now = run_command("git -C '" + dir + "' rev-parse HEAD 2>/dev/null");
+  if (!tree_now.empty() &&
+      !run_command("git -C '" + dir + "' status --porcelain --untracked-files=no 2>/dev/null")
+           .empty()) {
+    tree_now += "-dirty";
+  }
+  return describe_commit(LIDAR_HIL_BUILD_COMMIT, tree_now);
 }
 
 json machine_json() {
@@ -177,8 +189,8 @@ void ResultsWriter::write_raw_line(const std::string& line) {
   }
 }
 
-ResultsContent open_results(const std::filesystem::path& path,
-                            const CampaignDefinition& definition, bool resume) {
+ResultsContent open_results(const std::filesystem::path& path, const CampaignDefinition& definition,
+                            bool resume) {
   std::error_code ec;
   const bool exists = std::filesystem::exists(path, ec) && std::filesystem::file_size(path, ec) > 0;
   if (!exists) {
@@ -196,8 +208,8 @@ ResultsContent open_results(const std::filesystem::path& path,
   }
   ResultsContent content = read_results(path);
   const std::string want = definition_hash(definition);
-  const std::string have = content.header.is_null() ? "(no header)"
-                                                    : content.header.value("definition_hash", "?");
+  const std::string have =
+      content.header.is_null() ? "(no header)" : content.header.value("definition_hash", "?");
   if (have != want) {
     const std::string have_name =
         content.header.is_null() ? "?" : content.header["definition"].value("name", "?");
@@ -257,12 +269,14 @@ ResultsContent merge_shards(const std::filesystem::path& path,
   const std::filesystem::path temporary = path.string() + ".merging";
   {
     std::ofstream out(temporary, std::ios::trunc);
-    if (!out) throw std::runtime_error("campaign results: cannot write '" + temporary.string() + "'");
+    if (!out)
+      throw std::runtime_error("campaign results: cannot write '" + temporary.string() + "'");
     out << merged.header.dump() << "\n";
     for (const auto& [key, line] : merged.runs) out << line.dump() << "\n";
     for (const json& s : merged.sessions) out << s.dump() << "\n";
     out.flush();
-    if (!out) throw std::runtime_error("campaign results: writing '" + temporary.string() + "' failed");
+    if (!out)
+      throw std::runtime_error("campaign results: writing '" + temporary.string() + "' failed");
   }
   std::filesystem::rename(temporary, path);
   for (const std::filesystem::path& shard : shards) std::filesystem::remove(shard);

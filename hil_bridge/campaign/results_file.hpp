@@ -47,9 +47,13 @@ struct ResultsContent {
 // The header line for a definition: hash, definition, git commit, machine, time.
 [[nodiscard]] nlohmann::json make_header(const CampaignDefinition& definition);
 [[nodiscard]] nlohmann::json machine_json();
-// "<sha>" or "<sha>-dirty" of the source tree, "unknown" outside git; $LIDAR_HIL_GIT_COMMIT
-// when set (a build from an exported tree).
+// The commit the binary was built from ("<sha>", "<sha>-dirty"), with the source tree's commit
+// beside it when the tree has moved on since the build; $LIDAR_HIL_GIT_COMMIT when set (a build
+// from an exported tree, a deployment).
 [[nodiscard]] std::string git_commit();
+// git_commit()'s rule: `built` when the tree is still at it (or unknown), else
+// "<built> (source tree now <tree_now>)"; the tree's commit when the build's is unknown.
+[[nodiscard]] std::string describe_commit(const std::string& built, const std::string& tree_now);
 [[nodiscard]] std::string utc_now();     // ISO 8601
 
 // Appends whole lines, each flushed to the kernel as one write.

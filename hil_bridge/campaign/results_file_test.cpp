@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
@@ -45,6 +46,27 @@ TEST(ResultsFile, NewFileGetsAHeaderWithHashCommitAndMachine) {
   EXPECT_EQ(read.header["definition"]["runs_per_point"], 3);
   EXPECT_TRUE(read.runs.empty());
   EXPECT_EQ(c.header["definition_hash"], read.header["definition_hash"]);
+}
+
+TEST(ResultsFile, CommitIsTheBuildsWithTheTreeBesideItWhenTheTreeHasMovedOn) {
+  const std::string a = "1111111111111111111111111111111111111111";
+  const std::string b = "2222222222222222222222222222222222222222";
+  EXPECT_EQ(describe_commit(a, a), a);
+  EXPECT_EQ(describe_commit(a, ""), a);  // run outside any git tree
+  EXPECT_EQ(describe_commit(a, "unknown"), a);
+  EXPECT_EQ(describe_commit(a, b), a + " (source tree now " + b + ")");
+  // Edited after a clean build: the binary is still the clean commit.
+  EXPECT_EQ(describe_commit(a, a + "-dirty"), a + " (source tree now " + a + "-dirty)");
+  EXPECT_EQ(describe_commit(a + "-dirty", a + "-dirty"), a + "-dirty");
+  EXPECT_EQ(describe_commit("unknown", b), b);  // built from an exported tree
+  EXPECT_EQ(describe_commit("", ""), "unknown");
+}
+
+TEST(ResultsFile, ADeploymentsCommitOverridesTheBuilds) {
+  ::setenv("LIDAR_HIL_GIT_COMMIT", "abc", 1);
+  EXPECT_EQ(git_commit(), "abc (LIDAR_HIL_GIT_COMMIT)");
+  ::unsetenv("LIDAR_HIL_GIT_COMMIT");
+  EXPECT_FALSE(git_commit().empty());
 }
 
 TEST(ResultsFile, ExistingFileIsRefusedWithoutResumeAndOnAnotherDefinition) {
