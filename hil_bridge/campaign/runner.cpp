@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <csignal>
@@ -110,14 +111,19 @@ bool outcome_flag(const json& line, const std::string& field) {
   return it != o.end() && it->is_boolean() && it->get<bool>();
 }
 
+// A point is in the selection when there is no --only, or when it matches one of them.
+bool point_selected(const CampaignPoint& p, const SelectOptions& select) {
+  if (select.only.empty()) return true;
+  return std::any_of(select.only.begin(), select.only.end(),
+                     [&](const json& s) { return point_matches(p, s); });
+}
+
 }  // namespace
 
 std::uint64_t selected_runs(const CampaignDefinition& d, const SelectOptions& select) {
   std::uint64_t n = 0;
   for (const CampaignPoint& p : d.points()) {
-    bool keep = select.only.empty();
-    for (const json& s : select.only) keep = keep || point_matches(p, s);
-    if (keep) n += d.runs_per_point;
+    if (point_selected(p, select)) n += d.runs_per_point;
   }
   return n;
 }
@@ -126,9 +132,7 @@ std::vector<RunSpec> pending_runs(const CampaignDefinition& d, const ResultsCont
                                   const SelectOptions& select) {
   std::vector<std::size_t> points;
   for (const CampaignPoint& p : d.points()) {
-    bool keep = select.only.empty();
-    for (const json& s : select.only) keep = keep || point_matches(p, s);
-    if (keep) points.push_back(p.index);
+    if (point_selected(p, select)) points.push_back(p.index);
   }
   std::vector<RunSpec> out;
   auto add = [&](std::size_t point, std::uint64_t run) {
@@ -182,11 +186,7 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
     // Only the runs the selection holds (a file may hold more runs per point than asked for).
     if (key.second >= definition.runs_per_point || key.first >= definition.points().size()) continue;
     if (options.select.retry_errors && is_error_run(line)) continue;
-    bool keep = options.select.only.empty();
-    for (const json& s : options.select.only) {
-      keep = keep || point_matches(definition.points().at(key.first), s);
-    }
-    if (!keep) continue;
+    if (!point_selected(definition.points()[key.first], options.select)) continue;
     if (outcome_flag(line, options.success_field)) ++state.successes;
     if (is_error_run(line)) ++state.errors;
   }

@@ -323,6 +323,15 @@ FIG11_PAPER_TRENDS = [
 ]
 
 
+def false_safe_share(point):
+    """Mean false-safe sites over mean marked-safe sites of a scan point; None without them."""
+    marked = mean_value(point, "marked_safe_sites")
+    false_safe = mean_value(point, "false_safe_sites")
+    if not marked or not false_safe or marked["mean"] <= 0:
+        return None
+    return false_safe["mean"] / marked["mean"]
+
+
 def fig11_trend(vp, unit):
     """One line on how a variant's sweep moves: detection at the ends and its peak, the lowest
     selection probability, the false-safe share at both ends, and at the sweep's start how often
@@ -338,14 +347,10 @@ def fig11_trend(vp, unit):
             f"{fmt(peak[1]['mean'], 2)} at {at(peak)}, {fmt(last[1]['mean'], 2)} at {at(last)}; "
             f"P(selected safe) lowest {fmt(worst[2]['p'], 3)} "
             f"({worst[2]['successes']} / {worst[2]['n']}) at {at(worst)}")
-    shares = []
-    for t in (first, last):
-        marked = mean_value(t[3], "marked_safe_sites")
-        false_safe = mean_value(t[3], "false_safe_sites")
-        if marked and false_safe and marked["mean"] > 0:
-            shares.append(f"{fmt(false_safe['mean'] / marked['mean'], 2)} at {at(t)}")
-    if len(shares) == 2:
-        text += f"; share of the marked sites truly hazardous {shares[0]}, {shares[1]}"
+    shares = [false_safe_share(t[3]) for t in (first, last)]
+    if None not in shares:
+        text += (f"; share of the marked sites truly hazardous {fmt(shares[0], 2)} at "
+                 f"{at(first)}, {fmt(shares[1], 2)} at {at(last)}")
     held = proportion(first[3], "any_truly_safe")
     found = proportion(first[3], "site_found")
     if held is not None and found is not None and held["n"]:
@@ -375,8 +380,9 @@ def campaign_fig11(rep, campaigns):
                 series[variant_of(c, p)].append((float(x), det, sel, p))
         for variant, vp in sorted(series.items()):
             vp.sort(key=lambda t: t[0])
+            unit = xlabel.split("[")[-1].rstrip("]")
             trends.append([html.escape(xlabel), html.escape(FIG11_PAPER_TRENDS[col]),
-                           html.escape(variant), html.escape(fig11_trend(vp, xlabel.split("[")[-1].rstrip("]")))])
+                           html.escape(variant), html.escape(fig11_trend(vp, unit))])
             xs = [t[0] for t in vp]
             axes[0][col].errorbar(xs, [d["mean"] for _, d, _, _ in vp],
                                   yerr=[[d["mean"] - d["mean_t95"][0] for _, d, _, _ in vp],
@@ -389,9 +395,7 @@ def campaign_fig11(rep, campaigns):
             for x, d, s, p in vp:
                 t = mean_value(p, "detection_time_ms")
                 marked = mean_value(p, "marked_safe_sites")
-                false_safe = mean_value(p, "false_safe_sites")
-                share = (false_safe["mean"] / marked["mean"]
-                         if marked and false_safe and marked["mean"] > 0 else None)
+                share = false_safe_share(p)
                 rows.append([xlabel.split(" [")[0], fmt(x), html.escape(variant),
                              fmt(d["mean"], 3), interval(*d["mean_t95"]),
                              fmt(marked["mean"], 4) if marked else "—",
