@@ -90,6 +90,9 @@ struct PieceHits {
   std::array<double, kLanes> ny{};
   std::array<double, kLanes> nz{};
   unsigned resolved = 0;  // bit k: lane k's hit is in t, p, n
+  // [m] for a lane not resolved: the ray meets no surface before this (the cells before it were
+  // walked), so the scalar path goes on from here.
+  std::array<double, kLanes> t_resume{};
 };
 
 bool cpu_has_avx2_fma() {
@@ -105,6 +108,13 @@ bool cpu_has_avx2_fma() {
 __attribute__((target("avx2,fma"))) inline __m256d entry4(__m256d p, __m256d forward) {
   return _mm256_blendv_pd(_mm256_sub_pd(_mm256_ceil_pd(p), _mm256_set1_pd(1.0)), _mm256_floor_pd(p),
                           forward);
+}
+
+// All-ones lanes where bit k of `bits` is set.
+__attribute__((target("avx2,fma"))) inline __m256d lanes_of(unsigned bits) {
+  return _mm256_castsi256_pd(_mm256_set_epi64x(
+      -static_cast<long long>(bits >> 3U & 1U), -static_cast<long long>(bits >> 2U & 1U),
+      -static_cast<long long>(bits >> 1U & 1U), -static_cast<long long>(bits & 1U)));
 }
 
 // 0 <= c < lim on four lanes.
@@ -251,8 +261,10 @@ __attribute__((target("avx2,fma"))) inline void triangulated_cell4(
 // gives the first s in [0, segment], or s = 0 when the segment starts on or below the surface.
 // A lane is resolved only by such a hit; any other outcome (more cells, the piece leaving the
 // tile or ending without a hit, a bilinear closed form outside its bracket where the scalar code
-// bisects) is left to the scalar path, which decides exactly as before. Tile-local frame of each
-// lane's tile (in.h, in.x0_m, in.y0_m; all tiles n cells a side, row stride `stride`).
+// bisects) is left to the scalar path, which goes on from out.t_resume: the end of the last cell
+// walked clear (more cells, leaving the tile), or the start of the cell it could not settle.
+// Tile-local frame of each lane's tile (in.h, in.x0_m, in.y0_m; all tiles n cells a side, row
+// stride `stride`).
 constexpr int kMaxVectorCells = 16;
 
 __attribute__((target("avx2,fma"))) void cell_walk_x4(bool triangulated, int stride, int n,
@@ -292,6 +304,7 @@ __attribute__((target("avx2,fma"))) void cell_walk_x4(bool triangulated, int str
   __m256d cj =
       entry4(_mm256_add_pd(lay, _mm256_mul_pd(bys, t0)), _mm256_cmp_pd(bys, zero, _CMP_GE_OQ));
   __m256d t = t0;
+  __m256d resume = t0;
   unsigned active =
       static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(inside4(ci, vn), inside4(cj, vn)))) &
       ((1U << static_cast<unsigned>(in.count)) - 1U);
@@ -333,51 +346,58 @@ __attribute__((target("avx2,fma"))) void cell_walk_x4(bool triangulated, int str
     const __m256d cell_max = _mm256_max_pd(_mm256_max_pd(h00, h10), _mm256_max_pd(h01, h11));
     const __m256d reaches =
         _mm256_cmp_pd(_mm256_add_pd(vaz, _mm256_mul_pd(bz, t_exit)), cell_max, _CMP_LE_OQ);
-    const __m256d u0 = clamp01_4(_mm256_sub_pd(_mm256_add_pd(lax, _mm256_mul_pd(bxs, t)), ci));
-    const __m256d v0 = clamp01_4(_mm256_sub_pd(_mm256_add_pd(lay, _mm256_mul_pd(bys, t)), cj));
-    const __m256d z0 = _mm256_add_pd(vaz, _mm256_mul_pd(bz, t));
-    const __m256d len = _mm256_max_pd(_mm256_sub_pd(t_exit, t), zero);
-    __m256d s_cell;
-    __m256d hit_cell;
-    __m256d hand_back = zero;
-    if (triangulated) {
-      triangulated_cell4(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell);
-    } else {
-      bilinear_cell4(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell,
-                     hand_back);
-    }
-    const unsigned hit_bits =
-        static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(reaches, hit_cell))) & active;
-    const unsigned bisect_bits =
-        static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(reaches, hand_back))) & active &
-        ~hit_bits;
-    if (hit_bits != 0) {
-      const __m256d m = _mm256_castsi256_pd(_mm256_set_epi64x(
-          -static_cast<long long>(hit_bits >> 3U & 1U),
-          -static_cast<long long>(hit_bits >> 2U & 1U),
-          -static_cast<long long>(hit_bits >> 1U & 1U), -static_cast<long long>(hit_bits & 1U)));
-      hit_t = _mm256_blendv_pd(hit_t, _mm256_add_pd(t, s_cell), m);
-      hit_ci = _mm256_blendv_pd(hit_ci, ci, m);
-      hit_cj = _mm256_blendv_pd(hit_cj, cj, m);
-      hit_h00 = _mm256_blendv_pd(hit_h00, h00, m);
-      hit_h10 = _mm256_blendv_pd(hit_h10, h10, m);
-      hit_h01 = _mm256_blendv_pd(hit_h01, h01, m);
-      hit_h11 = _mm256_blendv_pd(hit_h11, h11, m);
-      resolved |= hit_bits;
+    // Cells every active lane stays above (most of an oblique piece) need no intersection.
+    const unsigned reach_bits = static_cast<unsigned>(_mm256_movemask_pd(reaches)) & active;
+    unsigned hit_bits = 0;
+    unsigned bisect_bits = 0;
+    if (reach_bits != 0) {
+      const __m256d u0 = clamp01_4(_mm256_sub_pd(_mm256_add_pd(lax, _mm256_mul_pd(bxs, t)), ci));
+      const __m256d v0 = clamp01_4(_mm256_sub_pd(_mm256_add_pd(lay, _mm256_mul_pd(bys, t)), cj));
+      const __m256d z0 = _mm256_add_pd(vaz, _mm256_mul_pd(bz, t));
+      const __m256d len = _mm256_max_pd(_mm256_sub_pd(t_exit, t), zero);
+      __m256d s_cell;
+      __m256d hit_cell;
+      __m256d hand_back = zero;
+      if (triangulated) {
+        triangulated_cell4(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell);
+      } else {
+        bilinear_cell4(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell,
+                       hand_back);
+      }
+      hit_bits =
+          static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(reaches, hit_cell))) & active;
+      bisect_bits = static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(reaches, hand_back))) &
+                    active & ~hit_bits;
+      if (hit_bits != 0) {
+        const __m256d m = lanes_of(hit_bits);
+        hit_t = _mm256_blendv_pd(hit_t, _mm256_add_pd(t, s_cell), m);
+        hit_ci = _mm256_blendv_pd(hit_ci, ci, m);
+        hit_cj = _mm256_blendv_pd(hit_cj, cj, m);
+        hit_h00 = _mm256_blendv_pd(hit_h00, h00, m);
+        hit_h10 = _mm256_blendv_pd(hit_h10, h10, m);
+        hit_h01 = _mm256_blendv_pd(hit_h01, h01, m);
+        hit_h11 = _mm256_blendv_pd(hit_h11, h11, m);
+        resolved |= hit_bits;
+      }
     }
     active &= ~(hit_bits | bisect_bits);
-    // Step to the next cell; a lane whose piece ends here (no hit: not expected) or leaves the
-    // tile goes to the scalar path.
+    // Step to the next cell; a lane whose piece ends here (no hit: not expected) goes to the
+    // scalar path from this cell, one leaving the tile from where it leaves.
     const unsigned ends =
-        static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(t_exit, t1, _CMP_GE_OQ)));
+        static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(t_exit, t1, _CMP_GE_OQ))) & active;
     active &= ~ends;
     const __m256d x_step = _mm256_cmp_pd(tx_exit, ty_exit, _CMP_LE_OQ);
     ci = _mm256_add_pd(ci, _mm256_and_pd(x_step, step_x));
     cj = _mm256_add_pd(cj, _mm256_andnot_pd(x_step, step_y));
-    active &=
+    const unsigned stays =
         static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(inside4(ci, vn), inside4(cj, vn))));
+    resume = _mm256_blendv_pd(resume, t, lanes_of(bisect_bits | ends));
+    resume = _mm256_blendv_pd(resume, t_exit, lanes_of(active & ~stays));
+    active &= stays;
     t = t_exit;
   }
+  resume = _mm256_blendv_pd(resume, t, lanes_of(active));  // out of cells: the next one's start
+  _mm256_storeu_pd(out.t_resume.data(), resume);
   out.resolved = resolved;
   if (resolved == 0) {
     return;
@@ -1227,12 +1247,12 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
     return out;  // an upward or horizontal ray: no shared start
   }
   const double az = origin_m.z();
-  double z_top = std::min(z_max_m_, az);
-  double z_low = z_min_m_;
+  double z_top = std::min(z_max_m_, az);  // no ray meets the terrain above z_top
+  double z_low = z_min_m_;                // every ray has met it by z_low, once `low_holds`
   if (!(z_top >= z_low)) {
     return out;  // the origin is under the slab floor: below the surface or off the map
   }
-  // The box of every ray's path between heights z_top and z_low (a_z - z >= 0 on both).
+  // The box of every ray's path between heights top and low (a_z - z >= 0 on both).
   const auto box = [&](double top, double low, double& x0, double& y0, double& x1, double& y1) {
     const double dt = az - top;
     const double db = az - low;
@@ -1241,36 +1261,100 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
     y0 = origin_m.y() + std::min(dt * sy_lo, db * sy_lo);
     y1 = origin_m.y() + std::max(dt * sy_hi, db * sy_hi);
   };
-  constexpr int kRounds = 3;
+  const auto on_map = [&](double x0, double y0, double x1, double y1) {
+    return x0 >= map_x0_m_ && x1 <= map_x1_m_ && y0 >= map_y0_m_ && y1 <= map_y1_m_;
+  };
+  // The march (a fat ray's maximum-mipmap walk, in height): look at the rays' paths over a
+  // height interval [z_top - dz, z_top] at a time. Where the terrain in the box holding them is
+  // below the interval, the rays cross it clear: step down and double dz. Where it is below
+  // z_top, they are clear down to its maximum. Where it reaches z_top, a ray may meet it in the
+  // interval: look at a shorter one, until a shorter one would not shrink the box (its travel
+  // is within the bundle's own width, or a few cells). Near-vertical bundles take the whole slab
+  // at once, and the march is the old fixed-point rounds (Z' = max, L' = min of the box); oblique
+  // ones, whose box over the whole slab spans most of the relief, home in on the stretch of
+  // their path that comes near the terrain. Parts of a box off the map hold no surface (a ray
+  // entering the map from the side below the edge's height hits the edge nodes, which are on
+  // it), so the march also starts outside the map.
+  constexpr int kMaxMarchSteps = 64;
   constexpr int kBundleBlocksPerSpan = 4;
-  // Any height the rounds reach is a valid bound; stop once a round gains less than this.
+  constexpr double kStopCells = 4.0;
+  // Any height the march reaches is a valid bound; a step gaining less than this is no gain.
   constexpr double kBundleConverged_m = 0.01;
-  for (int round = 0; round < kRounds; ++round) {
+  const double s_max = std::max(std::max(std::abs(sx_lo), std::abs(sx_hi)),
+                                std::max(std::abs(sy_lo), std::abs(sy_hi)));
+  const double spread = std::max(sx_hi - sx_lo, sy_hi - sy_lo);
+  // An interval's box travels at most a tile: the march prepares only tiles near the rays' paths
+  // (an oblique bundle's box over the whole slab would span a strip of the map).
+  const double max_dz = s_max > 0.0 ? cell_m_ * tile_cells_ / s_max : kInf;
+  bool low_holds = false;
+  double dz = std::min(z_top - z_low, max_dz);
+  double last_min = z_low;  // the lowest terrain in the last box looked at
+  for (int step = 0; step < kMaxMarchSteps; ++step) {
+    const double zl = std::max(z_top - dz, z_low);
     double x0 = 0.0;
     double y0 = 0.0;
     double x1 = 0.0;
     double y1 = 0.0;
-    box(z_top, z_low, x0, y0, x1, y1);
-    // The whole box on the map: then every ray meets the terrain inside it (no map edge).
-    if (!(x0 >= map_x0_m_ && x1 <= map_x1_m_ && y0 >= map_y0_m_ && y1 <= map_y1_m_)) {
-      return BundleBound{};
-    }
-    // A coarse cover (<= ~4 x 4 blocks): the rounds refine it, and the rays' walks start low.
+    box(z_top, zl, x0, y0, x1, y1);
     const HeightBounds hb = height_bounds_impl(x0, y0, x1, y1, kBundleBlocksPerSpan);
-    const double next = std::min(z_top, hb.max_m);
-    const bool converged = next >= z_top - kBundleConverged_m;
-    z_top = next;
-    z_low = std::max(z_low, hb.min_m);
-    if (converged) {
+    const double hi = hb.inside_map ? hb.max_m : -kInf;
+    if (hb.inside_map) {
+      last_min = hb.min_m;
+      // The whole box on the map and its terrain at or above some height in the interval: at
+      // that height every ray is inside the box, so under the surface.
+      if (hb.min_m >= zl && (!low_holds || hb.min_m > z_low) && on_map(x0, y0, x1, y1)) {
+        z_low = std::min(hb.min_m, z_top);
+        low_holds = true;
+      }
+    }
+    if (hi < zl) {
+      z_top = zl;
+      if (zl <= z_low) {
+        break;  // clear down to the floor: the rays miss, or low already holds
+      }
+      dz = std::min(2.0 * dz, max_dz);
+      continue;
+    }
+    if (hi < z_top - kBundleConverged_m) {
+      z_top = hi;
+      continue;
+    }
+    const double travel = (z_top - zl) * s_max;
+    const double width = (az - zl) * spread;
+    if (travel <= std::max(width, kStopCells * cell_m_)) {
       break;
     }
+    dz = 0.25 * (z_top - zl);
   }
-  out.valid = true;
+  out.has_top = true;
   out.top_m = z_top;
-  out.low_m = z_low;
-  box(z_top, z_low, out.x0_m, out.y0_m, out.x1_m, out.y1_m);
+  // Where the march found no height every ray has met the terrain by: from the lowest terrain
+  // it last saw, the rounds L' = min over the box of [Z, L] (valid once L' >= L).
+  if (!low_holds) {
+    double guess = std::min(last_min, z_top);
+    for (int round = 0; round < 3 && guess > z_min_m_; ++round) {
+      double x0 = 0.0;
+      double y0 = 0.0;
+      double x1 = 0.0;
+      double y1 = 0.0;
+      box(z_top, guess, x0, y0, x1, y1);
+      if (!on_map(x0, y0, x1, y1)) {
+        break;
+      }
+      const HeightBounds hb = height_bounds_impl(x0, y0, x1, y1, kBundleBlocksPerSpan);
+      if (hb.min_m >= guess) {
+        z_low = std::min(hb.min_m, z_top);
+        low_holds = true;
+        break;
+      }
+      guess = hb.min_m;
+    }
+  }
+  out.low_m = low_holds ? z_low : z_min_m_;
+  box(out.top_m, out.low_m, out.x0_m, out.y0_m, out.x1_m, out.y1_m);
+  out.valid = low_holds && on_map(out.x0_m, out.y0_m, out.x1_m, out.y1_m);
   // Start in blocks about as wide as the rays travel across the remaining relief.
-  const double cells = (z_top - z_low) * std::sqrt(max_slope2) * inv_cell_m_;
+  const double cells = (out.top_m - out.low_m) * std::sqrt(max_slope2) * inv_cell_m_;
   int level = 0;
   while (level < 30 && static_cast<double>(1 << level) < cells) {
     ++level;
@@ -1560,7 +1644,7 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
   // Short pieces go four at a time through the vector kernel, each in the tile where it starts
   // (`local` when the box lies in one); what it does not settle, and every other ray, takes the
   // scalar path.
-  const bool vector = vector_bundles_ && bound.valid && bound.level <= kMaxCellWalkLevel;
+  const bool vector = vector_bundles_ && bound.valid;
   PieceLanes lanes;
   std::array<std::size_t, kLanes> lane_ray{};
   std::array<const PreparedTile*, kLanes> lane_tile{};
@@ -1581,7 +1665,8 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
         hit.normal = Eigen::Vector3d(got.nx[li], got.ny[li], got.nz[li]);
       } else {
         ray.direction = directions[lane_ray[li]];
-        hit = trace_piece(ray, bound, lane_tile[li], lanes.t0[li], lanes.t1[li]);
+        hit = trace_piece(ray, bound, lane_tile[li], std::max(lanes.t0[li], got.t_resume[li]),
+                          lanes.t1[li]);
       }
     }
     lanes.count = 0;
@@ -1589,13 +1674,18 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
   for (std::size_t k = 0; k < directions.size(); ++k) {
     ray.direction = directions[k];
     const double bz = ray.direction.z();
-    if (!bound.valid || !(bz < 0.0)) {
+    if (!bound.has_top || !(bz < 0.0)) {
       Clip c;
       hits[k] = clip(ray, c) ? walk(ray, c, 64) : RayHit{};
       continue;
     }
     const double inv_bz = 1.0 / bz;
     const double t_start = std::max(0.0, (bound.top_m - az) * inv_bz);
+    if (!bound.valid) {
+      // Only the top is shared: the rest of the ray from there, on its own.
+      hits[k] = trace(ray, TraceHint{t_start, bound.level});
+      continue;
+    }
     const double t_low = (bound.low_m - az) * inv_bz;
     const double t_end = t_low + kSlabMargin_m + 1e-9 * t_low;
     if (t_start > max_range_m) {
@@ -1653,7 +1743,7 @@ RayHit HeightfieldTracer::trace_piece(const Ray& ray, const BundleBound& bound,
     Clip c;
     c.t0 = t0;
     c.t1 = t1;
-    hit = walk(ray, c, bound.level);
+    hit = walk(ray, c, std::min(bound.level, 2));
   }
   if (!hit.hit() && t1 < ray.max_range_m) {
     // Never expected (the ray meets the terrain by t_low inside the box); rounding at the box's

@@ -101,11 +101,14 @@ struct TracerLimits {
 
 // The shared bound of a bundle of rays from one origin (see the header comment).
 struct BundleBound {
-  bool valid = false;  // false: no shared bound (upward ray, box off the map); trace alone
-  double top_m = 0.0;  // [m] Z: no ray meets the terrain above this height
-  double low_m = 0.0;  // [m] L: the terrain in the box is at or above this height
-  int level = 0;       // hierarchy level to start the walks at
-  double x0_m = 0.0;   // [m] the box holding every ray's path from Z down to L
+  // true: both heights and the box hold. false: no shared bound below (an upward ray, a box
+  // leaving the map); the rays are then traced on their own, from top_m when has_top.
+  bool valid = false;
+  bool has_top = false;  // top_m holds (always when valid)
+  double top_m = 0.0;    // [m] Z: no ray meets the terrain above this height
+  double low_m = 0.0;    // [m] L: the terrain in the box is at or above this height
+  int level = 0;         // hierarchy level to start the walks at
+  double x0_m = 0.0;     // [m] the box holding every ray's path from Z down to L
   double y0_m = 0.0;
   double x1_m = 0.0;
   double y1_m = 0.0;

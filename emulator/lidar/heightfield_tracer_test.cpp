@@ -407,6 +407,74 @@ TEST(HeightfieldTracer, BundleBoundHoldsEveryHitBetweenItsHeights) {
   }
 }
 
+TEST(HeightfieldTracer, ObliqueBundlesMarchToTheirBoundFromOnAndOffTheMap) {
+  // Oblique bundles (30 to 80 deg off nadir), from origins on the map and off it (entering over
+  // the map's side, some below the edge's height: map-edge hits), 8 x 8 packets and 19-ray
+  // beams: the march's top holds for every ray (no reference hit above it), the full bound holds
+  // where it is valid, and every ray's hit is the reference march's. Map: x, y in [-9.6, 14.4] m.
+  auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
+  for (const auto model : {SurfaceModel::kBilinear, SurfaceModel::kTriangulated}) {
+    const HeightfieldTracer tracer(src, model);
+    std::mt19937_64 rng(23);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int with_top = 0;
+    int valid = 0;
+    int edge_hits = 0;
+    int hits = 0;
+    for (int b = 0; b < 600; ++b) {
+      const bool off_map = b % 2 == 0;
+      const Vector3d origin =
+          off_map ? Vector3d(-14.0 + 3.0 * u(rng), 2.0 + 8.0 * u(rng),
+                             (b % 6 == 0 ? 2.0 : 4.0) + 3.0 * (1.0 + u(rng)))
+                  : Vector3d(2.0 + 8.0 * u(rng), 2.0 + 8.0 * u(rng), 4.0 + 6.0 * (1.0 + u(rng)));
+      const double off = (55.0 + 25.0 * u(rng)) * M_PI / 180.0;
+      const double az = off_map ? 0.4 * u(rng) : M_PI * u(rng);  // off the map: toward +x
+      const Vector3d axis(std::sin(off) * std::cos(az), std::sin(off) * std::sin(az),
+                          -std::cos(off));
+      const Vector3d ex = axis.unitOrthogonal();
+      const Vector3d ey = axis.cross(ex);
+      const double spread = (b % 3 == 0 ? 0.02 : 0.002) * (0.5 + 0.5 * u(rng));  // [rad]
+      std::vector<Vector3d> dirs;
+      const int count = b % 4 == 1 ? 19 : 64;
+      for (int k = 0; k < count; ++k) {
+        const double i = count == 64 ? (k % 8) / 7.0 - 0.5 : 0.5 * u(rng);
+        const double j = count == 64 ? (k / 8) / 7.0 - 0.5 : 0.5 * u(rng);
+        dirs.push_back((axis + spread * (i * ex + j * ey)).normalized());
+      }
+      const BundleBound bound = tracer.bound_bundle(origin, dirs);
+      with_top += bound.has_top ? 1 : 0;
+      valid += bound.valid ? 1 : 0;
+      std::vector<RayHit> got(dirs.size());
+      tracer.trace_bundle(origin, dirs, 500.0, bound, got);
+      for (std::size_t k = 0; k < dirs.size(); ++k) {
+        const RayHit ref = tracer.trace_reference(Ray{origin, dirs[k], 500.0});
+        ASSERT_EQ(got[k].kind, ref.kind) << "bundle " << b << " ray " << k;
+        if (!ref.hit()) {
+          continue;
+        }
+        ++hits;
+        edge_hits += ref.kind == HitKind::kMapEdge ? 1 : 0;
+        ASSERT_NEAR(got[k].range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m)) << b << " " << k;
+        EXPECT_NEAR(got[k].normal.dot(ref.normal), 1.0, 1e-9);
+        if (bound.has_top) {
+          ASSERT_LE(ref.point_m.z(), bound.top_m + 1e-9) << b << " " << k;
+        }
+        if (bound.valid) {
+          ASSERT_GE(ref.point_m.z(), bound.low_m - 1e-9) << b << " " << k;
+          EXPECT_GE(ref.point_m.x(), bound.x0_m - 1e-9);
+          EXPECT_LE(ref.point_m.x(), bound.x1_m + 1e-9);
+          EXPECT_GE(ref.point_m.y(), bound.y0_m - 1e-9);
+          EXPECT_LE(ref.point_m.y(), bound.y1_m + 1e-9);
+        }
+      }
+    }
+    EXPECT_EQ(with_top, 600);  // every bundle here descends
+    EXPECT_GT(valid, 250);     // the rest end near the map's side or pass over its far edge
+    EXPECT_GT(edge_hits, 100);
+    EXPECT_GT(hits, 18000);
+  }
+}
+
 TEST(HeightfieldTracer, BundleOfUpwardOrBelowSurfaceRaysIsTracedAlone) {
   auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
   const HeightfieldTracer tracer(src);
