@@ -29,18 +29,25 @@
 //
 // Bundles (trace_bundle): rays sharing one origin and nearly one direction (a lidar pulse's beam
 // divergence, or a packet of neighbouring raster rays) are bounded together first
-// (bound_bundle): starting from the map's height slab, the box holding every ray's path between
-// heights Z and L gives, from the hierarchy, new bounds Z' = max and L' = min of the terrain in
-// it, repeated while Z drops. No ray meets the terrain above Z; inside the box the terrain is at or
-// above L, so every ray has met it by the time it comes down to L. Each ray then walks only its
-// short piece [t(Z), t(L)], from a hierarchy level about as wide as that piece, with the
-// validation, clipping and slab entry done once for the bundle. Same hits as trace() (the same
-// exact cell intersection, started a little further along the ray: ranges agree to rounding,
-// ~1e-12 m). Short pieces (a relief of at most 16 cells across them) go four rays at a time
-// through one vector kernel: each lane's cell walk in the tile its piece starts in, the cell
-// intersection of either surface, hit point and normal (AVX2/FMA when the CPU has them,
+// (bound_bundle), by a march down their paths: the box holding every ray's path between heights
+// z and z - dz gives, from the hierarchy, the terrain's max and min in it. Where the max is
+// below z - dz the rays cross the interval clear (step down, double dz); where it is below z
+// they are clear down to it; where it reaches z a ray may meet the terrain there, and a shorter
+// interval is looked at, until a shorter one would not shrink the box (its travel within the
+// bundle's own width, or 4 cells). That gives Z: no ray meets the terrain above it (top_m,
+// has_top). A box wholly on the map whose terrain is all at or above a height in its interval
+// gives L: every ray has met the terrain by the time it comes down to it (low_m; then valid).
+// Near-vertical bundles take the whole slab in one interval (the march is then the fixed-point
+// rounds Z' = max, L' = min over the box of [Z, L]); oblique ones home in on the stretch of their
+// path that comes near the terrain, from on or off the map (off the map there is no surface). Each
+// ray then walks only its piece [t(Z), t(L)] (or from t(Z) on its own when only Z holds), with
+// the validation, clipping and slab entry done once for the bundle. Same hits as trace() (the
+// same exact cell intersection, started a little further along the ray: ranges agree to
+// rounding, ~1e-12 m). Pieces go four rays at a time through one vector kernel: each lane's cell
+// walk, up to 16 cells in the tile its piece starts in, the cell intersection of either surface
+// (skipped on cells every lane clears), hit point and normal (AVX2/FMA when the CPU has them,
 // TracerLimits::vector_bundles); a lane it cannot settle (more cells, leaving the tile, a
-// bilinear closed form outside its bracket) takes the scalar path from its start.
+// bilinear closed form outside its bracket) takes the scalar path from where the kernel left it.
 //
 // Memory: prepared tiles (the terrain's node heights, kept alive through the tile's shared_ptr,
 // and the hierarchy) are held under a cap of their own, TracerLimits::max_bytes; past it the
