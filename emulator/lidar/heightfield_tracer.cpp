@@ -81,18 +81,18 @@ struct PieceLanes {
   std::array<double, kLanes> y0_m{};
   int count = 0;
 };
-struct PieceHits {
-  std::array<double, kLanes> t{};  // [m] range
-  std::array<double, kLanes> px{};
-  std::array<double, kLanes> py{};
-  std::array<double, kLanes> pz{};
-  std::array<double, kLanes> nx{};
-  std::array<double, kLanes> ny{};
-  std::array<double, kLanes> nz{};
-  unsigned resolved = 0;  // bit k: lane k's hit is in t, p, n
+struct PieceHits {  // written by the kernel, each call (no initialisation: it runs per 4 rays)
+  std::array<double, kLanes> t;  // [m] range
+  std::array<double, kLanes> px;
+  std::array<double, kLanes> py;
+  std::array<double, kLanes> pz;
+  std::array<double, kLanes> nx;
+  std::array<double, kLanes> ny;
+  std::array<double, kLanes> nz;
+  unsigned resolved;  // bit k: lane k's hit is in t, p, n
   // [m] for a lane not resolved: the ray meets no surface before this (the cells before it were
   // walked), so the scalar path goes on from here.
-  std::array<double, kLanes> t_resume{};
+  std::array<double, kLanes> t_resume;
 };
 
 bool cpu_has_avx2_fma() {
@@ -1654,6 +1654,9 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
 #ifdef LIDAR_HIL_HAVE_AVX2_KERNEL
     cell_walk_x4(model_ == SurfaceModel::kTriangulated, tile_cells_ + 1, tile_cells_, origin_m.x(),
                  origin_m.y(), az, inv_cell_m_, lanes, got);
+#else
+    got.resolved = 0;  // not reached: without the kernel no lane is queued
+    got.t_resume = lanes.t0;
 #endif
     for (int l = 0; l < lanes.count; ++l) {
       const auto li = static_cast<std::size_t>(l);
