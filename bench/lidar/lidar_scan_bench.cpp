@@ -13,9 +13,16 @@
 // Usage: lidar_scan_bench [--json] [--repeats R] [--scene bench_relief100m|mars_default]
 //                         [--case SUBSTRING]   (only the cases whose view/name contains it)
 //                         [--reference-rays N] (default 1000; smaller only for quick profiles)
+//                         [--digest]  (also print a 64-bit digest of every field of each case's
+//                                      samples and truth: two builds' scans are bit-identical
+//                                      when their digests agree)
+//                         [--noise]   (keep Table 1's pointing and range noise and quantisation,
+//                                      so the digest covers those paths too)
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <ctime>
 #include <map>
@@ -58,6 +65,69 @@ void emit(const std::string& bench_case, const std::string& metric, double value
   std::fflush(stdout);
 }
 
+// FNV-1a over the fields' bit patterns (not the structs' bytes: padding is unspecified).
+class Digest {
+ public:
+  void add(std::uint64_t v) {
+    for (int b = 0; b < 8; ++b) {
+      h_ = (h_ ^ ((v >> (8 * b)) & 0xffU)) * 0x100000001b3ULL;
+    }
+  }
+  void add(double v) { add(std::bit_cast<std::uint64_t>(v)); }
+  void add(const Eigen::Vector3d& v) {
+    add(v.x());
+    add(v.y());
+    add(v.z());
+  }
+  [[nodiscard]] std::uint64_t value() const { return h_; }
+
+ private:
+  std::uint64_t h_ = 0xcbf29ce484222325ULL;
+};
+
+std::uint64_t scan_digest(const Scan& s) {
+  Digest d;
+  d.add(static_cast<std::uint64_t>(s.samples.size()));
+  d.add(static_cast<std::uint64_t>(s.truth.size()));
+  for (const lidar::LidarSample& m : s.samples) {
+    d.add(m.range_m);
+    d.add(m.theta_rad);
+    d.add(m.phi_rad);
+    d.add(m.intensity_J);
+    d.add(m.time_s);
+    d.add(static_cast<std::uint64_t>(m.index));
+    d.add(static_cast<std::uint64_t>(m.column) | (static_cast<std::uint64_t>(m.row) << 16U) |
+          (static_cast<std::uint64_t>(m.flags) << 32U));
+  }
+  for (const lidar::PulseTruth& t : s.truth) {
+    d.add(static_cast<std::uint64_t>(t.boresight_hit ? 1 : 0));
+    d.add(t.boresight_range_m);
+    d.add(t.boresight_point_m);
+    d.add(t.detected_range_m);
+    d.add(t.theta_actual_rad);
+    d.add(t.phi_actual_rad);
+    d.add(t.pose.position_m);
+    d.add(t.pose.q_LS.coeffs().head<3>().eval());
+    d.add(t.pose.q_LS.w());
+    d.add(static_cast<std::uint64_t>(static_cast<std::int64_t>(t.rays_traced)));
+    d.add(t.adaptive_bound_m);
+  }
+  return d.value();
+}
+
+void emit_digest(const std::string& bench_case, const Scan& s) {
+  const auto h = static_cast<unsigned long long>(scan_digest(s));
+  if (g_json) {
+    std::printf(
+        "{\"bench\": \"lidar_scan\", \"case\": \"%s\", \"metric\": \"digest\", "
+        "\"value\": \"%016llx\"}\n",
+        bench_case.c_str(), h);
+  } else {
+    std::printf("%-26s %-30s %016llx\n", bench_case.c_str(), "digest", h);
+  }
+  std::fflush(stdout);
+}
+
 struct Case {
   std::string name;
   int rays;
@@ -73,6 +143,8 @@ int main(int argc, char** argv) {
   std::string scene_filter;
   std::string case_filter;
   int reference_rays = 1000;
+  bool digest = false;
+  bool noise = false;
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     if (arg == "--json") {
@@ -85,10 +157,14 @@ int main(int argc, char** argv) {
       case_filter = argv[++a];
     } else if (arg == "--reference-rays" && a + 1 < argc) {
       reference_rays = std::clamp(std::stoi(argv[++a]), 1, 100000);
+    } else if (arg == "--digest") {
+      digest = true;
+    } else if (arg == "--noise") {
+      noise = true;
     } else {
       std::fprintf(stderr,
                    "usage: %s [--json] [--repeats R] [--scene bench_relief100m|mars_default] "
-                   "[--case SUBSTRING] [--reference-rays N]\n",
+                   "[--case SUBSTRING] [--reference-rays N] [--digest] [--noise]\n",
                    argv[0]);
       return 2;
     }
@@ -136,10 +212,12 @@ int main(int argc, char** argv) {
           return lidar::SensorPose{start + t * Eigen::Vector3d(2.0, 0.0, -20.0), q};
         };
         LidarConfig base;
-        base.pointing_sigma_theta_rad = 0.0;
-        base.pointing_sigma_phi_rad = 0.0;
-        base.range_noise_sigma_m = 0.0;
-        base.range_resolution_m = 0.0;
+        if (!noise) {
+          base.pointing_sigma_theta_rad = 0.0;
+          base.pointing_sigma_phi_rad = 0.0;
+          base.range_noise_sigma_m = 0.0;
+          base.range_resolution_m = 0.0;
+        }
 
         LidarConfig ref_cfg = base;
         ref_cfg.bundle_rays = reference_rays;
@@ -150,6 +228,9 @@ int main(int argc, char** argv) {
         const double t_ref = thread_cpu_s() - t_ref0;
         emit(scene + "/" + view + "/reference_" + std::to_string(reference_rays),
              "time_per_scan_incl_tile_prep", t_ref * 1e3, "ms");
+        if (digest) {
+          emit_digest(scene + "/" + view + "/reference_" + std::to_string(reference_rays), ref);
+        }
 
         std::map<int, Scan> full_by_rays;  // the non-adaptive scans, for the adaptive cases' check
         for (const Case& c : cases) {
@@ -202,6 +283,9 @@ int main(int argc, char** argv) {
                         std::sqrt(sum2 / n), max_abs,
                         static_cast<double>(single) / static_cast<double>(s.samples.size()));
           emit(name, "time_per_scan", best * 1e3, "ms", extra);
+          if (digest) {
+            emit_digest(name, s);
+          }
           emit(name, "rms_range_error_vs_1000_rays", std::sqrt(sum2 / n), "m");
           emit(name, "mean_abs_range_error_vs_1000_rays", sum_abs / n, "m");
           emit(name, "max_range_error_vs_1000_rays", max_abs, "m");
