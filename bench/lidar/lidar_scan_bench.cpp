@@ -8,7 +8,8 @@
 // rays, each against a 1000-ray sunflower bundle as the reference. Errors compare the ideal
 // detected range (noise and quantisation off, pointing error off) pulse by pulse; time is CPU time
 // of one thread per scan, best of --repeats, with tile hierarchies already built (the first scan,
-// with the tile preparation, is reported apart).
+// with the tile preparation, is reported apart) and the scans written into one reused Scan
+// (ScanningLidar::scan_into, as a HIL loop does: no per-scan allocation or page faults).
 //
 // Usage: lidar_scan_bench [--json] [--repeats R] [--scene bench_relief100m|mars_default]
 //                         [--case SUBSTRING]   (only the cases whose view/name contains it)
@@ -244,11 +245,13 @@ int main(int argc, char** argv) {
           cfg.adaptive_bundle = c.adaptive;
           cfg.adaptive_tolerance_m = c.tolerance_m;
           const ScanningLidar lidar(tracer, cfg);
+          // One Scan reused as a HIL loop would: each repeat times one whole scan with all its
+          // per-pulse work, without the first scan's allocation and page faults.
           Scan s;
           double best = 1e300;
           for (int k = 0; k < repeats; ++k) {
             const double t0 = thread_cpu_s();
-            s = lidar.scan(pose, 0.0, 0);
+            lidar.scan_into(pose, 0.0, 0, s);
             best = std::min(best, thread_cpu_s() - t0);
           }
           double sum2 = 0.0;

@@ -422,25 +422,37 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
 
 Scan ScanningLidar::scan(const PoseFunction& pose, double start_time_s,
                          std::uint64_t scan_id) const {
-  Scan s = begin_scan(start_time_s, scan_id);
-  scan_pulses(pose, 0, pattern_.size(), s);
+  Scan s;
+  scan_into(pose, start_time_s, scan_id, s);
   return s;
 }
 
+void ScanningLidar::scan_into(const PoseFunction& pose, double start_time_s,
+                              std::uint64_t scan_id, Scan& out) const {
+  begin_scan(start_time_s, scan_id, out);
+  scan_pulses(pose, 0, pattern_.size(), out);
+}
+
 Scan ScanningLidar::begin_scan(double start_time_s, std::uint64_t scan_id) const {
+  Scan s;
+  begin_scan(start_time_s, scan_id, s);
+  return s;
+}
+
+void ScanningLidar::begin_scan(double start_time_s, std::uint64_t scan_id, Scan& s) const {
   if (!std::isfinite(start_time_s)) {
     throw std::invalid_argument("ScanningLidar::scan: start_time_s must be finite");
   }
-  Scan s;
   s.scan_id = scan_id;
   s.start_time_s = start_time_s;
   s.columns = config_.pattern.samples_per_line;
   s.rows = config_.pattern.lines;
   s.kind = config_.pattern.kind;
   s.fov_rad = config_.pattern.fov_rad;
+  s.samples.clear();  // keeps the capacity
+  s.truth.clear();
   s.samples.reserve(pattern_.size());
   s.truth.reserve(pattern_.size());
-  return s;
 }
 
 void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std::size_t count,
@@ -498,7 +510,8 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
       have_last_hit = false;
     }
 
-    LidarSample smp;
+    // Built in place in the output (no copy of the ~140-byte truth per pulse).
+    LidarSample& smp = s.samples.emplace_back();
     smp.index = static_cast<std::uint32_t>(k);
     smp.column = static_cast<std::uint16_t>(pp.column);
     smp.row = static_cast<std::uint16_t>(pp.row);
@@ -520,7 +533,7 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
     if (pr.map_edge) smp.flags |= kSampleMapEdge;
     if (pr.centre.kind == HitKind::kOriginBelowSurface) smp.flags |= kSampleSensorBelowSurface;
 
-    PulseTruth tr;
+    PulseTruth& tr = s.truth.emplace_back();
     tr.boresight_hit = pr.centre.kind == HitKind::kSurface || pr.centre.kind == HitKind::kMapEdge;
     tr.boresight_range_m = tr.boresight_hit ? pr.centre.range_m : 0.0;
     tr.boresight_point_m = tr.boresight_hit ? pr.centre.point_m : Eigen::Vector3d::Zero();
@@ -530,8 +543,6 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
     tr.pose = p;
     tr.rays_traced = pr.rays_traced;
     tr.adaptive_bound_m = pr.bound_m;
-    s.samples.push_back(smp);
-    s.truth.push_back(tr);
   }
 }
 

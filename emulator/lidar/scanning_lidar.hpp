@@ -180,11 +180,18 @@ class ScanningLidar {
   // One scan starting at start_time_s [s].
   [[nodiscard]] Scan scan(const PoseFunction& pose, double start_time_s,
                           std::uint64_t scan_id) const;
+  // The same scan into `out`, replacing whatever it held but keeping its vectors' capacity: a
+  // loop scanning again and again into one Scan allocates (and page-faults) nothing after the
+  // first scan. Bit-identical to scan().
+  void scan_into(const PoseFunction& pose, double start_time_s, std::uint64_t scan_id,
+                 Scan& out) const;
   // The same scan a piece at a time, for a session that knows the pose only up to now:
-  // begin_scan() makes the empty scan, scan_pulses() appends pulses [first, first + count)
-  // (pulse k fires at start + the pattern's time offset of k). Pulse by pulse the result is
-  // bit-identical to scan(): every pulse draws from its own (seed, scan id, k) generator.
+  // begin_scan() makes the empty scan (or empties `out`, keeping its capacity), scan_pulses()
+  // appends pulses [first, first + count) (pulse k fires at start + the pattern's time offset of
+  // k). Pulse by pulse the result is bit-identical to scan(): every pulse draws from its own
+  // (seed, scan id, k) generator.
   [[nodiscard]] Scan begin_scan(double start_time_s, std::uint64_t scan_id) const;
+  void begin_scan(double start_time_s, std::uint64_t scan_id, Scan& out) const;
   void scan_pulses(const PoseFunction& pose, std::size_t first, std::size_t count,
                    Scan& scan) const;
 

@@ -1,6 +1,8 @@
 #include "emulator/lidar/scanning_lidar.hpp"
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 
 #include <gtest/gtest.h>
@@ -106,6 +108,91 @@ TEST(ScanningLidar, ScanInPiecesIsBitIdenticalToOneScan) {
     EXPECT_EQ(pieces.truth[k].theta_actual_rad, whole.truth[k].theta_actual_rad) << k;
   }
   EXPECT_THROW(lidar.scan_pulses(pose, 390, 20, pieces), std::invalid_argument);
+}
+
+// Every field of two scans, bit for bit.
+void expect_bit_identical(const Scan& a, const Scan& b) {
+  const auto bits = [](double x) { return std::bit_cast<std::uint64_t>(x); };
+  EXPECT_EQ(a.scan_id, b.scan_id);
+  EXPECT_EQ(bits(a.start_time_s), bits(b.start_time_s));
+  EXPECT_EQ(a.columns, b.columns);
+  EXPECT_EQ(a.rows, b.rows);
+  EXPECT_EQ(a.kind, b.kind);
+  EXPECT_EQ(bits(a.fov_rad), bits(b.fov_rad));
+  ASSERT_EQ(a.samples.size(), b.samples.size());
+  ASSERT_EQ(a.truth.size(), b.truth.size());
+  for (std::size_t k = 0; k < a.samples.size(); ++k) {
+    const LidarSample& p = a.samples[k];
+    const LidarSample& q = b.samples[k];
+    EXPECT_EQ(bits(p.range_m), bits(q.range_m)) << k;
+    EXPECT_EQ(bits(p.theta_rad), bits(q.theta_rad)) << k;
+    EXPECT_EQ(bits(p.phi_rad), bits(q.phi_rad)) << k;
+    EXPECT_EQ(bits(p.intensity_J), bits(q.intensity_J)) << k;
+    EXPECT_EQ(bits(p.time_s), bits(q.time_s)) << k;
+    EXPECT_EQ(p.index, q.index) << k;
+    EXPECT_EQ(p.column, q.column) << k;
+    EXPECT_EQ(p.row, q.row) << k;
+    EXPECT_EQ(p.flags, q.flags) << k;
+    const PulseTruth& t = a.truth[k];
+    const PulseTruth& u = b.truth[k];
+    EXPECT_EQ(t.boresight_hit, u.boresight_hit) << k;
+    EXPECT_EQ(bits(t.boresight_range_m), bits(u.boresight_range_m)) << k;
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(bits(t.boresight_point_m[i]), bits(u.boresight_point_m[i])) << k;
+      EXPECT_EQ(bits(t.pose.position_m[i]), bits(u.pose.position_m[i])) << k;
+    }
+    for (int i = 0; i < 4; ++i) {
+      EXPECT_EQ(bits(t.pose.q_LS.coeffs()[i]), bits(u.pose.q_LS.coeffs()[i])) << k;
+    }
+    EXPECT_EQ(bits(t.detected_range_m), bits(u.detected_range_m)) << k;
+    EXPECT_EQ(bits(t.theta_actual_rad), bits(u.theta_actual_rad)) << k;
+    EXPECT_EQ(bits(t.phi_actual_rad), bits(u.phi_actual_rad)) << k;
+    EXPECT_EQ(t.rays_traced, u.rays_traced) << k;
+    EXPECT_EQ(bits(t.adaptive_bound_m), bits(u.adaptive_bound_m)) << k;
+  }
+}
+
+TEST(ScanningLidar, ScanIntoAReusedScanIsBitIdenticalToAFreshOne) {
+  // A bigger, different scan first (other pattern, scan id, start time, bundle), then this
+  // lidar's scan into the same Scan: nothing of the first may survive, and no reallocation.
+  const auto tracer = tracer_for(
+      [](double x, double y) { return 0.3 * std::sin(2.0 * x) * std::cos(1.5 * y); }, -0.3, 0.3);
+  LidarConfig big_cfg;  // Table 1 noise, 19 rays
+  big_cfg.pattern.samples_per_line = 30;
+  big_cfg.pattern.lines = 25;
+  big_cfg.bundle_rays = 7;
+  LidarConfig cfg;
+  cfg.pattern.samples_per_line = 20;
+  cfg.pattern.lines = 12;
+  cfg.pattern.kind = ScanKind::kSpiral;
+  const ScanningLidar big(tracer, big_cfg);
+  const ScanningLidar lidar(tracer, cfg);
+  const PoseFunction pose = [](double t) {
+    return SensorPose{Vector3d(2.0 * t, -1.0 * t, 150.0 - 20.0 * t), kNadir};
+  };
+  Scan reused;
+  big.scan_into(pose, 1.0, 99, reused);
+  expect_bit_identical(reused, big.scan(pose, 1.0, 99));
+  ASSERT_EQ(reused.samples.size(), 750U);
+  const LidarSample* samples_before = reused.samples.data();
+  const PulseTruth* truth_before = reused.truth.data();
+
+  lidar.scan_into(pose, 4.0, 5, reused);
+  const Scan fresh = lidar.scan(pose, 4.0, 5);
+  ASSERT_EQ(fresh.samples.size(), 240U);
+  expect_bit_identical(reused, fresh);
+  EXPECT_EQ(reused.samples.data(), samples_before);  // the capacity was kept
+  EXPECT_EQ(reused.truth.data(), truth_before);
+
+  // In pieces into a reused Scan, too.
+  lidar.begin_scan(4.0, 5, reused);
+  EXPECT_TRUE(reused.samples.empty());
+  lidar.scan_pulses(pose, 0, 100, reused);
+  lidar.scan_pulses(pose, 100, 140, reused);
+  expect_bit_identical(reused, fresh);
+  // A bad start time leaves the Scan as it was.
+  EXPECT_THROW(lidar.scan_into(pose, std::nan(""), 6, reused), std::invalid_argument);
+  expect_bit_identical(reused, fresh);
 }
 
 TEST(ScanningLidar, RangeNoiseHasTheConfiguredSigma) {
