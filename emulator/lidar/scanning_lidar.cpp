@@ -1,8 +1,11 @@
 #include "emulator/lidar/scanning_lidar.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cassert>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -139,28 +142,141 @@ ScanningLidar::ScanningLidar(std::shared_ptr<const HeightfieldTracer> tracer, Li
     bundle_offsets_.push_back(
         Eigen::Vector3d(std::tan(r.offset_x_rad), std::tan(r.offset_y_rad), 1.0).normalized());
   }
+  const LinkBudget& lb = config_.link;
+  link_k_J_m2_ = lb.pulse_energy_J * lb.optics_efficiency * lb.atmosphere_transmission *
+                 lb.atmosphere_transmission * lb.reflectance * lb.receiver_area_m2 /
+                 std::numbers::pi;
+  ray_link_J_m2_.reserve(bundle_.rays.size());
+  for (const BundleRay& r : bundle_.rays) {
+    ray_link_J_m2_.push_back(r.weight * link_k_J_m2_);
+  }
+  ray0_is_axis_ = bundle_.rays[0].offset_x_rad == 0.0 && bundle_.rays[0].offset_y_rad == 0.0;
+}
+
+namespace {
+
+// Insertion in range order; equal ranges keep their order.
+void insertion_sort_by_range(std::vector<RayReturn>& v) {
+  for (std::size_t i = 1; i < v.size(); ++i) {
+    const RayReturn r = v[i];
+    std::size_t j = i;
+    while (j > 0 && v[j - 1].range_m > r.range_m) {
+      v[j] = v[j - 1];
+      --j;
+    }
+    v[j] = r;
+  }
+}
+
+// Sorts v by range, equal ranges in their order: the order insertion_sort_by_range gives, for a
+// bundle's hits in a few hundred cycles. A bundle's ranges come in no useful order (the terrain's
+// centimetres outweigh the rings' geometric range differences, ~1e-4 m at 500 m), so an insertion
+// sort mispredicts on nearly every ray. Instead each element's final place is counted, branch
+// free: rank_i = #{j : r_j < r_i}, over a copy of the ranges padded with +inf to a multiple of 4
+// (inf is never below a hit's finite range). Distinct ranges give distinct ranks; equal ranges
+// (flat synthetic ground) or a NaN share one, which the placed-mask shows, and take the insertion
+// sort, as do long bundles (the count is quadratic). `ranges_m` is working space.
+void sort_by_range(std::vector<RayReturn>& v, std::vector<double>& ranges_m) {
+  constexpr std::size_t kMaxRanked = 64;  // one bit per place in `placed`
+  const std::size_t m = v.size();
+  if (m < 2 || m > kMaxRanked) {
+    insertion_sort_by_range(v);
+    return;
+  }
+  const std::size_t padded = (m + 3) & ~std::size_t{3};
+  ranges_m.resize(padded);
+  double* const r = ranges_m.data();
+  for (std::size_t i = 0; i < m; ++i) {
+    r[i] = v[i].range_m;
+  }
+  for (std::size_t i = m; i < padded; ++i) {
+    r[i] = std::numeric_limits<double>::infinity();
+  }
+  // Four ranges a step in two pairs (GCC/Clang vector extensions: SSE2 on the x86-64 baseline);
+  // a lane compare is all ones (-1) when true.
+  using Doubles2 = double __attribute__((vector_size(16)));
+  using Counts2 = std::int64_t __attribute__((vector_size(16)));
+  std::array<std::uint8_t, kMaxRanked> rank{};
+  std::uint64_t placed = 0;
+  for (std::size_t i = 0; i < m; ++i) {
+    const Doubles2 ri = {r[i], r[i]};
+    Counts2 below_a = {0, 0};
+    Counts2 below_b = {0, 0};
+    for (std::size_t j = 0; j < padded; j += 4) {
+      Doubles2 ra;
+      Doubles2 rb;
+      std::memcpy(&ra, r + j, sizeof ra);
+      std::memcpy(&rb, r + j + 2, sizeof rb);
+      below_a -= ra < ri;
+      below_b -= rb < ri;
+    }
+    const Counts2 below = below_a + below_b;
+    const auto k = static_cast<std::uint8_t>(below[0] + below[1]);
+    rank[i] = k;
+    placed |= std::uint64_t{1} << k;
+  }
+  if (placed != (m == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << m) - 1U)) {
+    insertion_sort_by_range(v);  // equal ranges or a NaN
+    return;
+  }
+  std::array<RayReturn, kMaxRanked> sorted;
+  for (std::size_t i = 0; i < m; ++i) {
+    sorted[rank[i]] = v[i];
+  }
+  std::copy_n(sorted.begin(), m, v.begin());
+}
+
+}  // namespace
+
+struct ScanningLidar::PulseScratch {
+  std::vector<Eigen::Vector3d> dirs;  // [0] the beam axis, [1 + k] bundle ray k
+  std::vector<RayHit> hits;           // the same order
+  std::vector<double> energy_J;       // bundle ray k's energy (meaningful where it hit)
+  std::vector<RayReturn> returns;     // the hits, sorted by range
+  std::vector<double> ranges_m;       // sort_by_range's working space
+  // The adaptive model's plane returns, earliest ranges (largest energies), latest ranges
+  // (smallest energies).
+  std::vector<RayReturn> model;
+  std::vector<RayReturn> early;
+  std::vector<RayReturn> late;
+
+  void size_for(std::size_t rays) {
+    if (dirs.size() != rays + 1) {
+      dirs.resize(rays + 1);
+      hits.resize(rays + 1);
+      energy_J.resize(rays);
+      returns.reserve(rays);
+      model.reserve(rays);
+      early.reserve(rays);
+      late.reserve(rays);
+    }
+  }
+};
+
+ScanningLidar::PulseScratch& ScanningLidar::thread_scratch() {
+  thread_local PulseScratch scratch;
+  return scratch;
 }
 
 PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
                                       const Eigen::Matrix3d& beam_axes_L) const {
+  return range_pulse(origin_m, beam_axes_L, thread_scratch());
+}
+
+PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
+                                      const Eigen::Matrix3d& beam_axes_L,
+                                      PulseScratch& scratch) const {
   PulseRange out;
   const LinkBudget& lb = config_.link;
-  const double link_k = lb.pulse_energy_J * lb.optics_efficiency * lb.atmosphere_transmission *
-                        lb.atmosphere_transmission * lb.reflectance * lb.receiver_area_m2 /
-                        std::numbers::pi;
-  const Eigen::Vector3d axis = beam_axes_L.col(2);
-  thread_local std::vector<RayReturn> returns;
-  thread_local std::vector<Eigen::Vector3d> dirs;
-  thread_local std::vector<RayHit> hits;
-  returns.clear();
   const std::size_t n = bundle_.rays.size();
+  scratch.size_for(n);
+  std::vector<Eigen::Vector3d>& dirs = scratch.dirs;
+  std::vector<RayHit>& hits = scratch.hits;
+  std::vector<RayReturn>& returns = scratch.returns;
+  returns.clear();
   // dirs[0] is the axis, dirs[1 + k] bundle ray k; the offsets are unit vectors in the beam frame
   // and the axes orthonormal, so no renormalisation.
-  if (dirs.size() != n + 1) {
-    dirs.resize(n + 1);
-    hits.resize(n + 1);
-  }
-  dirs[0] = axis;
+  dirs[0] = beam_axes_L.col(2);
   for (std::size_t k = 0; k < n; ++k) {
     dirs[k + 1] = beam_axes_L * bundle_offsets_[k];
   }
@@ -170,8 +286,7 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
   const BundleBound bound = n > 1 ? tracer_->bound_bundle(origin_m, dirs) : BundleBound{};
   // A hexagonal or single-ray bundle's ray 0 is the beam axis. Without the adaptive mode, which
   // needs the axis' hit first, the whole bundle goes in one call (fewer, fuller vector batches).
-  const bool ray0_is_axis =
-      bundle_.rays[0].offset_x_rad == 0.0 && bundle_.rays[0].offset_y_rad == 0.0;
+  const bool ray0_is_axis = ray0_is_axis_;
   const bool all_at_once = ray0_is_axis && !config_.adaptive_bundle;
   if (all_at_once) {
     tracer_->trace_bundle(origin_m, std::span(dirs).subspan(1), config_.max_range_m, bound,
@@ -186,17 +301,12 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
     out.rays_traced = 1;
     return out;
   }
-  const auto energy_of = [&](const RayHit& h, const Eigen::Vector3d& dir, double weight) {
-    const double cos_i = std::max(0.0, -dir.dot(h.normal));
-    const double r = std::max(h.range_m, kMinLinkRange_m);
-    return weight * link_k * cos_i / (r * r);
-  };
 
   // Adaptive: when the terrain under the footprint is within deviation_m of a plane (any slope),
   // the bundle's ranges and energies follow from the plane, with rigorous bounds (header).
   if (config_.adaptive_bundle && n > 1 && bound.valid && out.centre.kind == HitKind::kSurface) {
     if (adaptive_from_plane(origin_m, std::span<const Eigen::Vector3d>(dirs).subspan(1), bound,
-                            out)) {
+                            scratch, out)) {
       return out;
     }
   }
@@ -210,22 +320,23 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
     tracer_->trace_bundle(origin_m, std::span(dirs).subspan(first), config_.max_range_m, bound,
                           std::span(hits).subspan(first));
   }
+  // Every ray's energy first, hit or not (a miss's, at infinite range, is unused): the divisions
+  // are independent and overlap, where inside the sorting loop below each waited on the last
+  // (and on its mispredicted branches).
+  double* const energy_J = scratch.energy_J.data();
+  for (std::size_t k = 0; k < n; ++k) {
+    const RayHit& h = hits[k + 1];
+    const double cos_i = std::max(0.0, -dirs[k + 1].dot(h.normal));
+    const double r = std::max(h.range_m, kMinLinkRange_m);
+    energy_J[k] = ray_link_J_m2_[k] * cos_i / (r * r);
+  }
   for (std::size_t k = 0; k < n; ++k) {
     const RayHit& h = hits[k + 1];
     if (h.hit() && h.kind != HitKind::kOriginBelowSurface) {
-      const RayReturn r{h.range_m, energy_of(h, dirs[k + 1], bundle_.rays[k].weight),
-                        h.kind == HitKind::kMapEdge};
-      // Insertion in range order (a bundle is a few dozen rays, mostly arriving near-sorted);
-      // equal ranges keep their ray order.
-      returns.push_back(r);
-      std::size_t j = returns.size() - 1;
-      while (j > 0 && returns[j - 1].range_m > r.range_m) {
-        returns[j] = returns[j - 1];
-        --j;
-      }
-      returns[j] = r;
+      returns.push_back({h.range_m, energy_J[k], h.kind == HitKind::kMapEdge});
     }
   }
+  sort_by_range(returns, scratch.ranges_m);
   out.rays_traced = static_cast<int>(n) + (ray0_is_axis ? 0 : 1);
 
   // Split into returns and run the discriminator on each.
@@ -280,7 +391,8 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
 
 bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
                                         std::span<const Eigen::Vector3d> dirs,
-                                        const BundleBound& bound, PulseRange& out) const {
+                                        const BundleBound& bound, PulseScratch& scratch,
+                                        PulseRange& out) const {
   // The plane through the beam axis' hit with its local slope: on a smooth footprint the best
   // one to within rounding, and a rough one is rejected after a few nodes (deviation alone would
   // put every ray's range interval past the tolerance: e_k >= deviation / sqrt(1 + |slope|^2)).
@@ -298,9 +410,6 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
     return false;
   }
   const LinkBudget& lb = config_.link;
-  const double link_k = lb.pulse_energy_J * lb.optics_efficiency * lb.atmosphere_transmission *
-                        lb.atmosphere_transmission * lb.reflectance * lb.receiver_area_m2 /
-                        std::numbers::pi;
   // Bounds of cos(incidence) = -b . n over the gradient box: the numerator is linear in the
   // gradient (extremes at the box's corners), the norm sqrt(1 + |g|^2) is bounded by the box's
   // nearest and farthest points from 0.
@@ -316,9 +425,9 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
   const double plane_offset =
       fp.z_c_m + fp.slope_x * (origin_m.x() - fp.x_c_m) + fp.slope_y * (origin_m.y() - fp.y_c_m) -
       origin_m.z();  // plane height under the origin minus the origin's [m], < 0 above it
-  thread_local std::vector<RayReturn> model;
-  thread_local std::vector<RayReturn> early;  // earliest ranges, largest energies
-  thread_local std::vector<RayReturn> late;   // latest ranges, smallest energies
+  std::vector<RayReturn>& model = scratch.model;
+  std::vector<RayReturn>& early = scratch.early;  // earliest ranges, largest energies
+  std::vector<RayReturn>& late = scratch.late;    // latest ranges, smallest energies
   model.clear();
   early.clear();
   late.clear();
@@ -354,7 +463,7 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
     if (!(lo <= hi) || !(hi <= config_.max_range_m) || !(lo > kMinLinkRange_m)) {
       return false;
     }
-    const double w = bundle_.rays[k].weight * link_k;
+    const double w = ray_link_J_m2_[k];
     const double num_plane = fp.slope_x * d.x() + fp.slope_y * d.y() - d.z();
     const double cos_plane = std::max(0.0, num_plane / plane_norm);
     double num_lo = std::numeric_limits<double>::infinity();
@@ -427,8 +536,8 @@ Scan ScanningLidar::scan(const PoseFunction& pose, double start_time_s,
   return s;
 }
 
-void ScanningLidar::scan_into(const PoseFunction& pose, double start_time_s,
-                              std::uint64_t scan_id, Scan& out) const {
+void ScanningLidar::scan_into(const PoseFunction& pose, double start_time_s, std::uint64_t scan_id,
+                              Scan& out) const {
   begin_scan(start_time_s, scan_id, out);
   scan_pulses(pose, 0, pattern_.size(), out);
 }
@@ -474,6 +583,7 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
   constexpr double kPrefetchMargin_m = 0.2;
   bool have_last_hit = false;
   Eigen::Vector3d last_hit = Eigen::Vector3d::Zero();
+  PulseScratch& scratch = thread_scratch();
   for (std::size_t k = first; k < first + count; ++k) {
     const PatternPoint& pp = pattern_[k];
     const double t = start_time_s + pp.time_offset_s;
@@ -495,7 +605,7 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
       rng.skip_normal_pair();
     }
     const Eigen::Matrix3d axes = p.q_LS.toRotationMatrix() * beam_axes_sensor(theta, phi);
-    const PulseRange pr = range_pulse(p.position_m, axes);
+    const PulseRange pr = range_pulse(p.position_m, axes, scratch);
     if (pr.centre.kind == HitKind::kSurface) {
       if (have_last_hit) {
         const Eigen::Vector3d ahead = pr.centre.point_m + 2.0 * (pr.centre.point_m - last_hit);

@@ -205,17 +205,30 @@ class ScanningLidar {
   [[nodiscard]] const std::vector<PatternPoint>& pattern() const { return pattern_; }
 
  private:
+  // Per-thread working arrays of range_pulse (scanning_lidar.cpp): looked up once per
+  // scan_pulses() call, not once per pulse and array.
+  struct PulseScratch;
+  [[nodiscard]] static PulseScratch& thread_scratch();
+  [[nodiscard]] PulseRange range_pulse(const Eigen::Vector3d& origin_m,
+                                       const Eigen::Matrix3d& beam_axes_L,
+                                       PulseScratch& scratch) const;
   // The adaptive single-ray model (header); false when its bound exceeds the tolerance or does
   // not apply, and the bundle is traced instead.
   [[nodiscard]] bool adaptive_from_plane(const Eigen::Vector3d& origin_m,
                                          std::span<const Eigen::Vector3d> dirs,
-                                         const BundleBound& bound, PulseRange& out) const;
+                                         const BundleBound& bound, PulseScratch& scratch,
+                                         PulseRange& out) const;
 
   std::shared_ptr<const HeightfieldTracer> tracer_;
   LidarConfig config_;
   BeamBundle bundle_;
   std::vector<PatternPoint> pattern_;
   std::vector<Eigen::Vector3d> bundle_offsets_;  // unit (tan ox, tan oy, 1) per ray, beam frame
+  // E_pulse eta T^2 rho A_rx / pi [J m^2]: the link budget's constant factor.
+  double link_k_J_m2_ = 0.0;
+  // W_k link_k per ray [J m^2] (the energy's first product, so the energies keep their bits).
+  std::vector<double> ray_link_J_m2_;
+  bool ray0_is_axis_ = false;  // the bundle's ray 0 is the beam axis (hexagonal, one ray)
 };
 
 // Quantise x to the nearest multiple of step (step = 0: unchanged).

@@ -1,9 +1,13 @@
 #include "emulator/lidar/scanning_lidar.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
+#include <span>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -285,6 +289,179 @@ TEST(ScanningLidar, PointingNoiseAndEncoderQuantisation) {
     EXPECT_NEAR(std::sqrt(s2t / n) / 2e-4, 1.0, 4.0 / std::sqrt(2.0 * n));
     EXPECT_NEAR(std::sqrt(s2p / n) / 5e-4, 1.0, 4.0 / std::sqrt(2.0 * n));
   }
+}
+
+// The pulse's return model restated the plain way (header, steps 4 and 5) on the hits of the very
+// tracer calls range_pulse makes (same directions, same bound, same calls): energies, a stable
+// sort by range, the split into returns, the discriminator and the selection.
+PulseRange reference_pulse(const ScanningLidar& lidar, const HeightfieldTracer& tracer,
+                           const Vector3d& origin, const Eigen::Matrix3d& axes) {
+  const LidarConfig& c = lidar.config();
+  const std::vector<BundleRay>& rays = lidar.bundle().rays;
+  const std::size_t n = rays.size();
+  std::vector<Vector3d> dirs(n + 1);
+  dirs[0] = axes.col(2);
+  for (std::size_t k = 0; k < n; ++k) {
+    const Vector3d offset =
+        Vector3d(std::tan(rays[k].offset_x_rad), std::tan(rays[k].offset_y_rad), 1.0).normalized();
+    dirs[k + 1] = axes * offset;
+  }
+  const BundleBound bound = n > 1 ? tracer.bound_bundle(origin, dirs) : BundleBound{};
+  std::vector<RayHit> hits(n + 1);
+  const bool ray0_is_axis = rays[0].offset_x_rad == 0.0 && rays[0].offset_y_rad == 0.0;
+  if (ray0_is_axis) {
+    tracer.trace_bundle(origin, std::span(dirs).subspan(1), c.max_range_m, bound,
+                        std::span(hits).subspan(1));
+    hits[0] = hits[1];
+  } else {
+    tracer.trace_bundle(origin, std::span(dirs).first(1), c.max_range_m, bound,
+                        std::span(hits).first(1));
+    tracer.trace_bundle(origin, std::span(dirs).subspan(1), c.max_range_m, bound,
+                        std::span(hits).subspan(1));
+  }
+  PulseRange out;
+  out.centre = hits[0];
+  out.rays_traced = static_cast<int>(n) + (ray0_is_axis ? 0 : 1);
+  const LinkBudget& lb = c.link;
+  const double link_k = lb.pulse_energy_J * lb.optics_efficiency * lb.atmosphere_transmission *
+                        lb.atmosphere_transmission * lb.reflectance * lb.receiver_area_m2 /
+                        std::numbers::pi;
+  struct Ret {
+    double range_m;
+    double energy_J;
+    bool edge;
+  };
+  std::vector<Ret> v;
+  for (std::size_t k = 0; k < n; ++k) {
+    const RayHit& h = hits[k + 1];
+    if (h.hit() && h.kind != HitKind::kOriginBelowSurface) {
+      const double cos_i = std::max(0.0, -dirs[k + 1].dot(h.normal));
+      const double r = std::max(h.range_m, 1e-3);
+      v.push_back(
+          {h.range_m, rays[k].weight * link_k * cos_i / (r * r), h.kind == HitKind::kMapEdge});
+    }
+  }
+  std::stable_sort(v.begin(), v.end(),
+                   [](const Ret& a, const Ret& b) { return a.range_m < b.range_m; });
+  Ret chosen{0.0, 0.0, false};
+  for (std::size_t begin = 0; begin < v.size();) {
+    std::size_t end = begin + 1;
+    while (end < v.size() && v[end].range_m - v[end - 1].range_m <= c.return_separation_m) {
+      ++end;
+    }
+    double total = 0.0;
+    for (std::size_t k = begin; k < end; ++k) {
+      total += v[k].energy_J;
+    }
+    if (total >= lb.detection_threshold_J && total > 0.0) {
+      const double level = c.discriminator == Discriminator::kThreshold
+                               ? lb.detection_threshold_J
+                               : std::max(lb.detection_threshold_J, c.constant_fraction * total);
+      std::size_t k = begin;
+      double cumulative = 0.0;
+      while (k + 1 < end && (cumulative += v[k].energy_J) < level) {
+        ++k;
+      }
+      ++out.returns;
+      if (out.returns == 1 || c.return_selection == ReturnSelection::kLast ||
+          (c.return_selection == ReturnSelection::kStrongest && total > chosen.energy_J)) {
+        chosen = {v[k].range_m, total, v[k].edge};
+      }
+    }
+    begin = end;
+  }
+  out.detected = out.returns > 0;
+  out.range_m = out.detected ? chosen.range_m : 0.0;
+  out.energy_J = out.detected ? chosen.energy_J : 0.0;
+  out.map_edge = out.detected && chosen.edge;
+  return out;
+}
+
+TEST(ScanningLidar, PulseReturnsMatchAPlainRestatementBitForBit) {
+  struct Ground {
+    const char* name;
+    FunctionHeightSource::HeightFn fn;
+    double zmin;
+    double zmax;
+  };
+  const std::vector<Ground> grounds = {
+      {"flat", [](double, double) { return 0.0; }, 0.0, 0.0},  // symmetric rays: equal ranges
+      {"rough",
+       [](double x, double y) {
+         return 0.05 * std::sin(37.0 * x) * std::cos(23.0 * y) + 0.02 * std::sin(71.0 * x * y);
+       },
+       -0.07, 0.07},
+      {"cliff", [](double x, double) { return x < 0.3 ? 0.0 : 2.5; }, 0.0, 2.5},  // 2 returns
+  };
+  struct Bundle {
+    int rays;
+    BundleLayout layout;
+  };
+  // 19 and 61 hexagonal (ranked sort), 91 (past it: insertion), 30 sunflower (ray 0 off axis).
+  const Bundle bundles[] = {{19, BundleLayout::kHexagonal},
+                            {61, BundleLayout::kHexagonal},
+                            {91, BundleLayout::kHexagonal},
+                            {30, BundleLayout::kSunflower}};
+  const auto bits = [](double x) { return std::bit_cast<std::uint64_t>(x); };
+  int pulses_with_ties = 0;
+  int pulses_with_two_returns = 0;
+  int pulses = 0;
+  for (const Ground& g : grounds) {
+    const auto tracer = tracer_for(g.fn, g.zmin, g.zmax, 0.1, 100, 10);
+    for (const Bundle& b : bundles) {
+      for (const Discriminator d : {Discriminator::kThreshold, Discriminator::kConstantFraction}) {
+        for (const ReturnSelection sel :
+             {ReturnSelection::kFirst, ReturnSelection::kLast, ReturnSelection::kStrongest}) {
+          LidarConfig c = ideal(1);
+          c.bundle_rays = b.rays;
+          c.bundle_layout = b.layout;
+          c.divergence_rad = 0.02;  // a 2 m footprint at 100 m: it straddles the cliff
+          c.discriminator = d;
+          c.return_selection = sel;
+          const ScanningLidar lidar(tracer, c);
+          for (int i = 0; i < 9; ++i) {
+            for (int j = 0; j < 5; ++j) {
+              const double theta = 0.004 * (i - 4);
+              const double phi = 0.003 * (j - 2);
+              const Vector3d origin(0.0, 0.0, 100.0);
+              const Eigen::Matrix3d axes = kNadir.toRotationMatrix() * beam_axes_sensor(theta, phi);
+              const PulseRange got = lidar.range_pulse(origin, axes);
+              const PulseRange want = reference_pulse(lidar, *tracer, origin, axes);
+              const std::string where = std::string(g.name) + " rays " + std::to_string(b.rays) +
+                                        " pulse " + std::to_string(i) + "," + std::to_string(j);
+              ASSERT_EQ(got.detected, want.detected) << where;
+              ASSERT_EQ(bits(got.range_m), bits(want.range_m)) << where;
+              ASSERT_EQ(bits(got.energy_J), bits(want.energy_J)) << where;
+              ASSERT_EQ(got.returns, want.returns) << where;
+              ASSERT_EQ(got.rays_traced, want.rays_traced) << where;
+              ASSERT_EQ(got.map_edge, want.map_edge) << where;
+              ASSERT_EQ(got.single_ray, false) << where;
+              ASSERT_EQ(got.centre.kind, want.centre.kind) << where;
+              ASSERT_EQ(bits(got.centre.range_m), bits(want.centre.range_m)) << where;
+              ++pulses;
+              pulses_with_two_returns += got.returns > 1 ? 1 : 0;
+              if (d == Discriminator::kThreshold && sel == ReturnSelection::kFirst) {
+                // Equal hit ranges present (the ranked sort's fallback)?
+                std::vector<double> ranges;
+                for (const BundleRay& r : lidar.bundle().rays) {
+                  const Vector3d dir =
+                      axes * Vector3d(std::tan(r.offset_x_rad), std::tan(r.offset_y_rad), 1.0)
+                                 .normalized();
+                  ranges.push_back(tracer->trace(Ray{origin, dir, c.max_range_m}).range_m);
+                }
+                std::sort(ranges.begin(), ranges.end());
+                pulses_with_ties +=
+                    std::adjacent_find(ranges.begin(), ranges.end()) != ranges.end() ? 1 : 0;
+              }
+            }
+          }
+        }
+      }
+    }
+  }
+  EXPECT_EQ(pulses, 3 * 4 * 2 * 3 * 45);
+  EXPECT_GT(pulses_with_ties, 20);
+  EXPECT_GT(pulses_with_two_returns, 100);
 }
 
 // Detected range for a nadir beam over the plane z = x tan(alpha), from h above the origin.
