@@ -175,8 +175,10 @@ void insertion_sort_by_range(std::vector<RayReturn>& v) {
 // free: rank_i = #{j : r_j < r_i}, over a copy of the ranges padded with +inf to a multiple of 4
 // (inf is never below a hit's finite range). Distinct ranges give distinct ranks; equal ranges
 // (flat synthetic ground) or a NaN share one, which the placed-mask shows, and take the insertion
-// sort, as do long bundles (the count is quadratic). `ranges_m` is working space.
-void sort_by_range(std::vector<RayReturn>& v, std::vector<double>& ranges_m) {
+// sort, as do long bundles (the count is quadratic). `spare` and `ranges_m` are working space
+// (v and spare are swapped: placing into a second array saves copying back).
+void sort_by_range(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
+                   std::vector<double>& ranges_m) {
   constexpr std::size_t kMaxRanked = 64;  // one bit per place in `placed`
   const std::size_t m = v.size();
   if (m < 2 || m > kMaxRanked) {
@@ -219,21 +221,23 @@ void sort_by_range(std::vector<RayReturn>& v, std::vector<double>& ranges_m) {
     insertion_sort_by_range(v);  // equal ranges or a NaN
     return;
   }
-  std::array<RayReturn, kMaxRanked> sorted;
+  spare.resize(m);
+  RayReturn* const sorted = spare.data();
   for (std::size_t i = 0; i < m; ++i) {
     sorted[rank[i]] = v[i];
   }
-  std::copy_n(sorted.begin(), m, v.begin());
+  v.swap(spare);
 }
 
 }  // namespace
 
 struct ScanningLidar::PulseScratch {
-  std::vector<Eigen::Vector3d> dirs;  // [0] the beam axis, [1 + k] bundle ray k
-  std::vector<RayHit> hits;           // the same order
-  std::vector<double> energy_J;       // bundle ray k's energy (meaningful where it hit)
-  std::vector<RayReturn> returns;     // the hits, sorted by range
-  std::vector<double> ranges_m;       // sort_by_range's working space
+  std::vector<Eigen::Vector3d> dirs;     // [0] the beam axis, [1 + k] bundle ray k
+  std::vector<RayHit> hits;              // the same order
+  std::vector<double> energy_J;          // bundle ray k's energy (meaningful where it hit)
+  std::vector<RayReturn> returns;        // the hits, sorted by range
+  std::vector<RayReturn> spare_returns;  // sort_by_range's working space
+  std::vector<double> ranges_m;
   // The adaptive model's plane returns, earliest ranges (largest energies), latest ranges
   // (smallest energies).
   std::vector<RayReturn> model;
@@ -246,6 +250,7 @@ struct ScanningLidar::PulseScratch {
       hits.resize(rays + 1);
       energy_J.resize(rays);
       returns.reserve(rays);
+      spare_returns.reserve(rays);
       model.reserve(rays);
       early.reserve(rays);
       late.reserve(rays);
@@ -336,7 +341,7 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
       returns.push_back({h.range_m, energy_J[k], h.kind == HitKind::kMapEdge});
     }
   }
-  sort_by_range(returns, scratch.ranges_m);
+  sort_by_range(returns, scratch.spare_returns, scratch.ranges_m);
   out.rays_traced = static_cast<int>(n) + (ray0_is_axis ? 0 : 1);
 
   // Split into returns and run the discriminator on each.
@@ -579,7 +584,7 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
   // The footprint two pulses ahead, extrapolated from the last two boresight hits, is prefetched
   // (a hint: no result changes) so that its node rows' cache misses overlap this pulse's work.
   // Its half-width: the bundle's outer angle at the hit's range, stretched by 1 / |b_z|.
-  const double psi_max = 0.5 * config_.divergence_rad * config_.bundle_truncation;
+  const double tan_psi_max = std::tan(0.5 * config_.divergence_rad * config_.bundle_truncation);
   constexpr double kPrefetchMargin_m = 0.2;
   bool have_last_hit = false;
   Eigen::Vector3d last_hit = Eigen::Vector3d::Zero();
@@ -610,7 +615,7 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
       if (have_last_hit) {
         const Eigen::Vector3d ahead = pr.centre.point_m + 2.0 * (pr.centre.point_m - last_hit);
         const double r =
-            pr.centre.range_m * std::tan(psi_max) / std::max(std::abs(axes.col(2).z()), 0.2) +
+            pr.centre.range_m * tan_psi_max / std::max(std::abs(axes.col(2).z()), 0.2) +
             kPrefetchMargin_m;
         tracer_->prefetch(ahead.x() - r, ahead.y() - r, ahead.x() + r, ahead.y() + r);
       }
@@ -620,39 +625,47 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
       have_last_hit = false;
     }
 
-    // Built in place in the output (no copy of the ~140-byte truth per pulse).
-    LidarSample& smp = s.samples.emplace_back();
-    smp.index = static_cast<std::uint32_t>(k);
-    smp.column = static_cast<std::uint16_t>(pp.column);
-    smp.row = static_cast<std::uint16_t>(pp.row);
-    smp.time_s = t;
     const bool commanded = config_.encoder_reports == EncoderReports::kCommanded;
-    smp.theta_rad = quantize(commanded ? pp.theta_rad : theta, config_.encoder_step_theta_rad);
-    smp.phi_rad = quantize(commanded ? pp.phi_rad : phi, config_.encoder_step_phi_rad);
     const double noise =
         config_.range_noise_sigma_m > 0.0 ? config_.range_noise_sigma_m * rng.normal() : 0.0;
+    double range_m = 0.0;
+    double intensity_J = 0.0;
+    std::uint16_t flags = 0;
     if (pr.detected) {
-      smp.range_m = quantize(std::max(0.0, pr.range_m + noise), config_.range_resolution_m);
-      smp.intensity_J = pr.energy_J;
-      smp.flags |= kSampleValid;
+      range_m = quantize(std::max(0.0, pr.range_m + noise), config_.range_resolution_m);
+      intensity_J = pr.energy_J;
+      flags |= kSampleValid;
     } else {
-      smp.flags |= kSampleNoReturn;
+      flags |= kSampleNoReturn;
     }
-    if (pr.returns > 1) smp.flags |= kSampleMultipleReturns;
-    if (pr.single_ray) smp.flags |= kSampleAdaptiveSingleRay;
-    if (pr.map_edge) smp.flags |= kSampleMapEdge;
-    if (pr.centre.kind == HitKind::kOriginBelowSurface) smp.flags |= kSampleSensorBelowSurface;
-
-    PulseTruth& tr = s.truth.emplace_back();
-    tr.boresight_hit = pr.centre.kind == HitKind::kSurface || pr.centre.kind == HitKind::kMapEdge;
-    tr.boresight_range_m = tr.boresight_hit ? pr.centre.range_m : 0.0;
-    tr.boresight_point_m = tr.boresight_hit ? pr.centre.point_m : Eigen::Vector3d::Zero();
-    tr.detected_range_m = pr.detected ? pr.range_m : 0.0;
-    tr.theta_actual_rad = theta;
-    tr.phi_actual_rad = phi;
-    tr.pose = p;
-    tr.rays_traced = pr.rays_traced;
-    tr.adaptive_bound_m = pr.bound_m;
+    if (pr.returns > 1) flags |= kSampleMultipleReturns;
+    if (pr.single_ray) flags |= kSampleAdaptiveSingleRay;
+    if (pr.map_edge) flags |= kSampleMapEdge;
+    if (pr.centre.kind == HitKind::kOriginBelowSurface) flags |= kSampleSensorBelowSurface;
+    // Each record written whole, once (default-constructing it in place and then filling it
+    // stores every byte twice).
+    s.samples.push_back(LidarSample{
+        .range_m = range_m,
+        .theta_rad = quantize(commanded ? pp.theta_rad : theta, config_.encoder_step_theta_rad),
+        .phi_rad = quantize(commanded ? pp.phi_rad : phi, config_.encoder_step_phi_rad),
+        .intensity_J = intensity_J,
+        .time_s = t,
+        .index = static_cast<std::uint32_t>(k),
+        .column = static_cast<std::uint16_t>(pp.column),
+        .row = static_cast<std::uint16_t>(pp.row),
+        .flags = flags});
+    const bool boresight_hit =
+        pr.centre.kind == HitKind::kSurface || pr.centre.kind == HitKind::kMapEdge;
+    s.truth.push_back(
+        PulseTruth{.boresight_hit = boresight_hit,
+                   .boresight_range_m = boresight_hit ? pr.centre.range_m : 0.0,
+                   .boresight_point_m = boresight_hit ? pr.centre.point_m : Eigen::Vector3d::Zero(),
+                   .detected_range_m = pr.detected ? pr.range_m : 0.0,
+                   .theta_actual_rad = theta,
+                   .phi_actual_rad = phi,
+                   .pose = p,
+                   .rays_traced = pr.rays_traced,
+                   .adaptive_bound_m = pr.bound_m});
   }
 }
 
