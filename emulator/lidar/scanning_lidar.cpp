@@ -168,15 +168,16 @@ void insertion_sort_by_range(std::vector<RayReturn>& v) {
   }
 }
 
-// Sorts v by range, equal ranges in their order: the order insertion_sort_by_range gives, for a
-// bundle's hits in a few hundred cycles. A bundle's ranges come in no useful order (the terrain's
-// centimetres outweigh the rings' geometric range differences, ~1e-4 m at 500 m), so an insertion
-// sort mispredicts on nearly every ray. Instead each element's final place is counted, branch
-// free: rank_i = #{j : r_j < r_i}, over a copy of the ranges padded with +inf to a multiple of 4
-// (inf is never below a hit's finite range). Distinct ranges give distinct ranks; equal ranges
-// (flat synthetic ground) or a NaN share one, which the placed-mask shows, and take the insertion
-// sort, as do long bundles (the count is quadratic). `spare` and `ranges_m` are working space
-// (v and spare are swapped: placing into a second array saves copying back).
+// Sorts v by range, equal ranges in their order: the order insertion_sort_by_range gives. A
+// bundle's ranges come in no useful order (the terrain's centimetres outweigh the rings'
+// geometric range differences, R psi^2 / 2 < 0.5 mm at 500 m and 0.1 deg), so an insertion sort
+// mispredicts on nearly every ray (with the energies, that loop held ~3/4 of range_pulse's perf
+// samples). Instead each element's final place is counted, branch free: rank_i = #{j : r_j < r_i},
+// over a copy of the ranges padded with +inf to a multiple of 4 (inf is never below a hit's
+// finite range). Distinct ranges give distinct ranks; equal ranges (flat synthetic ground) or a
+// NaN share one, which the placed-mask shows, and take the insertion sort, as do long bundles
+// (the count is quadratic). `spare` and `ranges_m` are working space (v and spare are swapped:
+// placing into a second array saves copying back).
 void sort_by_range(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
                    std::vector<double>& ranges_m) {
   constexpr std::size_t kMaxRanked = 64;  // one bit per place in `placed`
