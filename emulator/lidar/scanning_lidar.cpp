@@ -1,8 +1,11 @@
 #include "emulator/lidar/scanning_lidar.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cassert>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -139,28 +142,147 @@ ScanningLidar::ScanningLidar(std::shared_ptr<const HeightfieldTracer> tracer, Li
     bundle_offsets_.push_back(
         Eigen::Vector3d(std::tan(r.offset_x_rad), std::tan(r.offset_y_rad), 1.0).normalized());
   }
+  const LinkBudget& lb = config_.link;
+  link_k_J_m2_ = lb.pulse_energy_J * lb.optics_efficiency * lb.atmosphere_transmission *
+                 lb.atmosphere_transmission * lb.reflectance * lb.receiver_area_m2 /
+                 std::numbers::pi;
+  ray_link_J_m2_.reserve(bundle_.rays.size());
+  for (const BundleRay& r : bundle_.rays) {
+    ray_link_J_m2_.push_back(r.weight * link_k_J_m2_);
+  }
+  ray0_is_axis_ = bundle_.rays[0].offset_x_rad == 0.0 && bundle_.rays[0].offset_y_rad == 0.0;
+}
+
+namespace {
+
+// Insertion in range order; equal ranges keep their order.
+void insertion_sort_by_range(std::vector<RayReturn>& v) {
+  for (std::size_t i = 1; i < v.size(); ++i) {
+    const RayReturn r = v[i];
+    std::size_t j = i;
+    while (j > 0 && v[j - 1].range_m > r.range_m) {
+      v[j] = v[j - 1];
+      --j;
+    }
+    v[j] = r;
+  }
+}
+
+// Sorts v by range, equal ranges in their order: the order insertion_sort_by_range gives. A
+// bundle's ranges come in no useful order (the terrain's centimetres outweigh the rings'
+// geometric range differences, R psi^2 / 2 < 0.5 mm at 500 m and 0.1 deg), so an insertion sort
+// mispredicts on nearly every ray (with the energies, that loop held ~3/4 of range_pulse's perf
+// samples). Instead each element's final place is counted, branch free: rank_i = #{j : r_j < r_i},
+// over a copy of the ranges padded with +inf to a multiple of 4 (inf is never below a hit's
+// finite range). Distinct ranges give distinct ranks; equal ranges (flat synthetic ground) or a
+// NaN share one, which the placed-mask shows, and take the insertion sort, as do long bundles
+// (the count is quadratic). `spare` and `ranges_m` are working space (v and spare are swapped:
+// placing into a second array saves copying back).
+void sort_by_range(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
+                   std::vector<double>& ranges_m) {
+  constexpr std::size_t kMaxRanked = 64;  // one bit per place in `placed`
+  const std::size_t m = v.size();
+  if (m < 2 || m > kMaxRanked) {
+    insertion_sort_by_range(v);
+    return;
+  }
+  const std::size_t padded = (m + 3) & ~std::size_t{3};
+  ranges_m.resize(padded);
+  double* const r = ranges_m.data();
+  for (std::size_t i = 0; i < m; ++i) {
+    r[i] = v[i].range_m;
+  }
+  for (std::size_t i = m; i < padded; ++i) {
+    r[i] = std::numeric_limits<double>::infinity();
+  }
+  // Four ranges a step in two pairs (GCC/Clang vector extensions: SSE2 on the x86-64 baseline);
+  // a lane compare is all ones (-1) when true.
+  using Doubles2 = double __attribute__((vector_size(16)));
+  using Counts2 = std::int64_t __attribute__((vector_size(16)));
+  std::array<std::uint8_t, kMaxRanked> rank{};
+  std::uint64_t placed = 0;
+  for (std::size_t i = 0; i < m; ++i) {
+    const Doubles2 ri = {r[i], r[i]};
+    Counts2 below_a = {0, 0};
+    Counts2 below_b = {0, 0};
+    for (std::size_t j = 0; j < padded; j += 4) {
+      Doubles2 ra;
+      Doubles2 rb;
+      std::memcpy(&ra, r + j, sizeof ra);
+      std::memcpy(&rb, r + j + 2, sizeof rb);
+      below_a -= ra < ri;
+      below_b -= rb < ri;
+    }
+    const Counts2 below = below_a + below_b;
+    const auto k = static_cast<std::uint8_t>(below[0] + below[1]);
+    rank[i] = k;
+    placed |= std::uint64_t{1} << k;
+  }
+  if (placed != (m == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << m) - 1U)) {
+    insertion_sort_by_range(v);  // equal ranges or a NaN
+    return;
+  }
+  spare.resize(m);
+  RayReturn* const sorted = spare.data();
+  for (std::size_t i = 0; i < m; ++i) {
+    sorted[rank[i]] = v[i];
+  }
+  v.swap(spare);
+}
+
+}  // namespace
+
+struct ScanningLidar::PulseScratch {
+  std::vector<Eigen::Vector3d> dirs;     // [0] the beam axis, [1 + k] bundle ray k
+  std::vector<RayHit> hits;              // the same order
+  std::vector<double> energy_J;          // bundle ray k's energy (meaningful where it hit)
+  std::vector<RayReturn> returns;        // the hits, sorted by range
+  std::vector<RayReturn> spare_returns;  // sort_by_range's working space
+  std::vector<double> ranges_m;
+  // The adaptive model's plane returns, earliest ranges (largest energies), latest ranges
+  // (smallest energies).
+  std::vector<RayReturn> model;
+  std::vector<RayReturn> early;
+  std::vector<RayReturn> late;
+
+  void size_for(std::size_t rays) {
+    if (dirs.size() != rays + 1) {
+      dirs.resize(rays + 1);
+      hits.resize(rays + 1);
+      energy_J.resize(rays);
+      returns.reserve(rays);
+      spare_returns.reserve(rays);
+      model.reserve(rays);
+      early.reserve(rays);
+      late.reserve(rays);
+    }
+  }
+};
+
+ScanningLidar::PulseScratch& ScanningLidar::thread_scratch() {
+  thread_local PulseScratch scratch;
+  return scratch;
 }
 
 PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
                                       const Eigen::Matrix3d& beam_axes_L) const {
+  return range_pulse(origin_m, beam_axes_L, thread_scratch());
+}
+
+PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
+                                      const Eigen::Matrix3d& beam_axes_L,
+                                      PulseScratch& scratch) const {
   PulseRange out;
   const LinkBudget& lb = config_.link;
-  const double link_k = lb.pulse_energy_J * lb.optics_efficiency * lb.atmosphere_transmission *
-                        lb.atmosphere_transmission * lb.reflectance * lb.receiver_area_m2 /
-                        std::numbers::pi;
-  const Eigen::Vector3d axis = beam_axes_L.col(2);
-  thread_local std::vector<RayReturn> returns;
-  thread_local std::vector<Eigen::Vector3d> dirs;
-  thread_local std::vector<RayHit> hits;
-  returns.clear();
   const std::size_t n = bundle_.rays.size();
+  scratch.size_for(n);
+  std::vector<Eigen::Vector3d>& dirs = scratch.dirs;
+  std::vector<RayHit>& hits = scratch.hits;
+  std::vector<RayReturn>& returns = scratch.returns;
+  returns.clear();
   // dirs[0] is the axis, dirs[1 + k] bundle ray k; the offsets are unit vectors in the beam frame
   // and the axes orthonormal, so no renormalisation.
-  if (dirs.size() != n + 1) {
-    dirs.resize(n + 1);
-    hits.resize(n + 1);
-  }
-  dirs[0] = axis;
+  dirs[0] = beam_axes_L.col(2);
   for (std::size_t k = 0; k < n; ++k) {
     dirs[k + 1] = beam_axes_L * bundle_offsets_[k];
   }
@@ -170,8 +292,7 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
   const BundleBound bound = n > 1 ? tracer_->bound_bundle(origin_m, dirs) : BundleBound{};
   // A hexagonal or single-ray bundle's ray 0 is the beam axis. Without the adaptive mode, which
   // needs the axis' hit first, the whole bundle goes in one call (fewer, fuller vector batches).
-  const bool ray0_is_axis =
-      bundle_.rays[0].offset_x_rad == 0.0 && bundle_.rays[0].offset_y_rad == 0.0;
+  const bool ray0_is_axis = ray0_is_axis_;
   const bool all_at_once = ray0_is_axis && !config_.adaptive_bundle;
   if (all_at_once) {
     tracer_->trace_bundle(origin_m, std::span(dirs).subspan(1), config_.max_range_m, bound,
@@ -186,17 +307,12 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
     out.rays_traced = 1;
     return out;
   }
-  const auto energy_of = [&](const RayHit& h, const Eigen::Vector3d& dir, double weight) {
-    const double cos_i = std::max(0.0, -dir.dot(h.normal));
-    const double r = std::max(h.range_m, kMinLinkRange_m);
-    return weight * link_k * cos_i / (r * r);
-  };
 
   // Adaptive: when the terrain under the footprint is within deviation_m of a plane (any slope),
   // the bundle's ranges and energies follow from the plane, with rigorous bounds (header).
   if (config_.adaptive_bundle && n > 1 && bound.valid && out.centre.kind == HitKind::kSurface) {
     if (adaptive_from_plane(origin_m, std::span<const Eigen::Vector3d>(dirs).subspan(1), bound,
-                            out)) {
+                            scratch, out)) {
       return out;
     }
   }
@@ -210,22 +326,23 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
     tracer_->trace_bundle(origin_m, std::span(dirs).subspan(first), config_.max_range_m, bound,
                           std::span(hits).subspan(first));
   }
+  // Every ray's energy first, hit or not (a miss's, at infinite range, is unused): the divisions
+  // are independent and overlap, where inside the sorting loop below each waited on the last
+  // (and on its mispredicted branches).
+  double* const energy_J = scratch.energy_J.data();
+  for (std::size_t k = 0; k < n; ++k) {
+    const RayHit& h = hits[k + 1];
+    const double cos_i = std::max(0.0, -dirs[k + 1].dot(h.normal));
+    const double r = std::max(h.range_m, kMinLinkRange_m);
+    energy_J[k] = ray_link_J_m2_[k] * cos_i / (r * r);
+  }
   for (std::size_t k = 0; k < n; ++k) {
     const RayHit& h = hits[k + 1];
     if (h.hit() && h.kind != HitKind::kOriginBelowSurface) {
-      const RayReturn r{h.range_m, energy_of(h, dirs[k + 1], bundle_.rays[k].weight),
-                        h.kind == HitKind::kMapEdge};
-      // Insertion in range order (a bundle is a few dozen rays, mostly arriving near-sorted);
-      // equal ranges keep their ray order.
-      returns.push_back(r);
-      std::size_t j = returns.size() - 1;
-      while (j > 0 && returns[j - 1].range_m > r.range_m) {
-        returns[j] = returns[j - 1];
-        --j;
-      }
-      returns[j] = r;
+      returns.push_back({h.range_m, energy_J[k], h.kind == HitKind::kMapEdge});
     }
   }
+  sort_by_range(returns, scratch.spare_returns, scratch.ranges_m);
   out.rays_traced = static_cast<int>(n) + (ray0_is_axis ? 0 : 1);
 
   // Split into returns and run the discriminator on each.
@@ -280,7 +397,8 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
 
 bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
                                         std::span<const Eigen::Vector3d> dirs,
-                                        const BundleBound& bound, PulseRange& out) const {
+                                        const BundleBound& bound, PulseScratch& scratch,
+                                        PulseRange& out) const {
   // The plane through the beam axis' hit with its local slope: on a smooth footprint the best
   // one to within rounding, and a rough one is rejected after a few nodes (deviation alone would
   // put every ray's range interval past the tolerance: e_k >= deviation / sqrt(1 + |slope|^2)).
@@ -298,9 +416,6 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
     return false;
   }
   const LinkBudget& lb = config_.link;
-  const double link_k = lb.pulse_energy_J * lb.optics_efficiency * lb.atmosphere_transmission *
-                        lb.atmosphere_transmission * lb.reflectance * lb.receiver_area_m2 /
-                        std::numbers::pi;
   // Bounds of cos(incidence) = -b . n over the gradient box: the numerator is linear in the
   // gradient (extremes at the box's corners), the norm sqrt(1 + |g|^2) is bounded by the box's
   // nearest and farthest points from 0.
@@ -316,9 +431,9 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
   const double plane_offset =
       fp.z_c_m + fp.slope_x * (origin_m.x() - fp.x_c_m) + fp.slope_y * (origin_m.y() - fp.y_c_m) -
       origin_m.z();  // plane height under the origin minus the origin's [m], < 0 above it
-  thread_local std::vector<RayReturn> model;
-  thread_local std::vector<RayReturn> early;  // earliest ranges, largest energies
-  thread_local std::vector<RayReturn> late;   // latest ranges, smallest energies
+  std::vector<RayReturn>& model = scratch.model;
+  std::vector<RayReturn>& early = scratch.early;  // earliest ranges, largest energies
+  std::vector<RayReturn>& late = scratch.late;    // latest ranges, smallest energies
   model.clear();
   early.clear();
   late.clear();
@@ -354,7 +469,7 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
     if (!(lo <= hi) || !(hi <= config_.max_range_m) || !(lo > kMinLinkRange_m)) {
       return false;
     }
-    const double w = bundle_.rays[k].weight * link_k;
+    const double w = ray_link_J_m2_[k];
     const double num_plane = fp.slope_x * d.x() + fp.slope_y * d.y() - d.z();
     const double cos_plane = std::max(0.0, num_plane / plane_norm);
     double num_lo = std::numeric_limits<double>::infinity();
@@ -422,25 +537,37 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
 
 Scan ScanningLidar::scan(const PoseFunction& pose, double start_time_s,
                          std::uint64_t scan_id) const {
-  Scan s = begin_scan(start_time_s, scan_id);
-  scan_pulses(pose, 0, pattern_.size(), s);
+  Scan s;
+  scan_into(pose, start_time_s, scan_id, s);
   return s;
 }
 
+void ScanningLidar::scan_into(const PoseFunction& pose, double start_time_s, std::uint64_t scan_id,
+                              Scan& out) const {
+  begin_scan(start_time_s, scan_id, out);
+  scan_pulses(pose, 0, pattern_.size(), out);
+}
+
 Scan ScanningLidar::begin_scan(double start_time_s, std::uint64_t scan_id) const {
+  Scan s;
+  begin_scan(start_time_s, scan_id, s);
+  return s;
+}
+
+void ScanningLidar::begin_scan(double start_time_s, std::uint64_t scan_id, Scan& s) const {
   if (!std::isfinite(start_time_s)) {
     throw std::invalid_argument("ScanningLidar::scan: start_time_s must be finite");
   }
-  Scan s;
   s.scan_id = scan_id;
   s.start_time_s = start_time_s;
   s.columns = config_.pattern.samples_per_line;
   s.rows = config_.pattern.lines;
   s.kind = config_.pattern.kind;
   s.fov_rad = config_.pattern.fov_rad;
+  s.samples.clear();  // keeps the capacity
+  s.truth.clear();
   s.samples.reserve(pattern_.size());
   s.truth.reserve(pattern_.size());
-  return s;
 }
 
 void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std::size_t count,
@@ -458,10 +585,11 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
   // The footprint two pulses ahead, extrapolated from the last two boresight hits, is prefetched
   // (a hint: no result changes) so that its node rows' cache misses overlap this pulse's work.
   // Its half-width: the bundle's outer angle at the hit's range, stretched by 1 / |b_z|.
-  const double psi_max = 0.5 * config_.divergence_rad * config_.bundle_truncation;
+  const double tan_psi_max = std::tan(0.5 * config_.divergence_rad * config_.bundle_truncation);
   constexpr double kPrefetchMargin_m = 0.2;
   bool have_last_hit = false;
   Eigen::Vector3d last_hit = Eigen::Vector3d::Zero();
+  PulseScratch& scratch = thread_scratch();
   for (std::size_t k = first; k < first + count; ++k) {
     const PatternPoint& pp = pattern_[k];
     const double t = start_time_s + pp.time_offset_s;
@@ -483,12 +611,12 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
       rng.skip_normal_pair();
     }
     const Eigen::Matrix3d axes = p.q_LS.toRotationMatrix() * beam_axes_sensor(theta, phi);
-    const PulseRange pr = range_pulse(p.position_m, axes);
+    const PulseRange pr = range_pulse(p.position_m, axes, scratch);
     if (pr.centre.kind == HitKind::kSurface) {
       if (have_last_hit) {
         const Eigen::Vector3d ahead = pr.centre.point_m + 2.0 * (pr.centre.point_m - last_hit);
         const double r =
-            pr.centre.range_m * std::tan(psi_max) / std::max(std::abs(axes.col(2).z()), 0.2) +
+            pr.centre.range_m * tan_psi_max / std::max(std::abs(axes.col(2).z()), 0.2) +
             kPrefetchMargin_m;
         tracer_->prefetch(ahead.x() - r, ahead.y() - r, ahead.x() + r, ahead.y() + r);
       }
@@ -498,40 +626,47 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
       have_last_hit = false;
     }
 
-    LidarSample smp;
-    smp.index = static_cast<std::uint32_t>(k);
-    smp.column = static_cast<std::uint16_t>(pp.column);
-    smp.row = static_cast<std::uint16_t>(pp.row);
-    smp.time_s = t;
     const bool commanded = config_.encoder_reports == EncoderReports::kCommanded;
-    smp.theta_rad = quantize(commanded ? pp.theta_rad : theta, config_.encoder_step_theta_rad);
-    smp.phi_rad = quantize(commanded ? pp.phi_rad : phi, config_.encoder_step_phi_rad);
     const double noise =
         config_.range_noise_sigma_m > 0.0 ? config_.range_noise_sigma_m * rng.normal() : 0.0;
+    double range_m = 0.0;
+    double intensity_J = 0.0;
+    std::uint16_t flags = 0;
     if (pr.detected) {
-      smp.range_m = quantize(std::max(0.0, pr.range_m + noise), config_.range_resolution_m);
-      smp.intensity_J = pr.energy_J;
-      smp.flags |= kSampleValid;
+      range_m = quantize(std::max(0.0, pr.range_m + noise), config_.range_resolution_m);
+      intensity_J = pr.energy_J;
+      flags |= kSampleValid;
     } else {
-      smp.flags |= kSampleNoReturn;
+      flags |= kSampleNoReturn;
     }
-    if (pr.returns > 1) smp.flags |= kSampleMultipleReturns;
-    if (pr.single_ray) smp.flags |= kSampleAdaptiveSingleRay;
-    if (pr.map_edge) smp.flags |= kSampleMapEdge;
-    if (pr.centre.kind == HitKind::kOriginBelowSurface) smp.flags |= kSampleSensorBelowSurface;
-
-    PulseTruth tr;
-    tr.boresight_hit = pr.centre.kind == HitKind::kSurface || pr.centre.kind == HitKind::kMapEdge;
-    tr.boresight_range_m = tr.boresight_hit ? pr.centre.range_m : 0.0;
-    tr.boresight_point_m = tr.boresight_hit ? pr.centre.point_m : Eigen::Vector3d::Zero();
-    tr.detected_range_m = pr.detected ? pr.range_m : 0.0;
-    tr.theta_actual_rad = theta;
-    tr.phi_actual_rad = phi;
-    tr.pose = p;
-    tr.rays_traced = pr.rays_traced;
-    tr.adaptive_bound_m = pr.bound_m;
-    s.samples.push_back(smp);
-    s.truth.push_back(tr);
+    if (pr.returns > 1) flags |= kSampleMultipleReturns;
+    if (pr.single_ray) flags |= kSampleAdaptiveSingleRay;
+    if (pr.map_edge) flags |= kSampleMapEdge;
+    if (pr.centre.kind == HitKind::kOriginBelowSurface) flags |= kSampleSensorBelowSurface;
+    // Each record written whole, once (default-constructing it in place and then filling it
+    // stores every byte twice).
+    s.samples.push_back(LidarSample{
+        .range_m = range_m,
+        .theta_rad = quantize(commanded ? pp.theta_rad : theta, config_.encoder_step_theta_rad),
+        .phi_rad = quantize(commanded ? pp.phi_rad : phi, config_.encoder_step_phi_rad),
+        .intensity_J = intensity_J,
+        .time_s = t,
+        .index = static_cast<std::uint32_t>(k),
+        .column = static_cast<std::uint16_t>(pp.column),
+        .row = static_cast<std::uint16_t>(pp.row),
+        .flags = flags});
+    const bool boresight_hit =
+        pr.centre.kind == HitKind::kSurface || pr.centre.kind == HitKind::kMapEdge;
+    s.truth.push_back(
+        PulseTruth{.boresight_hit = boresight_hit,
+                   .boresight_range_m = boresight_hit ? pr.centre.range_m : 0.0,
+                   .boresight_point_m = boresight_hit ? pr.centre.point_m : Eigen::Vector3d::Zero(),
+                   .detected_range_m = pr.detected ? pr.range_m : 0.0,
+                   .theta_actual_rad = theta,
+                   .phi_actual_rad = phi,
+                   .pose = p,
+                   .rays_traced = pr.rays_traced,
+                   .adaptive_bound_m = pr.bound_m});
   }
 }
 

@@ -180,11 +180,18 @@ class ScanningLidar {
   // One scan starting at start_time_s [s].
   [[nodiscard]] Scan scan(const PoseFunction& pose, double start_time_s,
                           std::uint64_t scan_id) const;
+  // The same scan into `out`, replacing whatever it held but keeping its vectors' capacity: a
+  // loop scanning again and again into one Scan allocates (and page-faults) nothing after the
+  // first scan. Bit-identical to scan().
+  void scan_into(const PoseFunction& pose, double start_time_s, std::uint64_t scan_id,
+                 Scan& out) const;
   // The same scan a piece at a time, for a session that knows the pose only up to now:
-  // begin_scan() makes the empty scan, scan_pulses() appends pulses [first, first + count)
-  // (pulse k fires at start + the pattern's time offset of k). Pulse by pulse the result is
-  // bit-identical to scan(): every pulse draws from its own (seed, scan id, k) generator.
+  // begin_scan() makes the empty scan (or empties `out`, keeping its capacity), scan_pulses()
+  // appends pulses [first, first + count) (pulse k fires at start + the pattern's time offset of
+  // k). Pulse by pulse the result is bit-identical to scan(): every pulse draws from its own
+  // (seed, scan id, k) generator.
   [[nodiscard]] Scan begin_scan(double start_time_s, std::uint64_t scan_id) const;
+  void begin_scan(double start_time_s, std::uint64_t scan_id, Scan& out) const;
   void scan_pulses(const PoseFunction& pose, std::size_t first, std::size_t count,
                    Scan& scan) const;
 
@@ -198,17 +205,30 @@ class ScanningLidar {
   [[nodiscard]] const std::vector<PatternPoint>& pattern() const { return pattern_; }
 
  private:
+  // Per-thread working arrays of range_pulse (scanning_lidar.cpp): looked up once per
+  // scan_pulses() call, not once per pulse and array.
+  struct PulseScratch;
+  [[nodiscard]] static PulseScratch& thread_scratch();
+  [[nodiscard]] PulseRange range_pulse(const Eigen::Vector3d& origin_m,
+                                       const Eigen::Matrix3d& beam_axes_L,
+                                       PulseScratch& scratch) const;
   // The adaptive single-ray model (header); false when its bound exceeds the tolerance or does
   // not apply, and the bundle is traced instead.
   [[nodiscard]] bool adaptive_from_plane(const Eigen::Vector3d& origin_m,
                                          std::span<const Eigen::Vector3d> dirs,
-                                         const BundleBound& bound, PulseRange& out) const;
+                                         const BundleBound& bound, PulseScratch& scratch,
+                                         PulseRange& out) const;
 
   std::shared_ptr<const HeightfieldTracer> tracer_;
   LidarConfig config_;
   BeamBundle bundle_;
   std::vector<PatternPoint> pattern_;
   std::vector<Eigen::Vector3d> bundle_offsets_;  // unit (tan ox, tan oy, 1) per ray, beam frame
+  // E_pulse eta T^2 rho A_rx / pi [J m^2]: the link budget's constant factor.
+  double link_k_J_m2_ = 0.0;
+  // W_k link_k per ray [J m^2] (the energy's first product, so the energies keep their bits).
+  std::vector<double> ray_link_J_m2_;
+  bool ray0_is_axis_ = false;  // the bundle's ray 0 is the beam axis (hexagonal, one ray)
 };
 
 // Quantise x to the nearest multiple of step (step = 0: unchanged).
