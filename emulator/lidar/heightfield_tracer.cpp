@@ -1350,7 +1350,7 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
       guess = hb.min_m;
     }
   }
-  out.low_m = low_holds ? z_low : z_min_m_;
+  out.low_m = z_low;  // the slab floor unless low holds
   box(out.top_m, out.low_m, out.x0_m, out.y0_m, out.x1_m, out.y1_m);
   out.valid = low_holds && on_map(out.x0_m, out.y0_m, out.x1_m, out.y1_m);
   // Start in blocks about as wide as the rays travel across the remaining relief.

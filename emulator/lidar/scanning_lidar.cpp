@@ -143,12 +143,13 @@ ScanningLidar::ScanningLidar(std::shared_ptr<const HeightfieldTracer> tracer, Li
         Eigen::Vector3d(std::tan(r.offset_x_rad), std::tan(r.offset_y_rad), 1.0).normalized());
   }
   const LinkBudget& lb = config_.link;
-  link_k_J_m2_ = lb.pulse_energy_J * lb.optics_efficiency * lb.atmosphere_transmission *
-                 lb.atmosphere_transmission * lb.reflectance * lb.receiver_area_m2 /
-                 std::numbers::pi;
+  // E_pulse eta T^2 rho A_rx / pi [J m^2]: the link budget's constant factor.
+  const double link_k_J_m2 = lb.pulse_energy_J * lb.optics_efficiency * lb.atmosphere_transmission *
+                             lb.atmosphere_transmission * lb.reflectance * lb.receiver_area_m2 /
+                             std::numbers::pi;
   ray_link_J_m2_.reserve(bundle_.rays.size());
   for (const BundleRay& r : bundle_.rays) {
-    ray_link_J_m2_.push_back(r.weight * link_k_J_m2_);
+    ray_link_J_m2_.push_back(r.weight * link_k_J_m2);
   }
   ray0_is_axis_ = bundle_.rays[0].offset_x_rad == 0.0 && bundle_.rays[0].offset_y_rad == 0.0;
 }
@@ -292,8 +293,7 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
   const BundleBound bound = n > 1 ? tracer_->bound_bundle(origin_m, dirs) : BundleBound{};
   // A hexagonal or single-ray bundle's ray 0 is the beam axis. Without the adaptive mode, which
   // needs the axis' hit first, the whole bundle goes in one call (fewer, fuller vector batches).
-  const bool ray0_is_axis = ray0_is_axis_;
-  const bool all_at_once = ray0_is_axis && !config_.adaptive_bundle;
+  const bool all_at_once = ray0_is_axis_ && !config_.adaptive_bundle;
   if (all_at_once) {
     tracer_->trace_bundle(origin_m, std::span(dirs).subspan(1), config_.max_range_m, bound,
                           std::span(hits).subspan(1));
@@ -319,8 +319,8 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
 
   // The full bundle (the axis' trace reused as ray 0's where they coincide).
   if (!all_at_once) {
-    const std::size_t first = ray0_is_axis ? 2 : 1;
-    if (ray0_is_axis) {
+    const std::size_t first = ray0_is_axis_ ? 2 : 1;
+    if (ray0_is_axis_) {
       hits[1] = out.centre;
     }
     tracer_->trace_bundle(origin_m, std::span(dirs).subspan(first), config_.max_range_m, bound,
@@ -343,7 +343,7 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
     }
   }
   sort_by_range(returns, scratch.spare_returns, scratch.ranges_m);
-  out.rays_traced = static_cast<int>(n) + (ray0_is_axis ? 0 : 1);
+  out.rays_traced = static_cast<int>(n) + (ray0_is_axis_ ? 0 : 1);
 
   // Split into returns and run the discriminator on each.
   struct Detected {
@@ -437,15 +437,6 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
   model.clear();
   early.clear();
   late.clear();
-  const auto insert = [](std::vector<RayReturn>& v, const RayReturn& r) {
-    v.push_back(r);
-    std::size_t j = v.size() - 1;
-    while (j > 0 && v[j - 1].range_m > r.range_m) {
-      v[j] = v[j - 1];
-      --j;
-    }
-    v[j] = r;
-  };
   double t_min = std::numeric_limits<double>::infinity();
   double t_max = 0.0;
   double e_lo_total = 0.0;
@@ -487,14 +478,17 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
     const RayReturn m{t_model, w * cos_plane / (t_model * t_model), false};
     const RayReturn a{lo, w * cos_hi / (lo * lo), false};
     const RayReturn b{hi, w * cos_lo / (hi * hi), false};
-    insert(model, m);
-    insert(early, a);
-    insert(late, b);
+    model.push_back(m);
+    early.push_back(a);
+    late.push_back(b);
     t_min = std::min(t_min, lo);
     t_max = std::max(t_max, hi);
     e_lo_total += b.energy_J;
     e_hi_total += a.energy_J;
     e_model_total += m.energy_J;
+  }
+  for (std::vector<RayReturn>* v : {&model, &early, &late}) {
+    insertion_sort_by_range(*v);  // ties in ray order, as the crossings below expect
   }
   // One return for certain (no gap can exceed the separation), detected for certain.
   if (t_max - t_min > config_.return_separation_m) {

@@ -224,9 +224,8 @@ class ScanningLidar {
   BeamBundle bundle_;
   std::vector<PatternPoint> pattern_;
   std::vector<Eigen::Vector3d> bundle_offsets_;  // unit (tan ox, tan oy, 1) per ray, beam frame
-  // E_pulse eta T^2 rho A_rx / pi [J m^2]: the link budget's constant factor.
-  double link_k_J_m2_ = 0.0;
-  // W_k link_k per ray [J m^2] (the energy's first product, so the energies keep their bits).
+  // W_k link_k per ray, link_k = E_pulse eta T^2 rho A_rx / pi [J m^2] (the energy's first product,
+  // so the energies keep their bits).
   std::vector<double> ray_link_J_m2_;
   bool ray0_is_axis_ = false;  // the bundle's ray 0 is the beam axis (hexagonal, one ray)
 };
