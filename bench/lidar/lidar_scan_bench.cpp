@@ -19,6 +19,8 @@
 //                                      when their digests agree)
 //                         [--noise]   (keep Table 1's pointing and range noise and quantisation,
 //                                      so the digest covers those paths too)
+//                         [--lanes 4|8] (the widest vector kernel the tracer may take,
+//                                      TracerLimits::max_vector_lanes; default 8)
 
 #include <algorithm>
 #include <bit>
@@ -146,6 +148,7 @@ int main(int argc, char** argv) {
   int reference_rays = 1000;
   bool digest = false;
   bool noise = false;
+  lidar::TracerLimits limits;
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     if (arg == "--json") {
@@ -162,10 +165,12 @@ int main(int argc, char** argv) {
       digest = true;
     } else if (arg == "--noise") {
       noise = true;
+    } else if (arg == "--lanes" && a + 1 < argc) {
+      limits.max_vector_lanes = std::stoi(argv[++a]);
     } else {
       std::fprintf(stderr,
                    "usage: %s [--json] [--repeats R] [--scene bench_relief100m|mars_default] "
-                   "[--case SUBSTRING] [--reference-rays N] [--digest] [--noise]\n",
+                   "[--case SUBSTRING] [--reference-rays N] [--digest] [--noise] [--lanes 4|8]\n",
                    argv[0]);
       return 2;
     }
@@ -182,7 +187,9 @@ int main(int argc, char** argv) {
       } else {
         terrain = std::make_shared<terrain::TiledTerrain>(terrain::default_scene());
       }
-      auto tracer = std::make_shared<lidar::HeightfieldTracer>(terrain);
+      auto tracer = std::make_shared<lidar::HeightfieldTracer>(
+          terrain, lidar::SurfaceModel::kBilinear, limits);
+      emit(scene, "vector_lanes", tracer->vector_lanes(), "lanes");
       const double aim_z = tracer->height_at(250.0, 250.0);
 
       const std::vector<Case> cases = {

@@ -11,7 +11,9 @@
 // rtcIntersect16 on 4 x 4 rays with the coherent context flag, four per 8 x 8 block). Both see
 // the same rays in the same order. Every packet hit is checked against our single-ray hit.
 //
-// Usage: lidar_trace_bench [--json] [--rays N] [--repeats R]
+// Usage: lidar_trace_bench [--json] [--rays N] [--repeats R] [--lanes 4|8]
+//   --lanes: the widest vector kernel our packets may take (TracerLimits::max_vector_lanes,
+//   default 8: AVX-512 where the CPU has it).
 
 #include <algorithm>
 #include <chrono>
@@ -192,6 +194,7 @@ double best_seconds(int repeats, F&& f) {
 int main(int argc, char** argv) {
   int raster = 1000;
   int repeats = 3;
+  lidar_hil::lidar::TracerLimits limits;
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     if (arg == "--json") {
@@ -201,8 +204,11 @@ int main(int argc, char** argv) {
       raster = std::max(kPacket, raster / kPacket * kPacket);
     } else if (arg == "--repeats" && a + 1 < argc) {
       repeats = std::stoi(argv[++a]);
+    } else if (arg == "--lanes" && a + 1 < argc) {
+      limits.max_vector_lanes = std::stoi(argv[++a]);
     } else {
-      std::fprintf(stderr, "usage: %s [--json] [--rays N] [--repeats R]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--json] [--rays N] [--repeats R] [--lanes 4|8]\n",
+                   argv[0]);
       return 2;
     }
   }
@@ -220,8 +226,9 @@ int main(int argc, char** argv) {
     emit("setup", "embree_build_time_incl_terrain", embree_build_s, "s");
     emit("setup", "peak_rss_after_embree", peak_rss_mb(), "MB");
 
-    HeightfieldTracer tri(terrain, SurfaceModel::kTriangulated);
-    HeightfieldTracer bil(terrain, SurfaceModel::kBilinear);
+    HeightfieldTracer tri(terrain, SurfaceModel::kTriangulated, limits);
+    HeightfieldTracer bil(terrain, SurfaceModel::kBilinear, limits);
+    emit("setup", "vector_lanes", tri.vector_lanes(), "lanes");
 
     const std::pair<const char*, double> cases[] = {
         {"nadir", 0.0}, {"oblique_45deg", 45.0 * kDeg}, {"oblique_60deg", 60.0 * kDeg}};

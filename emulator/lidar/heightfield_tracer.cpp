@@ -9,12 +9,28 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#define LIDAR_HIL_HAVE_AVX2_KERNEL 1
-#endif
+#include "emulator/lidar/cell_walk_kernel.hpp"
 
 namespace lidar_hil::lidar {
+
+// Here, in a translation unit built for the x86-64 baseline: the kernels' own are built for
+// their instruction sets and may be entered only when these are true.
+bool detail::cpu_has_avx2_fma() {
+#ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#else
+  return false;
+#endif
+}
+
+bool detail::cpu_has_avx512() {
+#ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
+  return cpu_has_avx2_fma() && __builtin_cpu_supports("avx512f") &&
+         __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512dq");
+#else
+  return false;
+#endif
+}
 
 namespace {
 
@@ -66,380 +82,6 @@ CellSegment cell_segment(double lax, double lay, double az, double bxs, double b
   seg.length_m = t_exit - t;
   return seg;
 }
-
-// Up to four rays of one bundle (one origin), each with its piece [t0, t1], for the vector cell
-// walk; and what it found.
-constexpr int kLanes = 4;
-struct PieceLanes {
-  std::array<double, kLanes> bx{};
-  std::array<double, kLanes> by{};
-  std::array<double, kLanes> bz{};
-  std::array<double, kLanes> t0{};
-  std::array<double, kLanes> t1{};
-  std::array<const float*, kLanes> h{};  // each lane's tile: node heights,
-  std::array<double, kLanes> x0_m{};     // [m] and its corner
-  std::array<double, kLanes> y0_m{};
-  int count = 0;
-};
-struct PieceHits {  // written by the kernel, each call (no initialisation: it runs per 4 rays)
-  std::array<double, kLanes> t;  // [m] range
-  std::array<double, kLanes> px;
-  std::array<double, kLanes> py;
-  std::array<double, kLanes> pz;
-  std::array<double, kLanes> nx;
-  std::array<double, kLanes> ny;
-  std::array<double, kLanes> nz;
-  unsigned resolved;  // bit k: lane k's hit is in t, p, n
-  // [m] for a lane not resolved: the ray meets no surface before this (the cells before it were
-  // walked), so the scalar path goes on from here.
-  std::array<double, kLanes> t_resume;
-};
-
-bool cpu_has_avx2_fma() {
-#ifdef LIDAR_HIL_HAVE_AVX2_KERNEL
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-#else
-  return false;
-#endif
-}
-
-#ifdef LIDAR_HIL_HAVE_AVX2_KERNEL
-// entry_index(p, dir) on four lanes: floor(p) where `forward` (dir >= 0), else ceil(p) - 1.
-__attribute__((target("avx2,fma"))) inline __m256d entry4(__m256d p, __m256d forward) {
-  return _mm256_blendv_pd(_mm256_sub_pd(_mm256_ceil_pd(p), _mm256_set1_pd(1.0)), _mm256_floor_pd(p),
-                          forward);
-}
-
-// All-ones lanes where bit k of `bits` is set.
-__attribute__((target("avx2,fma"))) inline __m256d lanes_of(unsigned bits) {
-  return _mm256_castsi256_pd(_mm256_set_epi64x(
-      -static_cast<long long>(bits >> 3U & 1U), -static_cast<long long>(bits >> 2U & 1U),
-      -static_cast<long long>(bits >> 1U & 1U), -static_cast<long long>(bits & 1U)));
-}
-
-// 0 <= c < lim on four lanes.
-__attribute__((target("avx2,fma"))) inline __m256d inside4(__m256d c, __m256d lim) {
-  return _mm256_and_pd(_mm256_cmp_pd(c, _mm256_setzero_pd(), _CMP_GE_OQ),
-                       _mm256_cmp_pd(c, lim, _CMP_LT_OQ));
-}
-
-__attribute__((target("avx2,fma"))) inline __m256d clamp01_4(__m256d x) {
-  return _mm256_min_pd(_mm256_max_pd(x, _mm256_setzero_pd()), _mm256_set1_pd(1.0));
-}
-
-// intersect_bilinear() on four lanes: s in [0, len] where `hit`; `hand_back` where the scalar
-// code bisects (the closed form outside its bracket with f(len) <= 0).
-__attribute__((target("avx2,fma"))) inline void bilinear_cell4(__m256d h00, __m256d h10,
-                                                               __m256d h01, __m256d h11, __m256d u0,
-                                                               __m256d v0, __m256d z0, __m256d bxs,
-                                                               __m256d bys, __m256d bz, __m256d len,
-                                                               __m256d& s, __m256d& hit,
-                                                               __m256d& hand_back) {
-  const __m256d zero = _mm256_setzero_pd();
-  const __m256d one = _mm256_set1_pd(1.0);
-  const __m256d sign = _mm256_set1_pd(-0.0);
-  const __m256d ex = _mm256_sub_pd(h10, h00);
-  const __m256d ey = _mm256_sub_pd(h01, h00);
-  const __m256d kk = _mm256_add_pd(_mm256_sub_pd(_mm256_sub_pd(h00, h10), h01), h11);
-  const __m256d a = _mm256_mul_pd(_mm256_xor_pd(kk, sign), _mm256_mul_pd(bxs, bys));
-  const __m256d b = _mm256_sub_pd(
-      bz, _mm256_add_pd(
-              _mm256_add_pd(_mm256_mul_pd(ex, bxs), _mm256_mul_pd(ey, bys)),
-              _mm256_mul_pd(kk, _mm256_add_pd(_mm256_mul_pd(u0, bys), _mm256_mul_pd(v0, bxs)))));
-  const __m256d c0 = _mm256_sub_pd(
-      z0, _mm256_add_pd(
-              _mm256_add_pd(h00, _mm256_mul_pd(ex, u0)),
-              _mm256_add_pd(_mm256_mul_pd(ey, v0), _mm256_mul_pd(kk, _mm256_mul_pd(u0, v0)))));
-  const __m256d linear = _mm256_cmp_pd(a, zero, _CMP_EQ_OQ);
-  // Linear: s = -c0 / b when b < 0. Quadratic: q = -(b + sign(b) sqrt(disc)) / 2, roots q / a
-  // and c0 / q, the smaller non-negative one.
-  const __m256d disc =
-      _mm256_sub_pd(_mm256_mul_pd(b, b), _mm256_mul_pd(_mm256_set1_pd(4.0), _mm256_mul_pd(a, c0)));
-  const __m256d sq = _mm256_sqrt_pd(_mm256_max_pd(disc, zero));
-  const __m256d q = _mm256_mul_pd(_mm256_set1_pd(-0.5),
-                                  _mm256_add_pd(b, _mm256_or_pd(sq, _mm256_and_pd(b, sign))));
-  const __m256d q_zero = _mm256_cmp_pd(q, zero, _CMP_EQ_OQ);
-  const __m256d r1 = _mm256_div_pd(_mm256_blendv_pd(q, _mm256_xor_pd(c0, sign), linear),
-                                   _mm256_blendv_pd(a, b, linear));
-  const __m256d r2 = _mm256_blendv_pd(_mm256_div_pd(c0, _mm256_blendv_pd(q, one, q_zero)), r1,
-                                      _mm256_or_pd(q_zero, linear));
-  const __m256d lo = _mm256_min_pd(r1, r2);
-  const __m256d hi = _mm256_max_pd(r1, r2);
-  const __m256d root = _mm256_blendv_pd(hi, lo, _mm256_cmp_pd(lo, zero, _CMP_GE_OQ));
-  const __m256d has_root = _mm256_blendv_pd(_mm256_cmp_pd(disc, zero, _CMP_GE_OQ),
-                                            _mm256_cmp_pd(b, zero, _CMP_LT_OQ), linear);
-  const __m256d in_bracket = _mm256_and_pd(
-      has_root,
-      _mm256_and_pd(_mm256_cmp_pd(root, zero, _CMP_GE_OQ), _mm256_cmp_pd(root, len, _CMP_LE_OQ)));
-  // f(len) <= 0 with no root in the bracket: the scalar code bisects; leave the lane to it.
-  const __m256d f_end =
-      _mm256_add_pd(_mm256_mul_pd(_mm256_add_pd(_mm256_mul_pd(a, len), b), len), c0);
-  const __m256d bisects = _mm256_andnot_pd(in_bracket, _mm256_cmp_pd(f_end, zero, _CMP_LE_OQ));
-  const __m256d starts_below = _mm256_cmp_pd(c0, zero, _CMP_NGT_UQ);  // !(c0 > 0): s = 0
-  s = _mm256_blendv_pd(root, zero, starts_below);
-  hit = _mm256_or_pd(starts_below, in_bracket);
-  hand_back = _mm256_andnot_pd(hit, bisects);
-}
-
-// z(x) - (p0 + pu u(x) + pv v(x)) on four lanes: the ray's height above a plane at x.
-__attribute__((target("avx2,fma"))) inline __m256d plane_gap4(__m256d u0, __m256d v0, __m256d z0,
-                                                              __m256d bxs, __m256d bys, __m256d bz,
-                                                              __m256d p0, __m256d pu, __m256d pv,
-                                                              __m256d x) {
-  return _mm256_sub_pd(
-      _mm256_add_pd(z0, _mm256_mul_pd(bz, x)),
-      _mm256_add_pd(p0,
-                    _mm256_add_pd(_mm256_mul_pd(pu, _mm256_add_pd(u0, _mm256_mul_pd(bxs, x))),
-                                  _mm256_mul_pd(pv, _mm256_add_pd(v0, _mm256_mul_pd(bys, x))))));
-}
-
-// One planar piece of intersect_triangulated() on four lanes, heights p0 + pu u + pv v on
-// [sa, sb]: s where `hit`.
-__attribute__((target("avx2,fma"))) inline void plane_piece4(__m256d u0, __m256d v0, __m256d z0,
-                                                             __m256d bxs, __m256d bys, __m256d bz,
-                                                             __m256d p0, __m256d pu, __m256d pv,
-                                                             __m256d sa, __m256d sb, __m256d& s,
-                                                             __m256d& hit) {
-  const __m256d zero = _mm256_setzero_pd();
-  const __m256d fa = plane_gap4(u0, v0, z0, bxs, bys, bz, p0, pu, pv, sa);
-  const __m256d fb = plane_gap4(u0, v0, z0, bxs, bys, bz, p0, pu, pv, sb);
-  const __m256d starts_below = _mm256_cmp_pd(fa, zero, _CMP_NGT_UQ);
-  const __m256d crosses = _mm256_cmp_pd(fb, zero, _CMP_LE_OQ);
-  const __m256d x = _mm256_add_pd(
-      sa, _mm256_mul_pd(_mm256_sub_pd(sb, sa),
-                        _mm256_div_pd(fa, _mm256_blendv_pd(_mm256_sub_pd(fa, fb),
-                                                           _mm256_set1_pd(1.0), starts_below))));
-  s = _mm256_blendv_pd(_mm256_min_pd(_mm256_max_pd(x, sa), sb), sa, starts_below);
-  hit = _mm256_or_pd(starts_below, crosses);
-}
-
-// intersect_triangulated() on four lanes (Embree's split along the diagonal from node (1,0) to
-// node (0,1)): s in [0, len] where `hit`; it needs no fallback.
-__attribute__((target("avx2,fma"))) inline void triangulated_cell4(
-    __m256d h00, __m256d h10, __m256d h01, __m256d h11, __m256d u0, __m256d v0, __m256d z0,
-    __m256d bxs, __m256d bys, __m256d bz, __m256d len, __m256d& s, __m256d& hit) {
-  const __m256d zero = _mm256_setzero_pd();
-  const __m256d one = _mm256_set1_pd(1.0);
-  const __m256d half = _mm256_set1_pd(0.5);
-  const __m256d lo_pu = _mm256_sub_pd(h10, h00);
-  const __m256d lo_pv = _mm256_sub_pd(h01, h00);
-  const __m256d up_pu = _mm256_sub_pd(h11, h01);
-  const __m256d up_pv = _mm256_sub_pd(h11, h10);
-  const __m256d up_p0 = _mm256_sub_pd(_mm256_sub_pd(h11, up_pu), up_pv);
-  const __m256d w0 = _mm256_sub_pd(_mm256_add_pd(u0, v0), one);
-  const __m256d dw = _mm256_add_pd(bxs, bys);
-  const __m256d dw_zero = _mm256_cmp_pd(dw, zero, _CMP_EQ_OQ);
-  const __m256d split = _mm256_blendv_pd(
-      _mm256_div_pd(_mm256_xor_pd(w0, _mm256_set1_pd(-0.0)), _mm256_blendv_pd(dw, one, dw_zero)),
-      _mm256_set1_pd(-1.0), dw_zero);
-  const __m256d has_split =
-      _mm256_and_pd(_mm256_cmp_pd(split, zero, _CMP_GT_OQ), _mm256_cmp_pd(split, len, _CMP_LT_OQ));
-  // First piece [0, end_a] on the triangle its middle lies in; the second [split, len] on the
-  // other one.
-  const __m256d end_a = _mm256_blendv_pd(len, split, has_split);
-  const __m256d a_lower = _mm256_cmp_pd(
-      _mm256_add_pd(w0, _mm256_mul_pd(dw, _mm256_mul_pd(half, end_a))), zero, _CMP_LE_OQ);
-  __m256d s_a;
-  __m256d hit_a;
-  plane_piece4(u0, v0, z0, bxs, bys, bz, _mm256_blendv_pd(up_p0, h00, a_lower),
-               _mm256_blendv_pd(up_pu, lo_pu, a_lower), _mm256_blendv_pd(up_pv, lo_pv, a_lower),
-               zero, end_a, s_a, hit_a);
-  __m256d s_b;
-  __m256d hit_b;
-  plane_piece4(u0, v0, z0, bxs, bys, bz, _mm256_blendv_pd(h00, up_p0, a_lower),
-               _mm256_blendv_pd(lo_pu, up_pu, a_lower), _mm256_blendv_pd(lo_pv, up_pv, a_lower),
-               split, len, s_b, hit_b);
-  hit_b = _mm256_and_pd(hit_b, has_split);
-  s = _mm256_blendv_pd(s_b, s_a, hit_a);
-  hit = _mm256_or_pd(hit_a, hit_b);
-}
-
-// walk_cells() plus finish_hit() on either surface, four lanes at once: each lane's piece
-// [t0, t1] is walked cell by cell (at most kMaxVectorCells cells) from its entry cell at t0; a cell
-// the ray stays above at the cell's exit (the ray is lowest there) is skipped, otherwise the
-// cell's intersection (bilinear_cell4 / triangulated_cell4, the scalar formulas lane by lane)
-// gives the first s in [0, segment], or s = 0 when the segment starts on or below the surface.
-// A lane is resolved only by such a hit; any other outcome (more cells, the piece leaving the
-// tile or ending without a hit, a bilinear closed form outside its bracket where the scalar code
-// bisects) is left to the scalar path, which goes on from out.t_resume: the end of the last cell
-// walked clear (more cells, leaving the tile), or the start of the cell it could not settle.
-// Tile-local frame of each lane's tile (in.h, in.x0_m, in.y0_m; all tiles n cells a side, row
-// stride `stride`).
-constexpr int kMaxVectorCells = 16;
-
-__attribute__((target("avx2,fma"))) void cell_walk_x4(bool triangulated, int stride, int n,
-                                                      double ax, double ay, double az,
-                                                      double inv_cell, const PieceLanes& in,
-                                                      PieceHits& out) {
-  const __m256d zero = _mm256_setzero_pd();
-  const __m256d one = _mm256_set1_pd(1.0);
-  const __m256d sign = _mm256_set1_pd(-0.0);
-  const __m256d inf = _mm256_set1_pd(kInf);
-  const __m256d vinv = _mm256_set1_pd(inv_cell);
-  const __m256d tile_x0 = _mm256_loadu_pd(in.x0_m.data());
-  const __m256d tile_y0 = _mm256_loadu_pd(in.y0_m.data());
-  const __m256d lax = _mm256_mul_pd(_mm256_sub_pd(_mm256_set1_pd(ax), tile_x0), vinv);
-  const __m256d lay = _mm256_mul_pd(_mm256_sub_pd(_mm256_set1_pd(ay), tile_y0), vinv);
-  const __m256d vaz = _mm256_set1_pd(az);
-  const __m256d vn = _mm256_set1_pd(static_cast<double>(n));
-  const __m256d bx = _mm256_loadu_pd(in.bx.data());
-  const __m256d by = _mm256_loadu_pd(in.by.data());
-  const __m256d bz = _mm256_loadu_pd(in.bz.data());
-  const __m256d t0 = _mm256_loadu_pd(in.t0.data());
-  const __m256d t1 = _mm256_loadu_pd(in.t1.data());
-  const __m256d bxs = _mm256_mul_pd(bx, vinv);
-  const __m256d bys = _mm256_mul_pd(by, vinv);
-  const __m256d x_pos = _mm256_cmp_pd(bxs, zero, _CMP_GT_OQ);
-  const __m256d y_pos = _mm256_cmp_pd(bys, zero, _CMP_GT_OQ);
-  const __m256d x_still = _mm256_cmp_pd(bxs, zero, _CMP_EQ_OQ);
-  const __m256d y_still = _mm256_cmp_pd(bys, zero, _CMP_EQ_OQ);
-  const __m256d inv_bxs = _mm256_div_pd(one, _mm256_blendv_pd(bxs, one, x_still));
-  const __m256d inv_bys = _mm256_div_pd(one, _mm256_blendv_pd(bys, one, y_still));
-  const __m256d step_x = _mm256_blendv_pd(_mm256_set1_pd(-1.0), one, x_pos);
-  const __m256d step_y = _mm256_blendv_pd(_mm256_set1_pd(-1.0), one, y_pos);
-  const __m256d edge_x = _mm256_and_pd(x_pos, one);  // the cell's exit edge: ci + 1 or ci
-  const __m256d edge_y = _mm256_and_pd(y_pos, one);
-  __m256d ci =
-      entry4(_mm256_add_pd(lax, _mm256_mul_pd(bxs, t0)), _mm256_cmp_pd(bxs, zero, _CMP_GE_OQ));
-  __m256d cj =
-      entry4(_mm256_add_pd(lay, _mm256_mul_pd(bys, t0)), _mm256_cmp_pd(bys, zero, _CMP_GE_OQ));
-  __m256d t = t0;
-  __m256d resume = t0;
-  unsigned active =
-      static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(inside4(ci, vn), inside4(cj, vn)))) &
-      ((1U << static_cast<unsigned>(in.count)) - 1U);
-  unsigned resolved = 0;
-  __m256d hit_t = zero;
-  __m256d hit_ci = zero;
-  __m256d hit_cj = zero;
-  __m256d hit_h00 = zero;
-  __m256d hit_h10 = zero;
-  __m256d hit_h01 = zero;
-  __m256d hit_h11 = zero;
-  alignas(32) double cid[kLanes];
-  alignas(32) double cjd[kLanes];
-  for (int cell = 0; cell < kMaxVectorCells && active != 0; ++cell) {
-    // The four corners of each lane's cell as one float quadruple (two 8-byte row loads), then a
-    // transpose: one vector per corner. Idle lanes read the first active lane's cell.
-    _mm256_store_pd(cid, ci);
-    _mm256_store_pd(cjd, cj);
-    const int first = __builtin_ctz(active);
-    __m128 quad[kLanes];
-    for (int k = 0; k < kLanes; ++k) {
-      const int lane = (active >> static_cast<unsigned>(k) & 1U) != 0 ? k : first;
-      const float* row0 = in.h[static_cast<std::size_t>(lane)] +
-                          static_cast<std::size_t>(cjd[lane]) * static_cast<std::size_t>(stride) +
-                          static_cast<std::size_t>(cid[lane]);
-      const __m128 r0 = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(row0)));
-      quad[k] = _mm_loadh_pi(r0, reinterpret_cast<const __m64*>(row0 + stride));
-    }
-    _MM_TRANSPOSE4_PS(quad[0], quad[1], quad[2], quad[3]);
-    const __m256d h00 = _mm256_cvtps_pd(quad[0]);
-    const __m256d h10 = _mm256_cvtps_pd(quad[1]);
-    const __m256d h01 = _mm256_cvtps_pd(quad[2]);
-    const __m256d h11 = _mm256_cvtps_pd(quad[3]);
-    const __m256d tx_exit = _mm256_blendv_pd(
-        _mm256_mul_pd(_mm256_sub_pd(_mm256_add_pd(ci, edge_x), lax), inv_bxs), inf, x_still);
-    const __m256d ty_exit = _mm256_blendv_pd(
-        _mm256_mul_pd(_mm256_sub_pd(_mm256_add_pd(cj, edge_y), lay), inv_bys), inf, y_still);
-    const __m256d t_exit = _mm256_max_pd(_mm256_min_pd(_mm256_min_pd(tx_exit, ty_exit), t1), t);
-    const __m256d cell_max = _mm256_max_pd(_mm256_max_pd(h00, h10), _mm256_max_pd(h01, h11));
-    const __m256d reaches =
-        _mm256_cmp_pd(_mm256_add_pd(vaz, _mm256_mul_pd(bz, t_exit)), cell_max, _CMP_LE_OQ);
-    // Cells every active lane stays above (most of an oblique piece) need no intersection.
-    const unsigned reach_bits = static_cast<unsigned>(_mm256_movemask_pd(reaches)) & active;
-    unsigned hit_bits = 0;
-    unsigned bisect_bits = 0;
-    if (reach_bits != 0) {
-      const __m256d u0 = clamp01_4(_mm256_sub_pd(_mm256_add_pd(lax, _mm256_mul_pd(bxs, t)), ci));
-      const __m256d v0 = clamp01_4(_mm256_sub_pd(_mm256_add_pd(lay, _mm256_mul_pd(bys, t)), cj));
-      const __m256d z0 = _mm256_add_pd(vaz, _mm256_mul_pd(bz, t));
-      const __m256d len = _mm256_max_pd(_mm256_sub_pd(t_exit, t), zero);
-      __m256d s_cell;
-      __m256d hit_cell;
-      __m256d hand_back = zero;
-      if (triangulated) {
-        triangulated_cell4(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell);
-      } else {
-        bilinear_cell4(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell,
-                       hand_back);
-      }
-      hit_bits =
-          static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(reaches, hit_cell))) & active;
-      bisect_bits = static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(reaches, hand_back))) &
-                    active & ~hit_bits;
-      if (hit_bits != 0) {
-        const __m256d m = lanes_of(hit_bits);
-        hit_t = _mm256_blendv_pd(hit_t, _mm256_add_pd(t, s_cell), m);
-        hit_ci = _mm256_blendv_pd(hit_ci, ci, m);
-        hit_cj = _mm256_blendv_pd(hit_cj, cj, m);
-        hit_h00 = _mm256_blendv_pd(hit_h00, h00, m);
-        hit_h10 = _mm256_blendv_pd(hit_h10, h10, m);
-        hit_h01 = _mm256_blendv_pd(hit_h01, h01, m);
-        hit_h11 = _mm256_blendv_pd(hit_h11, h11, m);
-        resolved |= hit_bits;
-      }
-    }
-    active &= ~(hit_bits | bisect_bits);
-    // Step to the next cell; a lane whose piece ends here (no hit: not expected) goes to the
-    // scalar path from this cell, one leaving the tile from where it leaves.
-    const unsigned ends =
-        static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(t_exit, t1, _CMP_GE_OQ))) & active;
-    active &= ~ends;
-    const __m256d x_step = _mm256_cmp_pd(tx_exit, ty_exit, _CMP_LE_OQ);
-    ci = _mm256_add_pd(ci, _mm256_and_pd(x_step, step_x));
-    cj = _mm256_add_pd(cj, _mm256_andnot_pd(x_step, step_y));
-    const unsigned stays =
-        static_cast<unsigned>(_mm256_movemask_pd(_mm256_and_pd(inside4(ci, vn), inside4(cj, vn))));
-    resume = _mm256_blendv_pd(resume, t, lanes_of(bisect_bits | ends));
-    resume = _mm256_blendv_pd(resume, t_exit, lanes_of(active & ~stays));
-    active &= stays;
-    t = t_exit;
-  }
-  resume = _mm256_blendv_pd(resume, t, lanes_of(active));  // out of cells: the next one's start
-  _mm256_storeu_pd(out.t_resume.data(), resume);
-  out.resolved = resolved;
-  if (resolved == 0) {
-    return;
-  }
-  // finish_hit(): the point, its cell coordinates and the bilinear normal there.
-  const __m256d px = _mm256_add_pd(_mm256_set1_pd(ax), _mm256_mul_pd(hit_t, bx));
-  const __m256d py = _mm256_add_pd(_mm256_set1_pd(ay), _mm256_mul_pd(hit_t, by));
-  const __m256d pz = _mm256_add_pd(vaz, _mm256_mul_pd(hit_t, bz));
-  const __m256d u =
-      clamp01_4(_mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(px, tile_x0), vinv), hit_ci));
-  const __m256d v =
-      clamp01_4(_mm256_sub_pd(_mm256_mul_pd(_mm256_sub_pd(py, tile_y0), vinv), hit_cj));
-  // surface_gradient(): bilinear ex + k v, ey + k u; triangulated the lower triangle's where
-  // u + v <= 1, else the upper one's.
-  __m256d dh_du;
-  __m256d dh_dv;
-  if (triangulated) {
-    const __m256d lower = _mm256_cmp_pd(_mm256_add_pd(u, v), one, _CMP_LE_OQ);
-    dh_du =
-        _mm256_blendv_pd(_mm256_sub_pd(hit_h11, hit_h01), _mm256_sub_pd(hit_h10, hit_h00), lower);
-    dh_dv =
-        _mm256_blendv_pd(_mm256_sub_pd(hit_h11, hit_h10), _mm256_sub_pd(hit_h01, hit_h00), lower);
-  } else {
-    const __m256d k =
-        _mm256_add_pd(_mm256_sub_pd(_mm256_sub_pd(hit_h00, hit_h10), hit_h01), hit_h11);
-    dh_du = _mm256_add_pd(_mm256_sub_pd(hit_h10, hit_h00), _mm256_mul_pd(k, v));
-    dh_dv = _mm256_add_pd(_mm256_sub_pd(hit_h01, hit_h00), _mm256_mul_pd(k, u));
-  }
-  const __m256d gx = _mm256_mul_pd(dh_du, vinv);
-  const __m256d gy = _mm256_mul_pd(dh_dv, vinv);
-  const __m256d inv_norm =
-      _mm256_div_pd(one, _mm256_sqrt_pd(_mm256_add_pd(
-                             one, _mm256_add_pd(_mm256_mul_pd(gx, gx), _mm256_mul_pd(gy, gy)))));
-  _mm256_storeu_pd(out.t.data(), hit_t);
-  _mm256_storeu_pd(out.px.data(), px);
-  _mm256_storeu_pd(out.py.data(), py);
-  _mm256_storeu_pd(out.pz.data(), pz);
-  _mm256_storeu_pd(out.nx.data(), _mm256_mul_pd(_mm256_xor_pd(gx, sign), inv_norm));
-  _mm256_storeu_pd(out.ny.data(), _mm256_mul_pd(_mm256_xor_pd(gy, sign), inv_norm));
-  _mm256_storeu_pd(out.nz.data(), inv_norm);
-}
-#endif
 
 // min of mn[] and max of mx[] over blocks [bi0, bi1] x [bj0, bj1] of a level with d blocks a
 // side (row-major), folded into lo and hi: four blocks of a row at a time (SSE, the x86-64
@@ -553,7 +195,17 @@ HeightfieldTracer::HeightfieldTracer(std::shared_ptr<const terrain::HeightSource
     throw std::invalid_argument(
         "HeightfieldTracer: min_height_m must be finite and <= max_height_m");
   }
-  vector_bundles_ = limits_.vector_bundles && cpu_has_avx2_fma();
+  if (limits_.max_vector_lanes != 4 && limits_.max_vector_lanes != 8) {
+    throw std::invalid_argument("HeightfieldTracer: limits.max_vector_lanes = " +
+                                std::to_string(limits_.max_vector_lanes) + " must be 4 or 8");
+  }
+  if (limits_.vector_bundles) {
+    if (limits_.max_vector_lanes == 8 && detail::cpu_has_avx512()) {
+      vector_lanes_ = 8;
+    } else if (detail::cpu_has_avx2_fma()) {
+      vector_lanes_ = 4;
+    }
+  }
   inv_cell_m_ = 1.0 / cell_m_;
   inv_tile_m_ = 1.0 / (cell_m_ * tile_cells_);
   tiles_x_ = tile_max_.x - tile_min_.x + 1;
@@ -1644,19 +1296,29 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
   // Short pieces go four at a time through the vector kernel, each in the tile where it starts
   // (`local` when the box lies in one); what it does not settle, and every other ray, takes the
   // scalar path.
-  const bool vector = vector_bundles_ && bound.valid;
-  PieceLanes lanes;
-  std::array<std::size_t, kLanes> lane_ray{};
-  std::array<const PreparedTile*, kLanes> lane_tile{};
+  const bool vector = vector_lanes_ > 0 && bound.valid;
+  detail::PieceLanes lanes;
+  std::array<std::size_t, detail::kMaxLanes> lane_ray{};
+  std::array<const PreparedTile*, detail::kMaxLanes> lane_tile{};
+  const detail::WalkFrame frame{.triangulated = model_ == SurfaceModel::kTriangulated,
+                                .stride = tile_cells_ + 1,
+                                .n = tile_cells_,
+                                .ax = origin_m.x(),
+                                .ay = origin_m.y(),
+                                .az = az,
+                                .inv_cell = inv_cell_m_};
   const PreparedTile* last_tile = local;
   const auto flush = [&] {
-    PieceHits got;
-#ifdef LIDAR_HIL_HAVE_AVX2_KERNEL
-    cell_walk_x4(model_ == SurfaceModel::kTriangulated, tile_cells_ + 1, tile_cells_, origin_m.x(),
-                 origin_m.y(), az, inv_cell_m_, lanes, got);
+    detail::PieceHits got;
+#ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
+    if (vector_lanes_ == 8) {
+      detail::cell_walk_avx512(frame, lanes, got);
+    } else {
+      detail::cell_walk_avx2(frame, lanes, got);
+    }
 #else
-    got.resolved = 0;  // not reached: without the kernel no lane is queued
-    got.t_resume = lanes.t0;
+    got.resolved = 0;  // not reached: without the kernels no lane is queued
+    std::copy(std::begin(lanes.t0), std::end(lanes.t0), std::begin(got.t_resume));
 #endif
     for (int l = 0; l < lanes.count; ++l) {
       const auto li = static_cast<std::size_t>(l);
@@ -1726,7 +1388,7 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
     lanes.t0[li] = t_start;
     lanes.t1[li] = t1;
     lane_ray[li] = k;
-    if (++lanes.count == kLanes) {
+    if (++lanes.count == vector_lanes_) {
       flush();
     }
   }

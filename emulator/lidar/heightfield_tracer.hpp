@@ -43,10 +43,11 @@
 // ray then walks only its piece [t(Z), t(L)] (or from t(Z) on its own when only Z holds), with
 // the validation, clipping and slab entry done once for the bundle. Same hits as trace() (the
 // same exact cell intersection, started a little further along the ray: ranges agree to
-// rounding, ~1e-12 m). Pieces go four rays at a time through one vector kernel: each lane's cell
-// walk, up to 16 cells in the tile its piece starts in, the cell intersection of either surface
-// (skipped on cells every lane clears), hit point and normal (AVX2/FMA when the CPU has them,
-// TracerLimits::vector_bundles); a lane it cannot settle (more cells, leaving the tile, a
+// rounding, ~1e-12 m). Pieces go several rays at a time through one vector kernel
+// (cell_walk_kernel.hpp: eight lanes with AVX-512, four with AVX2/FMA, as the CPU has them;
+// TracerLimits::vector_bundles, max_vector_lanes): each lane's cell walk, up to 16 cells in the
+// tile its piece starts in, the cell intersection of either surface (skipped on cells every lane
+// clears), hit point and normal; a lane it cannot settle (more cells, leaving the tile, a
 // bilinear closed form outside its bracket) takes the scalar path from where the kernel left it.
 //
 // Memory: prepared tiles (the terrain's node heights, kept alive through the tile's shared_ptr,
@@ -99,11 +100,15 @@ struct TracerLimits {
   // [bytes] prepared tiles (node heights and hierarchy) kept alive at most; >= 1. 256 MiB holds
   // ~380 tiles of 250 x 250 cells, the whole 500 m map at 0.1 m with both height layers.
   std::size_t max_bytes = std::size_t{256} << 20U;
-  // Bundles on the bilinear surface: trace four rays at a time with AVX2/FMA when the CPU has
-  // them (checked at run time; the build stays at the x86-64 baseline). false forces the scalar
-  // path everywhere. The two agree to rounding (the vector kernel fuses multiply-adds): tests
+  // Bundles on either surface: trace several rays at a time with a vector kernel when the CPU
+  // has AVX2 and FMA (checked at run time; the build stays at the x86-64 baseline). false forces
+  // the scalar path everywhere. The two agree to rounding (the kernels fuse multiply-adds): tests
   // compare them.
   bool vector_bundles = true;
+  // The widest kernel trace_bundle may take: 8 lanes with AVX-512 (F, VL, DQ) where the CPU has
+  // it, else 4 with AVX2/FMA; 4 keeps the four-lane kernel on every CPU (tests compare the two).
+  // Must be 4 or 8.
+  int max_vector_lanes = 8;
 };
 
 // The shared bound of a bundle of rays from one origin (see the header comment).
@@ -205,9 +210,10 @@ class HeightfieldTracer {
   [[nodiscard]] std::size_t tiles_built() const;
   [[nodiscard]] std::size_t tiles_evicted() const;
   [[nodiscard]] const TracerLimits& limits() const { return limits_; }
-  // True when trace_bundle uses the four-ray vector kernel (limits().vector_bundles and the CPU
-  // has AVX2 and FMA).
-  [[nodiscard]] bool vector_bundles_active() const { return vector_bundles_; }
+  // True when trace_bundle uses a vector kernel (limits().vector_bundles and the CPU has AVX2
+  // and FMA); vector_lanes() is its width, 4 or 8 (0 when none).
+  [[nodiscard]] bool vector_bundles_active() const { return vector_lanes_ > 0; }
+  [[nodiscard]] int vector_lanes() const { return vector_lanes_; }
 
   struct PreparedTile;
 
@@ -260,7 +266,7 @@ class HeightfieldTracer {
   double map_x0_m_, map_x1_m_, map_y0_m_, map_y1_m_;
 
   TracerLimits limits_;
-  bool vector_bundles_ = false;
+  int vector_lanes_ = 0;
   mutable std::mutex build_mutex_;
   mutable std::vector<std::unique_ptr<PreparedTile>> owned_;    // live tiles
   mutable std::vector<std::unique_ptr<PreparedTile>> retired_;  // dropped, maybe still in use

@@ -298,12 +298,15 @@ TEST(HeightfieldTracer, BundlesGiveTheReferenceHitOfEveryRay) {
   }
 }
 
-// The four-ray vector kernel of trace_bundle (AVX2/FMA) against the scalar path and the
-// reference march, on both surfaces, on the cases it must get right or hand back: flat cells (the
-// linear branch), vertical rays (du = dv = 0) on nodes and cell edges, rays along grid lines,
-// pieces crossing several cells (oblique bundles), origins just above the surface, rocks, tile
-// borders.
-TEST(HeightfieldTracer, VectorBundlesGiveTheScalarAndReferenceHits) {
+// The vector kernels of trace_bundle (four lanes, AVX2/FMA; eight, AVX-512) against the scalar
+// path and the reference march, on both surfaces, on the cases they must get right or hand back:
+// flat cells (the linear branch), vertical rays (du = dv = 0) on nodes and cell edges, rays along
+// grid lines, pieces crossing several cells (oblique bundles), origins just above the surface,
+// rocks, tile borders; 19-ray bundles, so the last call of each width has idle lanes.
+class VectorBundles : public ::testing::TestWithParam<int> {};
+
+TEST_P(VectorBundles, GiveTheScalarAndReferenceHits) {
+  const int lanes = GetParam();
   const auto terraces = [](double x, double y) {
     // Flat 0.5 m terraces with 0.1 m steps every 0.8 m, and a dyadic tilted strip.
     return x < 2.0 ? 0.1 * std::floor(x / 0.8) + 0.5 : 0.25 * x - 0.125 * y + 0.5;
@@ -313,6 +316,8 @@ TEST(HeightfieldTracer, VectorBundlesGiveTheScalarAndReferenceHits) {
       make_source(terraces, 0.125, 32, {-2, -2}, {1, 1}, -1.0, 4.0)};
   TracerLimits scalar_limits;
   scalar_limits.vector_bundles = false;
+  TracerLimits vector_limits;
+  vector_limits.max_vector_lanes = lanes;
   std::mt19937_64 rng(23);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   int rays = 0;
@@ -320,12 +325,14 @@ TEST(HeightfieldTracer, VectorBundlesGiveTheScalarAndReferenceHits) {
                                    std::pair{sources[1], SurfaceModel::kBilinear},
                                    std::pair{sources[0], SurfaceModel::kTriangulated},
                                    std::pair{sources[1], SurfaceModel::kTriangulated}}) {
-    const HeightfieldTracer vec(src, model);
+    const HeightfieldTracer vec(src, model, vector_limits);
     const HeightfieldTracer sca(src, model, scalar_limits);
-    if (!vec.vector_bundles_active()) {
-      GTEST_SKIP() << "this CPU has no AVX2/FMA: the vector kernel is not used";
+    if (vec.vector_lanes() != lanes) {
+      GTEST_SKIP() << "this CPU has no " << lanes << "-lane kernel (it takes "
+                   << vec.vector_lanes() << " lanes)";
     }
     EXPECT_FALSE(sca.vector_bundles_active());
+    EXPECT_EQ(sca.vector_lanes(), 0);
     const double cell = src->cell_m();
     for (int b = 0; b < 1200; ++b) {
       const int kind = b % 6;
@@ -378,6 +385,25 @@ TEST(HeightfieldTracer, VectorBundlesGiveTheScalarAndReferenceHits) {
     }
   }
   EXPECT_GT(rays, 80000);
+}
+
+INSTANTIATE_TEST_SUITE_P(HeightfieldTracer, VectorBundles, ::testing::Values(4, 8),
+                         [](const ::testing::TestParamInfo<int>& p) {
+                           return std::to_string(p.param) + "Lanes";
+                         });
+
+TEST(HeightfieldTracer, RejectsAVectorWidthOtherThanFourOrEight) {
+  auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
+  for (const int lanes : {0, 2, 5, 16}) {
+    TracerLimits limits;
+    limits.max_vector_lanes = lanes;
+    EXPECT_THROW(HeightfieldTracer(src, SurfaceModel::kBilinear, limits), std::invalid_argument)
+        << lanes;
+  }
+  TracerLimits four;
+  four.max_vector_lanes = 4;
+  const HeightfieldTracer t(src, SurfaceModel::kBilinear, four);
+  EXPECT_TRUE(t.vector_lanes() == 0 || t.vector_lanes() == 4);
 }
 
 TEST(HeightfieldTracer, BundleBoundHoldsEveryHitBetweenItsHeights) {

@@ -1,0 +1,76 @@
+#pragma once
+// The vector cell walk of HeightfieldTracer::trace_bundle (internal to emulator/lidar).
+//
+// walk_cells() plus finish_hit() on either surface, several rays of one bundle at once: each
+// lane's piece [t0, t1] is walked cell by cell (at most kMaxVectorCells cells) from its entry
+// cell at t0; a cell the ray stays above at the cell's exit (the ray is lowest there) is skipped,
+// otherwise the cell's intersection (the scalar formulas of patch_intersection.hpp, lane by lane)
+// gives the first s in [0, segment], or s = 0 when the segment starts on or below the surface.
+// A lane is resolved only by such a hit; any other outcome (more cells, the piece leaving the
+// tile or ending without a hit, a bilinear closed form outside its bracket where the scalar code
+// bisects) is left to the scalar path, which goes on from PieceHits::t_resume: the end of the
+// last cell walked clear (more cells, leaving the tile), or the start of the cell it could not
+// settle. Each lane works in its own tile's frame (PieceLanes::h, x0_m, y0_m; all tiles n cells
+// a side, row stride `stride`).
+//
+// Two builds of one kernel (cell_walk_simd.hpp): four lanes with AVX2/FMA and eight with
+// AVX-512 (F, VL, DQ), each in its own translation unit compiled for its instruction set and
+// chosen at run time from the CPU (cpu_has_avx2_fma, cpu_has_avx512). Both run the same
+// operations in the same order; they agree with the scalar path to rounding (the kernels fuse
+// multiply-adds). This header holds plain structs only, so that nothing inline is compiled with
+// different instruction sets in different translation units.
+
+#include <cstdint>
+
+namespace lidar_hil::lidar::detail {
+
+constexpr int kMaxLanes = 8;
+constexpr int kMaxVectorCells = 16;
+
+// The rays of one call (lanes 0 .. count - 1), each with its piece [t0, t1].
+struct PieceLanes {
+  double bx[kMaxLanes]{};
+  double by[kMaxLanes]{};
+  double bz[kMaxLanes]{};
+  double t0[kMaxLanes]{};
+  double t1[kMaxLanes]{};
+  const float* h[kMaxLanes]{};  // each lane's tile: node heights,
+  double x0_m[kMaxLanes]{};     // [m] and its corner
+  double y0_m[kMaxLanes]{};
+  int count = 0;
+};
+
+// Written by the kernel, each call (no initialisation: it runs per few rays).
+struct PieceHits {
+  double t[kMaxLanes];  // [m] range
+  double px[kMaxLanes];
+  double py[kMaxLanes];
+  double pz[kMaxLanes];
+  double nx[kMaxLanes];
+  double ny[kMaxLanes];
+  double nz[kMaxLanes];
+  unsigned resolved;  // bit k: lane k's hit is in t, p, n
+  // [m] for a lane not resolved: the ray meets no surface before this (the cells before it were
+  // walked), so the scalar path goes on from here.
+  double t_resume[kMaxLanes];
+};
+
+// The bundle's origin and the tiles' layout.
+struct WalkFrame {
+  bool triangulated = false;
+  int stride = 0;  // nodes per tile row
+  int n = 0;       // cells per tile side
+  double ax = 0.0;  // [m] origin
+  double ay = 0.0;
+  double az = 0.0;
+  double inv_cell = 0.0;  // [1/m]
+};
+
+// Defined where LIDAR_HIL_HAVE_VECTOR_KERNELS is (x86-64, GCC or Clang); call only when the
+// matching cpu_has_* is true. cell_walk_avx2 takes count <= 4, cell_walk_avx512 count <= 8.
+bool cpu_has_avx2_fma();
+bool cpu_has_avx512();
+void cell_walk_avx2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
+void cell_walk_avx512(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
+
+}  // namespace lidar_hil::lidar::detail

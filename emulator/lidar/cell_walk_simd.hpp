@@ -1,0 +1,295 @@
+#pragma once
+// The vector cell walk (cell_walk_kernel.hpp) written once over an instruction set's vector
+// operations S (cell_walk_avx2.cpp, cell_walk_avx512.cpp). Include it only from a translation
+// unit compiled for S's instruction set; everything here has internal linkage, and it includes
+// no standard header (an inline function of one, compiled here for a wider instruction set, could
+// be the copy the linker keeps for every translation unit).
+//
+// S provides: V (kW doubles) and M (a lane mask); set1, zero, load, store; add, sub, mul, div,
+// sqrt, min, max (the second operand where either is NaN, as the SSE family), floor, ceil, neg,
+// with_sign_of(m, s) (m >= 0 with the sign of s); the ordered comparisons lt, le, gt, ge, eq and
+// the unordered ngt (!(a > b)), each giving M; mand, mor, mandnot (a and not b), bits (lane k to
+// bit k) and lanes (the inverse); select(m, a, b) (a where m, else b) for V and mselect for M;
+// and Cells, made once a call from (frame, in), whose corners(ci, cj, active, h00, h10, h01, h11)
+// gives the node heights of each active lane's cell (ci, cj) in its tile.
+
+#include "emulator/lidar/cell_walk_kernel.hpp"
+
+namespace lidar_hil::lidar::detail {
+namespace {
+
+// entry_index(p, dir) in every lane: floor(p) where `forward` (dir >= 0), else ceil(p) - 1.
+template <class S>
+inline typename S::V entry_cell(typename S::V p, typename S::M forward) {
+  return S::select(forward, S::floor(p), S::sub(S::ceil(p), S::set1(1.0)));
+}
+
+// 0 <= c < lim in every lane.
+template <class S>
+inline typename S::M inside(typename S::V c, typename S::V lim) {
+  return S::mand(S::ge(c, S::zero()), S::lt(c, lim));
+}
+
+template <class S>
+inline typename S::V clamp01(typename S::V x) {
+  return S::min(S::max(x, S::zero()), S::set1(1.0));
+}
+
+// intersect_bilinear() in every lane: s in [0, len] where `hit`; `hand_back` where the scalar
+// code bisects (the closed form outside its bracket with f(len) <= 0).
+template <class S>
+inline void bilinear_cell(typename S::V h00, typename S::V h10, typename S::V h01,
+                          typename S::V h11, typename S::V u0, typename S::V v0, typename S::V z0,
+                          typename S::V bxs, typename S::V bys, typename S::V bz,
+                          typename S::V len, typename S::V& s, typename S::M& hit,
+                          typename S::M& hand_back) {
+  using V = typename S::V;
+  using M = typename S::M;
+  const V zero = S::zero();
+  const V one = S::set1(1.0);
+  const V ex = S::sub(h10, h00);
+  const V ey = S::sub(h01, h00);
+  const V kk = S::add(S::sub(S::sub(h00, h10), h01), h11);
+  const V a = S::mul(S::neg(kk), S::mul(bxs, bys));
+  const V b = S::sub(bz, S::add(S::add(S::mul(ex, bxs), S::mul(ey, bys)),
+                                S::mul(kk, S::add(S::mul(u0, bys), S::mul(v0, bxs)))));
+  const V c0 = S::sub(z0, S::add(S::add(h00, S::mul(ex, u0)),
+                                 S::add(S::mul(ey, v0), S::mul(kk, S::mul(u0, v0)))));
+  const M linear = S::eq(a, zero);
+  // Linear: s = -c0 / b when b < 0. Quadratic: q = -(b + sign(b) sqrt(disc)) / 2, roots q / a
+  // and c0 / q, the smaller non-negative one.
+  const V disc = S::sub(S::mul(b, b), S::mul(S::set1(4.0), S::mul(a, c0)));
+  const V sq = S::sqrt(S::max(disc, zero));
+  const V q = S::mul(S::set1(-0.5), S::add(b, S::with_sign_of(sq, b)));
+  const M q_zero = S::eq(q, zero);
+  const V r1 = S::div(S::select(linear, S::neg(c0), q), S::select(linear, b, a));
+  const V r2 = S::select(S::mor(q_zero, linear), r1, S::div(c0, S::select(q_zero, one, q)));
+  const V lo = S::min(r1, r2);
+  const V hi = S::max(r1, r2);
+  const V root = S::select(S::ge(lo, zero), lo, hi);
+  const M has_root = S::mselect(linear, S::lt(b, zero), S::ge(disc, zero));
+  const M in_bracket = S::mand(has_root, S::mand(S::ge(root, zero), S::le(root, len)));
+  // f(len) <= 0 with no root in the bracket: the scalar code bisects; leave the lane to it.
+  const V f_end = S::add(S::mul(S::add(S::mul(a, len), b), len), c0);
+  const M bisects = S::mandnot(S::le(f_end, zero), in_bracket);
+  const M starts_below = S::ngt(c0, zero);  // !(c0 > 0): s = 0
+  s = S::select(starts_below, zero, root);
+  hit = S::mor(starts_below, in_bracket);
+  hand_back = S::mandnot(bisects, hit);
+}
+
+// z(x) - (p0 + pu u(x) + pv v(x)) in every lane: the ray's height above a plane at x.
+template <class S>
+inline typename S::V plane_gap(typename S::V u0, typename S::V v0, typename S::V z0,
+                               typename S::V bxs, typename S::V bys, typename S::V bz,
+                               typename S::V p0, typename S::V pu, typename S::V pv,
+                               typename S::V x) {
+  return S::sub(S::add(z0, S::mul(bz, x)),
+                S::add(p0, S::add(S::mul(pu, S::add(u0, S::mul(bxs, x))),
+                                  S::mul(pv, S::add(v0, S::mul(bys, x))))));
+}
+
+// One planar piece of intersect_triangulated() in every lane, heights p0 + pu u + pv v on
+// [sa, sb]: s where `hit`.
+template <class S>
+inline void plane_piece(typename S::V u0, typename S::V v0, typename S::V z0, typename S::V bxs,
+                        typename S::V bys, typename S::V bz, typename S::V p0, typename S::V pu,
+                        typename S::V pv, typename S::V sa, typename S::V sb, typename S::V& s,
+                        typename S::M& hit) {
+  using V = typename S::V;
+  using M = typename S::M;
+  const V zero = S::zero();
+  const V fa = plane_gap<S>(u0, v0, z0, bxs, bys, bz, p0, pu, pv, sa);
+  const V fb = plane_gap<S>(u0, v0, z0, bxs, bys, bz, p0, pu, pv, sb);
+  const M starts_below = S::ngt(fa, zero);
+  const M crosses = S::le(fb, zero);
+  const V x = S::add(
+      sa, S::mul(S::sub(sb, sa), S::div(fa, S::select(starts_below, S::set1(1.0), S::sub(fa, fb)))));
+  s = S::select(starts_below, sa, S::min(S::max(x, sa), sb));
+  hit = S::mor(starts_below, crosses);
+}
+
+// intersect_triangulated() in every lane (Embree's split along the diagonal from node (1,0) to
+// node (0,1)): s in [0, len] where `hit`; it needs no fallback.
+template <class S>
+inline void triangulated_cell(typename S::V h00, typename S::V h10, typename S::V h01,
+                              typename S::V h11, typename S::V u0, typename S::V v0,
+                              typename S::V z0, typename S::V bxs, typename S::V bys,
+                              typename S::V bz, typename S::V len, typename S::V& s,
+                              typename S::M& hit) {
+  using V = typename S::V;
+  using M = typename S::M;
+  const V zero = S::zero();
+  const V one = S::set1(1.0);
+  const V lo_pu = S::sub(h10, h00);
+  const V lo_pv = S::sub(h01, h00);
+  const V up_pu = S::sub(h11, h01);
+  const V up_pv = S::sub(h11, h10);
+  const V up_p0 = S::sub(S::sub(h11, up_pu), up_pv);
+  const V w0 = S::sub(S::add(u0, v0), one);
+  const V dw = S::add(bxs, bys);
+  const M dw_zero = S::eq(dw, zero);
+  const V split =
+      S::select(dw_zero, S::set1(-1.0), S::div(S::neg(w0), S::select(dw_zero, one, dw)));
+  const M has_split = S::mand(S::gt(split, zero), S::lt(split, len));
+  // First piece [0, end_a] on the triangle its middle lies in; the second [split, len] on the
+  // other one.
+  const V end_a = S::select(has_split, split, len);
+  const M a_lower = S::le(S::add(w0, S::mul(dw, S::mul(S::set1(0.5), end_a))), zero);
+  V s_a;
+  M hit_a;
+  plane_piece<S>(u0, v0, z0, bxs, bys, bz, S::select(a_lower, h00, up_p0),
+                 S::select(a_lower, lo_pu, up_pu), S::select(a_lower, lo_pv, up_pv), zero, end_a,
+                 s_a, hit_a);
+  V s_b;
+  M hit_b;
+  plane_piece<S>(u0, v0, z0, bxs, bys, bz, S::select(a_lower, up_p0, h00),
+                 S::select(a_lower, up_pu, lo_pu), S::select(a_lower, up_pv, lo_pv), split, len,
+                 s_b, hit_b);
+  hit_b = S::mand(hit_b, has_split);
+  s = S::select(hit_a, s_a, s_b);
+  hit = S::mor(hit_a, hit_b);
+}
+
+template <class S>
+void cell_walk(const WalkFrame& f, const PieceLanes& in, PieceHits& out) {
+  using V = typename S::V;
+  using M = typename S::M;
+  const V zero = S::zero();
+  const V one = S::set1(1.0);
+  const V inf = S::set1(__builtin_inf());
+  const V vinv = S::set1(f.inv_cell);
+  const V tile_x0 = S::load(in.x0_m);
+  const V tile_y0 = S::load(in.y0_m);
+  const V lax = S::mul(S::sub(S::set1(f.ax), tile_x0), vinv);
+  const V lay = S::mul(S::sub(S::set1(f.ay), tile_y0), vinv);
+  const V vaz = S::set1(f.az);
+  const V vn = S::set1(static_cast<double>(f.n));
+  const V bx = S::load(in.bx);
+  const V by = S::load(in.by);
+  const V bz = S::load(in.bz);
+  const V t0 = S::load(in.t0);
+  const V t1 = S::load(in.t1);
+  const V bxs = S::mul(bx, vinv);
+  const V bys = S::mul(by, vinv);
+  const M x_pos = S::gt(bxs, zero);
+  const M y_pos = S::gt(bys, zero);
+  const M x_still = S::eq(bxs, zero);
+  const M y_still = S::eq(bys, zero);
+  const V inv_bxs = S::div(one, S::select(x_still, one, bxs));
+  const V inv_bys = S::div(one, S::select(y_still, one, bys));
+  const V step_x = S::select(x_pos, one, S::set1(-1.0));
+  const V step_y = S::select(y_pos, one, S::set1(-1.0));
+  const V edge_x = S::select(x_pos, one, zero);  // the cell's exit edge: ci + 1 or ci
+  const V edge_y = S::select(y_pos, one, zero);
+  V ci = entry_cell<S>(S::add(lax, S::mul(bxs, t0)), S::ge(bxs, zero));
+  V cj = entry_cell<S>(S::add(lay, S::mul(bys, t0)), S::ge(bys, zero));
+  V t = t0;
+  V resume = t0;
+  unsigned active = S::bits(S::mand(inside<S>(ci, vn), inside<S>(cj, vn))) &
+                    ((1U << static_cast<unsigned>(in.count)) - 1U);
+  unsigned resolved = 0;
+  const typename S::Cells cells(f, in);
+  V hit_t = zero;
+  V hit_ci = zero;
+  V hit_cj = zero;
+  V hit_h00 = zero;
+  V hit_h10 = zero;
+  V hit_h01 = zero;
+  V hit_h11 = zero;
+  for (int cell = 0; cell < kMaxVectorCells && active != 0; ++cell) {
+    V h00;
+    V h10;
+    V h01;
+    V h11;
+    cells.corners(ci, cj, active, h00, h10, h01, h11);
+    const V tx_exit = S::select(x_still, inf, S::mul(S::sub(S::add(ci, edge_x), lax), inv_bxs));
+    const V ty_exit = S::select(y_still, inf, S::mul(S::sub(S::add(cj, edge_y), lay), inv_bys));
+    const V t_exit = S::max(S::min(S::min(tx_exit, ty_exit), t1), t);
+    const V cell_max = S::max(S::max(h00, h10), S::max(h01, h11));
+    const M reaches = S::le(S::add(vaz, S::mul(bz, t_exit)), cell_max);
+    // Cells every active lane stays above (most of an oblique piece) need no intersection.
+    const unsigned reach_bits = S::bits(reaches) & active;
+    unsigned hit_bits = 0;
+    unsigned bisect_bits = 0;
+    if (reach_bits != 0) {
+      const V u0 = clamp01<S>(S::sub(S::add(lax, S::mul(bxs, t)), ci));
+      const V v0 = clamp01<S>(S::sub(S::add(lay, S::mul(bys, t)), cj));
+      const V z0 = S::add(vaz, S::mul(bz, t));
+      const V len = S::max(S::sub(t_exit, t), zero);
+      V s_cell;
+      M hit_cell;
+      M hand_back = S::lanes(0U);
+      if (f.triangulated) {
+        triangulated_cell<S>(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell);
+      } else {
+        bilinear_cell<S>(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell,
+                         hand_back);
+      }
+      hit_bits = S::bits(S::mand(reaches, hit_cell)) & active;
+      bisect_bits = S::bits(S::mand(reaches, hand_back)) & active & ~hit_bits;
+      if (hit_bits != 0) {
+        const M m = S::lanes(hit_bits);
+        hit_t = S::select(m, S::add(t, s_cell), hit_t);
+        hit_ci = S::select(m, ci, hit_ci);
+        hit_cj = S::select(m, cj, hit_cj);
+        hit_h00 = S::select(m, h00, hit_h00);
+        hit_h10 = S::select(m, h10, hit_h10);
+        hit_h01 = S::select(m, h01, hit_h01);
+        hit_h11 = S::select(m, h11, hit_h11);
+        resolved |= hit_bits;
+      }
+    }
+    active &= ~(hit_bits | bisect_bits);
+    // Step to the next cell; a lane whose piece ends here (no hit: not expected) goes to the
+    // scalar path from this cell, one leaving the tile from where it leaves.
+    const unsigned ends = S::bits(S::ge(t_exit, t1)) & active;
+    active &= ~ends;
+    const M x_step = S::le(tx_exit, ty_exit);
+    ci = S::add(ci, S::select(x_step, step_x, zero));
+    cj = S::add(cj, S::select(x_step, zero, step_y));
+    const unsigned stays = S::bits(S::mand(inside<S>(ci, vn), inside<S>(cj, vn)));
+    resume = S::select(S::lanes(bisect_bits | ends), t, resume);
+    resume = S::select(S::lanes(active & ~stays), t_exit, resume);
+    active &= stays;
+    t = t_exit;
+  }
+  resume = S::select(S::lanes(active), t, resume);  // out of cells: the next one's start
+  S::store(out.t_resume, resume);
+  out.resolved = resolved;
+  if (resolved == 0) {
+    return;
+  }
+  // finish_hit(): the point, its cell coordinates and the bilinear normal there.
+  const V px = S::add(S::set1(f.ax), S::mul(hit_t, bx));
+  const V py = S::add(S::set1(f.ay), S::mul(hit_t, by));
+  const V pz = S::add(vaz, S::mul(hit_t, bz));
+  const V u = clamp01<S>(S::sub(S::mul(S::sub(px, tile_x0), vinv), hit_ci));
+  const V v = clamp01<S>(S::sub(S::mul(S::sub(py, tile_y0), vinv), hit_cj));
+  // surface_gradient(): bilinear ex + k v, ey + k u; triangulated the lower triangle's where
+  // u + v <= 1, else the upper one's.
+  V dh_du;
+  V dh_dv;
+  if (f.triangulated) {
+    const M lower = S::le(S::add(u, v), one);
+    dh_du = S::select(lower, S::sub(hit_h10, hit_h00), S::sub(hit_h11, hit_h01));
+    dh_dv = S::select(lower, S::sub(hit_h01, hit_h00), S::sub(hit_h11, hit_h10));
+  } else {
+    const V k = S::add(S::sub(S::sub(hit_h00, hit_h10), hit_h01), hit_h11);
+    dh_du = S::add(S::sub(hit_h10, hit_h00), S::mul(k, v));
+    dh_dv = S::add(S::sub(hit_h01, hit_h00), S::mul(k, u));
+  }
+  const V gx = S::mul(dh_du, vinv);
+  const V gy = S::mul(dh_dv, vinv);
+  const V inv_norm = S::div(one, S::sqrt(S::add(one, S::add(S::mul(gx, gx), S::mul(gy, gy)))));
+  S::store(out.t, hit_t);
+  S::store(out.px, px);
+  S::store(out.py, py);
+  S::store(out.pz, pz);
+  S::store(out.nx, S::mul(S::neg(gx), inv_norm));
+  S::store(out.ny, S::mul(S::neg(gy), inv_norm));
+  S::store(out.nz, inv_norm);
+}
+
+}  // namespace
+}  // namespace lidar_hil::lidar::detail
