@@ -21,6 +21,8 @@
 //                                      so the digest covers those paths too)
 //                         [--lanes 4|8] (the widest vector kernel the tracer may take,
 //                                      TracerLimits::max_vector_lanes; default 8)
+//                         [--no-groups] (every pulse traced on its own:
+//                                      LidarConfig::group_pulses = false)
 
 #include <algorithm>
 #include <bit>
@@ -149,6 +151,7 @@ int main(int argc, char** argv) {
   bool digest = false;
   bool noise = false;
   lidar::TracerLimits limits;
+  bool group_pulses = true;
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     if (arg == "--json") {
@@ -167,10 +170,13 @@ int main(int argc, char** argv) {
       noise = true;
     } else if (arg == "--lanes" && a + 1 < argc) {
       limits.max_vector_lanes = std::stoi(argv[++a]);
+    } else if (arg == "--no-groups") {
+      group_pulses = false;
     } else {
       std::fprintf(stderr,
                    "usage: %s [--json] [--repeats R] [--scene bench_relief100m|mars_default] "
-                   "[--case SUBSTRING] [--reference-rays N] [--digest] [--noise] [--lanes 4|8]\n",
+                   "[--case SUBSTRING] [--reference-rays N] [--digest] [--noise] [--lanes 4|8] "
+                   "[--no-groups]\n",
                    argv[0]);
       return 2;
     }
@@ -220,6 +226,7 @@ int main(int argc, char** argv) {
           return lidar::SensorPose{start + t * Eigen::Vector3d(2.0, 0.0, -20.0), q};
         };
         LidarConfig base;
+        base.group_pulses = group_pulses;
         if (!noise) {
           base.pointing_sigma_theta_rad = 0.0;
           base.pointing_sigma_phi_rad = 0.0;

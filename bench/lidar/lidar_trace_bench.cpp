@@ -207,8 +207,7 @@ int main(int argc, char** argv) {
     } else if (arg == "--lanes" && a + 1 < argc) {
       limits.max_vector_lanes = std::stoi(argv[++a]);
     } else {
-      std::fprintf(stderr, "usage: %s [--json] [--rays N] [--repeats R] [--lanes 4|8]\n",
-                   argv[0]);
+      std::fprintf(stderr, "usage: %s [--json] [--rays N] [--repeats R] [--lanes 4|8]\n", argv[0]);
       return 2;
     }
   }

@@ -24,7 +24,9 @@ struct Avx2 {
   static V floor(V a) { return _mm256_floor_pd(a); }
   static V ceil(V a) { return _mm256_ceil_pd(a); }
   static V neg(V a) { return _mm256_xor_pd(a, _mm256_set1_pd(-0.0)); }
-  static V with_sign_of(V m, V s) { return _mm256_or_pd(m, _mm256_and_pd(s, _mm256_set1_pd(-0.0))); }
+  static V with_sign_of(V m, V s) {
+    return _mm256_or_pd(m, _mm256_and_pd(s, _mm256_set1_pd(-0.0)));
+  }
   static M lt(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_LT_OQ); }
   static M le(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_LE_OQ); }
   static M gt(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_GT_OQ); }
@@ -60,8 +62,7 @@ struct Avx2 {
         const int lane = (active >> static_cast<unsigned>(k) & 1U) != 0 ? k : first;
         const float* row0 = in.h[lane] + static_cast<unsigned long>(cjd[lane]) * stride +
                             static_cast<unsigned long>(cid[lane]);
-        const __m128 r0 =
-            _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(row0)));
+        const __m128 r0 = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(row0)));
         quad[k] = _mm_loadh_pi(r0, reinterpret_cast<const __m64*>(row0 + stride));
       }
       _MM_TRANSPOSE4_PS(quad[0], quad[1], quad[2], quad[3]);

@@ -32,7 +32,9 @@ struct Avx512 {
   static V floor(V a) { return _mm512_roundscale_pd(a, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC); }
   static V ceil(V a) { return _mm512_roundscale_pd(a, _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC); }
   static V neg(V a) { return _mm512_xor_pd(a, _mm512_set1_pd(-0.0)); }
-  static V with_sign_of(V m, V s) { return _mm512_or_pd(m, _mm512_and_pd(s, _mm512_set1_pd(-0.0))); }
+  static V with_sign_of(V m, V s) {
+    return _mm512_or_pd(m, _mm512_and_pd(s, _mm512_set1_pd(-0.0)));
+  }
   static M lt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }
   static M le(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LE_OQ); }
   static M gt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }

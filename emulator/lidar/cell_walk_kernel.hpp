@@ -27,16 +27,20 @@ namespace lidar_hil::lidar::detail {
 constexpr int kMaxLanes = 8;
 constexpr int kMaxVectorCells = 16;
 
-// The rays of one call (lanes 0 .. count - 1), each with its piece [t0, t1].
+// The rays of one call (lanes 0 .. count - 1), each with its origin and its piece [t0, t1].
+// Lanes past count are not read (their values may be anything).
 struct PieceLanes {
-  double bx[kMaxLanes]{};
-  double by[kMaxLanes]{};
-  double bz[kMaxLanes]{};
-  double t0[kMaxLanes]{};
-  double t1[kMaxLanes]{};
-  const float* h[kMaxLanes]{};  // each lane's tile: node heights,
-  double x0_m[kMaxLanes]{};     // [m] and its corner
-  double y0_m[kMaxLanes]{};
+  double ax[kMaxLanes];  // [m] origin
+  double ay[kMaxLanes];
+  double az[kMaxLanes];
+  double bx[kMaxLanes];
+  double by[kMaxLanes];
+  double bz[kMaxLanes];
+  double t0[kMaxLanes];
+  double t1[kMaxLanes];
+  const float* h[kMaxLanes];  // each lane's tile: node heights,
+  double x0_m[kMaxLanes];     // [m] and its corner
+  double y0_m[kMaxLanes];
   int count = 0;
 };
 
@@ -55,14 +59,11 @@ struct PieceHits {
   double t_resume[kMaxLanes];
 };
 
-// The bundle's origin and the tiles' layout.
+// The surface and the tiles' layout.
 struct WalkFrame {
   bool triangulated = false;
-  int stride = 0;  // nodes per tile row
-  int n = 0;       // cells per tile side
-  double ax = 0.0;  // [m] origin
-  double ay = 0.0;
-  double az = 0.0;
+  int stride = 0;         // nodes per tile row
+  int n = 0;              // cells per tile side
   double inv_cell = 0.0;  // [1/m]
 };
 

@@ -40,9 +40,8 @@ inline typename S::V clamp01(typename S::V x) {
 template <class S>
 inline void bilinear_cell(typename S::V h00, typename S::V h10, typename S::V h01,
                           typename S::V h11, typename S::V u0, typename S::V v0, typename S::V z0,
-                          typename S::V bxs, typename S::V bys, typename S::V bz,
-                          typename S::V len, typename S::V& s, typename S::M& hit,
-                          typename S::M& hand_back) {
+                          typename S::V bxs, typename S::V bys, typename S::V bz, typename S::V len,
+                          typename S::V& s, typename S::M& hit, typename S::M& hand_back) {
   using V = typename S::V;
   using M = typename S::M;
   const V zero = S::zero();
@@ -53,8 +52,8 @@ inline void bilinear_cell(typename S::V h00, typename S::V h10, typename S::V h0
   const V a = S::mul(S::neg(kk), S::mul(bxs, bys));
   const V b = S::sub(bz, S::add(S::add(S::mul(ex, bxs), S::mul(ey, bys)),
                                 S::mul(kk, S::add(S::mul(u0, bys), S::mul(v0, bxs)))));
-  const V c0 = S::sub(z0, S::add(S::add(h00, S::mul(ex, u0)),
-                                 S::add(S::mul(ey, v0), S::mul(kk, S::mul(u0, v0)))));
+  const V c0 = S::sub(
+      z0, S::add(S::add(h00, S::mul(ex, u0)), S::add(S::mul(ey, v0), S::mul(kk, S::mul(u0, v0)))));
   const M linear = S::eq(a, zero);
   // Linear: s = -c0 / b when b < 0. Quadratic: q = -(b + sign(b) sqrt(disc)) / 2, roots q / a
   // and c0 / q, the smaller non-negative one.
@@ -103,8 +102,8 @@ inline void plane_piece(typename S::V u0, typename S::V v0, typename S::V z0, ty
   const V fb = plane_gap<S>(u0, v0, z0, bxs, bys, bz, p0, pu, pv, sb);
   const M starts_below = S::ngt(fa, zero);
   const M crosses = S::le(fb, zero);
-  const V x = S::add(
-      sa, S::mul(S::sub(sb, sa), S::div(fa, S::select(starts_below, S::set1(1.0), S::sub(fa, fb)))));
+  const V x = S::add(sa, S::mul(S::sub(sb, sa),
+                                S::div(fa, S::select(starts_below, S::set1(1.0), S::sub(fa, fb)))));
   s = S::select(starts_below, sa, S::min(S::max(x, sa), sb));
   hit = S::mor(starts_below, crosses);
 }
@@ -161,9 +160,11 @@ void cell_walk(const WalkFrame& f, const PieceLanes& in, PieceHits& out) {
   const V vinv = S::set1(f.inv_cell);
   const V tile_x0 = S::load(in.x0_m);
   const V tile_y0 = S::load(in.y0_m);
-  const V lax = S::mul(S::sub(S::set1(f.ax), tile_x0), vinv);
-  const V lay = S::mul(S::sub(S::set1(f.ay), tile_y0), vinv);
-  const V vaz = S::set1(f.az);
+  const V vax = S::load(in.ax);
+  const V vay = S::load(in.ay);
+  const V vaz = S::load(in.az);
+  const V lax = S::mul(S::sub(vax, tile_x0), vinv);
+  const V lay = S::mul(S::sub(vay, tile_y0), vinv);
   const V vn = S::set1(static_cast<double>(f.n));
   const V bx = S::load(in.bx);
   const V by = S::load(in.by);
@@ -261,8 +262,8 @@ void cell_walk(const WalkFrame& f, const PieceLanes& in, PieceHits& out) {
     return;
   }
   // finish_hit(): the point, its cell coordinates and the bilinear normal there.
-  const V px = S::add(S::set1(f.ax), S::mul(hit_t, bx));
-  const V py = S::add(S::set1(f.ay), S::mul(hit_t, by));
+  const V px = S::add(vax, S::mul(hit_t, bx));
+  const V py = S::add(vay, S::mul(hit_t, by));
   const V pz = S::add(vaz, S::mul(hit_t, bz));
   const V u = clamp01<S>(S::sub(S::mul(S::sub(px, tile_x0), vinv), hit_ci));
   const V v = clamp01<S>(S::sub(S::mul(S::sub(py, tile_y0), vinv), hit_cj));

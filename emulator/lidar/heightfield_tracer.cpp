@@ -843,22 +843,43 @@ RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) c
 
 namespace {
 
-void validate_direction(const Eigen::Vector3d& d) {
-  // |b|^2 within 2e-6 of 1 is |b| within 1e-6, without the square root.
-  const double n2 = d.squaredNorm();
-  if (!(std::abs(n2 - 1.0) <= 2.0 * kUnitTolerance)) {
-    throw std::invalid_argument("Ray: direction must be a unit vector (|b| = " +
-                                std::to_string(std::sqrt(n2)) + ", allowed 1 +- 1e-6)");
-  }
+// The checks inline (a bundle runs them per ray), the messages out of line.
+[[noreturn]] __attribute__((noinline, cold)) void throw_not_unit(double n2) {
+  throw std::invalid_argument("Ray: direction must be a unit vector (|b| = " +
+                              std::to_string(std::sqrt(n2)) + ", allowed 1 +- 1e-6)");
 }
 
-void validate_origin(const Eigen::Vector3d& origin_m, double max_range_m) {
+[[noreturn]] __attribute__((noinline, cold)) void throw_bad_origin(const Eigen::Vector3d& origin_m,
+                                                                   double max_range_m) {
   if (!origin_m.allFinite()) {
     throw std::invalid_argument("Ray: origin_m must be finite");
   }
-  if (!(max_range_m >= 0.0)) {
-    throw std::invalid_argument("Ray: max_range_m = " + std::to_string(max_range_m) +
-                                " must be >= 0");
+  throw std::invalid_argument("Ray: max_range_m = " + std::to_string(max_range_m) +
+                              " must be >= 0");
+}
+
+inline void validate_direction(const Eigen::Vector3d& d) {
+  // |b|^2 within 2e-6 of 1 is |b| within 1e-6, without the square root.
+  const double n2 = d.squaredNorm();
+  if (!(std::abs(n2 - 1.0) <= 2.0 * kUnitTolerance)) [[unlikely]] {
+    throw_not_unit(n2);
+  }
+}
+
+void require_one_origin_per_ray(const char* what, std::size_t origins, std::size_t directions) {
+  if (origins != directions) {
+    throw std::invalid_argument(
+        std::string(what) + ": origins_m.size() = " + std::to_string(origins) +
+        " must equal directions.size() = " + std::to_string(directions) + " (one origin per ray)");
+  }
+}
+
+inline void validate_origin(const Eigen::Vector3d& origin_m, double max_range_m) {
+  // Finite: x - x is 0 for finite x, NaN for infinities and NaN.
+  const double zero =
+      (origin_m.x() - origin_m.x()) + (origin_m.y() - origin_m.y()) + (origin_m.z() - origin_m.z());
+  if (!(zero == 0.0 && max_range_m >= 0.0)) [[unlikely]] {
+    throw_bad_origin(origin_m, max_range_m);
   }
 }
 
@@ -866,21 +887,46 @@ void validate_origin(const Eigen::Vector3d& origin_m, double max_range_m) {
 
 BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
                                             std::span<const Eigen::Vector3d> directions) const {
+  return bound_bundle_impl(&origin_m, 0, directions);
+}
+
+BundleBound HeightfieldTracer::bound_bundle(std::span<const Eigen::Vector3d> origins_m,
+                                            std::span<const Eigen::Vector3d> directions) const {
+  require_one_origin_per_ray("bound_bundle", origins_m.size(), directions.size());
+  return bound_bundle_impl(origins_m.data(), 1, directions);
+}
+
+BundleBound HeightfieldTracer::bound_bundle_impl(
+    const Eigen::Vector3d* origins, std::size_t origin_stride,
+    std::span<const Eigen::Vector3d> directions) const {
   const CallGuard guard(*this);
-  validate_origin(origin_m, 0.0);
   BundleBound out;
+  if (origin_stride == 0) {
+    validate_origin(origins[0], 0.0);
+  }
   if (directions.empty()) {
     return out;
   }
+  const Eigen::Vector3d& origin_m = origins[0];
+  if (origin_stride != 0) {
+    validate_origin(origin_m, 0.0);
+  }
   // Horizontal travel per metre of descent, s = b_xy / -b_z: at height z a ray is at
-  // a_xy + (a_z - z) s.
+  // a_xy + (a_z - z) s. A ray from its own origin a_k is at a_xy + (a_z - z) s + e, with
+  // e = (a_k - a)_xy + (a_k - a)_z s (a: the first origin); [e_lo, e_hi] holds every ray's e.
   double sx_lo = kInf;
   double sx_hi = -kInf;
   double sy_lo = kInf;
   double sy_hi = -kInf;
+  double ex_lo = 0.0;
+  double ex_hi = 0.0;
+  double ey_lo = 0.0;
+  double ey_hi = 0.0;
+  double az_min = origin_m.z();
   double max_slope2 = 0.0;
   bool descending = true;
-  for (const Eigen::Vector3d& d : directions) {
+  for (std::size_t k = 0; k < directions.size(); ++k) {
+    const Eigen::Vector3d& d = directions[k];
     validate_direction(d);
     if (!(d.z() < 0.0)) {
       descending = false;
@@ -894,24 +940,39 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
     sy_lo = std::min(sy_lo, sy);
     sy_hi = std::max(sy_hi, sy);
     max_slope2 = std::max(max_slope2, sx * sx + sy * sy);
+    if (origin_stride != 0 && k > 0) {
+      const Eigen::Vector3d& a = origins[k];
+      if (&a != &origins[k - 1]) {
+        validate_origin(a, 0.0);
+      }
+      const Eigen::Vector3d da = a - origin_m;
+      const double ex = da.x() + da.z() * sx;
+      const double ey = da.y() + da.z() * sy;
+      ex_lo = std::min(ex_lo, ex);
+      ex_hi = std::max(ex_hi, ex);
+      ey_lo = std::min(ey_lo, ey);
+      ey_hi = std::max(ey_hi, ey);
+      az_min = std::min(az_min, a.z());
+    }
   }
   if (!descending) {
     return out;  // an upward or horizontal ray: no shared start
   }
   const double az = origin_m.z();
-  double z_top = std::min(z_max_m_, az);  // no ray meets the terrain above z_top
-  double z_low = z_min_m_;                // every ray has met it by z_low, once `low_holds`
+  double z_top = std::min(z_max_m_, az_min);  // no ray meets the terrain above z_top
+  double z_low = z_min_m_;                    // every ray has met it by z_low, once `low_holds`
   if (!(z_top >= z_low)) {
     return out;  // the origin is under the slab floor: below the surface or off the map
   }
-  // The box of every ray's path between heights top and low (a_z - z >= 0 on both).
+  // The box of every ray's path between heights top and low (a_z - z >= 0 on both, top below
+  // every origin).
   const auto box = [&](double top, double low, double& x0, double& y0, double& x1, double& y1) {
     const double dt = az - top;
     const double db = az - low;
-    x0 = origin_m.x() + std::min(dt * sx_lo, db * sx_lo);
-    x1 = origin_m.x() + std::max(dt * sx_hi, db * sx_hi);
-    y0 = origin_m.y() + std::min(dt * sy_lo, db * sy_lo);
-    y1 = origin_m.y() + std::max(dt * sy_hi, db * sy_hi);
+    x0 = origin_m.x() + std::min(dt * sx_lo, db * sx_lo) + ex_lo;
+    x1 = origin_m.x() + std::max(dt * sx_hi, db * sx_hi) + ex_hi;
+    y0 = origin_m.y() + std::min(dt * sy_lo, db * sy_lo) + ey_lo;
+    y1 = origin_m.y() + std::max(dt * sy_hi, db * sy_hi) + ey_hi;
   };
   const auto on_map = [&](double x0, double y0, double x1, double y1) {
     return x0 >= map_x0_m_ && x1 <= map_x1_m_ && y0 >= map_y0_m_ && y1 <= map_y1_m_;
@@ -935,6 +996,7 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
   const double s_max = std::max(std::max(std::abs(sx_lo), std::abs(sx_hi)),
                                 std::max(std::abs(sy_lo), std::abs(sy_hi)));
   const double spread = std::max(sx_hi - sx_lo, sy_hi - sy_lo);
+  const double origins_width = std::max(ex_hi - ex_lo, ey_hi - ey_lo);
   // An interval's box travels at most a tile: the march prepares only tiles near the rays' paths
   // (an oblique bundle's box over the whole slab would span a strip of the map).
   const double max_dz = s_max > 0.0 ? cell_m_ * tile_cells_ / s_max : kInf;
@@ -972,7 +1034,7 @@ BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
       continue;
     }
     const double travel = (z_top - zl) * s_max;
-    const double width = (az - zl) * spread;
+    const double width = (az - zl) * spread + origins_width;
     if (travel <= std::max(width, kStopCells * cell_m_)) {
       break;
     }
@@ -1258,28 +1320,51 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
                                      std::span<const Eigen::Vector3d> directions,
                                      double max_range_m, const BundleBound& bound,
                                      std::span<RayHit> hits) const {
+  trace_bundle_impl(&origin_m, 0, directions, max_range_m, bound, hits);
+}
+
+void HeightfieldTracer::trace_bundle(std::span<const Eigen::Vector3d> origins_m,
+                                     std::span<const Eigen::Vector3d> directions,
+                                     double max_range_m, const BundleBound& bound,
+                                     std::span<RayHit> hits) const {
+  require_one_origin_per_ray("trace_bundle", origins_m.size(), directions.size());
+  trace_bundle_impl(origins_m.data(), 1, directions, max_range_m, bound, hits);
+}
+
+void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::size_t origin_stride,
+                                          std::span<const Eigen::Vector3d> directions,
+                                          double max_range_m, const BundleBound& bound,
+                                          std::span<RayHit> hits) const {
   const CallGuard guard(*this);
   if (hits.size() != directions.size()) {
     throw std::invalid_argument(
         "trace_bundle: hits.size() = " + std::to_string(hits.size()) +
         " must equal directions.size() = " + std::to_string(directions.size()));
   }
-  validate_origin(origin_m, max_range_m);
-  for (const Eigen::Vector3d& d : directions) {
-    validate_direction(d);
+  if (origin_stride == 0) {
+    validate_origin(origins[0], max_range_m);
   }
   if (directions.empty()) {
     return;
   }
-  Ray ray{origin_m, directions[0], max_range_m};
+  for (std::size_t k = 0; k < directions.size(); ++k) {
+    if (origin_stride != 0) {
+      validate_origin(origins[k * origin_stride], max_range_m);
+    }
+    validate_direction(directions[k]);
+  }
+  Ray ray{origins[0], directions[0], max_range_m};
+  // A ray whose origin is on or below the surface returns that; each origin is looked at once
+  // (runs of rays share one).
   RayHit below;
-  if (origin_below_surface(ray, below)) {
+  bool origin_below = origin_below_surface(ray, below);
+  if (origin_below && origin_stride == 0) {
     for (RayHit& h : hits) {
       h = below;
     }
     return;
   }
-  const double az = origin_m.z();
+  const Eigen::Vector3d* below_checked = &origins[0];
   // When the bound's relief is a few cells deep (level <= kMaxCellWalkLevel), every ray's piece
   // [t(Z), t(L)] crosses a few cells: walk them directly (`local` when the box lies in one tile).
   constexpr int kMaxCellWalkLevel = 4;
@@ -1293,19 +1378,16 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
       local = &prepared(tx0, ty0);
     }
   }
-  // Short pieces go four at a time through the vector kernel, each in the tile where it starts
-  // (`local` when the box lies in one); what it does not settle, and every other ray, takes the
-  // scalar path.
+  // Short pieces go several at a time through the vector kernel, each in the tile where it
+  // starts (`local` when the box lies in one); what it does not settle, and every other ray,
+  // takes the scalar path.
   const bool vector = vector_lanes_ > 0 && bound.valid;
-  detail::PieceLanes lanes;
+  detail::PieceLanes lanes{};  // zeros in the lanes a last, partial call leaves idle
   std::array<std::size_t, detail::kMaxLanes> lane_ray{};
   std::array<const PreparedTile*, detail::kMaxLanes> lane_tile{};
   const detail::WalkFrame frame{.triangulated = model_ == SurfaceModel::kTriangulated,
                                 .stride = tile_cells_ + 1,
                                 .n = tile_cells_,
-                                .ax = origin_m.x(),
-                                .ay = origin_m.y(),
-                                .az = az,
                                 .inv_cell = inv_cell_m_};
   const PreparedTile* last_tile = local;
   const auto flush = [&] {
@@ -1322,14 +1404,16 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
 #endif
     for (int l = 0; l < lanes.count; ++l) {
       const auto li = static_cast<std::size_t>(l);
-      RayHit& hit = hits[lane_ray[li]];
+      const std::size_t k = lane_ray[li];
+      RayHit& hit = hits[k];
       if ((got.resolved >> static_cast<unsigned>(l) & 1U) != 0) {
         hit.kind = HitKind::kSurface;
         hit.range_m = got.t[li];
         hit.point_m = Eigen::Vector3d(got.px[li], got.py[li], got.pz[li]);
         hit.normal = Eigen::Vector3d(got.nx[li], got.ny[li], got.nz[li]);
       } else {
-        ray.direction = directions[lane_ray[li]];
+        ray.origin_m = origins[k * origin_stride];
+        ray.direction = directions[k];
         hit = trace_piece(ray, bound, lane_tile[li], std::max(lanes.t0[li], got.t_resume[li]),
                           lanes.t1[li]);
       }
@@ -1337,7 +1421,17 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
     lanes.count = 0;
   };
   for (std::size_t k = 0; k < directions.size(); ++k) {
+    const Eigen::Vector3d& a = origins[k * origin_stride];
+    ray.origin_m = a;
     ray.direction = directions[k];
+    if (&a != below_checked) {
+      below_checked = &a;
+      origin_below = origin_below_surface(ray, below);
+    }
+    if (origin_below) {
+      hits[k] = below;
+      continue;
+    }
     const double bz = ray.direction.z();
     if (!bound.has_top || !(bz < 0.0)) {
       Clip c;
@@ -1345,13 +1439,13 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
       continue;
     }
     const double inv_bz = 1.0 / bz;
-    const double t_start = std::max(0.0, (bound.top_m - az) * inv_bz);
+    const double t_start = std::max(0.0, (bound.top_m - a.z()) * inv_bz);
     if (!bound.valid) {
       // Only the top is shared: the rest of the ray from there, on its own.
       hits[k] = trace(ray, TraceHint{t_start, bound.level});
       continue;
     }
-    const double t_low = (bound.low_m - az) * inv_bz;
+    const double t_low = (bound.low_m - a.z()) * inv_bz;
     const double t_end = t_low + kSlabMargin_m + 1e-9 * t_low;
     if (t_start > max_range_m) {
       hits[k] = RayHit{};
@@ -1364,8 +1458,8 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
     }
     const PreparedTile* tile = local;
     if (tile == nullptr) {
-      const int tx = floor_index((origin_m.x() + ray.direction.x() * t_start) * inv_tile_m_);
-      const int ty = floor_index((origin_m.y() + ray.direction.y() * t_start) * inv_tile_m_);
+      const int tx = floor_index((a.x() + ray.direction.x() * t_start) * inv_tile_m_);
+      const int ty = floor_index((a.y() + ray.direction.y() * t_start) * inv_tile_m_);
       if (tx < tile_min_.x || tx > tile_max_.x || ty < tile_min_.y || ty > tile_max_.y) {
         hits[k] = trace_piece(ray, bound, nullptr, t_start, t1);
         continue;
@@ -1382,6 +1476,9 @@ void HeightfieldTracer::trace_bundle(const Eigen::Vector3d& origin_m,
     lanes.x0_m[li] = tile->x0_m;
     lanes.y0_m[li] = tile->y0_m;
     lane_tile[li] = tile;
+    lanes.ax[li] = a.x();
+    lanes.ay[li] = a.y();
+    lanes.az[li] = a.z();
     lanes.bx[li] = ray.direction.x();
     lanes.by[li] = ray.direction.y();
     lanes.bz[li] = bz;

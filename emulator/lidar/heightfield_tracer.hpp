@@ -176,6 +176,15 @@ class HeightfieldTracer {
   // invalid bound traces each ray alone). Each hit is the one trace() finds. Throws like trace().
   void trace_bundle(const Eigen::Vector3d& origin_m, std::span<const Eigen::Vector3d> directions,
                     double max_range_m, const BundleBound& bound, std::span<RayHit> hits) const;
+  // The same for rays from several origins, one per direction (e.g. the beams of consecutive
+  // pulses of a scan, each from the sensor's position at its own time): one bound for them all,
+  // then each ray traced from its own origin. Throws std::invalid_argument when the sizes differ,
+  // and like trace() on a non-finite origin or non-unit direction.
+  [[nodiscard]] BundleBound bound_bundle(std::span<const Eigen::Vector3d> origins_m,
+                                         std::span<const Eigen::Vector3d> directions) const;
+  void trace_bundle(std::span<const Eigen::Vector3d> origins_m,
+                    std::span<const Eigen::Vector3d> directions, double max_range_m,
+                    const BundleBound& bound, std::span<RayHit> hits) const;
   // The least-squares plane and its deviation over the cells meeting bound's box.
   [[nodiscard]] FootprintPlane footprint_plane(const BundleBound& bound) const;
   // The same for a given plane through anchor_m with slopes (dz/dx, dz/dy) [m/m], in one pass
@@ -234,6 +243,13 @@ class HeightfieldTracer {
   };
   [[nodiscard]] FootprintPlane footprint_plane_impl(const BundleBound& bound,
                                                     const PlaneAnchor* anchor) const;
+  // The bundle calls with ray k's origin at origins[k * origin_stride] (stride 0: one origin).
+  [[nodiscard]] BundleBound bound_bundle_impl(const Eigen::Vector3d* origins,
+                                              std::size_t origin_stride,
+                                              std::span<const Eigen::Vector3d> directions) const;
+  void trace_bundle_impl(const Eigen::Vector3d* origins, std::size_t origin_stride,
+                         std::span<const Eigen::Vector3d> directions, double max_range_m,
+                         const BundleBound& bound, std::span<RayHit> hits) const;
   [[nodiscard]] RayHit walk_cells(const Ray& ray, const PreparedTile& tile, double t0, double t1,
                                   bool& left_tile) const;
   // A bundle ray's piece [t0, t1] inside `bound` (the scalar path of trace_bundle).

@@ -328,8 +328,8 @@ TEST_P(VectorBundles, GiveTheScalarAndReferenceHits) {
     const HeightfieldTracer vec(src, model, vector_limits);
     const HeightfieldTracer sca(src, model, scalar_limits);
     if (vec.vector_lanes() != lanes) {
-      GTEST_SKIP() << "this CPU has no " << lanes << "-lane kernel (it takes "
-                   << vec.vector_lanes() << " lanes)";
+      GTEST_SKIP() << "this CPU has no " << lanes << "-lane kernel (it takes " << vec.vector_lanes()
+                   << " lanes)";
     }
     EXPECT_FALSE(sca.vector_bundles_active());
     EXPECT_EQ(sca.vector_lanes(), 0);
@@ -431,6 +431,63 @@ TEST(HeightfieldTracer, BundleBoundHoldsEveryHitBetweenItsHeights) {
       EXPECT_LE(ref.point_m.y(), bound.y1_m + 1e-9);
     }
   }
+}
+
+TEST(HeightfieldTracer, BundlesFromSeveralOriginsShareOneBound) {
+  // Four 19-ray beams from four origins up to ~1 m apart (consecutive pulses of a moving
+  // sensor), near nadir and oblique: the one bound holds every ray's reference hit, and each
+  // ray traced from its own origin finds it.
+  auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
+  for (const auto model : {SurfaceModel::kBilinear, SurfaceModel::kTriangulated}) {
+    const HeightfieldTracer tracer(src, model);
+    std::mt19937_64 rng(29);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int valid = 0;
+    for (int b = 0; b < 300; ++b) {
+      const Vector3d o(3.0 * u(rng), 3.0 * u(rng), 8.0 + 4.0 * u(rng));
+      const double tilt = b % 2 == 0 ? 0.15 : 0.8;
+      const Vector3d axis = Vector3d(tilt * u(rng), tilt * u(rng), -1.0).normalized();
+      const Vector3d step = (b % 3 == 0 ? 0.3 : 0.002) * Vector3d(u(rng), u(rng), u(rng));
+      std::vector<Vector3d> origins;
+      std::vector<Vector3d> dirs;
+      for (int g = 0; g < 4; ++g) {
+        const Vector3d beam = (axis + 0.002 * g * Vector3d(1.0, 0.5, 0.0)).normalized();
+        for (int k = 0; k < 19; ++k) {
+          origins.push_back(o + g * step);
+          dirs.push_back((beam + 0.003 * Vector3d(u(rng), u(rng), 0.0)).normalized());
+        }
+      }
+      const BundleBound bound = tracer.bound_bundle(origins, dirs);
+      ASSERT_TRUE(bound.has_top) << b;
+      valid += bound.valid ? 1 : 0;
+      std::vector<RayHit> got(dirs.size());
+      tracer.trace_bundle(origins, dirs, 100.0, bound, got);
+      for (std::size_t k = 0; k < dirs.size(); ++k) {
+        const RayHit ref = tracer.trace_reference(Ray{origins[k], dirs[k], 100.0});
+        ASSERT_EQ(got[k].kind, ref.kind) << b << " " << k;
+        if (!ref.hit()) {
+          continue;
+        }
+        EXPECT_NEAR(got[k].range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m)) << b << " " << k;
+        EXPECT_LE(ref.point_m.z(), bound.top_m + 1e-9) << b << " " << k;
+        if (bound.valid) {
+          EXPECT_GE(ref.point_m.z(), bound.low_m - 1e-9) << b << " " << k;
+          EXPECT_GE(ref.point_m.x(), bound.x0_m - 1e-9);
+          EXPECT_LE(ref.point_m.x(), bound.x1_m + 1e-9);
+          EXPECT_GE(ref.point_m.y(), bound.y0_m - 1e-9);
+          EXPECT_LE(ref.point_m.y(), bound.y1_m + 1e-9);
+        }
+      }
+    }
+    EXPECT_GT(valid, 250);
+  }
+  const HeightfieldTracer tracer(src);
+  const std::vector<Vector3d> two_origins(2, Vector3d(0.0, 0.0, 5.0));
+  const std::vector<Vector3d> three_dirs(3, Vector3d(0.0, 0.0, -1.0));
+  std::vector<RayHit> hits(3);
+  EXPECT_THROW((void)tracer.bound_bundle(two_origins, three_dirs), std::invalid_argument);
+  EXPECT_THROW(tracer.trace_bundle(two_origins, three_dirs, 10.0, BundleBound{}, hits),
+               std::invalid_argument);
 }
 
 TEST(HeightfieldTracer, ObliqueBundlesMarchToTheirBoundFromOnAndOffTheMap) {

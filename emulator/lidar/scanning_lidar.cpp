@@ -7,6 +7,7 @@
 #include <cstring>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -245,6 +246,16 @@ struct ScanningLidar::PulseScratch {
   std::vector<RayReturn> model;
   std::vector<RayReturn> early;
   std::vector<RayReturn> late;
+  // A group of pulses traced together (range_pulse_group): pulse g's bundle ray k at g n + k.
+  std::vector<Eigen::Vector3d> group_origins;
+  std::vector<Eigen::Vector3d> group_dirs;
+  std::vector<RayHit> group_hits;
+
+  void size_group_for(std::size_t rays) {
+    group_origins.resize(rays);
+    group_dirs.resize(rays);
+    group_hits.resize(rays);
+  }
 
   void size_for(std::size_t rays) {
     if (dirs.size() != rays + 1) {
@@ -274,19 +285,13 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
                                       const Eigen::Matrix3d& beam_axes_L,
                                       PulseScratch& scratch) const {
   PulseRange out;
-  const LinkBudget& lb = config_.link;
   const std::size_t n = bundle_.rays.size();
   scratch.size_for(n);
   std::vector<Eigen::Vector3d>& dirs = scratch.dirs;
   std::vector<RayHit>& hits = scratch.hits;
-  std::vector<RayReturn>& returns = scratch.returns;
-  returns.clear();
-  // dirs[0] is the axis, dirs[1 + k] bundle ray k; the offsets are unit vectors in the beam frame
-  // and the axes orthonormal, so no renormalisation.
+  // dirs[0] is the axis, dirs[1 + k] bundle ray k.
   dirs[0] = beam_axes_L.col(2);
-  for (std::size_t k = 0; k < n; ++k) {
-    dirs[k + 1] = beam_axes_L * bundle_offsets_[k];
-  }
+  bundle_directions(beam_axes_L, dirs.data() + 1);
   // A height above which no ray of the bundle (nor the axis) can meet the terrain, and one every
   // ray has met it by.
   // (A one-ray bundle gains nothing from it: its own hierarchical walk is cheaper.)
@@ -326,18 +331,36 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
     tracer_->trace_bundle(origin_m, std::span(dirs).subspan(first), config_.max_range_m, bound,
                           std::span(hits).subspan(first));
   }
+  detect(dirs.data() + 1, hits.data() + 1, scratch, out);
+  return out;
+}
+
+void ScanningLidar::bundle_directions(const Eigen::Matrix3d& beam_axes_L,
+                                      Eigen::Vector3d* dirs) const {
+  // The offsets are unit vectors in the beam frame and the axes orthonormal: no renormalisation.
+  for (std::size_t k = 0; k < bundle_offsets_.size(); ++k) {
+    dirs[k] = beam_axes_L * bundle_offsets_[k];
+  }
+}
+
+void ScanningLidar::detect(const Eigen::Vector3d* dirs, const RayHit* hits, PulseScratch& scratch,
+                           PulseRange& out) const {
+  const LinkBudget& lb = config_.link;
+  const std::size_t n = bundle_.rays.size();
+  std::vector<RayReturn>& returns = scratch.returns;
+  returns.clear();
   // Every ray's energy first, hit or not (a miss's, at infinite range, is unused): the divisions
   // are independent and overlap, where inside the sorting loop below each waited on the last
   // (and on its mispredicted branches).
   double* const energy_J = scratch.energy_J.data();
   for (std::size_t k = 0; k < n; ++k) {
-    const RayHit& h = hits[k + 1];
-    const double cos_i = std::max(0.0, -dirs[k + 1].dot(h.normal));
+    const RayHit& h = hits[k];
+    const double cos_i = std::max(0.0, -dirs[k].dot(h.normal));
     const double r = std::max(h.range_m, kMinLinkRange_m);
     energy_J[k] = ray_link_J_m2_[k] * cos_i / (r * r);
   }
   for (std::size_t k = 0; k < n; ++k) {
-    const RayHit& h = hits[k + 1];
+    const RayHit& h = hits[k];
     if (h.hit() && h.kind != HitKind::kOriginBelowSurface) {
       returns.push_back({h.range_m, energy_J[k], h.kind == HitKind::kMapEdge});
     }
@@ -392,7 +415,71 @@ PulseRange ScanningLidar::range_pulse(const Eigen::Vector3d& origin_m,
     out.energy_J = chosen.energy_J;
     out.map_edge = chosen.map_edge;
   }
-  return out;
+}
+
+bool ScanningLidar::range_pulses(std::span<const Eigen::Vector3d> origins_m,
+                                 std::span<const Eigen::Matrix3d> beam_axes_L,
+                                 std::span<PulseRange> out) const {
+  if (origins_m.size() != beam_axes_L.size() || out.size() != origins_m.size()) {
+    throw std::invalid_argument("ScanningLidar::range_pulses: origins_m (" +
+                                std::to_string(origins_m.size()) + "), beam_axes_L (" +
+                                std::to_string(beam_axes_L.size()) + ") and out (" +
+                                std::to_string(out.size()) + ") must have one entry per pulse");
+  }
+  PulseScratch& scratch = thread_scratch();
+  if (range_pulse_group(origins_m.data(), beam_axes_L.data(), origins_m.size(), scratch,
+                        out.data())) {
+    return true;
+  }
+  for (std::size_t g = 0; g < origins_m.size(); ++g) {
+    out[g] = range_pulse(origins_m[g], beam_axes_L[g], scratch);
+  }
+  return false;
+}
+
+bool ScanningLidar::range_pulse_group(const Eigen::Vector3d* origins_m,
+                                      const Eigen::Matrix3d* beam_axes_L, std::size_t count,
+                                      PulseScratch& scratch, PulseRange* out) const {
+  const std::size_t n = bundle_.rays.size();
+  if (count < 2 || n < 2 || !ray0_is_axis_ || config_.adaptive_bundle) {
+    return false;
+  }
+  // Only beams within a few footprints of each other share a bound (a raster's line end, a
+  // sparse pattern or a jump of the pose trace alone), and only steep ones: at a shallow
+  // incidence every metre the group's wider bound adds to a ray's walk is many cells, more than
+  // the shared bound saves.
+  const double cos_max = std::cos(kMaxGroupSpreadFootprints * bundle_.max_offset_rad);
+  for (std::size_t g = 0; g < count; ++g) {
+    const Eigen::Vector3d axis = beam_axes_L[g].col(2);
+    if (!(axis.dot(beam_axes_L[0].col(2)) >= cos_max) ||
+        !(axis.head<2>().norm() <= -kMaxGroupSlope * axis.z())) {
+      return false;
+    }
+  }
+  const std::size_t rays = count * n;
+  scratch.size_for(n);
+  scratch.size_group_for(rays);
+  for (std::size_t g = 0; g < count; ++g) {
+    bundle_directions(beam_axes_L[g], scratch.group_dirs.data() + g * n);
+    std::fill_n(scratch.group_origins.begin() + static_cast<std::ptrdiff_t>(g * n), n,
+                origins_m[g]);
+  }
+  const std::span<const Eigen::Vector3d> origins(scratch.group_origins.data(), rays);
+  const std::span<const Eigen::Vector3d> dirs(scratch.group_dirs.data(), rays);
+  const BundleBound bound = tracer_->bound_bundle(origins, dirs);
+  tracer_->trace_bundle(origins, dirs, config_.max_range_m, bound,
+                        std::span(scratch.group_hits.data(), rays));
+  for (std::size_t g = 0; g < count; ++g) {
+    PulseRange& r = out[g];
+    r = PulseRange{};
+    r.centre = scratch.group_hits[g * n];  // ray 0 is the beam axis
+    if (r.centre.kind == HitKind::kOriginBelowSurface) {
+      r.rays_traced = 1;
+      continue;
+    }
+    detect(scratch.group_dirs.data() + g * n, scratch.group_hits.data() + g * n, scratch, r);
+  }
+  return true;
 }
 
 bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
@@ -584,83 +671,140 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
   bool have_last_hit = false;
   Eigen::Vector3d last_hit = Eigen::Vector3d::Zero();
   PulseScratch& scratch = thread_scratch();
-  for (std::size_t k = first; k < first + count; ++k) {
-    const PatternPoint& pp = pattern_[k];
-    const double t = start_time_s + pp.time_offset_s;
-    const SensorPose p = pose(t);
-    if (!p.position_m.allFinite() || !p.q_LS.coeffs().allFinite() ||
-        std::abs(p.q_LS.norm() - 1.0) > 1e-6) {
-      throw std::invalid_argument("ScanningLidar::scan: pose at t = " + std::to_string(t) +
-                                  " s must have a finite position_m and a unit q_LS");
-    }
-    PulseRng rng(config_.seed, scan_id, k);
-    // Draws: the pointing pair (theta, phi), then the range noise. A zero sigma skips its draws
-    // (the same numbers follow: sigma 0 times a draw is 0).
-    double theta = pp.theta_rad;
-    double phi = pp.phi_rad;
-    if (config_.pointing_sigma_theta_rad > 0.0 || config_.pointing_sigma_phi_rad > 0.0) {
-      theta += config_.pointing_sigma_theta_rad * rng.normal();
-      phi += config_.pointing_sigma_phi_rad * rng.normal();
-    } else {
-      rng.skip_normal_pair();
-    }
-    const Eigen::Matrix3d axes = p.q_LS.toRotationMatrix() * beam_axes_sensor(theta, phi);
-    const PulseRange pr = range_pulse(p.position_m, axes, scratch);
-    if (pr.centre.kind == HitKind::kSurface) {
-      if (have_last_hit) {
-        const Eigen::Vector3d ahead = pr.centre.point_m + 2.0 * (pr.centre.point_m - last_hit);
-        const double r =
-            pr.centre.range_m * tan_psi_max / std::max(std::abs(axes.col(2).z()), 0.2) +
-            kPrefetchMargin_m;
-        tracer_->prefetch(ahead.x() - r, ahead.y() - r, ahead.x() + r, ahead.y() + r);
+  // Each pulse's time, pose, pointing and beam axes, then its range, kPulsesPerGroup pulses at a
+  // time (the pattern's aligned groups [G m, G m + G), so that a scan in pieces cut at multiples
+  // of G traces exactly what one scan does).
+  struct PulseSetup {
+    double t;
+    SensorPose pose;
+    PulseRng rng;
+    double theta;
+    double phi;
+  };
+  std::array<std::optional<PulseSetup>, kPulsesPerGroup> setup;
+  std::array<Eigen::Vector3d, kPulsesPerGroup> origins;
+  std::array<Eigen::Matrix3d, kPulsesPerGroup> axes;
+  std::array<PulseRange, kPulsesPerGroup> ranged;
+  for (std::size_t group_first = first; group_first < first + count;) {
+    const std::size_t group_end =
+        std::min(first + count, (group_first / kPulsesPerGroup + 1) * kPulsesPerGroup);
+    const std::size_t m = group_end - group_first;
+    for (std::size_t g = 0; g < m; ++g) {
+      const std::size_t k = group_first + g;
+      const PatternPoint& pp = pattern_[k];
+      const double t = start_time_s + pp.time_offset_s;
+      const SensorPose p = pose(t);
+      if (!p.position_m.allFinite() || !p.q_LS.coeffs().allFinite() ||
+          std::abs(p.q_LS.norm() - 1.0) > 1e-6) {
+        throw std::invalid_argument("ScanningLidar::scan: pose at t = " + std::to_string(t) +
+                                    " s must have a finite position_m and a unit q_LS");
       }
-      last_hit = pr.centre.point_m;
-      have_last_hit = true;
-    } else {
-      have_last_hit = false;
+      PulseRng rng(config_.seed, scan_id, k);
+      // Draws: the pointing pair (theta, phi), then the range noise. A zero sigma skips its
+      // draws (the same numbers follow: sigma 0 times a draw is 0).
+      double theta = pp.theta_rad;
+      double phi = pp.phi_rad;
+      if (config_.pointing_sigma_theta_rad > 0.0 || config_.pointing_sigma_phi_rad > 0.0) {
+        theta += config_.pointing_sigma_theta_rad * rng.normal();
+        phi += config_.pointing_sigma_phi_rad * rng.normal();
+      } else {
+        rng.skip_normal_pair();
+      }
+      origins[g] = p.position_m;
+      axes[g] = p.q_LS.toRotationMatrix() * beam_axes_sensor(theta, phi);
+      setup[g].emplace(PulseSetup{t, p, rng, theta, phi});
     }
+    const bool grouped = config_.group_pulses && m == kPulsesPerGroup &&
+                         range_pulse_group(origins.data(), axes.data(), m, scratch, ranged.data());
+    if (!grouped) {
+      for (std::size_t g = 0; g < m; ++g) {
+        ranged[g] = range_pulse(origins[g], axes[g], scratch);
+      }
+    }
+    // The next pulses' footprints are prefetched while these are written: a group's, the next
+    // group's (its first and last boresight hits carried on by a group), in one box; a lone
+    // pulse's, the one two pulses ahead.
+    const PulseRange& first_pr = ranged[0];
+    const PulseRange& last_pr = ranged[m - 1];
+    if (grouped && first_pr.centre.kind == HitKind::kSurface &&
+        last_pr.centre.kind == HitKind::kSurface) {
+      const Eigen::Vector3d step =
+          (last_pr.centre.point_m - first_pr.centre.point_m) / static_cast<double>(m - 1);
+      const Eigen::Vector3d near = last_pr.centre.point_m + step;
+      const Eigen::Vector3d far = last_pr.centre.point_m + static_cast<double>(m) * step;
+      const double r =
+          last_pr.centre.range_m * tan_psi_max / std::max(std::abs(axes[m - 1].col(2).z()), 0.2) +
+          kPrefetchMargin_m;
+      tracer_->prefetch(std::min(near.x(), far.x()) - r, std::min(near.y(), far.y()) - r,
+                        std::max(near.x(), far.x()) + r, std::max(near.y(), far.y()) + r);
+    }
+    for (std::size_t g = 0; g < m; ++g) {
+      const std::size_t k = group_first + g;
+      const PatternPoint& pp = pattern_[k];
+      PulseSetup& ps = *setup[g];
+      const double t = ps.t;
+      const SensorPose& p = ps.pose;
+      PulseRng& rng = ps.rng;
+      const double theta = ps.theta;
+      const double phi = ps.phi;
+      const PulseRange& pr = ranged[g];
+      if (pr.centre.kind == HitKind::kSurface) {
+        if (have_last_hit && !grouped) {
+          const Eigen::Vector3d ahead = pr.centre.point_m + 2.0 * (pr.centre.point_m - last_hit);
+          const double r =
+              pr.centre.range_m * tan_psi_max / std::max(std::abs(axes[g].col(2).z()), 0.2) +
+              kPrefetchMargin_m;
+          tracer_->prefetch(ahead.x() - r, ahead.y() - r, ahead.x() + r, ahead.y() + r);
+        }
+        last_hit = pr.centre.point_m;
+        have_last_hit = true;
+      } else {
+        have_last_hit = false;
+      }
 
-    const bool commanded = config_.encoder_reports == EncoderReports::kCommanded;
-    const double noise =
-        config_.range_noise_sigma_m > 0.0 ? config_.range_noise_sigma_m * rng.normal() : 0.0;
-    double range_m = 0.0;
-    double intensity_J = 0.0;
-    std::uint16_t flags = 0;
-    if (pr.detected) {
-      range_m = quantize(std::max(0.0, pr.range_m + noise), config_.range_resolution_m);
-      intensity_J = pr.energy_J;
-      flags |= kSampleValid;
-    } else {
-      flags |= kSampleNoReturn;
+      const bool commanded = config_.encoder_reports == EncoderReports::kCommanded;
+      const double noise =
+          config_.range_noise_sigma_m > 0.0 ? config_.range_noise_sigma_m * rng.normal() : 0.0;
+      double range_m = 0.0;
+      double intensity_J = 0.0;
+      std::uint16_t flags = 0;
+      if (pr.detected) {
+        range_m = quantize(std::max(0.0, pr.range_m + noise), config_.range_resolution_m);
+        intensity_J = pr.energy_J;
+        flags |= kSampleValid;
+      } else {
+        flags |= kSampleNoReturn;
+      }
+      if (pr.returns > 1) flags |= kSampleMultipleReturns;
+      if (pr.single_ray) flags |= kSampleAdaptiveSingleRay;
+      if (pr.map_edge) flags |= kSampleMapEdge;
+      if (pr.centre.kind == HitKind::kOriginBelowSurface) flags |= kSampleSensorBelowSurface;
+      // Each record written whole, once (default-constructing it in place and then filling it
+      // stores every byte twice).
+      s.samples.push_back(LidarSample{
+          .range_m = range_m,
+          .theta_rad = quantize(commanded ? pp.theta_rad : theta, config_.encoder_step_theta_rad),
+          .phi_rad = quantize(commanded ? pp.phi_rad : phi, config_.encoder_step_phi_rad),
+          .intensity_J = intensity_J,
+          .time_s = t,
+          .index = static_cast<std::uint32_t>(k),
+          .column = static_cast<std::uint16_t>(pp.column),
+          .row = static_cast<std::uint16_t>(pp.row),
+          .flags = flags});
+      const bool boresight_hit =
+          pr.centre.kind == HitKind::kSurface || pr.centre.kind == HitKind::kMapEdge;
+      s.truth.push_back(PulseTruth{
+          .boresight_hit = boresight_hit,
+          .boresight_range_m = boresight_hit ? pr.centre.range_m : 0.0,
+          .boresight_point_m = boresight_hit ? pr.centre.point_m : Eigen::Vector3d::Zero(),
+          .detected_range_m = pr.detected ? pr.range_m : 0.0,
+          .theta_actual_rad = theta,
+          .phi_actual_rad = phi,
+          .pose = p,
+          .rays_traced = pr.rays_traced,
+          .adaptive_bound_m = pr.bound_m});
     }
-    if (pr.returns > 1) flags |= kSampleMultipleReturns;
-    if (pr.single_ray) flags |= kSampleAdaptiveSingleRay;
-    if (pr.map_edge) flags |= kSampleMapEdge;
-    if (pr.centre.kind == HitKind::kOriginBelowSurface) flags |= kSampleSensorBelowSurface;
-    // Each record written whole, once (default-constructing it in place and then filling it
-    // stores every byte twice).
-    s.samples.push_back(LidarSample{
-        .range_m = range_m,
-        .theta_rad = quantize(commanded ? pp.theta_rad : theta, config_.encoder_step_theta_rad),
-        .phi_rad = quantize(commanded ? pp.phi_rad : phi, config_.encoder_step_phi_rad),
-        .intensity_J = intensity_J,
-        .time_s = t,
-        .index = static_cast<std::uint32_t>(k),
-        .column = static_cast<std::uint16_t>(pp.column),
-        .row = static_cast<std::uint16_t>(pp.row),
-        .flags = flags});
-    const bool boresight_hit =
-        pr.centre.kind == HitKind::kSurface || pr.centre.kind == HitKind::kMapEdge;
-    s.truth.push_back(
-        PulseTruth{.boresight_hit = boresight_hit,
-                   .boresight_range_m = boresight_hit ? pr.centre.range_m : 0.0,
-                   .boresight_point_m = boresight_hit ? pr.centre.point_m : Eigen::Vector3d::Zero(),
-                   .detected_range_m = pr.detected ? pr.range_m : 0.0,
-                   .theta_actual_rad = theta,
-                   .phi_actual_rad = phi,
-                   .pose = p,
-                   .rays_traced = pr.rays_traced,
-                   .adaptive_bound_m = pr.bound_m});
+    group_first = group_end;
   }
 }
 

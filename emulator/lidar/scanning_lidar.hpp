@@ -107,6 +107,10 @@ struct LidarConfig {
   double range_noise_sigma_m = 0.02;  // [m]
   double range_resolution_m = 0.02;   // [m] 0 = no quantisation
   double max_range_m = 2000.0;        // [m]
+  // Trace the pattern's aligned groups of consecutive pulses together where their beams are
+  // close (ScanningLidar::range_pulses: one tracer bound for the group); false traces every pulse
+  // on its own (range_pulse). The two agree to rounding of the ranges.
+  bool group_pulses = true;
   LinkBudget link;
   std::uint64_t seed = 1;
 };
@@ -175,6 +179,13 @@ struct PulseRange {
 
 class ScanningLidar {
  public:
+  // Consecutive pulses traced together (range_pulses); how far apart their beams may be, in
+  // bundle radii (BeamBundle::max_offset_rad); and how far off nadir, as the horizontal travel
+  // per metre of descent (0.5: 26.6 deg).
+  static constexpr std::size_t kPulsesPerGroup = 4;
+  static constexpr double kMaxGroupSpreadFootprints = 6.0;
+  static constexpr double kMaxGroupSlope = 0.5;
+
   ScanningLidar(std::shared_ptr<const HeightfieldTracer> tracer, LidarConfig config);
 
   // One scan starting at start_time_s [s].
@@ -188,8 +199,10 @@ class ScanningLidar {
   // The same scan a piece at a time, for a session that knows the pose only up to now:
   // begin_scan() makes the empty scan (or empties `out`, keeping its capacity), scan_pulses()
   // appends pulses [first, first + count) (pulse k fires at start + the pattern's time offset of
-  // k). Pulse by pulse the result is bit-identical to scan(): every pulse draws from its own
-  // (seed, scan id, k) generator.
+  // k). Every pulse draws from its own (seed, scan id, k) generator, and the pulses are traced in
+  // the pattern's aligned groups [4 m, 4 m + 4) (range_pulses), so pieces cut at multiples of
+  // kPulsesPerGroup pulses are bit-identical to scan(); a cut inside a group traces that group's
+  // pulses one by one, which changes their ranges by rounding only (~1e-12 m).
   [[nodiscard]] Scan begin_scan(double start_time_s, std::uint64_t scan_id) const;
   void begin_scan(double start_time_s, std::uint64_t scan_id, Scan& out) const;
   void scan_pulses(const PoseFunction& pose, std::size_t first, std::size_t count,
@@ -199,6 +212,16 @@ class ScanningLidar {
   // transverse y, direction; unit, in L).
   [[nodiscard]] PulseRange range_pulse(const Eigen::Vector3d& origin_m,
                                        const Eigen::Matrix3d& beam_axes_L) const;
+
+  // The range model for consecutive pulses (origins and beam axes as range_pulse, one each)
+  // into out: traced together where they are close and steep (one tracer bound over all their
+  // rays: what scan() does for the pattern's aligned groups of kPulsesPerGroup pulses), else one
+  // by one.
+  // Each pulse's outcome is range_pulse's, to rounding of the ranges (~1e-12 m: a ray's walk
+  // starts at another height). Returns true when traced together. Throws std::invalid_argument
+  // when the sizes differ.
+  bool range_pulses(std::span<const Eigen::Vector3d> origins_m,
+                    std::span<const Eigen::Matrix3d> beam_axes_L, std::span<PulseRange> out) const;
 
   [[nodiscard]] const LidarConfig& config() const { return config_; }
   [[nodiscard]] const BeamBundle& bundle() const { return bundle_; }
@@ -212,6 +235,21 @@ class ScanningLidar {
   [[nodiscard]] PulseRange range_pulse(const Eigen::Vector3d& origin_m,
                                        const Eigen::Matrix3d& beam_axes_L,
                                        PulseScratch& scratch) const;
+  // Bundle ray k's direction for beam axes `beam_axes_L` into dirs[k] (bundle_.rays.size()).
+  void bundle_directions(const Eigen::Matrix3d& beam_axes_L, Eigen::Vector3d* dirs) const;
+  // The link budget, returns and discriminator of a pulse whose bundle rays (directions, hits:
+  // bundle_.rays.size() each) are traced; fills out's detection fields and rays_traced.
+  void detect(const Eigen::Vector3d* dirs, const RayHit* hits, PulseScratch& scratch,
+              PulseRange& out) const;
+  // Consecutive pulses traced together: one tracer bound over every ray of `count` beams (each
+  // from its own origin), one trace_bundle call, then each pulse's detection into out[g]. Each
+  // ray's hit is the one range_pulse finds (to rounding: its walk starts at another height).
+  // False, with nothing done, where it does not apply: the adaptive mode, a bundle whose ray 0
+  // is not the axis, one ray, beams further apart than kMaxGroupSpreadFootprints bundle radii or
+  // further off nadir than kMaxGroupSlope.
+  [[nodiscard]] bool range_pulse_group(const Eigen::Vector3d* origins_m,
+                                       const Eigen::Matrix3d* beam_axes_L, std::size_t count,
+                                       PulseScratch& scratch, PulseRange* out) const;
   // The adaptive single-ray model (header); false when its bound exceeds the tolerance or does
   // not apply, and the bundle is traced instead.
   [[nodiscard]] bool adaptive_from_plane(const Eigen::Vector3d& origin_m,

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <numbers>
+#include <random>
 #include <span>
 #include <string>
 #include <vector>
@@ -197,6 +198,132 @@ TEST(ScanningLidar, ScanIntoAReusedScanIsBitIdenticalToAFreshOne) {
   // A bad start time leaves the Scan as it was.
   EXPECT_THROW(lidar.scan_into(pose, std::nan(""), 6, reused), std::invalid_argument);
   expect_bit_identical(reused, fresh);
+}
+
+// Rough ground with 0.3 m rocks every 0.8 m.
+double rocks_on_rough_ground(double x, double y) {
+  const double cx = std::round(x / 0.8) * 0.8;
+  const double cy = std::round(y / 0.8) * 0.8;
+  const double r2 = (x - cx) * (x - cx) + (y - cy) * (y - cy);
+  return 0.05 * std::sin(3.7 * x) * std::cos(2.3 * y) + (r2 < 0.09 ? std::sqrt(0.09 - r2) : 0.0);
+}
+
+TEST(ScanningLidar, PulsesTracedTogetherGiveEachPulsesOwnOutcome) {
+  // Four consecutive pulses of a raster line (Table 1's 0.1 deg spacing, 19-ray bundles), from
+  // 50-150 m, 0-23 deg off nadir, over rocks; the sensor moving 2 mm to 0.4 m between pulses
+  // (the group's bound must cover every origin's rays). range_pulses traces them together and
+  // each pulse's outcome is range_pulse's, to rounding.
+  const auto tracer = tracer_for(rocks_on_rough_ground, -0.05, 0.36);
+  const ScanningLidar lidar(tracer, LidarConfig{});
+  constexpr double kDeg = std::numbers::pi / 180.0;
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const auto expect_same = [](const PulseRange& got, const PulseRange& want, int trial,
+                              std::size_t g) {
+    EXPECT_EQ(got.detected, want.detected) << trial << " " << g;
+    EXPECT_EQ(got.returns, want.returns) << trial << " " << g;
+    EXPECT_EQ(got.rays_traced, want.rays_traced) << trial << " " << g;
+    EXPECT_EQ(got.map_edge, want.map_edge) << trial << " " << g;
+    EXPECT_EQ(got.centre.kind, want.centre.kind) << trial << " " << g;
+    EXPECT_NEAR(got.range_m, want.range_m, 1e-9 * (1.0 + want.range_m)) << trial << " " << g;
+    EXPECT_NEAR(got.energy_J, want.energy_J, 1e-9 * want.energy_J) << trial << " " << g;
+    EXPECT_NEAR(got.centre.range_m, want.centre.range_m, 1e-9 * (1.0 + want.centre.range_m));
+  };
+  int stretched = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const double off = 18.0 * kDeg * (0.5 + 0.5 * u(rng)) * (trial % 2);
+    const Eigen::Quaterniond q =
+        Eigen::Quaterniond(Eigen::AngleAxisd(off, Vector3d::UnitY())) * kNadir;
+    const double theta0 = 5.0 * kDeg * u(rng);
+    const double phi = 5.0 * kDeg * u(rng);
+    const Vector3d o(10.0 * u(rng), 10.0 * u(rng), 100.0 + 50.0 * u(rng));
+    const Vector3d step = (trial % 4 < 2 ? 0.002 : 0.4) * Vector3d(u(rng), u(rng), u(rng));
+    std::array<Vector3d, 4> origins;
+    std::array<Eigen::Matrix3d, 4> axes;
+    for (std::size_t g = 0; g < 4; ++g) {
+      origins[g] = o + static_cast<double>(g) * step;
+      axes[g] = q.toRotationMatrix() *
+                beam_axes_sensor(theta0 + 0.1 * kDeg * static_cast<double>(g), phi);
+    }
+    std::array<PulseRange, 4> together;
+    ASSERT_TRUE(lidar.range_pulses(origins, axes, together)) << trial;
+    for (std::size_t g = 0; g < 4; ++g) {
+      const PulseRange alone = lidar.range_pulse(origins[g], axes[g]);
+      expect_same(together[g], alone, trial, g);
+      stretched += std::abs(alone.range_m - alone.centre.range_m) > 0.01 ? 1 : 0;
+    }
+  }
+  // On rock flanks the detected range is another ray's than the axis' (pulse stretching).
+  EXPECT_GT(stretched, 100);
+
+  // Beams 3 deg apart are not grouped: traced one by one, exactly range_pulse's.
+  std::array<Vector3d, 4> origins;
+  std::array<Eigen::Matrix3d, 4> axes;
+  for (std::size_t g = 0; g < 4; ++g) {
+    origins[g] = Vector3d(0.0, 0.0, 100.0);
+    axes[g] =
+        kNadir.toRotationMatrix() * beam_axes_sensor(3.0 * kDeg * static_cast<double>(g), 0.0);
+  }
+  std::array<PulseRange, 4> apart;
+  EXPECT_FALSE(lidar.range_pulses(origins, axes, apart));
+  for (std::size_t g = 0; g < 4; ++g) {
+    EXPECT_EQ(apart[g].range_m, lidar.range_pulse(origins[g], axes[g]).range_m);
+  }
+  // Nor are beams 45 deg off nadir, adaptive ones, or one-ray bundles.
+  const Eigen::Quaterniond tilted =
+      Eigen::Quaterniond(Eigen::AngleAxisd(45.0 * kDeg, Vector3d::UnitY())) * kNadir;
+  for (std::size_t g = 0; g < 4; ++g) {
+    axes[g] =
+        tilted.toRotationMatrix() * beam_axes_sensor(0.1 * kDeg * static_cast<double>(g), 0.0);
+  }
+  EXPECT_FALSE(lidar.range_pulses(origins, axes, apart));
+  LidarConfig adaptive;
+  adaptive.adaptive_bundle = true;
+  LidarConfig one_ray;
+  one_ray.bundle_rays = 1;
+  for (std::size_t g = 0; g < 4; ++g) {
+    axes[g] =
+        kNadir.toRotationMatrix() * beam_axes_sensor(0.1 * kDeg * static_cast<double>(g), 0.0);
+  }
+  EXPECT_TRUE(lidar.range_pulses(origins, axes, apart));
+  EXPECT_FALSE(ScanningLidar(tracer, adaptive).range_pulses(origins, axes, apart));
+  EXPECT_FALSE(ScanningLidar(tracer, one_ray).range_pulses(origins, axes, apart));
+  EXPECT_THROW(lidar.range_pulses(origins, std::span(axes).first(3), apart), std::invalid_argument);
+}
+
+TEST(ScanningLidar, BundleScanInPiecesIsBitIdenticalWhenCutAtGroupsAndElseToRounding) {
+  // 19-ray bundles, Table 1 noise, over rocks: pieces cut at multiples of kPulsesPerGroup trace
+  // what one scan traces; a cut inside a group changes that group's ranges by rounding only.
+  LidarConfig c;
+  c.pattern.samples_per_line = 20;
+  c.pattern.lines = 20;
+  c.pattern.fov_rad = 2.0 * std::numbers::pi / 180.0;  // 0.1 deg apart: grouped
+  c.range_resolution_m = 0.0;  // so that rounding is not hidden by the quantisation
+  const ScanningLidar lidar(tracer_for(rocks_on_rough_ground, -0.05, 0.36), c);
+  const PoseFunction pose = [](double t) {
+    return SensorPose{Vector3d(2.0 * t, -1.0 * t, 120.0 - 20.0 * t), kNadir};
+  };
+  const Scan whole = lidar.scan(pose, 0.5, 3);
+  static_assert(ScanningLidar::kPulsesPerGroup == 4);
+  Scan aligned = lidar.begin_scan(0.5, 3);
+  for (std::size_t first = 0; first < 400; first += 128) {
+    lidar.scan_pulses(pose, first, std::min<std::size_t>(128, 400 - first), aligned);
+  }
+  expect_bit_identical(aligned, whole);
+  Scan cut = lidar.begin_scan(0.5, 3);
+  for (std::size_t first = 0; first < 400; first += 130) {
+    lidar.scan_pulses(pose, first, std::min<std::size_t>(130, 400 - first), cut);
+  }
+  ASSERT_EQ(cut.samples.size(), whole.samples.size());
+  int differ = 0;
+  for (std::size_t k = 0; k < whole.samples.size(); ++k) {
+    const double want = whole.samples[k].range_m;
+    EXPECT_NEAR(cut.samples[k].range_m, want, 1e-9 * (1.0 + want)) << k;
+    EXPECT_EQ(cut.samples[k].flags, whole.samples[k].flags) << k;
+    EXPECT_NEAR(cut.truth[k].boresight_range_m, whole.truth[k].boresight_range_m, 1e-9 * want);
+    differ += cut.samples[k].range_m != want ? 1 : 0;
+  }
+  EXPECT_LE(differ, 8);  // at most the two split groups' pulses
 }
 
 TEST(ScanningLidar, RangeNoiseHasTheConfiguredSigma) {
