@@ -19,8 +19,9 @@
 //                                      when their digests agree)
 //                         [--noise]   (keep Table 1's pointing and range noise and quantisation,
 //                                      so the digest covers those paths too)
-//                         [--lanes 4|8] (the widest vector kernel the tracer may take,
-//                                      TracerLimits::max_vector_lanes; default 8)
+//                         [--kernel K] (the tracer's vector kernel, TracerLimits::
+//                                      vector_kernel: widest (default), avx2x4, avx2x8,
+//                                      avx512x8, avx512x16, none)
 //                         [--no-groups] (every pulse traced on its own:
 //                                      LidarConfig::group_pulses = false)
 
@@ -168,14 +169,15 @@ int main(int argc, char** argv) {
       digest = true;
     } else if (arg == "--noise") {
       noise = true;
-    } else if (arg == "--lanes" && a + 1 < argc) {
-      limits.max_vector_lanes = std::stoi(argv[++a]);
+    } else if (arg == "--kernel" && a + 1 < argc &&
+               lidar_hil::lidar::parse_vector_kernel(argv[a + 1], limits.vector_kernel)) {
+      ++a;
     } else if (arg == "--no-groups") {
       group_pulses = false;
     } else {
       std::fprintf(stderr,
                    "usage: %s [--json] [--repeats R] [--scene bench_relief100m|mars_default] "
-                   "[--case SUBSTRING] [--reference-rays N] [--digest] [--noise] [--lanes 4|8] "
+                   "[--case SUBSTRING] [--reference-rays N] [--digest] [--noise] [--kernel K] "
                    "[--no-groups]\n",
                    argv[0]);
       return 2;
@@ -195,7 +197,8 @@ int main(int argc, char** argv) {
       }
       auto tracer = std::make_shared<lidar::HeightfieldTracer>(
           terrain, lidar::SurfaceModel::kBilinear, limits);
-      emit(scene, "vector_lanes", tracer->vector_lanes(), "lanes");
+      emit(scene, "vector_lanes", tracer->vector_lanes(), "lanes",
+           std::string(", \"kernel\": \"") + lidar::to_string(tracer->vector_kernel()) + "\"");
       const double aim_z = tracer->height_at(250.0, 250.0);
 
       const std::vector<Case> cases = {

@@ -11,9 +11,9 @@
 // rtcIntersect16 on 4 x 4 rays with the coherent context flag, four per 8 x 8 block). Both see
 // the same rays in the same order. Every packet hit is checked against our single-ray hit.
 //
-// Usage: lidar_trace_bench [--json] [--rays N] [--repeats R] [--lanes 4|8]
-//   --lanes: the widest vector kernel our packets may take (TracerLimits::max_vector_lanes,
-//   default 8: AVX-512 where the CPU has it).
+// Usage: lidar_trace_bench [--json] [--rays N] [--repeats R] [--kernel K]
+//   --kernel: our packets' vector kernel (TracerLimits::vector_kernel): widest (default),
+//   avx2x4, avx2x8, avx512x8, avx512x16, none.
 
 #include <algorithm>
 #include <chrono>
@@ -204,10 +204,11 @@ int main(int argc, char** argv) {
       raster = std::max(kPacket, raster / kPacket * kPacket);
     } else if (arg == "--repeats" && a + 1 < argc) {
       repeats = std::stoi(argv[++a]);
-    } else if (arg == "--lanes" && a + 1 < argc) {
-      limits.max_vector_lanes = std::stoi(argv[++a]);
+    } else if (arg == "--kernel" && a + 1 < argc &&
+               lidar_hil::lidar::parse_vector_kernel(argv[a + 1], limits.vector_kernel)) {
+      ++a;
     } else {
-      std::fprintf(stderr, "usage: %s [--json] [--rays N] [--repeats R] [--lanes 4|8]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--json] [--rays N] [--repeats R] [--kernel K]\n", argv[0]);
       return 2;
     }
   }
@@ -227,7 +228,8 @@ int main(int argc, char** argv) {
 
     HeightfieldTracer tri(terrain, SurfaceModel::kTriangulated, limits);
     HeightfieldTracer bil(terrain, SurfaceModel::kBilinear, limits);
-    emit("setup", "vector_lanes", tri.vector_lanes(), "lanes");
+    emit("setup", "vector_lanes", tri.vector_lanes(), "lanes",
+         std::string(", \"kernel\": \"") + lidar_hil::lidar::to_string(tri.vector_kernel()) + "\"");
 
     const std::pair<const char*, double> cases[] = {
         {"nadir", 0.0}, {"oblique_45deg", 45.0 * kDeg}, {"oblique_60deg", 60.0 * kDeg}};

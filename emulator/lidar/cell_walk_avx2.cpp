@@ -1,5 +1,5 @@
-// The four-lane build of the vector cell walk (cell_walk_kernel.hpp): AVX2 and FMA. Compiled
-// with -mavx2 -mfma (CMakeLists.txt); called only where the CPU has both.
+// The four- and eight-lane builds of the vector cell walk (cell_walk_kernel.hpp): AVX2 and FMA.
+// Compiled with -mavx2 -mfma (CMakeLists.txt); called only where the CPU has both.
 #include <immintrin.h>
 
 #include "emulator/lidar/cell_walk_simd.hpp"
@@ -8,6 +8,7 @@ namespace lidar_hil::lidar::detail {
 namespace {
 
 struct Avx2 {
+  static constexpr int kW = 4;
   using V = __m256d;
   using M = __m256d;  // all-ones lanes
   static V set1(double x) { return _mm256_set1_pd(x); }
@@ -49,18 +50,19 @@ struct Avx2 {
   struct Cells {
     const PieceLanes& in;
     unsigned long stride;
-    Cells(const WalkFrame& f, const PieceLanes& lanes)
-        : in(lanes), stride(static_cast<unsigned long>(f.stride)) {}
+    int first;
+    Cells(const WalkFrame& f, const PieceLanes& lanes, int first_lane = 0)
+        : in(lanes), stride(static_cast<unsigned long>(f.stride)), first(first_lane) {}
     void corners(V ci, V cj, unsigned active, V& h00, V& h10, V& h01, V& h11) const {
       alignas(32) double cid[4];
       alignas(32) double cjd[4];
       _mm256_store_pd(cid, ci);
       _mm256_store_pd(cjd, cj);
-      const int first = __builtin_ctz(active);
+      const int any = __builtin_ctz(active);
       __m128 quad[4];
       for (int k = 0; k < 4; ++k) {
-        const int lane = (active >> static_cast<unsigned>(k) & 1U) != 0 ? k : first;
-        const float* row0 = in.h[lane] + static_cast<unsigned long>(cjd[lane]) * stride +
+        const int lane = (active >> static_cast<unsigned>(k) & 1U) != 0 ? k : any;
+        const float* row0 = in.h[first + lane] + static_cast<unsigned long>(cjd[lane]) * stride +
                             static_cast<unsigned long>(cid[lane]);
         const __m128 r0 = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(row0)));
         quad[k] = _mm_loadh_pi(r0, reinterpret_cast<const __m64*>(row0 + stride));
@@ -78,6 +80,10 @@ struct Avx2 {
 
 void cell_walk_avx2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out) {
   cell_walk<Avx2>(frame, in, out);
+}
+
+void cell_walk_avx2_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out) {
+  cell_walk<Twice<Avx2>>(frame, in, out);
 }
 
 }  // namespace lidar_hil::lidar::detail

@@ -1,4 +1,5 @@
-// The eight-lane build of the vector cell walk (cell_walk_kernel.hpp): AVX-512 F, VL and DQ.
+// The eight- and sixteen-lane builds of the vector cell walk (cell_walk_kernel.hpp): AVX-512 F,
+// VL and DQ.
 // Compiled with -mavx512f -mavx512vl -mavx512dq -mavx2 -mfma (CMakeLists.txt); called only where
 // the CPU has them.
 #if defined(__GNUC__) && !defined(__clang__)
@@ -16,6 +17,7 @@ namespace lidar_hil::lidar::detail {
 namespace {
 
 struct Avx512 {
+  static constexpr int kW = 8;
   using V = __m512d;
   using M = __mmask8;  // bit k: lane k
   static V set1(double x) { return _mm512_set1_pd(x); }
@@ -56,13 +58,14 @@ struct Avx512 {
     __m512i tile_offset;  // [bytes] each lane's tile from lane 0's
     __m512d stride;
     __m512i row_bytes;
-    Cells(const WalkFrame& f, const PieceLanes& in)
+    Cells(const WalkFrame& f, const PieceLanes& in, int first = 0)
         : base(reinterpret_cast<const char*>(in.h[0])),
           stride(_mm512_set1_pd(f.stride)),
           row_bytes(_mm512_set1_epi64(4LL * f.stride)) {
       alignas(64) long long off[8];
       for (int k = 0; k < 8; ++k) {
-        off[k] = k < in.count ? reinterpret_cast<const char*>(in.h[k]) - base : 0;
+        const int lane = first + k;
+        off[k] = lane < in.count ? reinterpret_cast<const char*>(in.h[lane]) - base : 0;
       }
       tile_offset = _mm512_load_si512(off);
     }
@@ -86,6 +89,10 @@ struct Avx512 {
 
 void cell_walk_avx512(const WalkFrame& frame, const PieceLanes& in, PieceHits& out) {
   cell_walk<Avx512>(frame, in, out);
+}
+
+void cell_walk_avx512_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out) {
+  cell_walk<Twice<Avx512>>(frame, in, out);
 }
 
 }  // namespace lidar_hil::lidar::detail

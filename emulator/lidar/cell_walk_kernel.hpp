@@ -24,7 +24,7 @@
 
 namespace lidar_hil::lidar::detail {
 
-constexpr int kMaxLanes = 8;
+constexpr int kMaxLanes = 16;
 constexpr int kMaxVectorCells = 16;
 
 // The rays of one call (lanes 0 .. count - 1), each with its origin and its piece [t0, t1].
@@ -68,10 +68,13 @@ struct WalkFrame {
 };
 
 // Defined where LIDAR_HIL_HAVE_VECTOR_KERNELS is (x86-64, GCC or Clang); call only when the
-// matching cpu_has_* is true. cell_walk_avx2 takes count <= 4, cell_walk_avx512 count <= 8.
+// matching cpu_has_* is true. Lanes taken: cell_walk_avx2 4, cell_walk_avx2_x2 8 (two vectors
+// of four), cell_walk_avx512 8, cell_walk_avx512_x2 16 (two of eight).
 bool cpu_has_avx2_fma();
 bool cpu_has_avx512();
 void cell_walk_avx2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
+void cell_walk_avx2_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
 void cell_walk_avx512(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
+void cell_walk_avx512_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
 
 }  // namespace lidar_hil::lidar::detail

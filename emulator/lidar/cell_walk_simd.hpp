@@ -150,6 +150,84 @@ inline void triangulated_cell(typename S::V h00, typename S::V h10, typename S::
   hit = S::mor(hit_a, hit_b);
 }
 
+// Two vectors of S as one of twice the lanes (lanes kW .. 2 kW - 1 in `hi`): the two halves'
+// operations are independent, so their latencies overlap.
+template <class S>
+struct Twice {
+  static constexpr int kW = 2 * S::kW;
+  struct V {
+    typename S::V lo;
+    typename S::V hi;
+  };
+  struct M {
+    typename S::M lo;
+    typename S::M hi;
+  };
+  static V set1(double x) { return {S::set1(x), S::set1(x)}; }
+  static V zero() { return {S::zero(), S::zero()}; }
+  static V load(const double* p) { return {S::load(p), S::load(p + S::kW)}; }
+  static void store(double* p, V v) {
+    S::store(p, v.lo);
+    S::store(p + S::kW, v.hi);
+  }
+  static V add(V a, V b) { return {S::add(a.lo, b.lo), S::add(a.hi, b.hi)}; }
+  static V sub(V a, V b) { return {S::sub(a.lo, b.lo), S::sub(a.hi, b.hi)}; }
+  static V mul(V a, V b) { return {S::mul(a.lo, b.lo), S::mul(a.hi, b.hi)}; }
+  static V div(V a, V b) { return {S::div(a.lo, b.lo), S::div(a.hi, b.hi)}; }
+  static V min(V a, V b) { return {S::min(a.lo, b.lo), S::min(a.hi, b.hi)}; }
+  static V max(V a, V b) { return {S::max(a.lo, b.lo), S::max(a.hi, b.hi)}; }
+  static V with_sign_of(V a, V b) {
+    return {S::with_sign_of(a.lo, b.lo), S::with_sign_of(a.hi, b.hi)};
+  }
+  static V sqrt(V a) { return {S::sqrt(a.lo), S::sqrt(a.hi)}; }
+  static V floor(V a) { return {S::floor(a.lo), S::floor(a.hi)}; }
+  static V ceil(V a) { return {S::ceil(a.lo), S::ceil(a.hi)}; }
+  static V neg(V a) { return {S::neg(a.lo), S::neg(a.hi)}; }
+  static M lt(V a, V b) { return {S::lt(a.lo, b.lo), S::lt(a.hi, b.hi)}; }
+  static M le(V a, V b) { return {S::le(a.lo, b.lo), S::le(a.hi, b.hi)}; }
+  static M gt(V a, V b) { return {S::gt(a.lo, b.lo), S::gt(a.hi, b.hi)}; }
+  static M ge(V a, V b) { return {S::ge(a.lo, b.lo), S::ge(a.hi, b.hi)}; }
+  static M eq(V a, V b) { return {S::eq(a.lo, b.lo), S::eq(a.hi, b.hi)}; }
+  static M ngt(V a, V b) { return {S::ngt(a.lo, b.lo), S::ngt(a.hi, b.hi)}; }
+  static M mand(M a, M b) { return {S::mand(a.lo, b.lo), S::mand(a.hi, b.hi)}; }
+  static M mor(M a, M b) { return {S::mor(a.lo, b.lo), S::mor(a.hi, b.hi)}; }
+  static M mandnot(M a, M b) { return {S::mandnot(a.lo, b.lo), S::mandnot(a.hi, b.hi)}; }
+  static unsigned bits(M m) {
+    return S::bits(m.lo) | S::bits(m.hi) << static_cast<unsigned>(S::kW);
+  }
+  static M lanes(unsigned b) {
+    constexpr unsigned kHalf = (1U << static_cast<unsigned>(S::kW)) - 1U;
+    return {S::lanes(b & kHalf), S::lanes(b >> static_cast<unsigned>(S::kW) & kHalf)};
+  }
+  static V select(M m, V a, V b) {
+    return {S::select(m.lo, a.lo, b.lo), S::select(m.hi, a.hi, b.hi)};
+  }
+  static M mselect(M m, M a, M b) {
+    return {S::mselect(m.lo, a.lo, b.lo), S::mselect(m.hi, a.hi, b.hi)};
+  }
+  struct Cells {
+    typename S::Cells lo;
+    typename S::Cells hi;
+    Cells(const WalkFrame& f, const PieceLanes& in) : lo(f, in, 0), hi(f, in, S::kW) {}
+    void corners(V ci, V cj, unsigned active, V& h00, V& h10, V& h01, V& h11) const {
+      constexpr unsigned kHalf = (1U << static_cast<unsigned>(S::kW)) - 1U;
+      const unsigned a_lo = active & kHalf;
+      const unsigned a_hi = active >> static_cast<unsigned>(S::kW) & kHalf;
+      // A half with no active lane loads nothing (its values are unused).
+      if (a_lo != 0) {
+        lo.corners(ci.lo, cj.lo, a_lo, h00.lo, h10.lo, h01.lo, h11.lo);
+      } else {
+        h00.lo = h10.lo = h01.lo = h11.lo = S::zero();
+      }
+      if (a_hi != 0) {
+        hi.corners(ci.hi, cj.hi, a_hi, h00.hi, h10.hi, h01.hi, h11.hi);
+      } else {
+        h00.hi = h10.hi = h01.hi = h11.hi = S::zero();
+      }
+    }
+  };
+};
+
 template <class S>
 void cell_walk(const WalkFrame& f, const PieceLanes& in, PieceHits& out) {
   using V = typename S::V;

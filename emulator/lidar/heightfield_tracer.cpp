@@ -13,6 +13,36 @@
 
 namespace lidar_hil::lidar {
 
+namespace {
+constexpr std::array<std::pair<VectorKernel, const char*>, 6> kKernelNames = {{
+    {VectorKernel::kWidest, "widest"},
+    {VectorKernel::kAvx2x4, "avx2x4"},
+    {VectorKernel::kAvx2x8, "avx2x8"},
+    {VectorKernel::kAvx512x8, "avx512x8"},
+    {VectorKernel::kAvx512x16, "avx512x16"},
+    {VectorKernel::kNone, "none"},
+}};
+}  // namespace
+
+const char* to_string(VectorKernel k) {
+  for (const auto& [kernel, name] : kKernelNames) {
+    if (kernel == k) {
+      return name;
+    }
+  }
+  return "?";
+}
+
+bool parse_vector_kernel(std::string_view name, VectorKernel& out) {
+  for (const auto& [kernel, kernel_name] : kKernelNames) {
+    if (name == kernel_name) {
+      out = kernel;
+      return true;
+    }
+  }
+  return false;
+}
+
 // Here, in a translation unit built for the x86-64 baseline: the kernels' own are built for
 // their instruction sets and may be entered only when these are true.
 bool detail::cpu_has_avx2_fma() {
@@ -195,17 +225,33 @@ HeightfieldTracer::HeightfieldTracer(std::shared_ptr<const terrain::HeightSource
     throw std::invalid_argument(
         "HeightfieldTracer: min_height_m must be finite and <= max_height_m");
   }
-  if (limits_.max_vector_lanes != 4 && limits_.max_vector_lanes != 8) {
-    throw std::invalid_argument("HeightfieldTracer: limits.max_vector_lanes = " +
-                                std::to_string(limits_.max_vector_lanes) + " must be 4 or 8");
+  if (limits_.vector_kernel > VectorKernel::kNone) {
+    throw std::invalid_argument("HeightfieldTracer: limits.vector_kernel = " +
+                                std::to_string(static_cast<int>(limits_.vector_kernel)) +
+                                " is not a VectorKernel");
   }
-  if (limits_.vector_bundles) {
-    if (limits_.max_vector_lanes == 8 && detail::cpu_has_avx512()) {
-      vector_lanes_ = 8;
-    } else if (detail::cpu_has_avx2_fma()) {
-      vector_lanes_ = 4;
+  if (limits_.vector_bundles && detail::cpu_has_avx2_fma()) {
+    const bool avx512 = detail::cpu_has_avx512();
+    switch (limits_.vector_kernel) {
+      case VectorKernel::kWidest:
+      case VectorKernel::kAvx512x16:
+        vector_kernel_ = avx512 ? VectorKernel::kAvx512x16 : VectorKernel::kAvx2x8;
+        break;
+      case VectorKernel::kAvx512x8:
+        vector_kernel_ = avx512 ? VectorKernel::kAvx512x8 : VectorKernel::kAvx2x8;
+        break;
+      case VectorKernel::kAvx2x4:
+      case VectorKernel::kAvx2x8:
+        vector_kernel_ = limits_.vector_kernel;
+        break;
+      case VectorKernel::kNone:
+        break;
     }
   }
+  vector_lanes_ = vector_kernel_ == VectorKernel::kAvx512x16 ? 16
+                  : vector_kernel_ == VectorKernel::kAvx2x4  ? 4
+                  : vector_kernel_ == VectorKernel::kNone    ? 0
+                                                             : 8;
   inv_cell_m_ = 1.0 / cell_m_;
   inv_tile_m_ = 1.0 / (cell_m_ * tile_cells_);
   tiles_x_ = tile_max_.x - tile_min_.x + 1;
@@ -1393,10 +1439,19 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
   const auto flush = [&] {
     detail::PieceHits got;
 #ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
-    if (vector_lanes_ == 8) {
-      detail::cell_walk_avx512(frame, lanes, got);
-    } else {
-      detail::cell_walk_avx2(frame, lanes, got);
+    switch (vector_kernel_) {
+      case VectorKernel::kAvx512x16:
+        detail::cell_walk_avx512_x2(frame, lanes, got);
+        break;
+      case VectorKernel::kAvx512x8:
+        detail::cell_walk_avx512(frame, lanes, got);
+        break;
+      case VectorKernel::kAvx2x8:
+        detail::cell_walk_avx2_x2(frame, lanes, got);
+        break;
+      default:
+        detail::cell_walk_avx2(frame, lanes, got);
+        break;
     }
 #else
     got.resolved = 0;  // not reached: without the kernels no lane is queued

@@ -44,8 +44,8 @@
 // the validation, clipping and slab entry done once for the bundle. Same hits as trace() (the
 // same exact cell intersection, started a little further along the ray: ranges agree to
 // rounding, ~1e-12 m). Pieces go several rays at a time through one vector kernel
-// (cell_walk_kernel.hpp: eight lanes with AVX-512, four with AVX2/FMA, as the CPU has them;
-// TracerLimits::vector_bundles, max_vector_lanes): each lane's cell walk, up to 16 cells in the
+// (cell_walk_kernel.hpp: 16 lanes with AVX-512, 8 with AVX2/FMA, as the CPU has them;
+// TracerLimits::vector_bundles, vector_kernel): each lane's cell walk, up to 16 cells in the
 // tile its piece starts in, the cell intersection of either surface (skipped on cells every lane
 // clears), hit point and normal; a lane it cannot settle (more cells, leaving the tile, a
 // bilinear closed form outside its bracket) takes the scalar path from where the kernel left it.
@@ -63,6 +63,7 @@
 #include <memory>
 #include <mutex>
 #include <span>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -96,6 +97,22 @@ struct HeightBounds {
   bool inside_map = false;  // false when the box misses the map entirely
 };
 
+// The vector kernels of trace_bundle (cell_walk_kernel.hpp): lanes of doubles, in one or two
+// vectors (two overlap their latencies).
+enum class VectorKernel : std::uint8_t {
+  kWidest,     // the widest the CPU has: kAvx512x16, else kAvx2x8
+  kAvx2x4,     // AVX2/FMA, one vector of 4
+  kAvx2x8,     // AVX2/FMA, two of 4
+  kAvx512x8,   // AVX-512 (F, VL, DQ), one vector of 8; without AVX-512, kAvx2x8
+  kAvx512x16,  // AVX-512, two of 8; without AVX-512, kAvx2x8
+  kNone,       // no vector kernel (vector_bundles false, or a CPU without AVX2/FMA)
+};
+
+// "widest", "avx2x4", "avx2x8", "avx512x8", "avx512x16", "none"; parse returns false (and
+// leaves `out`) on any other name.
+[[nodiscard]] const char* to_string(VectorKernel k);
+[[nodiscard]] bool parse_vector_kernel(std::string_view name, VectorKernel& out);
+
 struct TracerLimits {
   // [bytes] prepared tiles (node heights and hierarchy) kept alive at most; >= 1. 256 MiB holds
   // ~380 tiles of 250 x 250 cells, the whole 500 m map at 0.1 m with both height layers.
@@ -105,10 +122,8 @@ struct TracerLimits {
   // the scalar path everywhere. The two agree to rounding (the kernels fuse multiply-adds): tests
   // compare them.
   bool vector_bundles = true;
-  // The widest kernel trace_bundle may take: 8 lanes with AVX-512 (F, VL, DQ) where the CPU has
-  // it, else 4 with AVX2/FMA; 4 keeps the four-lane kernel on every CPU (tests compare the two).
-  // Must be 4 or 8.
-  int max_vector_lanes = 8;
+  // Which vector kernel (tests and benchmarks compare them); kWidest suits every use.
+  VectorKernel vector_kernel = VectorKernel::kWidest;
 };
 
 // The shared bound of a bundle of rays from one origin (see the header comment).
@@ -220,8 +235,9 @@ class HeightfieldTracer {
   [[nodiscard]] std::size_t tiles_evicted() const;
   [[nodiscard]] const TracerLimits& limits() const { return limits_; }
   // True when trace_bundle uses a vector kernel (limits().vector_bundles and the CPU has AVX2
-  // and FMA); vector_lanes() is its width, 4 or 8 (0 when none).
+  // and FMA); which one (never kWidest), and its lanes (0 for kNone).
   [[nodiscard]] bool vector_bundles_active() const { return vector_lanes_ > 0; }
+  [[nodiscard]] VectorKernel vector_kernel() const { return vector_kernel_; }
   [[nodiscard]] int vector_lanes() const { return vector_lanes_; }
 
   struct PreparedTile;
@@ -282,6 +298,7 @@ class HeightfieldTracer {
   double map_x0_m_, map_x1_m_, map_y0_m_, map_y1_m_;
 
   TracerLimits limits_;
+  VectorKernel vector_kernel_ = VectorKernel::kNone;
   int vector_lanes_ = 0;
   mutable std::mutex build_mutex_;
   mutable std::vector<std::unique_ptr<PreparedTile>> owned_;    // live tiles

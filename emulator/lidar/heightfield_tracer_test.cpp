@@ -303,10 +303,10 @@ TEST(HeightfieldTracer, BundlesGiveTheReferenceHitOfEveryRay) {
 // flat cells (the linear branch), vertical rays (du = dv = 0) on nodes and cell edges, rays along
 // grid lines, pieces crossing several cells (oblique bundles), origins just above the surface,
 // rocks, tile borders; 19-ray bundles, so the last call of each width has idle lanes.
-class VectorBundles : public ::testing::TestWithParam<int> {};
+class VectorBundles : public ::testing::TestWithParam<VectorKernel> {};
 
 TEST_P(VectorBundles, GiveTheScalarAndReferenceHits) {
-  const int lanes = GetParam();
+  const VectorKernel kernel = GetParam();
   const auto terraces = [](double x, double y) {
     // Flat 0.5 m terraces with 0.1 m steps every 0.8 m, and a dyadic tilted strip.
     return x < 2.0 ? 0.1 * std::floor(x / 0.8) + 0.5 : 0.25 * x - 0.125 * y + 0.5;
@@ -317,7 +317,7 @@ TEST_P(VectorBundles, GiveTheScalarAndReferenceHits) {
   TracerLimits scalar_limits;
   scalar_limits.vector_bundles = false;
   TracerLimits vector_limits;
-  vector_limits.max_vector_lanes = lanes;
+  vector_limits.vector_kernel = kernel;
   std::mt19937_64 rng(23);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   int rays = 0;
@@ -327,9 +327,9 @@ TEST_P(VectorBundles, GiveTheScalarAndReferenceHits) {
                                    std::pair{sources[1], SurfaceModel::kTriangulated}}) {
     const HeightfieldTracer vec(src, model, vector_limits);
     const HeightfieldTracer sca(src, model, scalar_limits);
-    if (vec.vector_lanes() != lanes) {
-      GTEST_SKIP() << "this CPU has no " << lanes << "-lane kernel (it takes " << vec.vector_lanes()
-                   << " lanes)";
+    if (vec.vector_kernel() != kernel) {
+      GTEST_SKIP() << "this CPU has no " << to_string(kernel) << " kernel (it takes "
+                   << to_string(vec.vector_kernel()) << ")";
     }
     EXPECT_FALSE(sca.vector_bundles_active());
     EXPECT_EQ(sca.vector_lanes(), 0);
@@ -387,23 +387,36 @@ TEST_P(VectorBundles, GiveTheScalarAndReferenceHits) {
   EXPECT_GT(rays, 80000);
 }
 
-INSTANTIATE_TEST_SUITE_P(HeightfieldTracer, VectorBundles, ::testing::Values(4, 8),
-                         [](const ::testing::TestParamInfo<int>& p) {
-                           return std::to_string(p.param) + "Lanes";
+INSTANTIATE_TEST_SUITE_P(HeightfieldTracer, VectorBundles,
+                         ::testing::Values(VectorKernel::kAvx2x4, VectorKernel::kAvx2x8,
+                                           VectorKernel::kAvx512x8, VectorKernel::kAvx512x16),
+                         [](const ::testing::TestParamInfo<VectorKernel>& p) {
+                           return std::string(to_string(p.param));
                          });
 
-TEST(HeightfieldTracer, RejectsAVectorWidthOtherThanFourOrEight) {
+TEST(HeightfieldTracer, VectorKernelChoiceAndNames) {
   auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
-  for (const int lanes : {0, 2, 5, 16}) {
-    TracerLimits limits;
-    limits.max_vector_lanes = lanes;
-    EXPECT_THROW(HeightfieldTracer(src, SurfaceModel::kBilinear, limits), std::invalid_argument)
-        << lanes;
+  TracerLimits bad;
+  bad.vector_kernel = static_cast<VectorKernel>(17);
+  EXPECT_THROW(HeightfieldTracer(src, SurfaceModel::kBilinear, bad), std::invalid_argument);
+  TracerLimits off;
+  off.vector_bundles = false;
+  EXPECT_EQ(HeightfieldTracer(src, SurfaceModel::kBilinear, off).vector_kernel(),
+            VectorKernel::kNone);
+  const HeightfieldTracer widest(src);
+  EXPECT_NE(widest.vector_kernel(), VectorKernel::kWidest);  // the one chosen is named
+  const int lanes = widest.vector_lanes();
+  EXPECT_TRUE(lanes == 0 || lanes == 8 || lanes == 16) << lanes;
+  for (const VectorKernel k :
+       {VectorKernel::kWidest, VectorKernel::kAvx2x4, VectorKernel::kAvx2x8,
+        VectorKernel::kAvx512x8, VectorKernel::kAvx512x16, VectorKernel::kNone}) {
+    VectorKernel parsed = VectorKernel::kNone;
+    ASSERT_TRUE(parse_vector_kernel(to_string(k), parsed)) << to_string(k);
+    EXPECT_EQ(parsed, k);
   }
-  TracerLimits four;
-  four.max_vector_lanes = 4;
-  const HeightfieldTracer t(src, SurfaceModel::kBilinear, four);
-  EXPECT_TRUE(t.vector_lanes() == 0 || t.vector_lanes() == 4);
+  VectorKernel unchanged = VectorKernel::kAvx2x4;
+  EXPECT_FALSE(parse_vector_kernel("avx1024", unchanged));
+  EXPECT_EQ(unchanged, VectorKernel::kAvx2x4);
 }
 
 TEST(HeightfieldTracer, BundleBoundHoldsEveryHitBetweenItsHeights) {
