@@ -14,6 +14,11 @@ struct Avx2 {
   static V set1(double x) { return _mm256_set1_pd(x); }
   static V zero() { return _mm256_setzero_pd(); }
   static V load(const double* p) { return _mm256_loadu_pd(p); }
+  static V load_strided(const double* p, int step, int count) {
+    // Built in registers: four scalar stores read back as one vector would stall forwarding.
+    const auto at = [&](int k) { return k < count ? p[k * step] : 0.0; };
+    return _mm256_set_pd(at(3), at(2), at(1), at(0));
+  }
   static void store(double* p, V v) { _mm256_storeu_pd(p, v); }
   static V add(V a, V b) { return _mm256_add_pd(a, b); }
   static V sub(V a, V b) { return _mm256_sub_pd(a, b); }
@@ -48,11 +53,13 @@ struct Avx2 {
   // Each lane's four corners as one float quadruple (two 8-byte row loads), then a transpose:
   // one vector per corner. Idle lanes read the first active lane's cell.
   struct Cells {
-    const PieceLanes& in;
+    const float* h[4];  // each lane's tile
     unsigned long stride;
-    int first;
-    Cells(const WalkFrame& f, const PieceLanes& lanes, int first_lane = 0)
-        : in(lanes), stride(static_cast<unsigned long>(f.stride)), first(first_lane) {}
+    Cells(const WalkFrame& f, const PieceLanes& in, int first = 0)
+        : h{in.h[first], in.h[first + 1], in.h[first + 2], in.h[first + 3]},
+          stride(static_cast<unsigned long>(f.stride)) {}
+    Cells(const WalkFrame& f, const float* tile)
+        : h{tile, tile, tile, tile}, stride(static_cast<unsigned long>(f.stride)) {}
     void corners(V ci, V cj, unsigned active, V& h00, V& h10, V& h01, V& h11) const {
       alignas(32) double cid[4];
       alignas(32) double cjd[4];
@@ -62,7 +69,7 @@ struct Avx2 {
       __m128 quad[4];
       for (int k = 0; k < 4; ++k) {
         const int lane = (active >> static_cast<unsigned>(k) & 1U) != 0 ? k : any;
-        const float* row0 = in.h[first + lane] + static_cast<unsigned long>(cjd[lane]) * stride +
+        const float* row0 = h[lane] + static_cast<unsigned long>(cjd[lane]) * stride +
                             static_cast<unsigned long>(cid[lane]);
         const __m128 r0 = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(row0)));
         quad[k] = _mm_loadh_pi(r0, reinterpret_cast<const __m64*>(row0 + stride));
@@ -80,10 +87,22 @@ struct Avx2 {
 
 void cell_walk_avx2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out) {
   cell_walk<Avx2>(frame, in, out);
+  _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }
 
 void cell_walk_avx2_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out) {
   cell_walk<Twice<Avx2>>(frame, in, out);
+  _mm256_zeroupper();  // see cell_walk_kernel.hpp
+}
+
+void cell_walk_bounded_avx2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
+  cell_walk_bounded<Avx2>(frame, in, out);
+  _mm256_zeroupper();  // see cell_walk_kernel.hpp
+}
+
+void cell_walk_bounded_avx2_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
+  cell_walk_bounded<Twice<Avx2>>(frame, in, out);
+  _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }
 
 }  // namespace lidar_hil::lidar::detail

@@ -23,6 +23,15 @@ struct Avx512 {
   static V set1(double x) { return _mm512_set1_pd(x); }
   static V zero() { return _mm512_setzero_pd(); }
   static V load(const double* p) { return _mm512_loadu_pd(p); }
+  static V load_strided(const double* p, int step, int count) {
+    if (step == 0) {
+      return count > 0 ? _mm512_set1_pd(*p) : _mm512_setzero_pd();
+    }
+    const __m512i index =
+        _mm512_mullo_epi64(_mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0), _mm512_set1_epi64(step));
+    const auto m = static_cast<__mmask8>((1U << static_cast<unsigned>(count)) - 1U);
+    return _mm512_mask_i64gather_pd(_mm512_setzero_pd(), m, index, p, 8);
+  }
   static void store(double* p, V v) { _mm512_storeu_pd(p, v); }
   static V add(V a, V b) { return _mm512_add_pd(a, b); }
   static V sub(V a, V b) { return _mm512_sub_pd(a, b); }
@@ -69,6 +78,11 @@ struct Avx512 {
       }
       tile_offset = _mm512_load_si512(off);
     }
+    Cells(const WalkFrame& f, const float* tile)
+        : base(reinterpret_cast<const char*>(tile)),
+          tile_offset(_mm512_setzero_si512()),
+          stride(_mm512_set1_pd(f.stride)),
+          row_bytes(_mm512_set1_epi64(4LL * f.stride)) {}
     void corners(V ci, V cj, unsigned active, V& h00, V& h10, V& h01, V& h11) const {
       const __m512i node = _mm512_cvttpd_epi64(_mm512_fmadd_pd(cj, stride, ci));
       const __m512i row0 = _mm512_add_epi64(_mm512_slli_epi64(node, 2), tile_offset);
@@ -89,10 +103,22 @@ struct Avx512 {
 
 void cell_walk_avx512(const WalkFrame& frame, const PieceLanes& in, PieceHits& out) {
   cell_walk<Avx512>(frame, in, out);
+  _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }
 
 void cell_walk_avx512_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out) {
   cell_walk<Twice<Avx512>>(frame, in, out);
+  _mm256_zeroupper();  // see cell_walk_kernel.hpp
+}
+
+void cell_walk_bounded_avx512(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
+  cell_walk_bounded<Avx512>(frame, in, out);
+  _mm256_zeroupper();  // see cell_walk_kernel.hpp
+}
+
+void cell_walk_bounded_avx512_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
+  cell_walk_bounded<Twice<Avx512>>(frame, in, out);
+  _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }
 
 }  // namespace lidar_hil::lidar::detail

@@ -18,7 +18,10 @@
 // chosen at run time from the CPU (cpu_has_avx2_fma, cpu_has_avx512). Both run the same
 // operations in the same order; they agree with the scalar path to rounding (the kernels fuse
 // multiply-adds). This header holds plain structs only, so that nothing inline is compiled with
-// different instruction sets in different translation units.
+// different instruction sets in different translation units. Each entry point ends with
+// vzeroupper, by hand: GCC 12 leaves it out of some of them, and the baseline (SSE) code that
+// runs next then pays for the dirty upper register halves on every instruction (measured here:
+// the scan's scalar parts two to three times slower).
 
 #include <cstdint>
 
@@ -44,6 +47,24 @@ struct PieceLanes {
   int count = 0;
 };
 
+// A call whose pieces all come from one bundle bound in one tile (trace_bundle's common case):
+// the rays straight from the caller's arrays, each lane's piece [t0, t1] computed as
+// trace_bundle does (from t(top_m), not before the origin, to t(low_m) + a margin, within
+// max_range_m).
+struct BoundedLanes {
+  const double* origins = nullptr;  // [m] ray k's origin: xyz at origins + 3 k origin_step
+  int origin_step = 0;              // 0: one origin for every ray, 1: one each
+  const double* dirs = nullptr;     // ray k's unit direction: xyz at dirs + 3 k
+  int count = 0;
+  double top_m = 0.0;  // [m] the bound's Z and L
+  double low_m = 0.0;
+  double max_range_m = 0.0;    // [m]
+  double slab_margin_m = 0.0;  // [m] past t(L)
+  const float* h = nullptr;    // the tile: node heights
+  double x0_m = 0.0;           // [m] and its corner
+  double y0_m = 0.0;
+};
+
 // Written by the kernel, each call (no initialisation: it runs per few rays).
 struct PieceHits {
   double t[kMaxLanes];  // [m] range
@@ -57,6 +78,12 @@ struct PieceHits {
   // [m] for a lane not resolved: the ray meets no surface before this (the cells before it were
   // walked), so the scalar path goes on from here.
   double t_resume[kMaxLanes];
+  // Bounded calls only: each lane's piece, and the lanes not walked: rays not descending
+  // (b_z >= 0: the caller traces them alone) and pieces starting past max_range_m (misses).
+  double t0[kMaxLanes];
+  double t1[kMaxLanes];
+  unsigned upward;
+  unsigned beyond;
 };
 
 // The surface and the tiles' layout.
@@ -76,5 +103,10 @@ void cell_walk_avx2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out
 void cell_walk_avx2_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
 void cell_walk_avx512(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
 void cell_walk_avx512_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
+// The same on BoundedLanes.
+void cell_walk_bounded_avx2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
+void cell_walk_bounded_avx2_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
+void cell_walk_bounded_avx512(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
+void cell_walk_bounded_avx512_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
 
 }  // namespace lidar_hil::lidar::detail

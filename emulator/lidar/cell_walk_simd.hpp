@@ -10,8 +10,10 @@
 // with_sign_of(m, s) (m >= 0 with the sign of s); the ordered comparisons lt, le, gt, ge, eq and
 // the unordered ngt (!(a > b)), each giving M; mand, mor, mandnot (a and not b), bits (lane k to
 // bit k) and lanes (the inverse); select(m, a, b) (a where m, else b) for V and mselect for M;
-// and Cells, made once a call from (frame, in), whose corners(ci, cj, active, h00, h10, h01, h11)
-// gives the node heights of each active lane's cell (ci, cj) in its tile.
+// load_strided(p, step, count) (p[k step] in lanes k < count, zeros above; step 0 broadcasts);
+// and Cells, made once a call from (frame, in) (each lane's tile) or (frame, h) (one tile for
+// all), whose corners(ci, cj, active, h00, h10, h01, h11) gives the node heights of each active
+// lane's cell (ci, cj) in its tile.
 
 #include "emulator/lidar/cell_walk_kernel.hpp"
 
@@ -166,6 +168,10 @@ struct Twice {
   static V set1(double x) { return {S::set1(x), S::set1(x)}; }
   static V zero() { return {S::zero(), S::zero()}; }
   static V load(const double* p) { return {S::load(p), S::load(p + S::kW)}; }
+  static V load_strided(const double* p, int step, int count) {
+    return {S::load_strided(p, step, count < S::kW ? count : S::kW),
+            S::load_strided(p + S::kW * step, step, count > S::kW ? count - S::kW : 0)};
+  }
   static void store(double* p, V v) {
     S::store(p, v.lo);
     S::store(p + S::kW, v.hi);
@@ -209,6 +215,7 @@ struct Twice {
     typename S::Cells lo;
     typename S::Cells hi;
     Cells(const WalkFrame& f, const PieceLanes& in) : lo(f, in, 0), hi(f, in, S::kW) {}
+    Cells(const WalkFrame& f, const float* h) : lo(f, h), hi(f, h) {}
     void corners(V ci, V cj, unsigned active, V& h00, V& h10, V& h01, V& h11) const {
       constexpr unsigned kHalf = (1U << static_cast<unsigned>(S::kW)) - 1U;
       const unsigned a_lo = active & kHalf;
@@ -228,27 +235,22 @@ struct Twice {
   };
 };
 
+// The walk proper, on rays (a, b) with pieces [t0, t1] in lanes `active`, each in its tile
+// (corner tile_x0, tile_y0; node heights through `cells`).
 template <class S>
-void cell_walk(const WalkFrame& f, const PieceLanes& in, PieceHits& out) {
+void walk_pieces(const WalkFrame& f, typename S::V vax, typename S::V vay, typename S::V vaz,
+                 typename S::V bx, typename S::V by, typename S::V bz, typename S::V t0,
+                 typename S::V t1, typename S::V tile_x0, typename S::V tile_y0,
+                 const typename S::Cells& cells, unsigned lanes_in, PieceHits& out) {
   using V = typename S::V;
   using M = typename S::M;
   const V zero = S::zero();
   const V one = S::set1(1.0);
   const V inf = S::set1(__builtin_inf());
   const V vinv = S::set1(f.inv_cell);
-  const V tile_x0 = S::load(in.x0_m);
-  const V tile_y0 = S::load(in.y0_m);
-  const V vax = S::load(in.ax);
-  const V vay = S::load(in.ay);
-  const V vaz = S::load(in.az);
   const V lax = S::mul(S::sub(vax, tile_x0), vinv);
   const V lay = S::mul(S::sub(vay, tile_y0), vinv);
   const V vn = S::set1(static_cast<double>(f.n));
-  const V bx = S::load(in.bx);
-  const V by = S::load(in.by);
-  const V bz = S::load(in.bz);
-  const V t0 = S::load(in.t0);
-  const V t1 = S::load(in.t1);
   const V bxs = S::mul(bx, vinv);
   const V bys = S::mul(by, vinv);
   const M x_pos = S::gt(bxs, zero);
@@ -265,10 +267,8 @@ void cell_walk(const WalkFrame& f, const PieceLanes& in, PieceHits& out) {
   V cj = entry_cell<S>(S::add(lay, S::mul(bys, t0)), S::ge(bys, zero));
   V t = t0;
   V resume = t0;
-  unsigned active = S::bits(S::mand(inside<S>(ci, vn), inside<S>(cj, vn))) &
-                    ((1U << static_cast<unsigned>(in.count)) - 1U);
+  unsigned active = S::bits(S::mand(inside<S>(ci, vn), inside<S>(cj, vn))) & lanes_in;
   unsigned resolved = 0;
-  const typename S::Cells cells(f, in);
   V hit_t = zero;
   V hit_ci = zero;
   V hit_cj = zero;
@@ -368,6 +368,48 @@ void cell_walk(const WalkFrame& f, const PieceLanes& in, PieceHits& out) {
   S::store(out.nx, S::mul(S::neg(gx), inv_norm));
   S::store(out.ny, S::mul(S::neg(gy), inv_norm));
   S::store(out.nz, inv_norm);
+}
+
+// The lanes of PieceLanes: each ray's origin, piece and tile given.
+template <class S>
+void cell_walk(const WalkFrame& f, const PieceLanes& in, PieceHits& out) {
+  const typename S::Cells cells(f, in);
+  walk_pieces<S>(f, S::load(in.ax), S::load(in.ay), S::load(in.az), S::load(in.bx), S::load(in.by),
+                 S::load(in.bz), S::load(in.t0), S::load(in.t1), S::load(in.x0_m), S::load(in.y0_m),
+                 cells, (1U << static_cast<unsigned>(in.count)) - 1U, out);
+}
+
+// The lanes of BoundedLanes: rays straight from the caller's arrays (strided gathers), their
+// pieces from the bound, all in one tile.
+template <class S>
+void cell_walk_bounded(const WalkFrame& f, const BoundedLanes& in, PieceHits& out) {
+  using V = typename S::V;
+  using M = typename S::M;
+  const int ostep = 3 * in.origin_step;
+  const V ax = S::load_strided(in.origins, ostep, in.count);
+  const V ay = S::load_strided(in.origins + 1, ostep, in.count);
+  const V az = S::load_strided(in.origins + 2, ostep, in.count);
+  const V bx = S::load_strided(in.dirs, 3, in.count);
+  const V by = S::load_strided(in.dirs + 1, 3, in.count);
+  const V bz = S::load_strided(in.dirs + 2, 3, in.count);
+  const unsigned lanes = (1U << static_cast<unsigned>(in.count)) - 1U;
+  // trace_bundle's piece: from t(Z) (not before the origin) to t(L) and a margin, within range.
+  const M down = S::lt(bz, S::zero());
+  const V inv_bz = S::div(S::set1(1.0), S::select(down, bz, S::set1(-1.0)));
+  const V t_start = S::max(S::zero(), S::mul(S::sub(S::set1(in.top_m), az), inv_bz));
+  const V t_low = S::mul(S::sub(S::set1(in.low_m), az), inv_bz);
+  const V t_end = S::add(S::add(t_low, S::set1(in.slab_margin_m)), S::mul(S::set1(1e-9), t_low));
+  const V max_range = S::set1(in.max_range_m);
+  const V t1 = S::min(max_range, t_end);
+  const unsigned upward = ~S::bits(down) & lanes;
+  const unsigned beyond = S::bits(S::gt(t_start, max_range)) & lanes & ~upward;
+  S::store(out.t0, t_start);
+  S::store(out.t1, t1);
+  out.upward = upward;
+  out.beyond = beyond;
+  const typename S::Cells cells(f, in.h);
+  walk_pieces<S>(f, ax, ay, az, bx, by, bz, t_start, t1, S::set1(in.x0_m), S::set1(in.y0_m), cells,
+                 lanes & ~(upward | beyond), out);
 }
 
 }  // namespace

@@ -1428,6 +1428,21 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
   // starts (`local` when the box lies in one); what it does not settle, and every other ray,
   // takes the scalar path.
   const bool vector = vector_lanes_ > 0 && bound.valid;
+  if (vector && local != nullptr && !origin_below) {
+    // Every piece in one tile: the kernel takes the rays straight from the arrays and finds
+    // their pieces itself (when no origin is on or below the surface).
+    bool origins_clear = true;
+    for (std::size_t k = 1; origin_stride != 0 && k < directions.size() && origins_clear; ++k) {
+      if (origins[k].z() <= z_max_m_ && origins[k] != origins[k - 1]) {
+        ray.origin_m = origins[k];
+        origins_clear = !origin_below_surface(ray, below);
+      }
+    }
+    if (origins_clear) {
+      trace_bundle_in_tile(origins, origin_stride, directions, max_range_m, bound, *local, hits);
+      return;
+    }
+  }
   detail::PieceLanes lanes{};  // zeros in the lanes a last, partial call leaves idle
   std::array<std::size_t, detail::kMaxLanes> lane_ray{};
   std::array<const PreparedTile*, detail::kMaxLanes> lane_tile{};
@@ -1546,6 +1561,78 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
   }
   if (lanes.count > 0) {
     flush();
+  }
+}
+
+void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
+                                             std::size_t origin_stride,
+                                             std::span<const Eigen::Vector3d> directions,
+                                             double max_range_m, const BundleBound& bound,
+                                             const PreparedTile& tile,
+                                             std::span<RayHit> hits) const {
+  static_assert(sizeof(Eigen::Vector3d) == 3 * sizeof(double), "xyz packed, as the kernel reads");
+  const detail::WalkFrame frame{.triangulated = model_ == SurfaceModel::kTriangulated,
+                                .stride = tile_cells_ + 1,
+                                .n = tile_cells_,
+                                .inv_cell = inv_cell_m_};
+  detail::BoundedLanes in{.origins = nullptr,
+                          .origin_step = static_cast<int>(origin_stride),
+                          .dirs = nullptr,
+                          .count = 0,
+                          .top_m = bound.top_m,
+                          .low_m = bound.low_m,
+                          .max_range_m = max_range_m,
+                          .slab_margin_m = kSlabMargin_m,
+                          .h = tile.h,
+                          .x0_m = tile.x0_m,
+                          .y0_m = tile.y0_m};
+  Ray ray{origins[0], directions[0], max_range_m};
+  const auto lanes = static_cast<std::size_t>(vector_lanes_);
+  for (std::size_t k0 = 0; k0 < directions.size(); k0 += lanes) {
+    in.origins = origins[k0 * origin_stride].data();
+    in.dirs = directions[k0].data();
+    in.count = static_cast<int>(std::min(lanes, directions.size() - k0));
+    detail::PieceHits got;
+#ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
+    switch (vector_kernel_) {
+      case VectorKernel::kAvx512x16:
+        detail::cell_walk_bounded_avx512_x2(frame, in, got);
+        break;
+      case VectorKernel::kAvx512x8:
+        detail::cell_walk_bounded_avx512(frame, in, got);
+        break;
+      case VectorKernel::kAvx2x8:
+        detail::cell_walk_bounded_avx2_x2(frame, in, got);
+        break;
+      default:
+        detail::cell_walk_bounded_avx2(frame, in, got);
+        break;
+    }
+#else
+    throw std::logic_error("trace_bundle_in_tile: no vector kernel in this build");
+#endif
+    for (int l = 0; l < in.count; ++l) {
+      const std::size_t k = k0 + static_cast<std::size_t>(l);
+      const unsigned bit = 1U << static_cast<unsigned>(l);
+      RayHit& hit = hits[k];
+      if ((got.resolved & bit) != 0) {
+        hit.kind = HitKind::kSurface;
+        hit.range_m = got.t[l];
+        hit.point_m = Eigen::Vector3d(got.px[l], got.py[l], got.pz[l]);
+        hit.normal = Eigen::Vector3d(got.nx[l], got.ny[l], got.nz[l]);
+        continue;
+      }
+      ray.origin_m = origins[k * origin_stride];
+      ray.direction = directions[k];
+      if ((got.upward & bit) != 0) {
+        Clip c;
+        hit = clip(ray, c) ? walk(ray, c, 64) : RayHit{};
+      } else if ((got.beyond & bit) != 0) {
+        hit = RayHit{};
+      } else {
+        hit = trace_piece(ray, bound, &tile, std::max(got.t0[l], got.t_resume[l]), got.t1[l]);
+      }
+    }
   }
 }
 

@@ -266,6 +266,12 @@ class HeightfieldTracer {
   void trace_bundle_impl(const Eigen::Vector3d* origins, std::size_t origin_stride,
                          std::span<const Eigen::Vector3d> directions, double max_range_m,
                          const BundleBound& bound, std::span<RayHit> hits) const;
+  // trace_bundle_impl's rays when every piece lies in `tile` and no origin is on or below the
+  // surface: the vector kernel finds the pieces itself.
+  void trace_bundle_in_tile(const Eigen::Vector3d* origins, std::size_t origin_stride,
+                            std::span<const Eigen::Vector3d> directions, double max_range_m,
+                            const BundleBound& bound, const PreparedTile& tile,
+                            std::span<RayHit> hits) const;
   [[nodiscard]] RayHit walk_cells(const Ray& ray, const PreparedTile& tile, double t0, double t1,
                                   bool& left_tile) const;
   // A bundle ray's piece [t0, t1] inside `bound` (the scalar path of trace_bundle).
