@@ -663,13 +663,32 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
   }
   const double start_time_s = s.start_time_s;
   const std::uint64_t scan_id = s.scan_id;
-  // The footprint two pulses ahead, extrapolated from the last two boresight hits, is prefetched
-  // (a hint: no result changes) so that its node rows' cache misses overlap this pulse's work.
-  // Its half-width: the bundle's outer angle at the hit's range, stretched by 1 / |b_z|.
+  // The footprints of the pulses to come, extrapolated from the last boresight hits, are
+  // prefetched (a hint: no result changes) so that their node rows' cache misses overlap this
+  // pulse's work: a lone pulse's two pulses ahead, a group's the whole next group, in one box.
+  // Half-width: the bundle's outer angle at the hit's range, stretched by 1 / |b_z|.
   const double tan_psi_max = std::tan(0.5 * config_.divergence_rad * config_.bundle_truncation);
   constexpr double kPrefetchMargin_m = 0.2;
   bool have_last_hit = false;
   Eigen::Vector3d last_hit = Eigen::Vector3d::Zero();
+  const auto prefetch_ahead = [&](const PulseRange& pr, const Eigen::Matrix3d& axes_L,
+                                  double near_pulses, double far_pulses) {
+    if (pr.centre.kind != HitKind::kSurface) {
+      have_last_hit = false;
+      return;
+    }
+    if (have_last_hit) {
+      const Eigen::Vector3d step = pr.centre.point_m - last_hit;
+      const Eigen::Vector3d near = pr.centre.point_m + near_pulses * step;
+      const Eigen::Vector3d far = pr.centre.point_m + far_pulses * step;
+      const double r = pr.centre.range_m * tan_psi_max / std::max(std::abs(axes_L.col(2).z()), 0.2) +
+                       kPrefetchMargin_m;
+      tracer_->prefetch(std::min(near.x(), far.x()) - r, std::min(near.y(), far.y()) - r,
+                        std::max(near.x(), far.x()) + r, std::max(near.y(), far.y()) + r);
+    }
+    last_hit = pr.centre.point_m;
+    have_last_hit = true;
+  };
   PulseScratch& scratch = thread_scratch();
   // Each pulse's time, pose, pointing and beam axes, then its range, kPulsesPerGroup pulses at a
   // time (the pattern's aligned groups [G m, G m + G), so that a scan in pieces cut at multiples
@@ -716,27 +735,17 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
     }
     const bool grouped = config_.group_pulses && m == kPulsesPerGroup &&
                          range_pulse_group(origins.data(), axes.data(), m, scratch, ranged.data());
-    if (!grouped) {
+    if (grouped) {
+      // From the group's first to its last hit: per pulse 1 / (m - 1) of that step.
+      const double per_pulse = 1.0 / static_cast<double>(m - 1);
+      have_last_hit = ranged[0].centre.kind == HitKind::kSurface;
+      last_hit = ranged[0].centre.point_m;
+      prefetch_ahead(ranged[m - 1], axes[m - 1], per_pulse, static_cast<double>(m) * per_pulse);
+    } else {
       for (std::size_t g = 0; g < m; ++g) {
         ranged[g] = range_pulse(origins[g], axes[g], scratch);
+        prefetch_ahead(ranged[g], axes[g], 2.0, 2.0);
       }
-    }
-    // The next pulses' footprints are prefetched while these are written: a group's, the next
-    // group's (its first and last boresight hits carried on by a group), in one box; a lone
-    // pulse's, the one two pulses ahead.
-    const PulseRange& first_pr = ranged[0];
-    const PulseRange& last_pr = ranged[m - 1];
-    if (grouped && first_pr.centre.kind == HitKind::kSurface &&
-        last_pr.centre.kind == HitKind::kSurface) {
-      const Eigen::Vector3d step =
-          (last_pr.centre.point_m - first_pr.centre.point_m) / static_cast<double>(m - 1);
-      const Eigen::Vector3d near = last_pr.centre.point_m + step;
-      const Eigen::Vector3d far = last_pr.centre.point_m + static_cast<double>(m) * step;
-      const double r =
-          last_pr.centre.range_m * tan_psi_max / std::max(std::abs(axes[m - 1].col(2).z()), 0.2) +
-          kPrefetchMargin_m;
-      tracer_->prefetch(std::min(near.x(), far.x()) - r, std::min(near.y(), far.y()) - r,
-                        std::max(near.x(), far.x()) + r, std::max(near.y(), far.y()) + r);
     }
     for (std::size_t g = 0; g < m; ++g) {
       const std::size_t k = group_first + g;
@@ -748,20 +757,6 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
       const double theta = ps.theta;
       const double phi = ps.phi;
       const PulseRange& pr = ranged[g];
-      if (pr.centre.kind == HitKind::kSurface) {
-        if (have_last_hit && !grouped) {
-          const Eigen::Vector3d ahead = pr.centre.point_m + 2.0 * (pr.centre.point_m - last_hit);
-          const double r =
-              pr.centre.range_m * tan_psi_max / std::max(std::abs(axes[g].col(2).z()), 0.2) +
-              kPrefetchMargin_m;
-          tracer_->prefetch(ahead.x() - r, ahead.y() - r, ahead.x() + r, ahead.y() + r);
-        }
-        last_hit = pr.centre.point_m;
-        have_last_hit = true;
-      } else {
-        have_last_hit = false;
-      }
-
       const bool commanded = config_.encoder_reports == EncoderReports::kCommanded;
       const double noise =
           config_.range_noise_sigma_m > 0.0 ? config_.range_noise_sigma_m * rng.normal() : 0.0;
