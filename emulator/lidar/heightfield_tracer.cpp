@@ -929,6 +929,29 @@ inline void validate_origin(const Eigen::Vector3d& origin_m, double max_range_m)
   }
 }
 
+// Every ray of a bundle (ray k from origins[k * origin_stride]) checked as trace() checks one:
+// in one branch-free pass, then, only when one fails, again ray by ray for the message.
+void validate_bundle(const Eigen::Vector3d* origins, std::size_t origin_stride,
+                     std::span<const Eigen::Vector3d> directions, double max_range_m) {
+  unsigned bad = max_range_m >= 0.0 ? 0U : 1U;
+  const std::size_t n_origins = origin_stride == 0 ? 1 : directions.size();
+  for (std::size_t k = 0; k < n_origins; ++k) {
+    const Eigen::Vector3d& a = origins[k];
+    bad |= (a.x() - a.x()) + (a.y() - a.y()) + (a.z() - a.z()) == 0.0 ? 0U : 1U;
+  }
+  for (const Eigen::Vector3d& d : directions) {
+    const double n2 = d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
+    bad |= std::abs(n2 - 1.0) <= 2.0 * kUnitTolerance ? 0U : 1U;
+  }
+  if (bad != 0) [[unlikely]] {
+    validate_origin(origins[0], max_range_m);
+    for (std::size_t k = 0; k < directions.size(); ++k) {
+      validate_origin(origins[k * origin_stride], max_range_m);
+      validate_direction(directions[k]);
+    }
+  }
+}
+
 }  // namespace
 
 BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
@@ -947,16 +970,13 @@ BundleBound HeightfieldTracer::bound_bundle_impl(
     std::span<const Eigen::Vector3d> directions) const {
   const CallGuard guard(*this);
   BundleBound out;
-  if (origin_stride == 0) {
-    validate_origin(origins[0], 0.0);
+  if (origin_stride == 0 || !directions.empty()) {
+    validate_bundle(origins, origin_stride, directions, 0.0);
   }
   if (directions.empty()) {
     return out;
   }
   const Eigen::Vector3d& origin_m = origins[0];
-  if (origin_stride != 0) {
-    validate_origin(origin_m, 0.0);
-  }
   // Horizontal travel per metre of descent, s = b_xy / -b_z: at height z a ray is at
   // a_xy + (a_z - z) s. A ray from its own origin a_k is at a_xy + (a_z - z) s + e, with
   // e = (a_k - a)_xy + (a_k - a)_z s (a: the first origin); [e_lo, e_hi] holds every ray's e.
@@ -973,7 +993,6 @@ BundleBound HeightfieldTracer::bound_bundle_impl(
   bool descending = true;
   for (std::size_t k = 0; k < directions.size(); ++k) {
     const Eigen::Vector3d& d = directions[k];
-    validate_direction(d);
     if (!(d.z() < 0.0)) {
       descending = false;
       continue;
@@ -987,18 +1006,14 @@ BundleBound HeightfieldTracer::bound_bundle_impl(
     sy_hi = std::max(sy_hi, sy);
     max_slope2 = std::max(max_slope2, sx * sx + sy * sy);
     if (origin_stride != 0 && k > 0) {
-      const Eigen::Vector3d& a = origins[k];
-      if (&a != &origins[k - 1]) {
-        validate_origin(a, 0.0);
-      }
-      const Eigen::Vector3d da = a - origin_m;
+      const Eigen::Vector3d da = origins[k] - origin_m;
       const double ex = da.x() + da.z() * sx;
       const double ey = da.y() + da.z() * sy;
       ex_lo = std::min(ex_lo, ex);
       ex_hi = std::max(ex_hi, ex);
       ey_lo = std::min(ey_lo, ey);
       ey_hi = std::max(ey_hi, ey);
-      az_min = std::min(az_min, a.z());
+      az_min = std::min(az_min, origins[k].z());
     }
   }
   if (!descending) {
@@ -1387,17 +1402,11 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
         "trace_bundle: hits.size() = " + std::to_string(hits.size()) +
         " must equal directions.size() = " + std::to_string(directions.size()));
   }
-  if (origin_stride == 0) {
-    validate_origin(origins[0], max_range_m);
+  if (origin_stride == 0 || !directions.empty()) {
+    validate_bundle(origins, origin_stride, directions, max_range_m);
   }
   if (directions.empty()) {
     return;
-  }
-  for (std::size_t k = 0; k < directions.size(); ++k) {
-    if (origin_stride != 0) {
-      validate_origin(origins[k * origin_stride], max_range_m);
-    }
-    validate_direction(directions[k]);
   }
   Ray ray{origins[0], directions[0], max_range_m};
   // A ray whose origin is on or below the surface returns that; each origin is looked at once

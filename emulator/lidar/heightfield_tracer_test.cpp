@@ -501,6 +501,26 @@ TEST(HeightfieldTracer, BundlesFromSeveralOriginsShareOneBound) {
   EXPECT_THROW((void)tracer.bound_bundle(two_origins, three_dirs), std::invalid_argument);
   EXPECT_THROW(tracer.trace_bundle(two_origins, three_dirs, 10.0, BundleBound{}, hits),
                std::invalid_argument);
+  // Every ray's origin and direction is checked, an upward ray's too.
+  std::vector<Vector3d> origins(3, Vector3d(0.0, 0.0, 5.0));
+  std::vector<Vector3d> dirs = {Vector3d(0.0, 0.0, -1.0), Vector3d(0.0, 0.0, 1.0),
+                                Vector3d(0.0, 0.0, -1.0)};
+  origins[1].x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW((void)tracer.bound_bundle(origins, dirs), std::invalid_argument);
+  EXPECT_THROW(tracer.trace_bundle(origins, dirs, 10.0, BundleBound{}, hits),
+               std::invalid_argument);
+  origins[1].x() = 0.0;
+  dirs[2] = Vector3d(0.0, 0.1, -1.0);  // not unit
+  EXPECT_THROW((void)tracer.bound_bundle(origins, dirs), std::invalid_argument);
+  EXPECT_THROW(tracer.trace_bundle(origins, dirs, 10.0, BundleBound{}, hits),
+               std::invalid_argument);
+  dirs[2] = Vector3d(0.0, 0.0, -1.0);
+  EXPECT_THROW(tracer.trace_bundle(origins, dirs, -1.0, BundleBound{}, hits),
+               std::invalid_argument);
+  EXPECT_NO_THROW(
+      tracer.trace_bundle(origins, dirs, 10.0, tracer.bound_bundle(origins, dirs), hits));
+  EXPECT_EQ(hits[1].kind, HitKind::kMiss);  // upward: the map has no ceiling
+  EXPECT_EQ(hits[0].kind, HitKind::kSurface);
 }
 
 TEST(HeightfieldTracer, ObliqueBundlesMarchToTheirBoundFromOnAndOffTheMap) {
