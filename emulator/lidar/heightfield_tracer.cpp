@@ -1463,15 +1463,19 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
   const auto flush = [&] {
     detail::PieceHits got;
 #ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
+    // A last call of at most half the lanes takes the one-vector build (half the work).
+    const bool half = lanes.count <= vector_lanes_ / 2;
     switch (vector_kernel_) {
       case VectorKernel::kAvx512x16:
-        detail::cell_walk_avx512_x2(frame, lanes, got);
+        half ? detail::cell_walk_avx512(frame, lanes, got)
+             : detail::cell_walk_avx512_x2(frame, lanes, got);
         break;
       case VectorKernel::kAvx512x8:
         detail::cell_walk_avx512(frame, lanes, got);
         break;
       case VectorKernel::kAvx2x8:
-        detail::cell_walk_avx2_x2(frame, lanes, got);
+        half ? detail::cell_walk_avx2(frame, lanes, got)
+             : detail::cell_walk_avx2_x2(frame, lanes, got);
         break;
       default:
         detail::cell_walk_avx2(frame, lanes, got);
@@ -1603,15 +1607,19 @@ void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
     in.count = static_cast<int>(std::min(lanes, directions.size() - k0));
     detail::PieceHits got;
 #ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
+    // A last call of at most half the lanes takes the one-vector build (half the work).
+    const bool half = in.count <= vector_lanes_ / 2;
     switch (vector_kernel_) {
       case VectorKernel::kAvx512x16:
-        detail::cell_walk_bounded_avx512_x2(frame, in, got);
+        half ? detail::cell_walk_bounded_avx512(frame, in, got)
+             : detail::cell_walk_bounded_avx512_x2(frame, in, got);
         break;
       case VectorKernel::kAvx512x8:
         detail::cell_walk_bounded_avx512(frame, in, got);
         break;
       case VectorKernel::kAvx2x8:
-        detail::cell_walk_bounded_avx2_x2(frame, in, got);
+        half ? detail::cell_walk_bounded_avx2(frame, in, got)
+             : detail::cell_walk_bounded_avx2_x2(frame, in, got);
         break;
       default:
         detail::cell_walk_bounded_avx2(frame, in, got);
