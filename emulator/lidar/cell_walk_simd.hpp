@@ -396,8 +396,10 @@ void cell_walk_bounded(const WalkFrame& f, const BoundedLanes& in, PieceHits& ou
   // trace_bundle's piece: from t(Z) (not before the origin) to t(L) and a margin, within range.
   const M down = S::lt(bz, S::zero());
   const V inv_bz = S::div(S::set1(1.0), S::select(down, bz, S::set1(-1.0)));
-  const V t_start = S::max(S::zero(), S::mul(S::sub(S::set1(in.top_m), az), inv_bz));
-  const V t_low = S::mul(S::sub(S::set1(in.low_m), az), inv_bz);
+  const V top = S::load_strided(in.top_m, in.bound_step, in.count);
+  const V low = S::load_strided(in.low_m, in.bound_step, in.count);
+  const V t_start = S::max(S::zero(), S::mul(S::sub(top, az), inv_bz));
+  const V t_low = S::mul(S::sub(low, az), inv_bz);
   const V t_end = S::add(S::add(t_low, S::set1(in.slab_margin_m)), S::mul(S::set1(1e-9), t_low));
   const V max_range = S::set1(in.max_range_m);
   const V t1 = S::min(max_range, t_end);

@@ -1420,19 +1420,7 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
     return;
   }
   const Eigen::Vector3d* below_checked = &origins[0];
-  // When the bound's relief is a few cells deep (level <= kMaxCellWalkLevel), every ray's piece
-  // [t(Z), t(L)] crosses a few cells: walk them directly (`local` when the box lies in one tile).
-  constexpr int kMaxCellWalkLevel = 4;
-  const PreparedTile* local = nullptr;
-  if (bound.valid && bound.level <= kMaxCellWalkLevel) {
-    const int tx0 = floor_index(bound.x0_m * inv_tile_m_);
-    const int ty0 = floor_index(bound.y0_m * inv_tile_m_);
-    if (tx0 == floor_index(bound.x1_m * inv_tile_m_) &&
-        ty0 == floor_index(bound.y1_m * inv_tile_m_) && tx0 >= tile_min_.x && tx0 <= tile_max_.x &&
-        ty0 >= tile_min_.y && ty0 <= tile_max_.y) {
-      local = &prepared(tx0, ty0);
-    }
-  }
+  const PreparedTile* local = bound_tile(bound);
   // Short pieces go several at a time through the vector kernel, each in the tile where it
   // starts (`local` when the box lies in one); what it does not settle, and every other ray,
   // takes the scalar path.
@@ -1448,7 +1436,8 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
       }
     }
     if (origins_clear) {
-      trace_bundle_in_tile(origins, origin_stride, directions, max_range_m, bound, *local, hits);
+      trace_bundle_in_tile(origins, origin_stride, directions, max_range_m, std::span(&bound, 1),
+                           directions.size(), *local, hits);
       return;
     }
   }
@@ -1577,11 +1566,73 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
   }
 }
 
+const HeightfieldTracer::PreparedTile* HeightfieldTracer::bound_tile(
+    const BundleBound& bound) const {
+  // When the bound's relief is a few cells deep (level <= kMaxCellWalkLevel), every ray's piece
+  // [t(Z), t(L)] crosses a few cells: walk them directly, in the tile the box lies in.
+  constexpr int kMaxCellWalkLevel = 4;
+  if (!bound.valid || bound.level > kMaxCellWalkLevel) {
+    return nullptr;
+  }
+  const int tx0 = floor_index(bound.x0_m * inv_tile_m_);
+  const int ty0 = floor_index(bound.y0_m * inv_tile_m_);
+  if (tx0 != floor_index(bound.x1_m * inv_tile_m_) ||
+      ty0 != floor_index(bound.y1_m * inv_tile_m_) || tx0 < tile_min_.x || tx0 > tile_max_.x ||
+      ty0 < tile_min_.y || ty0 > tile_max_.y) {
+    return nullptr;
+  }
+  return &prepared(tx0, ty0);
+}
+
+void HeightfieldTracer::trace_bundles(std::span<const Eigen::Vector3d> origins_m,
+                                      std::span<const Eigen::Vector3d> directions,
+                                      std::span<const BundleBound> bounds, double max_range_m,
+                                      std::span<RayHit> hits) const {
+  const CallGuard guard(*this);
+  require_one_origin_per_ray("trace_bundles", origins_m.size(), directions.size());
+  if (hits.size() != directions.size() || bounds.empty() ||
+      directions.size() % bounds.size() != 0) {
+    throw std::invalid_argument(
+        "trace_bundles: hits.size() = " + std::to_string(hits.size()) +
+        " must equal directions.size() = " + std::to_string(directions.size()) +
+        ", a whole number of rays per bound (bounds.size() = " + std::to_string(bounds.size()) +
+        ")");
+  }
+  validate_bundle(origins_m.data(), 1, directions, max_range_m);
+  const std::size_t per = directions.size() / bounds.size();
+  // Every bound's pieces in one and the same tile, no origin on or below the surface: all the
+  // rays through the kernel together, each lane with its own bound's heights.
+  const PreparedTile* tile = vector_lanes_ > 0 ? bound_tile(bounds[0]) : nullptr;
+  for (std::size_t b = 1; b < bounds.size() && tile != nullptr; ++b) {
+    if (bound_tile(bounds[b]) != tile) {
+      tile = nullptr;
+    }
+  }
+  bool clear = tile != nullptr;
+  Ray ray{origins_m[0], directions[0], max_range_m};
+  RayHit below;
+  for (std::size_t k = 0; k < origins_m.size() && clear; ++k) {
+    if (origins_m[k].z() <= z_max_m_ && (k == 0 || origins_m[k] != origins_m[k - 1])) {
+      ray.origin_m = origins_m[k];
+      clear = !origin_below_surface(ray, below);
+    }
+  }
+  if (clear) {
+    trace_bundle_in_tile(origins_m.data(), 1, directions, max_range_m, bounds, per, *tile, hits);
+    return;
+  }
+  for (std::size_t b = 0; b < bounds.size(); ++b) {
+    trace_bundle_impl(origins_m.data() + b * per, 1, directions.subspan(b * per, per), max_range_m,
+                      bounds[b], hits.subspan(b * per, per));
+  }
+}
+
 void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
                                              std::size_t origin_stride,
                                              std::span<const Eigen::Vector3d> directions,
-                                             double max_range_m, const BundleBound& bound,
-                                             const PreparedTile& tile,
+                                             double max_range_m,
+                                             std::span<const BundleBound> bounds,
+                                             std::size_t rays_per_bound, const PreparedTile& tile,
                                              std::span<RayHit> hits) const {
   static_assert(sizeof(Eigen::Vector3d) == 3 * sizeof(double), "xyz packed, as the kernel reads");
   const detail::WalkFrame frame{.triangulated = model_ == SurfaceModel::kTriangulated,
@@ -1592,8 +1643,9 @@ void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
                           .origin_step = static_cast<int>(origin_stride),
                           .dirs = nullptr,
                           .count = 0,
-                          .top_m = bound.top_m,
-                          .low_m = bound.low_m,
+                          .top_m = &bounds[0].top_m,
+                          .low_m = &bounds[0].low_m,
+                          .bound_step = 0,
                           .max_range_m = max_range_m,
                           .slab_margin_m = kSlabMargin_m,
                           .h = tile.h,
@@ -1601,10 +1653,25 @@ void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
                           .y0_m = tile.y0_m};
   Ray ray{origins[0], directions[0], max_range_m};
   const auto lanes = static_cast<std::size_t>(vector_lanes_);
+  // Several bounds: each lane's heights from its ray's bound.
+  std::array<double, detail::kMaxLanes> top{};
+  std::array<double, detail::kMaxLanes> low{};
+  if (bounds.size() > 1) {
+    in.top_m = top.data();
+    in.low_m = low.data();
+    in.bound_step = 1;
+  }
   for (std::size_t k0 = 0; k0 < directions.size(); k0 += lanes) {
     in.origins = origins[k0 * origin_stride].data();
     in.dirs = directions[k0].data();
     in.count = static_cast<int>(std::min(lanes, directions.size() - k0));
+    if (bounds.size() > 1) {
+      for (int l = 0; l < in.count; ++l) {
+        const BundleBound& b = bounds[(k0 + static_cast<std::size_t>(l)) / rays_per_bound];
+        top[static_cast<std::size_t>(l)] = b.top_m;
+        low[static_cast<std::size_t>(l)] = b.low_m;
+      }
+    }
     detail::PieceHits got;
 #ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
     // A last call of at most half the lanes takes the one-vector build (half the work).
@@ -1647,7 +1714,8 @@ void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
       } else if ((got.beyond & bit) != 0) {
         hit = RayHit{};
       } else {
-        hit = trace_piece(ray, bound, &tile, std::max(got.t0[l], got.t_resume[l]), got.t1[l]);
+        hit = trace_piece(ray, bounds[k / rays_per_bound], &tile,
+                          std::max(got.t0[l], got.t_resume[l]), got.t1[l]);
       }
     }
   }

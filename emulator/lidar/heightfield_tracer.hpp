@@ -200,6 +200,16 @@ class HeightfieldTracer {
   void trace_bundle(std::span<const Eigen::Vector3d> origins_m,
                     std::span<const Eigen::Vector3d> directions, double max_range_m,
                     const BundleBound& bound, std::span<RayHit> hits) const;
+  // Several bundles at once, each with its own bound (e.g. consecutive pulses of a scan, each
+  // bounded on its own): ray k from origins_m[k] is bundle k / (directions.size() /
+  // bounds.size())'s and takes bounds[that]. Each hit is the one trace_bundle finds with that
+  // bound; the rays share the vector kernel's calls (fuller lanes). Throws std::invalid_argument
+  // when the sizes do not match (one origin and one hit per ray, a whole number of rays per
+  // bound), and like trace() on a non-finite origin or non-unit direction.
+  void trace_bundles(std::span<const Eigen::Vector3d> origins_m,
+                     std::span<const Eigen::Vector3d> directions,
+                     std::span<const BundleBound> bounds, double max_range_m,
+                     std::span<RayHit> hits) const;
   // The least-squares plane and its deviation over the cells meeting bound's box.
   [[nodiscard]] FootprintPlane footprint_plane(const BundleBound& bound) const;
   // The same for a given plane through anchor_m with slopes (dz/dx, dz/dy) [m/m], in one pass
@@ -266,12 +276,14 @@ class HeightfieldTracer {
   void trace_bundle_impl(const Eigen::Vector3d* origins, std::size_t origin_stride,
                          std::span<const Eigen::Vector3d> directions, double max_range_m,
                          const BundleBound& bound, std::span<RayHit> hits) const;
-  // trace_bundle_impl's rays when every piece lies in `tile` and no origin is on or below the
-  // surface: the vector kernel finds the pieces itself.
+  // The tile every piece under `bound` lies in, when its relief is a few cells deep; else null.
+  [[nodiscard]] const PreparedTile* bound_tile(const BundleBound& bound) const;
+  // trace_bundle's rays (ray k takes bounds[k / rays_per_bound]) when every piece lies in `tile`
+  // and no origin is on or below the surface: the vector kernel finds the pieces itself.
   void trace_bundle_in_tile(const Eigen::Vector3d* origins, std::size_t origin_stride,
                             std::span<const Eigen::Vector3d> directions, double max_range_m,
-                            const BundleBound& bound, const PreparedTile& tile,
-                            std::span<RayHit> hits) const;
+                            std::span<const BundleBound> bounds, std::size_t rays_per_bound,
+                            const PreparedTile& tile, std::span<RayHit> hits) const;
   [[nodiscard]] RayHit walk_cells(const Ray& ray, const PreparedTile& tile, double t0, double t1,
                                   bool& left_tile) const;
   // A bundle ray's piece [t0, t1] inside `bound` (the scalar path of trace_bundle).

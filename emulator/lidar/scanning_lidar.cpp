@@ -251,10 +251,13 @@ struct ScanningLidar::PulseScratch {
   std::vector<Eigen::Vector3d> group_dirs;
   std::vector<RayHit> group_hits;
 
-  void size_group_for(std::size_t rays) {
+  std::vector<BundleBound> group_bounds;  // each pulse's own, where they do not share one
+
+  void size_group_for(std::size_t rays, std::size_t pulses) {
     group_origins.resize(rays);
     group_dirs.resize(rays);
     group_hits.resize(rays);
+    group_bounds.resize(pulses);
   }
 
   void size_for(std::size_t rays) {
@@ -427,9 +430,10 @@ bool ScanningLidar::range_pulses(std::span<const Eigen::Vector3d> origins_m,
                                 std::to_string(out.size()) + ") must have one entry per pulse");
   }
   PulseScratch& scratch = thread_scratch();
-  if (range_pulse_group(origins_m.data(), beam_axes_L.data(), origins_m.size(), scratch,
-                        out.data())) {
-    return true;
+  const GroupTrace how = range_pulse_group(origins_m.data(), beam_axes_L.data(), origins_m.size(),
+                                           scratch, out.data());
+  if (how != GroupTrace::kAlone) {
+    return how == GroupTrace::kSharedBound;
   }
   for (std::size_t g = 0; g < origins_m.size(); ++g) {
     out[g] = range_pulse(origins_m[g], beam_axes_L[g], scratch);
@@ -437,28 +441,28 @@ bool ScanningLidar::range_pulses(std::span<const Eigen::Vector3d> origins_m,
   return false;
 }
 
-bool ScanningLidar::range_pulse_group(const Eigen::Vector3d* origins_m,
-                                      const Eigen::Matrix3d* beam_axes_L, std::size_t count,
-                                      PulseScratch& scratch, PulseRange* out) const {
+ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d* origins_m,
+                                                           const Eigen::Matrix3d* beam_axes_L,
+                                                           std::size_t count, PulseScratch& scratch,
+                                                           PulseRange* out) const {
   const std::size_t n = bundle_.rays.size();
   if (count < 2 || n < 2 || !ray0_is_axis_ || config_.adaptive_bundle) {
-    return false;
+    return GroupTrace::kAlone;
   }
   // Only beams within a few footprints of each other share a bound (a raster's line end, a
-  // sparse pattern or a jump of the pose trace alone), and only steep ones: at a shallow
+  // sparse pattern or a jump of the pose trace do not), and only steep ones: at a shallow
   // incidence every metre the group's wider bound adds to a ray's walk is many cells, more than
-  // the shared bound saves.
+  // the shared bound saves. The others are bounded one by one and traced together.
   const double cos_max = std::cos(kMaxGroupSpreadFootprints * bundle_.max_offset_rad);
-  for (std::size_t g = 0; g < count; ++g) {
+  bool shared = true;
+  for (std::size_t g = 0; g < count && shared; ++g) {
     const Eigen::Vector3d axis = beam_axes_L[g].col(2);
-    if (!(axis.dot(beam_axes_L[0].col(2)) >= cos_max) ||
-        !(axis.head<2>().norm() <= -kMaxGroupSlope * axis.z())) {
-      return false;
-    }
+    shared = axis.dot(beam_axes_L[0].col(2)) >= cos_max &&
+             axis.head<2>().norm() <= -kMaxGroupSlope * axis.z();
   }
   const std::size_t rays = count * n;
   scratch.size_for(n);
-  scratch.size_group_for(rays);
+  scratch.size_group_for(rays, count);
   for (std::size_t g = 0; g < count; ++g) {
     bundle_directions(beam_axes_L[g], scratch.group_dirs.data() + g * n);
     std::fill_n(scratch.group_origins.begin() + static_cast<std::ptrdiff_t>(g * n), n,
@@ -466,9 +470,19 @@ bool ScanningLidar::range_pulse_group(const Eigen::Vector3d* origins_m,
   }
   const std::span<const Eigen::Vector3d> origins(scratch.group_origins.data(), rays);
   const std::span<const Eigen::Vector3d> dirs(scratch.group_dirs.data(), rays);
-  const BundleBound bound = tracer_->bound_bundle(origins, dirs);
-  tracer_->trace_bundle(origins, dirs, config_.max_range_m, bound,
-                        std::span(scratch.group_hits.data(), rays));
+  const std::span<RayHit> hits(scratch.group_hits.data(), rays);
+  if (shared) {
+    const BundleBound bound = tracer_->bound_bundle(origins, dirs);
+    tracer_->trace_bundle(origins, dirs, config_.max_range_m, bound, hits);
+  } else {
+    // Each pulse's own bound (range_pulse's: its bundle rays, the axis among them), so each ray
+    // walks exactly range_pulse's piece.
+    for (std::size_t g = 0; g < count; ++g) {
+      scratch.group_bounds[g] = tracer_->bound_bundle(origins_m[g], dirs.subspan(g * n, n));
+    }
+    tracer_->trace_bundles(origins, dirs, std::span(scratch.group_bounds.data(), count),
+                           config_.max_range_m, hits);
+  }
   for (std::size_t g = 0; g < count; ++g) {
     PulseRange& r = out[g];
     r = PulseRange{};
@@ -479,7 +493,7 @@ bool ScanningLidar::range_pulse_group(const Eigen::Vector3d* origins_m,
     }
     detect(scratch.group_dirs.data() + g * n, scratch.group_hits.data() + g * n, scratch, r);
   }
-  return true;
+  return shared ? GroupTrace::kSharedBound : GroupTrace::kOwnBounds;
 }
 
 bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
@@ -681,8 +695,9 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
       const Eigen::Vector3d step = pr.centre.point_m - last_hit;
       const Eigen::Vector3d near = pr.centre.point_m + near_pulses * step;
       const Eigen::Vector3d far = pr.centre.point_m + far_pulses * step;
-      const double r = pr.centre.range_m * tan_psi_max / std::max(std::abs(axes_L.col(2).z()), 0.2) +
-                       kPrefetchMargin_m;
+      const double r =
+          pr.centre.range_m * tan_psi_max / std::max(std::abs(axes_L.col(2).z()), 0.2) +
+          kPrefetchMargin_m;
       tracer_->prefetch(std::min(near.x(), far.x()) - r, std::min(near.y(), far.y()) - r,
                         std::max(near.x(), far.x()) + r, std::max(near.y(), far.y()) + r);
     }
@@ -734,7 +749,8 @@ void ScanningLidar::scan_pulses(const PoseFunction& pose, std::size_t first, std
       setup[g].emplace(PulseSetup{t, p, rng, theta, phi});
     }
     const bool grouped = config_.group_pulses && m == kPulsesPerGroup &&
-                         range_pulse_group(origins.data(), axes.data(), m, scratch, ranged.data());
+                         range_pulse_group(origins.data(), axes.data(), m, scratch,
+                                           ranged.data()) != GroupTrace::kAlone;
     if (grouped) {
       // From the group's first to its last hit: per pulse 1 / (m - 1) of that step.
       const double per_pulse = 1.0 / static_cast<double>(m - 1);

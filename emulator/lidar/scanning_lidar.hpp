@@ -107,9 +107,10 @@ struct LidarConfig {
   double range_noise_sigma_m = 0.02;  // [m]
   double range_resolution_m = 0.02;   // [m] 0 = no quantisation
   double max_range_m = 2000.0;        // [m]
-  // Trace the pattern's aligned groups of consecutive pulses together where their beams are
-  // close (ScanningLidar::range_pulses: one tracer bound for the group); false traces every pulse
-  // on its own (range_pulse). The two agree to rounding of the ranges.
+  // Trace the pattern's aligned groups of consecutive pulses together (ScanningLidar::
+  // range_pulses: one tracer bound for the group where the beams are close and steep, else each
+  // pulse's own bound in one trace call); false traces every pulse on its own (range_pulse). The
+  // two agree to rounding of the ranges.
   bool group_pulses = true;
   LinkBudget link;
   std::uint64_t seed = 1;
@@ -214,12 +215,12 @@ class ScanningLidar {
                                        const Eigen::Matrix3d& beam_axes_L) const;
 
   // The range model for consecutive pulses (origins and beam axes as range_pulse, one each)
-  // into out: traced together where they are close and steep (one tracer bound over all their
-  // rays: what scan() does for the pattern's aligned groups of kPulsesPerGroup pulses), else one
-  // by one.
-  // Each pulse's outcome is range_pulse's, to rounding of the ranges (~1e-12 m: a ray's walk
-  // starts at another height). Returns true when traced together. Throws std::invalid_argument
-  // when the sizes differ.
+  // into out, as scan() does for the pattern's aligned groups of kPulsesPerGroup pulses: where
+  // the beams are close and steep, with one tracer bound over all their rays (true is
+  // returned; each outcome is range_pulse's to rounding of the ranges, ~1e-12 m, as a ray's walk
+  // starts at another height); else each pulse with its own bound but their rays traced
+  // together (false; exactly range_pulse's outcomes). Throws std::invalid_argument when the
+  // sizes differ.
   bool range_pulses(std::span<const Eigen::Vector3d> origins_m,
                     std::span<const Eigen::Matrix3d> beam_axes_L, std::span<PulseRange> out) const;
 
@@ -241,15 +242,17 @@ class ScanningLidar {
   // bundle_.rays.size() each) are traced; fills out's detection fields and rays_traced.
   void detect(const Eigen::Vector3d* dirs, const RayHit* hits, PulseScratch& scratch,
               PulseRange& out) const;
-  // Consecutive pulses traced together: one tracer bound over every ray of `count` beams (each
-  // from its own origin), one trace_bundle call, then each pulse's detection into out[g]. Each
-  // ray's hit is the one range_pulse finds (to rounding: its walk starts at another height).
-  // False, with nothing done, where it does not apply: the adaptive mode, a bundle whose ray 0
-  // is not the axis, one ray, beams further apart than kMaxGroupSpreadFootprints bundle radii or
-  // further off nadir than kMaxGroupSlope.
-  [[nodiscard]] bool range_pulse_group(const Eigen::Vector3d* origins_m,
-                                       const Eigen::Matrix3d* beam_axes_L, std::size_t count,
-                                       PulseScratch& scratch, PulseRange* out) const;
+  // Consecutive pulses traced together, into out[g] each (then each pulse's detection), in one
+  // of two ways: close, steep beams share one tracer bound over all their rays (kSharedBound;
+  // each ray's hit is range_pulse's to rounding, its walk starting at another height); others
+  // are bounded one by one and traced in one trace_bundles call (kOwnBounds; each ray walks
+  // exactly range_pulse's piece). kAlone, with nothing done, where neither applies: the
+  // adaptive mode, a bundle whose ray 0 is not the axis, or one ray. Close: within
+  // kMaxGroupSpreadFootprints bundle radii of each other; steep: within kMaxGroupSlope of nadir.
+  enum class GroupTrace : std::uint8_t { kAlone, kOwnBounds, kSharedBound };
+  [[nodiscard]] GroupTrace range_pulse_group(const Eigen::Vector3d* origins_m,
+                                             const Eigen::Matrix3d* beam_axes_L, std::size_t count,
+                                             PulseScratch& scratch, PulseRange* out) const;
   // The adaptive single-ray model (header); false when its bound exceeds the tolerance or does
   // not apply, and the bundle is traced instead.
   [[nodiscard]] bool adaptive_from_plane(const Eigen::Vector3d& origin_m,
