@@ -95,12 +95,12 @@ void cell_walk_avx2_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& 
   _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }
 
-void cell_walk_bounded_avx2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
+void cell_walk_avx2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
   cell_walk_bounded<Avx2>(frame, in, out);
   _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }
 
-void cell_walk_bounded_avx2_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
+void cell_walk_avx2_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
   cell_walk_bounded<Twice<Avx2>>(frame, in, out);
   _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }

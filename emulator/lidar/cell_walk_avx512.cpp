@@ -74,7 +74,11 @@ struct Avx512 {
       alignas(64) long long off[8];
       for (int k = 0; k < 8; ++k) {
         const int lane = first + k;
-        off[k] = lane < in.count ? reinterpret_cast<const char*>(in.h[lane]) - base : 0;
+        // As integers: the tiles are separate allocations (the gather adds the offset back).
+        off[k] = lane < in.count
+                     ? static_cast<long long>(reinterpret_cast<__UINTPTR_TYPE__>(in.h[lane]) -
+                                              reinterpret_cast<__UINTPTR_TYPE__>(base))
+                     : 0;
       }
       tile_offset = _mm512_load_si512(off);
     }
@@ -111,12 +115,12 @@ void cell_walk_avx512_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits
   _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }
 
-void cell_walk_bounded_avx512(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
+void cell_walk_avx512(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
   cell_walk_bounded<Avx512>(frame, in, out);
   _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }
 
-void cell_walk_bounded_avx512_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
+void cell_walk_avx512_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out) {
   cell_walk_bounded<Twice<Avx512>>(frame, in, out);
   _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }

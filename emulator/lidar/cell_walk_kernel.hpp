@@ -104,10 +104,10 @@ void cell_walk_avx2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out
 void cell_walk_avx2_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
 void cell_walk_avx512(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
 void cell_walk_avx512_x2(const WalkFrame& frame, const PieceLanes& in, PieceHits& out);
-// The same on BoundedLanes.
-void cell_walk_bounded_avx2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
-void cell_walk_bounded_avx2_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
-void cell_walk_bounded_avx512(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
-void cell_walk_bounded_avx512_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
+// The same on BoundedLanes (overloads).
+void cell_walk_avx2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
+void cell_walk_avx2_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
+void cell_walk_avx512(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
+void cell_walk_avx512_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
 
 }  // namespace lidar_hil::lidar::detail

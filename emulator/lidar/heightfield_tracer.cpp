@@ -158,6 +158,33 @@ double exit_param(double lo, double hi, double origin, double dir) {
   return kInf;
 }
 
+// One call of the tracer's vector kernel on `in` (PieceLanes or BoundedLanes); a last call of at
+// most half the lanes takes the one-vector build (half the work).
+template <class Lanes>
+void run_cell_walk(VectorKernel kernel, int lanes, const detail::WalkFrame& frame, const Lanes& in,
+                   detail::PieceHits& got) {
+#ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
+  const bool half = in.count <= lanes / 2;
+  switch (kernel) {
+    case VectorKernel::kAvx512x16:
+      half ? detail::cell_walk_avx512(frame, in, got) : detail::cell_walk_avx512_x2(frame, in, got);
+      break;
+    case VectorKernel::kAvx512x8:
+      detail::cell_walk_avx512(frame, in, got);
+      break;
+    case VectorKernel::kAvx2x8:
+      half ? detail::cell_walk_avx2(frame, in, got) : detail::cell_walk_avx2_x2(frame, in, got);
+      break;
+    default:
+      detail::cell_walk_avx2(frame, in, got);
+      break;
+  }
+#else
+  (void)kernel, (void)lanes, (void)frame, (void)in, (void)got;
+  throw std::logic_error("HeightfieldTracer: no vector kernel in this build");  // not reached
+#endif
+}
+
 }  // namespace
 
 struct HeightfieldTracer::PreparedTile {
@@ -1451,29 +1478,7 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
   const PreparedTile* last_tile = local;
   const auto flush = [&] {
     detail::PieceHits got;
-#ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
-    // A last call of at most half the lanes takes the one-vector build (half the work).
-    const bool half = lanes.count <= vector_lanes_ / 2;
-    switch (vector_kernel_) {
-      case VectorKernel::kAvx512x16:
-        half ? detail::cell_walk_avx512(frame, lanes, got)
-             : detail::cell_walk_avx512_x2(frame, lanes, got);
-        break;
-      case VectorKernel::kAvx512x8:
-        detail::cell_walk_avx512(frame, lanes, got);
-        break;
-      case VectorKernel::kAvx2x8:
-        half ? detail::cell_walk_avx2(frame, lanes, got)
-             : detail::cell_walk_avx2_x2(frame, lanes, got);
-        break;
-      default:
-        detail::cell_walk_avx2(frame, lanes, got);
-        break;
-    }
-#else
-    got.resolved = 0;  // not reached: without the kernels no lane is queued
-    std::copy(std::begin(lanes.t0), std::end(lanes.t0), std::begin(got.t_resume));
-#endif
+    run_cell_walk(vector_kernel_, vector_lanes_, frame, lanes, got);
     for (int l = 0; l < lanes.count; ++l) {
       const auto li = static_cast<std::size_t>(l);
       const std::size_t k = lane_ray[li];
@@ -1673,28 +1678,7 @@ void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
       }
     }
     detail::PieceHits got;
-#ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
-    // A last call of at most half the lanes takes the one-vector build (half the work).
-    const bool half = in.count <= vector_lanes_ / 2;
-    switch (vector_kernel_) {
-      case VectorKernel::kAvx512x16:
-        half ? detail::cell_walk_bounded_avx512(frame, in, got)
-             : detail::cell_walk_bounded_avx512_x2(frame, in, got);
-        break;
-      case VectorKernel::kAvx512x8:
-        detail::cell_walk_bounded_avx512(frame, in, got);
-        break;
-      case VectorKernel::kAvx2x8:
-        half ? detail::cell_walk_bounded_avx2(frame, in, got)
-             : detail::cell_walk_bounded_avx2_x2(frame, in, got);
-        break;
-      default:
-        detail::cell_walk_bounded_avx2(frame, in, got);
-        break;
-    }
-#else
-    throw std::logic_error("trace_bundle_in_tile: no vector kernel in this build");
-#endif
+    run_cell_walk(vector_kernel_, vector_lanes_, frame, in, got);
     for (int l = 0; l < in.count; ++l) {
       const std::size_t k = k0 + static_cast<std::size_t>(l);
       const unsigned bit = 1U << static_cast<unsigned>(l);
