@@ -16,7 +16,7 @@ struct Avx2 {
   static V load(const double* p) { return _mm256_loadu_pd(p); }
   static V load_strided(const double* p, int step, int count) {
     // Built in registers: four scalar stores read back as one vector would stall forwarding.
-    const auto at = [&](int k) { return k < count ? p[k * step] : 0.0; };
+    const auto at = [&](int k) { return k < count ? p[static_cast<long>(k) * step] : 0.0; };
     return _mm256_set_pd(at(3), at(2), at(1), at(0));
   }
   static void store(double* p, V v) { _mm256_storeu_pd(p, v); }

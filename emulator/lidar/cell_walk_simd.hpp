@@ -170,7 +170,8 @@ struct Twice {
   static V load(const double* p) { return {S::load(p), S::load(p + S::kW)}; }
   static V load_strided(const double* p, int step, int count) {
     return {S::load_strided(p, step, count < S::kW ? count : S::kW),
-            S::load_strided(p + S::kW * step, step, count > S::kW ? count - S::kW : 0)};
+            S::load_strided(p + static_cast<long>(S::kW) * step, step,
+                            count > S::kW ? count - S::kW : 0)};
   }
   static void store(double* p, V v) {
     S::store(p, v.lo);

@@ -1477,7 +1477,7 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
                                 .inv_cell = inv_cell_m_};
   const PreparedTile* last_tile = local;
   const auto flush = [&] {
-    detail::PieceHits got;
+    detail::PieceHits got;  // NOLINT(cppcoreguidelines-pro-type-member-init): the kernel fills it
     run_cell_walk(vector_kernel_, vector_lanes_, frame, lanes, got);
     for (int l = 0; l < lanes.count; ++l) {
       const auto li = static_cast<std::size_t>(l);
@@ -1677,7 +1677,7 @@ void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
         low[static_cast<std::size_t>(l)] = b.low_m;
       }
     }
-    detail::PieceHits got;
+    detail::PieceHits got;  // NOLINT(cppcoreguidelines-pro-type-member-init): the kernel fills it
     run_cell_walk(vector_kernel_, vector_lanes_, frame, in, got);
     for (int l = 0; l < in.count; ++l) {
       const std::size_t k = k0 + static_cast<std::size_t>(l);
