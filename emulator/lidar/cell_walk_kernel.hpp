@@ -13,13 +13,13 @@
 // settle. Each lane works in its own tile's frame (PieceLanes::h, x0_m, y0_m; all tiles n cells
 // a side, row stride `stride`).
 //
-// Two builds of one kernel (cell_walk_simd.hpp): four lanes with AVX2/FMA and eight with
-// AVX-512 (F, VL, DQ), each in its own translation unit compiled for its instruction set and
-// chosen at run time from the CPU (cpu_has_avx2_fma, cpu_has_avx512). Both run the same
-// operations in the same order; they agree with the scalar path to rounding (the kernels fuse
-// multiply-adds). This header holds plain structs only, so that nothing inline is compiled with
-// different instruction sets in different translation units. Each entry point ends with
-// vzeroupper, by hand: GCC 12 leaves it out of some of them, and the baseline (SSE) code that
+// One kernel (cell_walk_simd.hpp) in four builds: AVX2/FMA with one or two vectors of four lanes,
+// AVX-512 (F, VL, DQ) with one or two of eight; each instruction set in its own translation unit
+// compiled for it, chosen at run time from the CPU (cpu_has_avx2_fma, cpu_has_avx512). All run the
+// same operations in the same order, lane by lane; they agree with the scalar path to rounding (the
+// kernels fuse multiply-adds). This header holds plain structs only, so that nothing inline is
+// compiled with different instruction sets in different translation units. Each entry point ends
+// with vzeroupper, by hand: GCC 12 leaves it out of some of them, and the baseline (SSE) code that
 // runs next then pays for the dirty upper register halves on every instruction (measured here:
 // the scan's scalar parts two to three times slower).
 
@@ -31,7 +31,7 @@ constexpr int kMaxLanes = 16;
 constexpr int kMaxVectorCells = 16;
 
 // The rays of one call (lanes 0 .. count - 1), each with its origin and its piece [t0, t1].
-// Lanes past count are not read (their values may be anything).
+// Lanes past count are loaded but their results unused.
 struct PieceLanes {
   double ax[kMaxLanes];  // [m] origin
   double ay[kMaxLanes];

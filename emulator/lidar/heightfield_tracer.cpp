@@ -158,6 +158,16 @@ double exit_param(double lo, double hi, double origin, double dir) {
   return kInf;
 }
 
+// Lane l's hit as the kernel found it (a lane it resolved).
+RayHit kernel_hit(const detail::PieceHits& got, int l) {
+  RayHit hit;
+  hit.kind = HitKind::kSurface;
+  hit.range_m = got.t[l];
+  hit.point_m = Eigen::Vector3d(got.px[l], got.py[l], got.pz[l]);
+  hit.normal = Eigen::Vector3d(got.nx[l], got.ny[l], got.nz[l]);
+  return hit;
+}
+
 // One call of the tracer's vector kernel on `in` (PieceLanes or BoundedLanes); a last call of at
 // most half the lanes takes the one-vector build (half the work).
 template <class Lanes>
@@ -1455,14 +1465,7 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
   if (vector && local != nullptr && !origin_below) {
     // Every piece in one tile: the kernel takes the rays straight from the arrays and finds
     // their pieces itself (when no origin is on or below the surface).
-    bool origins_clear = true;
-    for (std::size_t k = 1; origin_stride != 0 && k < directions.size() && origins_clear; ++k) {
-      if (origins[k].z() <= z_max_m_ && origins[k] != origins[k - 1]) {
-        ray.origin_m = origins[k];
-        origins_clear = !origin_below_surface(ray, below);
-      }
-    }
-    if (origins_clear) {
+    if (origin_stride == 0 || !any_origin_below(std::span(origins, directions.size()))) {
       trace_bundle_in_tile(origins, origin_stride, directions, max_range_m, std::span(&bound, 1),
                            directions.size(), *local, hits);
       return;
@@ -1471,10 +1474,7 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
   detail::PieceLanes lanes{};  // zeros in the lanes a last, partial call leaves idle
   std::array<std::size_t, detail::kMaxLanes> lane_ray{};
   std::array<const PreparedTile*, detail::kMaxLanes> lane_tile{};
-  const detail::WalkFrame frame{.triangulated = model_ == SurfaceModel::kTriangulated,
-                                .stride = tile_cells_ + 1,
-                                .n = tile_cells_,
-                                .inv_cell = inv_cell_m_};
+  const detail::WalkFrame frame = kernel_frame();
   const PreparedTile* last_tile = local;
   const auto flush = [&] {
     detail::PieceHits got;  // NOLINT(cppcoreguidelines-pro-type-member-init): the kernel fills it
@@ -1484,10 +1484,7 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
       const std::size_t k = lane_ray[li];
       RayHit& hit = hits[k];
       if ((got.resolved >> static_cast<unsigned>(l) & 1U) != 0) {
-        hit.kind = HitKind::kSurface;
-        hit.range_m = got.t[li];
-        hit.point_m = Eigen::Vector3d(got.px[li], got.py[li], got.pz[li]);
-        hit.normal = Eigen::Vector3d(got.nx[li], got.ny[li], got.nz[li]);
+        hit = kernel_hit(got, l);
       } else {
         ray.origin_m = origins[k * origin_stride];
         ray.direction = directions[k];
@@ -1511,8 +1508,7 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
     }
     const double bz = ray.direction.z();
     if (!bound.has_top || !(bz < 0.0)) {
-      Clip c;
-      hits[k] = clip(ray, c) ? walk(ray, c, 64) : RayHit{};
+      hits[k] = walk_whole(ray);
       continue;
     }
     const double inv_bz = 1.0 / bz;
@@ -1571,6 +1567,33 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
   }
 }
 
+RayHit HeightfieldTracer::walk_whole(const Ray& ray) const {
+  Clip c;
+  return clip(ray, c) ? walk(ray, c, 64) : RayHit{};
+}
+
+detail::WalkFrame HeightfieldTracer::kernel_frame() const {
+  return {.triangulated = model_ == SurfaceModel::kTriangulated,
+          .stride = tile_cells_ + 1,
+          .n = tile_cells_,
+          .inv_cell = inv_cell_m_};
+}
+
+bool HeightfieldTracer::any_origin_below(std::span<const Eigen::Vector3d> origins) const {
+  Ray ray;
+  RayHit below;
+  for (std::size_t k = 0; k < origins.size(); ++k) {
+    // Runs of rays share an origin; one above the slab cannot be under the surface.
+    if (origins[k].z() <= z_max_m_ && (k == 0 || origins[k] != origins[k - 1])) {
+      ray.origin_m = origins[k];
+      if (origin_below_surface(ray, below)) {
+        return true;
+      }
+    }
+  }
+  return false;
+}
+
 const HeightfieldTracer::PreparedTile* HeightfieldTracer::bound_tile(
     const BundleBound& bound) const {
   // When the bound's relief is a few cells deep (level <= kMaxCellWalkLevel), every ray's piece
@@ -1613,16 +1636,7 @@ void HeightfieldTracer::trace_bundles(std::span<const Eigen::Vector3d> origins_m
       tile = nullptr;
     }
   }
-  bool clear = tile != nullptr;
-  Ray ray{origins_m[0], directions[0], max_range_m};
-  RayHit below;
-  for (std::size_t k = 0; k < origins_m.size() && clear; ++k) {
-    if (origins_m[k].z() <= z_max_m_ && (k == 0 || origins_m[k] != origins_m[k - 1])) {
-      ray.origin_m = origins_m[k];
-      clear = !origin_below_surface(ray, below);
-    }
-  }
-  if (clear) {
+  if (tile != nullptr && !any_origin_below(origins_m)) {
     trace_bundle_in_tile(origins_m.data(), 1, directions, max_range_m, bounds, per, *tile, hits);
     return;
   }
@@ -1640,10 +1654,7 @@ void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
                                              std::size_t rays_per_bound, const PreparedTile& tile,
                                              std::span<RayHit> hits) const {
   static_assert(sizeof(Eigen::Vector3d) == 3 * sizeof(double), "xyz packed, as the kernel reads");
-  const detail::WalkFrame frame{.triangulated = model_ == SurfaceModel::kTriangulated,
-                                .stride = tile_cells_ + 1,
-                                .n = tile_cells_,
-                                .inv_cell = inv_cell_m_};
+  const detail::WalkFrame frame = kernel_frame();
   detail::BoundedLanes in{.origins = nullptr,
                           .origin_step = static_cast<int>(origin_stride),
                           .dirs = nullptr,
@@ -1684,17 +1695,13 @@ void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
       const unsigned bit = 1U << static_cast<unsigned>(l);
       RayHit& hit = hits[k];
       if ((got.resolved & bit) != 0) {
-        hit.kind = HitKind::kSurface;
-        hit.range_m = got.t[l];
-        hit.point_m = Eigen::Vector3d(got.px[l], got.py[l], got.pz[l]);
-        hit.normal = Eigen::Vector3d(got.nx[l], got.ny[l], got.nz[l]);
+        hit = kernel_hit(got, l);
         continue;
       }
       ray.origin_m = origins[k * origin_stride];
       ray.direction = directions[k];
       if ((got.upward & bit) != 0) {
-        Clip c;
-        hit = clip(ray, c) ? walk(ray, c, 64) : RayHit{};
+        hit = walk_whole(ray);
       } else if ((got.beyond & bit) != 0) {
         hit = RayHit{};
       } else {
@@ -1721,8 +1728,7 @@ RayHit HeightfieldTracer::trace_piece(const Ray& ray, const BundleBound& bound,
   if (!hit.hit() && t1 < ray.max_range_m) {
     // Never expected (the ray meets the terrain by t_low inside the box); rounding at the box's
     // rim can only be caught here, by the full walk.
-    Clip full;
-    hit = clip(ray, full) ? walk(ray, full, 64) : RayHit{};
+    hit = walk_whole(ray);
   }
   return hit;
 }

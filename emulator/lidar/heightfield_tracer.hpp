@@ -73,6 +73,10 @@
 
 namespace lidar_hil::lidar {
 
+namespace detail {
+struct WalkFrame;  // cell_walk_kernel.hpp
+}  // namespace detail
+
 struct Ray {
   Eigen::Vector3d origin_m = Eigen::Vector3d::Zero();            // [m] in L
   Eigen::Vector3d direction = Eigen::Vector3d(0.0, 0.0, -1.0);   // unit vector in L
@@ -276,6 +280,12 @@ class HeightfieldTracer {
   void trace_bundle_impl(const Eigen::Vector3d* origins, std::size_t origin_stride,
                          std::span<const Eigen::Vector3d> directions, double max_range_m,
                          const BundleBound& bound, std::span<RayHit> hits) const;
+  // clip() and walk() of the whole ray from where it enters the slab (no shared bound).
+  [[nodiscard]] RayHit walk_whole(const Ray& ray) const;
+  // The vector kernel's view of the surface and the tiles' layout.
+  [[nodiscard]] detail::WalkFrame kernel_frame() const;
+  // True when one of the origins (runs of equal ones looked at once) is on or below the surface.
+  [[nodiscard]] bool any_origin_below(std::span<const Eigen::Vector3d> origins) const;
   // The tile every piece under `bound` lies in, when its relief is a few cells deep; else null.
   [[nodiscard]] const PreparedTile* bound_tile(const BundleBound& bound) const;
   // trace_bundle's rays (ray k takes bounds[k / rays_per_bound]) when every piece lies in `tile`
