@@ -24,6 +24,8 @@
 //                                      avx512x8, avx512x16, none)
 //                         [--no-groups] (every pulse traced on its own:
 //                                      LidarConfig::group_pulses = false)
+//                         [--no-blocks] (the vector kernel walks cells only:
+//                                      TracerLimits::vector_block_walk = false)
 
 #include <algorithm>
 #include <bit>
@@ -174,11 +176,13 @@ int main(int argc, char** argv) {
       ++a;
     } else if (arg == "--no-groups") {
       group_pulses = false;
+    } else if (arg == "--no-blocks") {
+      limits.vector_block_walk = false;
     } else {
       std::fprintf(stderr,
                    "usage: %s [--json] [--repeats R] [--scene bench_relief100m|mars_default] "
                    "[--case SUBSTRING] [--reference-rays N] [--digest] [--noise] [--kernel K] "
-                   "[--no-groups]\n",
+                   "[--no-groups] [--no-blocks]\n",
                    argv[0]);
       return 2;
     }

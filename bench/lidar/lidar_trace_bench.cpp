@@ -11,9 +11,10 @@
 // rtcIntersect16 on 4 x 4 rays with the coherent context flag, four per 8 x 8 block). Both see
 // the same rays in the same order. Every packet hit is checked against our single-ray hit.
 //
-// Usage: lidar_trace_bench [--json] [--rays N] [--repeats R] [--kernel K]
+// Usage: lidar_trace_bench [--json] [--rays N] [--repeats R] [--kernel K] [--no-blocks]
 //   --kernel: our packets' vector kernel (TracerLimits::vector_kernel): widest (default),
 //   avx2x4, avx2x8, avx512x8, avx512x16, none.
+//   --no-blocks: the kernel walks cells only (TracerLimits::vector_block_walk = false).
 
 #include <algorithm>
 #include <chrono>
@@ -207,8 +208,11 @@ int main(int argc, char** argv) {
     } else if (arg == "--kernel" && a + 1 < argc &&
                lidar_hil::lidar::parse_vector_kernel(argv[a + 1], limits.vector_kernel)) {
       ++a;
+    } else if (arg == "--no-blocks") {
+      limits.vector_block_walk = false;
     } else {
-      std::fprintf(stderr, "usage: %s [--json] [--rays N] [--repeats R] [--kernel K]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--json] [--rays N] [--repeats R] [--kernel K] [--no-blocks]\n",
+                   argv[0]);
       return 2;
     }
   }

@@ -54,12 +54,33 @@ struct Avx2 {
   // one vector per corner. Idle lanes read the first active lane's cell.
   struct Cells {
     const float* h[4];  // each lane's tile
+    const float* block[4];  // its block maxima
     unsigned long stride;
+    unsigned long block_dim;
     Cells(const WalkFrame& f, const PieceLanes& in, int first = 0)
         : h{in.h[first], in.h[first + 1], in.h[first + 2], in.h[first + 3]},
-          stride(static_cast<unsigned long>(f.stride)) {}
-    Cells(const WalkFrame& f, const float* tile)
-        : h{tile, tile, tile, tile}, stride(static_cast<unsigned long>(f.stride)) {}
+          block{in.block_max[first], in.block_max[first + 1], in.block_max[first + 2],
+                in.block_max[first + 3]},
+          stride(static_cast<unsigned long>(f.stride)),
+          block_dim(static_cast<unsigned long>(f.block_dim)) {}
+    Cells(const WalkFrame& f, const float* tile, const float* block_max)
+        : h{tile, tile, tile, tile},
+          block{block_max, block_max, block_max, block_max},
+          stride(static_cast<unsigned long>(f.stride)),
+          block_dim(static_cast<unsigned long>(f.block_dim)) {}
+    V block_max(V bi, V bj, unsigned active) const {
+      alignas(32) double bid[4];
+      alignas(32) double bjd[4];
+      _mm256_store_pd(bid, bi);
+      _mm256_store_pd(bjd, bj);
+      const auto at = [&](int k) {
+        return (active >> static_cast<unsigned>(k) & 1U) != 0
+                   ? static_cast<double>(block[k][static_cast<unsigned long>(bjd[k]) * block_dim +
+                                                  static_cast<unsigned long>(bid[k])])
+                   : 0.0;
+      };
+      return _mm256_set_pd(at(3), at(2), at(1), at(0));
+    }
     void corners(V ci, V cj, unsigned active, V& h00, V& h10, V& h01, V& h11) const {
       alignas(32) double cid[4];
       alignas(32) double cjd[4];

@@ -67,26 +67,46 @@ struct Avx512 {
     __m512i tile_offset;  // [bytes] each lane's tile from lane 0's
     __m512d stride;
     __m512i row_bytes;
+    const char* block_base;  // the same for the block maxima
+    __m512i block_offset;
+    __m512d block_dim;
     Cells(const WalkFrame& f, const PieceLanes& in, int first = 0)
         : base(reinterpret_cast<const char*>(in.h[0])),
           stride(_mm512_set1_pd(f.stride)),
-          row_bytes(_mm512_set1_epi64(4LL * f.stride)) {
+          row_bytes(_mm512_set1_epi64(4LL * f.stride)),
+          block_base(reinterpret_cast<const char*>(in.block_max[0])),
+          block_dim(_mm512_set1_pd(f.block_dim)) {
       alignas(64) long long off[8];
+      alignas(64) long long block_off[8];
       for (int k = 0; k < 8; ++k) {
         const int lane = first + k;
         // As integers: the tiles are separate allocations (the gather adds the offset back).
-        off[k] = lane < in.count
-                     ? static_cast<long long>(reinterpret_cast<__UINTPTR_TYPE__>(in.h[lane]) -
-                                              reinterpret_cast<__UINTPTR_TYPE__>(base))
-                     : 0;
+        const bool used = lane < in.count;
+        off[k] = used ? offset(in.h[lane], in.h[0]) : 0;
+        block_off[k] = used && f.block_dim > 0 ? offset(in.block_max[lane], in.block_max[0]) : 0;
       }
       tile_offset = _mm512_load_si512(off);
+      block_offset = _mm512_load_si512(block_off);
     }
-    Cells(const WalkFrame& f, const float* tile)
+    Cells(const WalkFrame& f, const float* tile, const float* block_max)
         : base(reinterpret_cast<const char*>(tile)),
           tile_offset(_mm512_setzero_si512()),
           stride(_mm512_set1_pd(f.stride)),
-          row_bytes(_mm512_set1_epi64(4LL * f.stride)) {}
+          row_bytes(_mm512_set1_epi64(4LL * f.stride)),
+          block_base(reinterpret_cast<const char*>(block_max)),
+          block_offset(_mm512_setzero_si512()),
+          block_dim(_mm512_set1_pd(f.block_dim)) {}
+    static long long offset(const float* p, const float* from) {
+      return static_cast<long long>(reinterpret_cast<__UINTPTR_TYPE__>(p) -
+                                    reinterpret_cast<__UINTPTR_TYPE__>(from));
+    }
+    V block_max(V bi, V bj, unsigned active) const {
+      const __m512i k = _mm512_cvttpd_epi64(_mm512_fmadd_pd(bj, block_dim, bi));
+      const __m512i at = _mm512_add_epi64(_mm512_slli_epi64(k, 2), block_offset);
+      return _mm512_cvtps_pd(_mm512_mask_i64gather_ps(_mm256_setzero_ps(),
+                                                      static_cast<__mmask8>(active), at,
+                                                      block_base, 1));
+    }
     void corners(V ci, V cj, unsigned active, V& h00, V& h10, V& h01, V& h11) const {
       const __m512i node = _mm512_cvttpd_epi64(_mm512_fmadd_pd(cj, stride, ci));
       const __m512i row0 = _mm512_add_epi64(_mm512_slli_epi64(node, 2), tile_offset);

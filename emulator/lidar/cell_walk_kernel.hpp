@@ -2,16 +2,22 @@
 // The vector cell walk of HeightfieldTracer::trace_bundle (internal to emulator/lidar).
 //
 // walk_cells() plus finish_hit() on either surface, several rays of one bundle at once: each
-// lane's piece [t0, t1] is walked cell by cell (at most kMaxVectorCells cells) from its entry
+// lane's piece [t0, t1] is walked cell by cell (at most kMaxVectorCells steps) from its entry
 // cell at t0; a cell the ray stays above at the cell's exit (the ray is lowest there) is skipped,
 // otherwise the cell's intersection (the scalar formulas of patch_intersection.hpp, lane by lane)
 // gives the first s in [0, segment], or s = 0 when the segment starts on or below the surface.
+// A lane with a long piece walks the blocks of kBlockCells x kBlockCells cells instead while it
+// passes above their maxima (the same test on a block), enters a block it comes down into where
+// it reaches the block's maximum (nothing in the block is higher), walks that block's cells, and
+// goes back to blocks when it steps into the next block. The hits are those of the cell walk, to
+// rounding (a lane entering a block takes the cell at its entry point, not the cell the walk
+// stepped to: they differ only where the ray passes through a corner).
 // A lane is resolved only by such a hit; any other outcome (more cells, the piece leaving the
 // tile or ending without a hit, a bilinear closed form outside its bracket where the scalar code
 // bisects) is left to the scalar path, which goes on from PieceHits::t_resume: the end of the
-// last cell walked clear (more cells, leaving the tile), or the start of the cell it could not
-// settle. Each lane works in its own tile's frame (PieceLanes::h, x0_m, y0_m; all tiles n cells
-// a side, row stride `stride`).
+// last cell or block walked clear (more cells, leaving the tile), or the start of the cell or
+// block it could not settle. Each lane works in its own tile's frame (PieceLanes::h, block_max,
+// x0_m, y0_m; all tiles n cells a side, row stride `stride`).
 //
 // One kernel (cell_walk_simd.hpp) in four builds: AVX2/FMA with one or two vectors of four lanes,
 // AVX-512 (F, VL, DQ) with one or two of eight; each instruction set in its own translation unit
@@ -28,7 +34,13 @@
 namespace lidar_hil::lidar::detail {
 
 constexpr int kMaxLanes = 16;
-constexpr int kMaxVectorCells = 16;
+constexpr int kMaxVectorCells = 16;  // iterations of a call (cells or blocks per lane)
+// Lanes whose piece crosses at least kMinBlockWalkCells cells walk the blocks of hierarchy level
+// kBlockLevel (kBlockCells x kBlockCells cells, maxima in PieceLanes::block_max) where they pass
+// above a block's maximum, and its cells where they do not.
+constexpr int kBlockLevel = 2;
+constexpr int kBlockCells = 1 << kBlockLevel;
+constexpr double kMinBlockWalkCells = 4.0;
 
 // The rays of one call (lanes 0 .. count - 1), each with its origin and its piece [t0, t1].
 // Lanes past count are loaded but their results unused.
@@ -41,8 +53,9 @@ struct PieceLanes {
   double bz[kMaxLanes];
   double t0[kMaxLanes];
   double t1[kMaxLanes];
-  const float* h[kMaxLanes];  // each lane's tile: node heights,
-  double x0_m[kMaxLanes];     // [m] and its corner
+  const float* h[kMaxLanes];          // each lane's tile: node heights,
+  const float* block_max[kMaxLanes];  // its level-kBlockLevel maxima (WalkFrame::block_dim),
+  double x0_m[kMaxLanes];             // [m] and its corner
   double y0_m[kMaxLanes];
   int count = 0;
 };
@@ -61,8 +74,9 @@ struct BoundedLanes {
   int bound_step = 0;             // 0: one bound for every ray, 1: one each
   double max_range_m = 0.0;       // [m]
   double slab_margin_m = 0.0;     // [m] past t(L)
-  const float* h = nullptr;       // the tile: node heights
-  double x0_m = 0.0;              // [m] and its corner
+  const float* h = nullptr;          // the tile: node heights,
+  const float* block_max = nullptr;  // its level-kBlockLevel maxima (WalkFrame::block_dim),
+  double x0_m = 0.0;                 // [m] and its corner
   double y0_m = 0.0;
 };
 
@@ -93,6 +107,7 @@ struct WalkFrame {
   int stride = 0;         // nodes per tile row
   int n = 0;              // cells per tile side
   double inv_cell = 0.0;  // [1/m]
+  int block_dim = 0;      // blocks per tile side at kBlockLevel; 0: walk cells only
 };
 
 // Defined where LIDAR_HIL_HAVE_VECTOR_KERNELS is (x86-64, GCC or Clang); call only when the

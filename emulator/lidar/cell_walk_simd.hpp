@@ -13,7 +13,8 @@
 // load_strided(p, step, count) (p[k step] in lanes k < count, zeros above; step 0 broadcasts);
 // and Cells, made once a call from (frame, in) (each lane's tile) or (frame, h) (one tile for
 // all), whose corners(ci, cj, active, h00, h10, h01, h11) gives the node heights of each active
-// lane's cell (ci, cj) in its tile.
+// lane's cell (ci, cj) in its tile and block_max(bi, bj, active) the maximum of each active lane's
+// block (bi, bj) at kBlockLevel (Cells reads WalkFrame::block_dim and the block_max arrays).
 
 #include "emulator/lidar/cell_walk_kernel.hpp"
 
@@ -216,7 +217,8 @@ struct Twice {
     typename S::Cells lo;
     typename S::Cells hi;
     Cells(const WalkFrame& f, const PieceLanes& in) : lo(f, in, 0), hi(f, in, S::kW) {}
-    Cells(const WalkFrame& f, const float* h) : lo(f, h), hi(f, h) {}
+    Cells(const WalkFrame& f, const float* h, const float* block_max)
+        : lo(f, h, block_max), hi(f, h, block_max) {}
     void corners(V ci, V cj, unsigned active, V& h00, V& h10, V& h01, V& h11) const {
       constexpr unsigned kHalf = (1U << static_cast<unsigned>(S::kW)) - 1U;
       const unsigned a_lo = active & kHalf;
@@ -233,11 +235,18 @@ struct Twice {
         h00.hi = h10.hi = h01.hi = h11.hi = S::zero();
       }
     }
+    V block_max(V bi, V bj, unsigned active) const {
+      constexpr unsigned kHalf = (1U << static_cast<unsigned>(S::kW)) - 1U;
+      const unsigned a_lo = active & kHalf;
+      const unsigned a_hi = active >> static_cast<unsigned>(S::kW) & kHalf;
+      return {a_lo != 0 ? lo.block_max(bi.lo, bj.lo, a_lo) : S::zero(),
+              a_hi != 0 ? hi.block_max(bi.hi, bj.hi, a_hi) : S::zero()};
+    }
   };
 };
 
 // The walk proper, on rays (a, b) with pieces [t0, t1] in lanes `active`, each in its tile
-// (corner tile_x0, tile_y0; node heights through `cells`).
+// (corner tile_x0, tile_y0; node heights and block maxima through `cells`).
 template <class S>
 void walk_pieces(const WalkFrame& f, typename S::V vax, typename S::V vay, typename S::V vaz,
                  typename S::V bx, typename S::V by, typename S::V bz, typename S::V t0,
@@ -260,15 +269,26 @@ void walk_pieces(const WalkFrame& f, typename S::V vax, typename S::V vay, typen
   const M y_still = S::eq(bys, zero);
   const V inv_bxs = S::div(one, S::select(x_still, one, bxs));
   const V inv_bys = S::div(one, S::select(y_still, one, bys));
-  const V step_x = S::select(x_pos, one, S::set1(-1.0));
-  const V step_y = S::select(y_pos, one, S::set1(-1.0));
-  const V edge_x = S::select(x_pos, one, zero);  // the cell's exit edge: ci + 1 or ci
-  const V edge_y = S::select(y_pos, one, zero);
   V ci = entry_cell<S>(S::add(lax, S::mul(bxs, t0)), S::ge(bxs, zero));
   V cj = entry_cell<S>(S::add(lay, S::mul(bys, t0)), S::ge(bys, zero));
   V t = t0;
   V resume = t0;
   unsigned active = S::bits(S::mand(inside<S>(ci, vn), inside<S>(cj, vn))) & lanes_in;
+  // Lanes that walk blocks where they can (descending, a piece of many cells), and those at a
+  // block now (`coarse`; the others at a cell).
+  const M down = S::lt(bz, zero);
+  unsigned blocky = 0;
+  if (f.block_dim > 0) {
+    const V slope = S::max(S::max(bxs, S::neg(bxs)), S::max(bys, S::neg(bys)));
+    const V cells_crossed = S::mul(S::max(S::sub(t1, t0), zero), slope);
+    blocky = S::bits(S::mand(down, S::ge(cells_crossed, S::set1(kMinBlockWalkCells)))) & active;
+  }
+  unsigned coarse = blocky;
+  const V block = S::set1(static_cast<double>(kBlockCells));
+  const V per_block = S::set1(1.0 / kBlockCells);
+  const V block_last = S::set1(static_cast<double>(kBlockCells - 1));
+  const V last_cell = S::sub(vn, one);
+  const V inv_bz = S::div(one, S::select(down, bz, S::set1(-1.0)));
   unsigned resolved = 0;
   V hit_t = zero;
   V hit_ci = zero;
@@ -277,22 +297,40 @@ void walk_pieces(const WalkFrame& f, typename S::V vax, typename S::V vay, typen
   V hit_h10 = zero;
   V hit_h01 = zero;
   V hit_h11 = zero;
-  for (int cell = 0; cell < kMaxVectorCells && active != 0; ++cell) {
-    V h00;
-    V h10;
-    V h01;
-    V h11;
-    cells.corners(ci, cj, active, h00, h10, h01, h11);
-    const V tx_exit = S::select(x_still, inf, S::mul(S::sub(S::add(ci, edge_x), lax), inv_bxs));
-    const V ty_exit = S::select(y_still, inf, S::mul(S::sub(S::add(cj, edge_y), lay), inv_bys));
+  for (int step = 0; step < kMaxVectorCells && active != 0; ++step) {
+    // The lane's cell, or its block (lower corner x0, y0 in cells, `size` cells a side).
+    const M at_block = S::lanes(coarse);
+    const V bi = S::floor(S::mul(ci, per_block));
+    const V bj = S::floor(S::mul(cj, per_block));
+    const V x0 = S::select(at_block, S::mul(bi, block), ci);
+    const V y0 = S::select(at_block, S::mul(bj, block), cj);
+    const V size = S::select(at_block, block, one);
+    // The exit edges (a tile's last block may be narrower).
+    const V xb = S::select(x_pos, S::min(S::add(x0, size), vn), x0);
+    const V yb = S::select(y_pos, S::min(S::add(y0, size), vn), y0);
+    const V tx_exit = S::select(x_still, inf, S::mul(S::sub(xb, lax), inv_bxs));
+    const V ty_exit = S::select(y_still, inf, S::mul(S::sub(yb, lay), inv_bys));
     const V t_exit = S::max(S::min(S::min(tx_exit, ty_exit), t1), t);
+    const unsigned at_cell = active & ~coarse;
+    const unsigned in_block = active & coarse;
+    V h00 = zero;
+    V h10 = zero;
+    V h01 = zero;
+    V h11 = zero;
+    if (at_cell != 0) {
+      cells.corners(ci, cj, at_cell, h00, h10, h01, h11);
+    }
+    const V block_max = in_block != 0 ? cells.block_max(bi, bj, in_block) : zero;
     const V cell_max = S::max(S::max(h00, h10), S::max(h01, h11));
-    const M reaches = S::le(S::add(vaz, S::mul(bz, t_exit)), cell_max);
-    // Cells every active lane stays above (most of an oblique piece) need no intersection.
+    const M reaches = S::le(S::add(vaz, S::mul(bz, t_exit)), S::select(at_block, block_max, cell_max));
+    // Cells and blocks every active lane stays above (most of an oblique piece) need no
+    // intersection.
     const unsigned reach_bits = S::bits(reaches) & active;
+    const unsigned test_bits = reach_bits & ~coarse;
+    const unsigned enter_bits = reach_bits & coarse;
     unsigned hit_bits = 0;
     unsigned bisect_bits = 0;
-    if (reach_bits != 0) {
+    if (test_bits != 0) {
       const V u0 = clamp01<S>(S::sub(S::add(lax, S::mul(bxs, t)), ci));
       const V v0 = clamp01<S>(S::sub(S::add(lay, S::mul(bys, t)), cj));
       const V z0 = S::add(vaz, S::mul(bz, t));
@@ -306,8 +344,8 @@ void walk_pieces(const WalkFrame& f, typename S::V vax, typename S::V vay, typen
         bilinear_cell<S>(h00, h10, h01, h11, u0, v0, z0, bxs, bys, bz, len, s_cell, hit_cell,
                          hand_back);
       }
-      hit_bits = S::bits(S::mand(reaches, hit_cell)) & active;
-      bisect_bits = S::bits(S::mand(reaches, hand_back)) & active & ~hit_bits;
+      hit_bits = S::bits(hit_cell) & test_bits;
+      bisect_bits = S::bits(hand_back) & test_bits & ~hit_bits;
       if (hit_bits != 0) {
         const M m = S::lanes(hit_bits);
         hit_t = S::select(m, S::add(t, s_cell), hit_t);
@@ -321,20 +359,44 @@ void walk_pieces(const WalkFrame& f, typename S::V vax, typename S::V vay, typen
       }
     }
     active &= ~(hit_bits | bisect_bits);
-    // Step to the next cell; a lane whose piece ends here (no hit: not expected) goes to the
-    // scalar path from this cell, one leaving the tile from where it leaves.
-    const unsigned ends = S::bits(S::ge(t_exit, t1)) & active;
+    // Step to the next cell or block; a lane whose piece ends here (no hit: not expected) goes to
+    // the scalar path from this cell or block, one leaving the tile from where it leaves.
+    const unsigned moving = active & ~enter_bits;
+    const unsigned ends = S::bits(S::ge(t_exit, t1)) & moving;
     active &= ~ends;
     const M x_step = S::le(tx_exit, ty_exit);
-    ci = S::add(ci, S::select(x_step, step_x, zero));
-    cj = S::add(cj, S::select(x_step, zero, step_y));
+    V ci_next = S::select(x_step, S::select(x_pos, xb, S::sub(xb, one)), ci);
+    V cj_next = S::select(x_step, cj, S::select(y_pos, yb, S::sub(yb, one)));
+    V t_next = t_exit;
+    if (enter_bits != 0) {
+      // Into the block, where the ray comes down to its maximum: the cell there.
+      const M m = S::lanes(enter_bits);
+      const V t_in = S::min(S::max(t, S::mul(S::sub(block_max, vaz), inv_bz)), t_exit);
+      const V ci_in = S::min(S::max(entry_cell<S>(S::add(lax, S::mul(bxs, t_in)), S::ge(bxs, zero)), x0),
+                             S::min(S::add(x0, block_last), last_cell));
+      const V cj_in = S::min(S::max(entry_cell<S>(S::add(lay, S::mul(bys, t_in)), S::ge(bys, zero)), y0),
+                             S::min(S::add(y0, block_last), last_cell));
+      ci_next = S::select(m, ci_in, ci_next);
+      cj_next = S::select(m, cj_in, cj_next);
+      t_next = S::select(m, t_in, t_next);
+      coarse &= ~enter_bits;
+    }
+    if (blocky != 0) {
+      // A cell walk stepping into the next block goes back to blocks.
+      const unsigned same_block =
+          S::bits(S::mand(S::eq(S::floor(S::mul(ci_next, per_block)), bi),
+                          S::eq(S::floor(S::mul(cj_next, per_block)), bj)));
+      coarse |= blocky & moving & ~coarse & ~same_block;
+    }
+    ci = ci_next;
+    cj = cj_next;
     const unsigned stays = S::bits(S::mand(inside<S>(ci, vn), inside<S>(cj, vn)));
     resume = S::select(S::lanes(bisect_bits | ends), t, resume);
     resume = S::select(S::lanes(active & ~stays), t_exit, resume);
     active &= stays;
-    t = t_exit;
+    t = t_next;
   }
-  resume = S::select(S::lanes(active), t, resume);  // out of cells: the next one's start
+  resume = S::select(S::lanes(active), t, resume);  // out of steps: the next one's start
   S::store(out.t_resume, resume);
   out.resolved = resolved;
   if (resolved == 0) {
@@ -410,7 +472,7 @@ void cell_walk_bounded(const WalkFrame& f, const BoundedLanes& in, PieceHits& ou
   S::store(out.t1, t1);
   out.upward = upward;
   out.beyond = beyond;
-  const typename S::Cells cells(f, in.h);
+  const typename S::Cells cells(f, in.h, in.block_max);
   walk_pieces<S>(f, ax, ay, az, bx, by, bz, t_start, t1, S::set1(in.x0_m), S::set1(in.y0_m), cells,
                  lanes & ~(upward | beyond), out);
 }

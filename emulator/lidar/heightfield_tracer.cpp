@@ -227,6 +227,10 @@ struct HeightfieldTracer::PreparedTile {
     const float* row1 = row0 + stride;
     return {row0[0], row0[1], row1[0], row1[1]};
   }
+  // Level kBlockLevel's maxima (the vector kernel's blocks), or null in a tile without it.
+  [[nodiscard]] const float* block_max() const {
+    return top >= detail::kBlockLevel ? level[detail::kBlockLevel].max_m : nullptr;
+  }
   [[nodiscard]] std::size_t bytes() const {
     return (max_storage.size() + min_storage.size()) * sizeof(float) + level.size() * sizeof(Level);
   }
@@ -1546,6 +1550,7 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
     }
     const auto li = static_cast<std::size_t>(lanes.count);
     lanes.h[li] = tile->h;
+    lanes.block_max[li] = tile->block_max();
     lanes.x0_m[li] = tile->x0_m;
     lanes.y0_m[li] = tile->y0_m;
     lane_tile[li] = tile;
@@ -1573,10 +1578,17 @@ RayHit HeightfieldTracer::walk_whole(const Ray& ray) const {
 }
 
 detail::WalkFrame HeightfieldTracer::kernel_frame() const {
+  // The blocks' level, where the tiles have it (dims n, ceil(n / 2), ... down to 1).
+  int block_dim = tile_cells_;
+  for (int l = 0; l < detail::kBlockLevel && block_dim > 1; ++l) {
+    block_dim = (block_dim + 1) / 2;
+  }
+  const bool blocks = limits_.vector_block_walk && tile_cells_ > (1 << (detail::kBlockLevel - 1));
   return {.triangulated = model_ == SurfaceModel::kTriangulated,
           .stride = tile_cells_ + 1,
           .n = tile_cells_,
-          .inv_cell = inv_cell_m_};
+          .inv_cell = inv_cell_m_,
+          .block_dim = blocks ? block_dim : 0};
 }
 
 bool HeightfieldTracer::any_origin_below(std::span<const Eigen::Vector3d> origins) const {
@@ -1597,8 +1609,10 @@ bool HeightfieldTracer::any_origin_below(std::span<const Eigen::Vector3d> origin
 const HeightfieldTracer::PreparedTile* HeightfieldTracer::bound_tile(
     const BundleBound& bound) const {
   // When the bound's relief is a few cells deep (level <= kMaxCellWalkLevel), every ray's piece
-  // [t(Z), t(L)] crosses a few cells: walk them directly, in the tile the box lies in.
-  constexpr int kMaxCellWalkLevel = 4;
+  // [t(Z), t(L)] crosses a few cells: walk them directly, in the tile the box lies in. The kernel's
+  // block walk takes pieces of up to ~64 cells in its 16 steps (bench_relief100m at 45 deg: the
+  // scan 5 % faster with 6 than with 4; no change on mars_default).
+  const int kMaxCellWalkLevel = limits_.vector_block_walk ? 6 : 4;
   if (!bound.valid || bound.level > kMaxCellWalkLevel) {
     return nullptr;
   }
@@ -1665,6 +1679,7 @@ void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,
                           .max_range_m = max_range_m,
                           .slab_margin_m = kSlabMargin_m,
                           .h = tile.h,
+                          .block_max = tile.block_max(),
                           .x0_m = tile.x0_m,
                           .y0_m = tile.y0_m};
   Ray ray{origins[0], directions[0], max_range_m};

@@ -128,6 +128,10 @@ struct TracerLimits {
   bool vector_bundles = true;
   // Which vector kernel (tests and benchmarks compare them); kWidest suits every use.
   VectorKernel vector_kernel = VectorKernel::kWidest;
+  // The vector kernel's rays with long pieces (oblique views) skip 4 x 4-cell blocks they pass
+  // above. false: every lane walks cell by cell (tests and benchmarks compare them; the hits
+  // agree to rounding).
+  bool vector_block_walk = true;
 };
 
 // The shared bound of a bundle of rays from one origin (see the header comment).

@@ -302,7 +302,8 @@ TEST(HeightfieldTracer, BundlesGiveTheReferenceHitOfEveryRay) {
 // path and the reference march, on both surfaces, on the cases they must get right or hand back:
 // flat cells (the linear branch), vertical rays (du = dv = 0) on nodes and cell edges, rays along
 // grid lines, pieces crossing several cells (oblique bundles), origins just above the surface,
-// rocks, tile borders; 19-ray bundles, so the last call of each width has idle lanes.
+// rocks, tile borders, the kernel's block walk (long oblique pieces; tiles of 50 cells, whose last
+// block column is two cells wide); 19-ray bundles, so the last call of each width has idle lanes.
 class VectorBundles : public ::testing::TestWithParam<VectorKernel> {};
 
 TEST_P(VectorBundles, GiveTheScalarAndReferenceHits) {
@@ -313,7 +314,8 @@ TEST_P(VectorBundles, GiveTheScalarAndReferenceHits) {
   };
   const std::vector<std::shared_ptr<FunctionHeightSource>> sources = {
       make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2),
-      make_source(terraces, 0.125, 32, {-2, -2}, {1, 1}, -1.0, 4.0)};
+      make_source(terraces, 0.125, 32, {-2, -2}, {1, 1}, -1.0, 4.0),
+      make_source(rough, 0.1, 50, {-2, -2}, {2, 2}, 0.0, 3.2)};
   TracerLimits scalar_limits;
   scalar_limits.vector_bundles = false;
   TracerLimits vector_limits;
@@ -323,8 +325,10 @@ TEST_P(VectorBundles, GiveTheScalarAndReferenceHits) {
   int rays = 0;
   for (const auto& [src, model] : {std::pair{sources[0], SurfaceModel::kBilinear},
                                    std::pair{sources[1], SurfaceModel::kBilinear},
+                                   std::pair{sources[2], SurfaceModel::kBilinear},
                                    std::pair{sources[0], SurfaceModel::kTriangulated},
-                                   std::pair{sources[1], SurfaceModel::kTriangulated}}) {
+                                   std::pair{sources[1], SurfaceModel::kTriangulated},
+                                   std::pair{sources[2], SurfaceModel::kTriangulated}}) {
     const HeightfieldTracer vec(src, model, vector_limits);
     const HeightfieldTracer sca(src, model, scalar_limits);
     if (vec.vector_kernel() != kernel) {
@@ -379,12 +383,19 @@ TEST_P(VectorBundles, GiveTheScalarAndReferenceHits) {
         EXPECT_NEAR(got[k].range_m, want[k].range_m, 1e-9 * (1.0 + ref.range_m)) << b << " " << k;
         EXPECT_NEAR(got[k].range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m)) << b << " " << k;
         EXPECT_LT((got[k].point_m - want[k].point_m).norm(), 1e-9 * (1.0 + ref.range_m));
-        EXPECT_NEAR(got[k].normal.dot(want[k].normal), 1.0, 1e-12) << b << " " << k;
+        // A hit on a cell edge or node (a vertical ray down a grid line) lies in two or four
+        // cells, whose normals differ; which one a path takes depends on rounding.
+        const auto on_grid_line = [&](double p) {
+          return std::abs(p / cell - std::round(p / cell)) < 1e-9 * (1.0 + ref.range_m);
+        };
+        if (!on_grid_line(got[k].point_m.x()) && !on_grid_line(got[k].point_m.y())) {
+          EXPECT_NEAR(got[k].normal.dot(want[k].normal), 1.0, 1e-12) << b << " " << k;
+        }
         EXPECT_NEAR(got[k].normal.norm(), 1.0, 1e-12);
       }
     }
   }
-  EXPECT_GT(rays, 80000);
+  EXPECT_GT(rays, 120000);
 }
 
 INSTANTIATE_TEST_SUITE_P(HeightfieldTracer, VectorBundles,
@@ -393,6 +404,51 @@ INSTANTIATE_TEST_SUITE_P(HeightfieldTracer, VectorBundles,
                          [](const ::testing::TestParamInfo<VectorKernel>& p) {
                            return std::string(to_string(p.param));
                          });
+
+// The kernel's block walk skips a 4 x 4-cell block only as far as the block reaches: a tile of 50
+// cells ends in a block two cells wide, and just past it, in the next tile, a wall rises from
+// node x = 5.0 m (height 0) to x = 5.1 m (1.5 m). An oblique ray passing above that last block
+// (its maximum is 0) must stop at the tile edge, not at the block's nominal edge at 5.2 m: there
+// it would already be inside the wall. Expected hit by hand: the ray z = 6 - x (from (3, y, 3),
+// 45 deg in +x) meets the ramp z = 15 (x - 5) at x = 81 / 16 = 5.0625 m; the same along +y.
+TEST(HeightfieldTracer, VectorBlockWalkStopsAtTheTileEdge) {
+  const auto wall = [](double x, double y) {
+    const double w = std::max(x, y);  // the wall along both tile edges
+    return w > 5.05 && w < 5.35 ? 1.5 : 0.0;
+  };
+  const auto src = make_source(wall, 0.1, 50, {0, 0}, {1, 1}, 0.0, 1.5);
+  int checked = 0;
+  for (const VectorKernel kernel : {VectorKernel::kAvx2x4, VectorKernel::kAvx2x8,
+                                    VectorKernel::kAvx512x8, VectorKernel::kAvx512x16}) {
+    TracerLimits limits;
+    limits.vector_kernel = kernel;
+    const HeightfieldTracer tracer(src, SurfaceModel::kBilinear, limits);
+    if (tracer.vector_kernel() != kernel) {
+      continue;  // not on this CPU
+    }
+    for (const bool along_x : {true, false}) {
+      for (int b = 0; b < 8; ++b) {
+        const double across = 1.03 + 0.37 * b;  // [m] the other coordinate, inside tile 0
+        const Vector3d origin = along_x ? Vector3d(3.0, across, 3.0) : Vector3d(across, 3.0, 3.0);
+        const Vector3d axis = (along_x ? Vector3d(1.0, 0.0, -1.0) : Vector3d(0.0, 1.0, -1.0))
+                                  .normalized();
+        std::vector<Vector3d> dirs(16, axis);  // one full call of the widest kernel
+        const BundleBound bound = tracer.bound_bundle(origin, dirs);
+        std::vector<RayHit> hits(dirs.size());
+        tracer.trace_bundle(origin, dirs, 100.0, bound, hits);
+        for (const RayHit& h : hits) {
+          ASSERT_TRUE(h.hit()) << to_string(kernel);
+          EXPECT_NEAR(along_x ? h.point_m.x() : h.point_m.y(), 81.0 / 16.0, 1e-9)
+              << to_string(kernel) << (along_x ? " along x " : " along y ") << b;
+          ++checked;
+        }
+      }
+    }
+  }
+  if (checked == 0) {
+    GTEST_SKIP() << "no vector kernel on this CPU";
+  }
+}
 
 TEST(HeightfieldTracer, VectorKernelChoiceAndNames) {
   auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
