@@ -252,6 +252,15 @@ struct ScanningLidar::PulseScratch {
   std::vector<RayHit> group_hits;
 
   std::vector<BundleBound> group_bounds;  // each pulse's own, where they do not share one
+  // The adaptive mode's group: the pulses' axes, then the rest of the bundles still to trace.
+  std::vector<Eigen::Vector3d> axis_origins;
+  std::vector<Eigen::Vector3d> axis_dirs;
+  std::vector<RayHit> axis_hits;
+  std::vector<Eigen::Vector3d> rest_origins;
+  std::vector<Eigen::Vector3d> rest_dirs;
+  std::vector<RayHit> rest_hits;
+  std::vector<BundleBound> rest_bounds;
+  std::vector<std::size_t> rest_pulse;
 
   void size_group_for(std::size_t rays, std::size_t pulses) {
     group_origins.resize(rays);
@@ -446,8 +455,12 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
                                                            std::size_t count, PulseScratch& scratch,
                                                            PulseRange* out) const {
   const std::size_t n = bundle_.rays.size();
-  if (count < 2 || n < 2 || !ray0_is_axis_ || config_.adaptive_bundle) {
+  if (count < 2 || n < 2 || !ray0_is_axis_) {
     return GroupTrace::kAlone;
+  }
+  if (config_.adaptive_bundle) {
+    range_adaptive_group(origins_m, beam_axes_L, count, scratch, out);
+    return GroupTrace::kOwnBounds;
   }
   // Only beams within a few footprints of each other share a bound (a raster's line end, a
   // sparse pattern or a jump of the pose trace do not), and only steep ones: at a shallow
@@ -494,6 +507,68 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
     detect(scratch.group_dirs.data() + g * n, scratch.group_hits.data() + g * n, scratch, r);
   }
   return shared ? GroupTrace::kSharedBound : GroupTrace::kOwnBounds;
+}
+
+void ScanningLidar::range_adaptive_group(const Eigen::Vector3d* origins_m,
+                                         const Eigen::Matrix3d* beam_axes_L, std::size_t count,
+                                         PulseScratch& scratch, PulseRange* out) const {
+  // range_pulse's adaptive steps, each for the whole group: every pulse's own bound, the axes
+  // traced together, each pulse's plane test, then the rest of the bundles whose test failed
+  // traced together. Each ray walks exactly range_pulse's piece (its pulse's bound).
+  const std::size_t n = bundle_.rays.size();
+  scratch.size_for(n);
+  scratch.size_group_for(count * n, count);
+  scratch.axis_origins.resize(count);
+  scratch.axis_dirs.resize(count);
+  scratch.axis_hits.resize(count);
+  for (std::size_t g = 0; g < count; ++g) {
+    Eigen::Vector3d* dirs = scratch.group_dirs.data() + g * n;
+    bundle_directions(beam_axes_L[g], dirs);
+    scratch.group_bounds[g] = tracer_->bound_bundle(origins_m[g], std::span(dirs, n));
+    scratch.axis_origins[g] = origins_m[g];
+    scratch.axis_dirs[g] = dirs[0];  // ray 0 is the beam axis
+  }
+  const std::span<const BundleBound> bounds(scratch.group_bounds.data(), count);
+  tracer_->trace_bundles(scratch.axis_origins, scratch.axis_dirs, bounds, config_.max_range_m,
+                         scratch.axis_hits);
+  scratch.rest_origins.clear();
+  scratch.rest_dirs.clear();
+  scratch.rest_bounds.clear();
+  scratch.rest_pulse.clear();
+  for (std::size_t g = 0; g < count; ++g) {
+    PulseRange& r = out[g];
+    r = PulseRange{};
+    r.centre = scratch.axis_hits[g];
+    if (r.centre.kind == HitKind::kOriginBelowSurface) {
+      r.rays_traced = 1;
+      continue;
+    }
+    const std::span<const Eigen::Vector3d> dirs(scratch.group_dirs.data() + g * n, n);
+    if (bounds[g].valid && r.centre.kind == HitKind::kSurface &&
+        adaptive_from_plane(origins_m[g], dirs, bounds[g], scratch, r)) {
+      continue;
+    }
+    scratch.rest_pulse.push_back(g);
+    scratch.rest_bounds.push_back(bounds[g]);
+    for (std::size_t k = 1; k < n; ++k) {
+      scratch.rest_origins.push_back(origins_m[g]);
+      scratch.rest_dirs.push_back(dirs[k]);
+    }
+  }
+  if (scratch.rest_pulse.empty()) {
+    return;
+  }
+  scratch.rest_hits.resize(scratch.rest_dirs.size());
+  tracer_->trace_bundles(scratch.rest_origins, scratch.rest_dirs, scratch.rest_bounds,
+                         config_.max_range_m, scratch.rest_hits);
+  for (std::size_t p = 0; p < scratch.rest_pulse.size(); ++p) {
+    const std::size_t g = scratch.rest_pulse[p];
+    RayHit* hits = scratch.group_hits.data() + g * n;
+    hits[0] = out[g].centre;
+    std::copy_n(scratch.rest_hits.begin() + static_cast<std::ptrdiff_t>(p * (n - 1)), n - 1,
+                hits + 1);
+    detect(scratch.group_dirs.data() + g * n, hits, scratch, out[g]);
+  }
 }
 
 bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,

@@ -246,13 +246,17 @@ class ScanningLidar {
   // of two ways: close, steep beams share one tracer bound over all their rays (kSharedBound;
   // each ray's hit is range_pulse's to rounding, its walk starting at another height); others
   // are bounded one by one and traced in one trace_bundles call (kOwnBounds; each ray walks
-  // exactly range_pulse's piece). kAlone, with nothing done, where neither applies: the
-  // adaptive mode, a bundle whose ray 0 is not the axis, or one ray. Close: within
+  // exactly range_pulse's piece; always in the adaptive mode). kAlone, with nothing done, where
+  // neither applies: a bundle whose ray 0 is not the axis, or one ray. Close: within
   // kMaxGroupSpreadFootprints bundle radii of each other; steep: within kMaxGroupSlope of nadir.
   enum class GroupTrace : std::uint8_t { kAlone, kOwnBounds, kSharedBound };
   [[nodiscard]] GroupTrace range_pulse_group(const Eigen::Vector3d* origins_m,
                                              const Eigen::Matrix3d* beam_axes_L, std::size_t count,
                                              PulseScratch& scratch, PulseRange* out) const;
+  // range_pulse_group's adaptive mode: each pulse's own bound and plane test, the rays of every
+  // step traced together.
+  void range_adaptive_group(const Eigen::Vector3d* origins_m, const Eigen::Matrix3d* beam_axes_L,
+                            std::size_t count, PulseScratch& scratch, PulseRange* out) const;
   // The adaptive single-ray model (header); false when its bound exceeds the tolerance or does
   // not apply, and the bundle is traced instead.
   [[nodiscard]] bool adaptive_from_plane(const Eigen::Vector3d& origin_m,

@@ -269,7 +269,8 @@ TEST(ScanningLidar, PulsesTracedTogetherGiveEachPulsesOwnOutcome) {
   for (std::size_t g = 0; g < 4; ++g) {
     EXPECT_EQ(apart[g].range_m, lidar.range_pulse(origins[g], axes[g]).range_m);
   }
-  // Nor are beams 45 deg off nadir, adaptive ones, or one-ray bundles.
+  // Nor are beams 45 deg off nadir or one-ray bundles; adaptive ones keep a bound each (traced
+  // together, each exactly as alone: AdaptivePulsesTracedTogetherAreBitIdenticalToOneByOne).
   const Eigen::Quaterniond tilted =
       Eigen::Quaterniond(Eigen::AngleAxisd(45.0 * kDeg, Vector3d::UnitY())) * kNadir;
   for (std::size_t g = 0; g < 4; ++g) {
@@ -731,6 +732,44 @@ TEST(ScanningLidar, AdaptiveErrorStaysWithinTheStatedBoundOnRoughGround) {
   }
   EXPECT_GT(single, 100);
   EXPECT_LT(single, 900);  // the steps need the full bundle
+}
+
+TEST(ScanningLidar, AdaptivePulsesTracedTogetherAreBitIdenticalToOneByOne) {
+  // The adaptive mode's groups (range_adaptive_group: the axes together, each pulse's plane test,
+  // the failed pulses' bundles together) against every pulse on its own, with Table 1's noise,
+  // over ground where some footprints take the plane and others need the bundle.
+  LidarConfig c;
+  c.pattern.samples_per_line = 30;
+  c.pattern.lines = 30;
+  c.bundle_rays = 19;
+  c.adaptive_bundle = true;
+  c.adaptive_tolerance_m = 0.05;
+  const auto ground = tracer_for(
+      [](double x, double y) {
+        return 0.02 * std::sin(0.5 * x) + 0.01 * std::cos(0.7 * y) +
+               (std::fmod(std::abs(x), 7.0) < 0.5 ? 0.4 : 0.0);
+      },
+      -0.1, 0.5);
+  const ScanningLidar grouped(ground, c);
+  c.group_pulses = false;
+  const ScanningLidar alone(ground, c);
+  for (const double off_deg : {0.0, 30.0}) {
+    const Eigen::Quaterniond q =
+        Eigen::Quaterniond(Eigen::AngleAxisd(off_deg * std::numbers::pi / 180.0, Vector3d::UnitY())) *
+        kNadir;
+    const PoseFunction pose = [q](double t) {
+      return SensorPose{Vector3d(-60.0 + 2.0 * t, 0.0, 150.0 - 20.0 * t), q};
+    };
+    const Scan a = grouped.scan(pose, 0.0, 0);
+    const Scan b = alone.scan(pose, 0.0, 0);
+    expect_bit_identical(a, b);
+    int single = 0;
+    for (const LidarSample& p : a.samples) {
+      single += (p.flags & kSampleAdaptiveSingleRay) != 0 ? 1 : 0;
+    }
+    EXPECT_GT(single, 50) << off_deg;
+    EXPECT_LT(single, 850) << off_deg;
+  }
 }
 
 TEST(ScanningLidar, AdaptiveBundleUsesOneRayOnASlopedPlaneWithinItsBound) {
