@@ -993,6 +993,92 @@ void validate_bundle(const Eigen::Vector3d* origins, std::size_t origin_stride,
   }
 }
 
+// Horizontal travel per metre of descent, s = b_xy / -b_z, of a bundle's rays: at height z a ray
+// is at a_xy + (a_z - z) s. A ray from its own origin a_k is at a_xy + (a_z - z) s + e, with
+// e = (a_k - a)_xy + (a_k - a)_z s (a: the first origin); [e_lo, e_hi] holds every ray's e.
+struct BundleSlopes {
+  double sx_lo = kInf;
+  double sx_hi = -kInf;
+  double sy_lo = kInf;
+  double sy_hi = -kInf;
+  double ex_lo = 0.0;
+  double ex_hi = 0.0;
+  double ey_lo = 0.0;
+  double ey_hi = 0.0;
+  double az_min = 0.0;      // [m] the lowest origin
+  double max_slope2 = 0.0;  // max |s|^2
+  bool descending = true;   // false: a ray with b_z >= 0 (the rest is then not filled in)
+};
+
+// Two rays at a time (GCC/Clang vector extensions: SSE2 on the x86-64 baseline; the scalar
+// loop's eight min/max chains each waited on the last ray's).
+BundleSlopes bundle_slopes(const Eigen::Vector3d* origins, std::size_t origin_stride,
+                           std::span<const Eigen::Vector3d> directions) {
+  using Doubles2 = double __attribute__((vector_size(16)));
+  // std::min and std::max lane by lane (b < a ? b : a, a < b ? b : a).
+  const auto vmin = [](Doubles2 a, Doubles2 b) { return b < a ? b : a; };
+  const auto vmax = [](Doubles2 a, Doubles2 b) { return a < b ? b : a; };
+  const Eigen::Vector3d& a = origins[0];
+  BundleSlopes out;
+  out.az_min = a.z();
+  Doubles2 sx_lo = {kInf, kInf};
+  Doubles2 sx_hi = {-kInf, -kInf};
+  Doubles2 sy_lo = sx_lo;
+  Doubles2 sy_hi = sx_hi;
+  Doubles2 ex_lo = {0.0, 0.0};
+  Doubles2 ex_hi = ex_lo;
+  Doubles2 ey_lo = ex_lo;
+  Doubles2 ey_hi = ex_lo;
+  Doubles2 az_min = {a.z(), a.z()};
+  Doubles2 slope2 = {0.0, 0.0};
+  const Doubles2 minus_one = {-1.0, -1.0};
+  const std::size_t n = directions.size();
+  // One ray alone, as two lanes of the same ray.
+  const auto add = [&](std::size_t k0, std::size_t k1) {
+    const Eigen::Vector3d& d0 = directions[k0];
+    const Eigen::Vector3d& d1 = directions[k1];
+    const Doubles2 inv = minus_one / Doubles2{d0.z(), d1.z()};
+    const Doubles2 sx = Doubles2{d0.x(), d1.x()} * inv;
+    const Doubles2 sy = Doubles2{d0.y(), d1.y()} * inv;
+    sx_lo = vmin(sx_lo, sx);
+    sx_hi = vmax(sx_hi, sx);
+    sy_lo = vmin(sy_lo, sy);
+    sy_hi = vmax(sy_hi, sy);
+    slope2 = vmax(slope2, sx * sx + sy * sy);
+    if (origin_stride != 0) {
+      const Eigen::Vector3d da0 = origins[k0] - a;
+      const Eigen::Vector3d da1 = origins[k1] - a;
+      const Doubles2 daz = {da0.z(), da1.z()};
+      const Doubles2 ex = Doubles2{da0.x(), da1.x()} + daz * sx;
+      const Doubles2 ey = Doubles2{da0.y(), da1.y()} + daz * sy;
+      ex_lo = vmin(ex_lo, ex);
+      ex_hi = vmax(ex_hi, ex);
+      ey_lo = vmin(ey_lo, ey);
+      ey_hi = vmax(ey_hi, ey);
+      az_min = vmin(az_min, Doubles2{origins[k0].z(), origins[k1].z()});
+    }
+  };
+  for (std::size_t k = 0; k < n; k += 2) {
+    const std::size_t k1 = k + 1 < n ? k + 1 : k;
+    if (!(directions[k].z() < 0.0 && directions[k1].z() < 0.0)) {
+      out.descending = false;  // an upward or horizontal ray: no shared start
+      return out;
+    }
+    add(k, k1);
+  }
+  out.sx_lo = std::min(sx_lo[0], sx_lo[1]);
+  out.sx_hi = std::max(sx_hi[0], sx_hi[1]);
+  out.sy_lo = std::min(sy_lo[0], sy_lo[1]);
+  out.sy_hi = std::max(sy_hi[0], sy_hi[1]);
+  out.ex_lo = std::min(ex_lo[0], ex_lo[1]);
+  out.ex_hi = std::max(ex_hi[0], ex_hi[1]);
+  out.ey_lo = std::min(ey_lo[0], ey_lo[1]);
+  out.ey_hi = std::max(ey_hi[0], ey_hi[1]);
+  out.az_min = std::min(az_min[0], az_min[1]);
+  out.max_slope2 = std::max(slope2[0], slope2[1]);
+  return out;
+}
+
 }  // namespace
 
 BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
@@ -1018,45 +1104,18 @@ BundleBound HeightfieldTracer::bound_bundle_impl(
     return out;
   }
   const Eigen::Vector3d& origin_m = origins[0];
-  // Horizontal travel per metre of descent, s = b_xy / -b_z: at height z a ray is at
-  // a_xy + (a_z - z) s. A ray from its own origin a_k is at a_xy + (a_z - z) s + e, with
-  // e = (a_k - a)_xy + (a_k - a)_z s (a: the first origin); [e_lo, e_hi] holds every ray's e.
-  double sx_lo = kInf;
-  double sx_hi = -kInf;
-  double sy_lo = kInf;
-  double sy_hi = -kInf;
-  double ex_lo = 0.0;
-  double ex_hi = 0.0;
-  double ey_lo = 0.0;
-  double ey_hi = 0.0;
-  double az_min = origin_m.z();
-  double max_slope2 = 0.0;
-  bool descending = true;
-  for (std::size_t k = 0; k < directions.size(); ++k) {
-    const Eigen::Vector3d& d = directions[k];
-    if (!(d.z() < 0.0)) {
-      descending = false;
-      continue;
-    }
-    const double inv = -1.0 / d.z();
-    const double sx = d.x() * inv;
-    const double sy = d.y() * inv;
-    sx_lo = std::min(sx_lo, sx);
-    sx_hi = std::max(sx_hi, sx);
-    sy_lo = std::min(sy_lo, sy);
-    sy_hi = std::max(sy_hi, sy);
-    max_slope2 = std::max(max_slope2, sx * sx + sy * sy);
-    if (origin_stride != 0 && k > 0) {
-      const Eigen::Vector3d da = origins[k] - origin_m;
-      const double ex = da.x() + da.z() * sx;
-      const double ey = da.y() + da.z() * sy;
-      ex_lo = std::min(ex_lo, ex);
-      ex_hi = std::max(ex_hi, ex);
-      ey_lo = std::min(ey_lo, ey);
-      ey_hi = std::max(ey_hi, ey);
-      az_min = std::min(az_min, origins[k].z());
-    }
-  }
+  const BundleSlopes slopes = bundle_slopes(origins, origin_stride, directions);
+  const double sx_lo = slopes.sx_lo;
+  const double sx_hi = slopes.sx_hi;
+  const double sy_lo = slopes.sy_lo;
+  const double sy_hi = slopes.sy_hi;
+  const double ex_lo = slopes.ex_lo;
+  const double ex_hi = slopes.ex_hi;
+  const double ey_lo = slopes.ey_lo;
+  const double ey_hi = slopes.ey_hi;
+  const double az_min = slopes.az_min;
+  const double max_slope2 = slopes.max_slope2;
+  const bool descending = slopes.descending;
   if (!descending) {
     return out;  // an upward or horizontal ray: no shared start
   }
