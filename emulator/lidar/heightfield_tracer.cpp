@@ -65,6 +65,11 @@ bool detail::cpu_has_avx512() {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+// The single-ray walk's descent (walk()): levels a step, for rays steeper than kSteepSlope
+// (horizontal over vertical) and for the others.
+constexpr int kSteepDescentLevels = 4;
+constexpr int kDescentLevels = 3;
+constexpr double kSteepSlope = 0.25;
 constexpr double kUnitTolerance = 1e-6;  // allowed | |b| - 1 |
 constexpr int kMaxTileCells = 65536;
 // Past the height where the ray is certainly inside the solid (below min_height_m) the walk
@@ -798,6 +803,8 @@ RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) c
   const double inv_bxs = bx_zero ? 0.0 : 1.0 / bxs;
   const double inv_bys = by_zero ? 0.0 : 1.0 / bys;
   const double inv_bz = bz < 0.0 ? 1.0 / bz : 0.0;
+  const bool steep =
+      bz < 0.0 && bx * bx + by * by < kSteepSlope * kSteepSlope * bz * bz;  // within ~14 deg
 
   int tx = std::clamp(entry_index((ax + bx * c.t0) * inv_tile_m, bx), tile_min_.x, tile_max_.x);
   int ty = std::clamp(entry_index((ay + by * c.t0) * inv_tile_m, by), tile_min_.y, tile_max_.y);
@@ -861,8 +868,10 @@ RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) c
       }
       if (!skip) {
         if (l > 0) {
-          // Two levels at a time where possible: fewer dependent loads per ray.
-          const int down = l >= 2 ? 2 : 1;
+          // Several levels at a time: fewer dependent loads per ray. A steep ray comes down
+          // through few cells of a block, so it goes down four (one trace 1.2x faster at nadir
+          // than with two, bench/lidar/results), others three (1.01-1.04x at 45-60 deg).
+          const int down = std::min(l, steep ? kSteepDescentLevels : kDescentLevels);
           l -= down;
           const int dl = tile.level[static_cast<std::size_t>(l)].dim;
           const double scale = kInvPow2[static_cast<std::size_t>(l)];
