@@ -208,6 +208,7 @@ struct HeightfieldTracer::PreparedTile {
   int n = 0;       // cells per side
   int stride = 0;  // nodes per side
   int top = 0;     // top level; dim[top] == 1
+  double top_max_m = 0.0;  // [m] the tile's maximum (level top's one block; a node's, n == 1)
   double x0_m = 0.0;
   double y0_m = 0.0;
   struct Level {
@@ -499,6 +500,12 @@ const HeightfieldTracer::PreparedTile& HeightfieldTracer::prepared(int tx, int t
     }
   }
   tile->top = static_cast<int>(dims.size()) - 1;
+  if (tile->top > 0) {
+    tile->top_max_m = tile->level[static_cast<std::size_t>(tile->top)].max_m[0];
+  } else {
+    const CellCorners k = tile->corners(0, 0);
+    tile->top_max_m = std::max(std::max(k.h00, k.h10), std::max(k.h01, k.h11));
+  }
   tile->slot = slot;
   tile->held = tile->bytes() + sizeof(PreparedTile) +
                (th->surface_m.capacity() + th->smooth_m.capacity()) * sizeof(float);
@@ -818,6 +825,10 @@ RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) c
     const double tex = bx_zero ? kInf : ((step_x > 0 ? n : 0) - lax) * inv_bxs;
     const double tey = by_zero ? kInf : ((step_y > 0 ? n : 0) - lay) * inv_bys;
     const double t_end = std::min(std::min(tex, tey), c.t1);
+    // A descending ray that stays above the whole tile (most of an oblique ray's tiles, high
+    // above the terrain) crosses it in one test of the tile's maximum.
+    const bool passes_above =
+        first_level >= tile.top && bz < 0.0 && (tile.top_max_m - az) * inv_bz > t_end;
 
     // Walk the tile's quadtree on [t_cur, t_end]. At each block the walk first moves t to where
     // the ray comes down to the block's maximum (for descending rays): nothing in the block can
@@ -834,7 +845,7 @@ RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) c
       cj = std::clamp(entry_index((lay + bys * t) * kInvPow2[static_cast<std::size_t>(l)], bys), 0,
                       dl - 1);
     }
-    for (;;) {
+    for (; !passes_above;) {
       const int x0 = ci << l;
       const int y0 = cj << l;
       const double bound_x = step_x > 0 ? std::min(x0 + (1 << l), n) : x0;
