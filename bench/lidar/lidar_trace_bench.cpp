@@ -211,7 +211,8 @@ int main(int argc, char** argv) {
     } else if (arg == "--no-blocks") {
       limits.vector_block_walk = false;
     } else {
-      std::fprintf(stderr, "usage: %s [--json] [--rays N] [--repeats R] [--kernel K] [--no-blocks]\n",
+      std::fprintf(stderr,
+                   "usage: %s [--json] [--rays N] [--repeats R] [--kernel K] [--no-blocks]\n",
                    argv[0]);
       return 2;
     }

@@ -53,7 +53,7 @@ struct Avx2 {
   // Each lane's four corners as one float quadruple (two 8-byte row loads), then a transpose:
   // one vector per corner. Idle lanes read the first active lane's cell.
   struct Cells {
-    const float* h[4];  // each lane's tile
+    const float* h[4];      // each lane's tile
     const float* block[4];  // its block maxima
     unsigned long stride;
     unsigned long block_dim;

@@ -103,9 +103,8 @@ struct Avx512 {
     V block_max(V bi, V bj, unsigned active) const {
       const __m512i k = _mm512_cvttpd_epi64(_mm512_fmadd_pd(bj, block_dim, bi));
       const __m512i at = _mm512_add_epi64(_mm512_slli_epi64(k, 2), block_offset);
-      return _mm512_cvtps_pd(_mm512_mask_i64gather_ps(_mm256_setzero_ps(),
-                                                      static_cast<__mmask8>(active), at,
-                                                      block_base, 1));
+      return _mm512_cvtps_pd(_mm512_mask_i64gather_ps(
+          _mm256_setzero_ps(), static_cast<__mmask8>(active), at, block_base, 1));
     }
     void corners(V ci, V cj, unsigned active, V& h00, V& h10, V& h01, V& h11) const {
       const __m512i node = _mm512_cvttpd_epi64(_mm512_fmadd_pd(cj, stride, ci));

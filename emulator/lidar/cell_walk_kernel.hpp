@@ -69,11 +69,11 @@ struct BoundedLanes {
   int origin_step = 0;              // 0: one origin for every ray, 1: one each
   const double* dirs = nullptr;     // ray k's unit direction: xyz at dirs + 3 k
   int count = 0;
-  const double* top_m = nullptr;  // [m] ray k's bound's Z and L at top_m[k bound_step] and
-  const double* low_m = nullptr;  // low_m[k bound_step]
-  int bound_step = 0;             // 0: one bound for every ray, 1: one each
-  double max_range_m = 0.0;       // [m]
-  double slab_margin_m = 0.0;     // [m] past t(L)
+  const double* top_m = nullptr;     // [m] ray k's bound's Z and L at top_m[k bound_step] and
+  const double* low_m = nullptr;     // low_m[k bound_step]
+  int bound_step = 0;                // 0: one bound for every ray, 1: one each
+  double max_range_m = 0.0;          // [m]
+  double slab_margin_m = 0.0;        // [m] past t(L)
   const float* h = nullptr;          // the tile: node heights,
   const float* block_max = nullptr;  // its level-kBlockLevel maxima (WalkFrame::block_dim),
   double x0_m = 0.0;                 // [m] and its corner

@@ -322,7 +322,8 @@ void walk_pieces(const WalkFrame& f, typename S::V vax, typename S::V vay, typen
     }
     const V block_max = in_block != 0 ? cells.block_max(bi, bj, in_block) : zero;
     const V cell_max = S::max(S::max(h00, h10), S::max(h01, h11));
-    const M reaches = S::le(S::add(vaz, S::mul(bz, t_exit)), S::select(at_block, block_max, cell_max));
+    const M reaches =
+        S::le(S::add(vaz, S::mul(bz, t_exit)), S::select(at_block, block_max, cell_max));
     // Cells and blocks every active lane stays above (most of an oblique piece) need no
     // intersection.
     const unsigned reach_bits = S::bits(reaches) & active;
@@ -372,10 +373,12 @@ void walk_pieces(const WalkFrame& f, typename S::V vax, typename S::V vay, typen
       // Into the block, where the ray comes down to its maximum: the cell there.
       const M m = S::lanes(enter_bits);
       const V t_in = S::min(S::max(t, S::mul(S::sub(block_max, vaz), inv_bz)), t_exit);
-      const V ci_in = S::min(S::max(entry_cell<S>(S::add(lax, S::mul(bxs, t_in)), S::ge(bxs, zero)), x0),
-                             S::min(S::add(x0, block_last), last_cell));
-      const V cj_in = S::min(S::max(entry_cell<S>(S::add(lay, S::mul(bys, t_in)), S::ge(bys, zero)), y0),
-                             S::min(S::add(y0, block_last), last_cell));
+      const V ci_in =
+          S::min(S::max(entry_cell<S>(S::add(lax, S::mul(bxs, t_in)), S::ge(bxs, zero)), x0),
+                 S::min(S::add(x0, block_last), last_cell));
+      const V cj_in =
+          S::min(S::max(entry_cell<S>(S::add(lay, S::mul(bys, t_in)), S::ge(bys, zero)), y0),
+                 S::min(S::add(y0, block_last), last_cell));
       ci_next = S::select(m, ci_in, ci_next);
       cj_next = S::select(m, cj_in, cj_next);
       t_next = S::select(m, t_in, t_next);
@@ -383,9 +386,8 @@ void walk_pieces(const WalkFrame& f, typename S::V vax, typename S::V vay, typen
     }
     if (blocky != 0) {
       // A cell walk stepping into the next block goes back to blocks.
-      const unsigned same_block =
-          S::bits(S::mand(S::eq(S::floor(S::mul(ci_next, per_block)), bi),
-                          S::eq(S::floor(S::mul(cj_next, per_block)), bj)));
+      const unsigned same_block = S::bits(S::mand(S::eq(S::floor(S::mul(ci_next, per_block)), bi),
+                                                  S::eq(S::floor(S::mul(cj_next, per_block)), bj)));
       coarse |= blocky & moving & ~coarse & ~same_block;
     }
     ci = ci_next;

@@ -205,9 +205,9 @@ void run_cell_walk(VectorKernel kernel, int lanes, const detail::WalkFrame& fram
 struct HeightfieldTracer::PreparedTile {
   std::shared_ptr<const terrain::TileHeights> heights;
   const float* h = nullptr;
-  int n = 0;       // cells per side
-  int stride = 0;  // nodes per side
-  int top = 0;     // top level; dim[top] == 1
+  int n = 0;               // cells per side
+  int stride = 0;          // nodes per side
+  int top = 0;             // top level; dim[top] == 1
   double top_max_m = 0.0;  // [m] the tile's maximum (level top's one block; a node's, n == 1)
   double x0_m = 0.0;
   double y0_m = 0.0;

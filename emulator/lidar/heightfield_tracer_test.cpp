@@ -430,8 +430,8 @@ TEST(HeightfieldTracer, VectorBlockWalkStopsAtTheTileEdge) {
       for (int b = 0; b < 8; ++b) {
         const double across = 1.03 + 0.37 * b;  // [m] the other coordinate, inside tile 0
         const Vector3d origin = along_x ? Vector3d(3.0, across, 3.0) : Vector3d(across, 3.0, 3.0);
-        const Vector3d axis = (along_x ? Vector3d(1.0, 0.0, -1.0) : Vector3d(0.0, 1.0, -1.0))
-                                  .normalized();
+        const Vector3d axis =
+            (along_x ? Vector3d(1.0, 0.0, -1.0) : Vector3d(0.0, 1.0, -1.0)).normalized();
         std::vector<Vector3d> dirs(16, axis);  // one full call of the widest kernel
         const BundleBound bound = tracer.bound_bundle(origin, dirs);
         std::vector<RayHit> hits(dirs.size());

@@ -703,18 +703,18 @@ TEST(ScanningLidar, AdaptiveBundleUsesOneRayOnFlatGroundWithinItsBound) {
   }
 }
 
+// Gentle undulation with a few sharp steps: some footprints within a few cm of a plane, others not.
+double undulation_with_steps(double x, double y) {
+  return 0.02 * std::sin(0.5 * x) + 0.01 * std::cos(0.7 * y) +
+         (std::fmod(std::abs(x), 7.0) < 0.5 ? 0.4 : 0.0);
+}
+
 TEST(ScanningLidar, AdaptiveErrorStaysWithinTheStatedBoundOnRoughGround) {
   LidarConfig c = ideal(30);
   c.bundle_rays = 19;
   c.adaptive_bundle = true;
   c.adaptive_tolerance_m = 0.05;
-  // Gentle undulation with a few sharp steps.
-  const auto rough = tracer_for(
-      [](double x, double y) {
-        return 0.02 * std::sin(0.5 * x) + 0.01 * std::cos(0.7 * y) +
-               (std::fmod(std::abs(x), 7.0) < 0.5 ? 0.4 : 0.0);
-      },
-      -0.1, 0.5);
+  const auto rough = tracer_for(undulation_with_steps, -0.1, 0.5);
   const ScanningLidar adaptive(rough, c);
   c.adaptive_bundle = false;
   const ScanningLidar full(rough, c);
@@ -744,19 +744,14 @@ TEST(ScanningLidar, AdaptivePulsesTracedTogetherAreBitIdenticalToOneByOne) {
   c.bundle_rays = 19;
   c.adaptive_bundle = true;
   c.adaptive_tolerance_m = 0.05;
-  const auto ground = tracer_for(
-      [](double x, double y) {
-        return 0.02 * std::sin(0.5 * x) + 0.01 * std::cos(0.7 * y) +
-               (std::fmod(std::abs(x), 7.0) < 0.5 ? 0.4 : 0.0);
-      },
-      -0.1, 0.5);
+  const auto ground = tracer_for(undulation_with_steps, -0.1, 0.5);
   const ScanningLidar grouped(ground, c);
   c.group_pulses = false;
   const ScanningLidar alone(ground, c);
   for (const double off_deg : {0.0, 30.0}) {
-    const Eigen::Quaterniond q =
-        Eigen::Quaterniond(Eigen::AngleAxisd(off_deg * std::numbers::pi / 180.0, Vector3d::UnitY())) *
-        kNadir;
+    const Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd(
+                                     off_deg * std::numbers::pi / 180.0, Vector3d::UnitY())) *
+                                 kNadir;
     const PoseFunction pose = [q](double t) {
       return SensorPose{Vector3d(-60.0 + 2.0 * t, 0.0, 150.0 - 20.0 * t), q};
     };
