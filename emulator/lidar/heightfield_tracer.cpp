@@ -792,6 +792,15 @@ RayHit HeightfieldTracer::trace(const Ray& ray, const TraceHint& hint) const {
   return walk(ray, c, first_level);
 }
 
+namespace {
+
+[[noreturn]] __attribute__((noinline, cold)) void throw_walk_stuck(int tx, int ty) {
+  throw std::logic_error("HeightfieldTracer: the walk of tile (" + std::to_string(tx) + ", " +
+                         std::to_string(ty) + ") descended more often than a ray can");
+}
+
+}  // namespace
+
 RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) const {
   const double ax = ray.origin_m.x();
   const double ay = ray.origin_m.y();
@@ -845,6 +854,11 @@ RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) c
       cj = std::clamp(entry_index((lay + bys * t) * kInvPow2[static_cast<std::size_t>(l)], bys), 0,
                       dl - 1);
     }
+    // A ray crosses each block of each level at most once (t only grows), and it descends into
+    // a block at most once: a tile takes fewer than 4 n + 64 descents (4 n blocks on its path
+    // over all levels). More is a defect, reported instead of looping (every other step moves
+    // t on to a block's exit).
+    int descents_left = 4 * n + 64;
     for (; !passes_above;) {
       const int x0 = ci << l;
       const int y0 = cj << l;
@@ -879,6 +893,9 @@ RayHit HeightfieldTracer::walk(const Ray& ray, const Clip& c, int first_level) c
       }
       if (!skip) {
         if (l > 0) {
+          if (--descents_left < 0) [[unlikely]] {
+            throw_walk_stuck(tx, ty);
+          }
           // Several levels at a time: fewer dependent loads per ray. A steep ray comes down
           // through few cells of a block, so it goes down four (one trace 1.2x faster at nadir
           // than with two, bench/lidar/results), others three (1.01-1.04x at 45-60 deg).
