@@ -301,6 +301,13 @@ HeightfieldTracer::HeightfieldTracer(std::shared_ptr<const terrain::HeightSource
                                                              : 8;
   inv_cell_m_ = 1.0 / cell_m_;
   inv_tile_m_ = 1.0 / (cell_m_ * tile_cells_);
+  // The kernel's blocks: level kBlockLevel, where the tiles have it (dims n, ceil(n / 2), ...).
+  if (limits_.vector_block_walk && tile_cells_ > (1 << (detail::kBlockLevel - 1))) {
+    kernel_block_dim_ = tile_cells_;
+    for (int l = 0; l < detail::kBlockLevel; ++l) {
+      kernel_block_dim_ = (kernel_block_dim_ + 1) / 2;
+    }
+  }
   tiles_x_ = tile_max_.x - tile_min_.x + 1;
   tiles_y_ = tile_max_.y - tile_min_.y + 1;
   const double tile_m = cell_m_ * tile_cells_;
@@ -1141,24 +1148,13 @@ BundleBound HeightfieldTracer::bound_bundle_impl(
     return out;
   }
   const Eigen::Vector3d& origin_m = origins[0];
-  const BundleSlopes slopes = bundle_slopes(origins, origin_stride, directions);
-  const double sx_lo = slopes.sx_lo;
-  const double sx_hi = slopes.sx_hi;
-  const double sy_lo = slopes.sy_lo;
-  const double sy_hi = slopes.sy_hi;
-  const double ex_lo = slopes.ex_lo;
-  const double ex_hi = slopes.ex_hi;
-  const double ey_lo = slopes.ey_lo;
-  const double ey_hi = slopes.ey_hi;
-  const double az_min = slopes.az_min;
-  const double max_slope2 = slopes.max_slope2;
-  const bool descending = slopes.descending;
-  if (!descending) {
+  const BundleSlopes s = bundle_slopes(origins, origin_stride, directions);
+  if (!s.descending) {
     return out;  // an upward or horizontal ray: no shared start
   }
   const double az = origin_m.z();
-  double z_top = std::min(z_max_m_, az_min);  // no ray meets the terrain above z_top
-  double z_low = z_min_m_;                    // every ray has met it by z_low, once `low_holds`
+  double z_top = std::min(z_max_m_, s.az_min);  // no ray meets the terrain above z_top
+  double z_low = z_min_m_;                      // every ray has met it by z_low, once `low_holds`
   if (!(z_top >= z_low)) {
     return out;  // the origin is under the slab floor: below the surface or off the map
   }
@@ -1167,10 +1163,10 @@ BundleBound HeightfieldTracer::bound_bundle_impl(
   const auto box = [&](double top, double low, double& x0, double& y0, double& x1, double& y1) {
     const double dt = az - top;
     const double db = az - low;
-    x0 = origin_m.x() + std::min(dt * sx_lo, db * sx_lo) + ex_lo;
-    x1 = origin_m.x() + std::max(dt * sx_hi, db * sx_hi) + ex_hi;
-    y0 = origin_m.y() + std::min(dt * sy_lo, db * sy_lo) + ey_lo;
-    y1 = origin_m.y() + std::max(dt * sy_hi, db * sy_hi) + ey_hi;
+    x0 = origin_m.x() + std::min(dt * s.sx_lo, db * s.sx_lo) + s.ex_lo;
+    x1 = origin_m.x() + std::max(dt * s.sx_hi, db * s.sx_hi) + s.ex_hi;
+    y0 = origin_m.y() + std::min(dt * s.sy_lo, db * s.sy_lo) + s.ey_lo;
+    y1 = origin_m.y() + std::max(dt * s.sy_hi, db * s.sy_hi) + s.ey_hi;
   };
   const auto on_map = [&](double x0, double y0, double x1, double y1) {
     return x0 >= map_x0_m_ && x1 <= map_x1_m_ && y0 >= map_y0_m_ && y1 <= map_y1_m_;
@@ -1191,10 +1187,10 @@ BundleBound HeightfieldTracer::bound_bundle_impl(
   constexpr double kStopCells = 4.0;
   // Any height the march reaches is a valid bound; a step gaining less than this is no gain.
   constexpr double kBundleConverged_m = 0.01;
-  const double s_max = std::max(std::max(std::abs(sx_lo), std::abs(sx_hi)),
-                                std::max(std::abs(sy_lo), std::abs(sy_hi)));
-  const double spread = std::max(sx_hi - sx_lo, sy_hi - sy_lo);
-  const double origins_width = std::max(ex_hi - ex_lo, ey_hi - ey_lo);
+  const double s_max = std::max(std::max(std::abs(s.sx_lo), std::abs(s.sx_hi)),
+                                std::max(std::abs(s.sy_lo), std::abs(s.sy_hi)));
+  const double spread = std::max(s.sx_hi - s.sx_lo, s.sy_hi - s.sy_lo);
+  const double origins_width = std::max(s.ex_hi - s.ex_lo, s.ey_hi - s.ey_lo);
   // An interval's box travels at most a tile: the march prepares only tiles near the rays' paths
   // (an oblique bundle's box over the whole slab would span a strip of the map).
   const double max_dz = s_max > 0.0 ? cell_m_ * tile_cells_ / s_max : kInf;
@@ -1266,7 +1262,7 @@ BundleBound HeightfieldTracer::bound_bundle_impl(
   box(out.top_m, out.low_m, out.x0_m, out.y0_m, out.x1_m, out.y1_m);
   out.valid = low_holds && on_map(out.x0_m, out.y0_m, out.x1_m, out.y1_m);
   // Start in blocks about as wide as the rays travel across the remaining relief.
-  const double cells = (out.top_m - out.low_m) * std::sqrt(max_slope2) * inv_cell_m_;
+  const double cells = (out.top_m - out.low_m) * std::sqrt(s.max_slope2) * inv_cell_m_;
   int level = 0;
   while (level < 30 && static_cast<double>(1 << level) < cells) {
     ++level;
@@ -1674,17 +1670,11 @@ RayHit HeightfieldTracer::walk_whole(const Ray& ray) const {
 }
 
 detail::WalkFrame HeightfieldTracer::kernel_frame() const {
-  // The blocks' level, where the tiles have it (dims n, ceil(n / 2), ... down to 1).
-  int block_dim = tile_cells_;
-  for (int l = 0; l < detail::kBlockLevel && block_dim > 1; ++l) {
-    block_dim = (block_dim + 1) / 2;
-  }
-  const bool blocks = limits_.vector_block_walk && tile_cells_ > (1 << (detail::kBlockLevel - 1));
   return {.triangulated = model_ == SurfaceModel::kTriangulated,
           .stride = tile_cells_ + 1,
           .n = tile_cells_,
           .inv_cell = inv_cell_m_,
-          .block_dim = blocks ? block_dim : 0};
+          .block_dim = kernel_block_dim_};
 }
 
 bool HeightfieldTracer::any_origin_below(std::span<const Eigen::Vector3d> origins) const {

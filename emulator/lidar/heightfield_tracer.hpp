@@ -332,6 +332,7 @@ class HeightfieldTracer {
   TracerLimits limits_;
   VectorKernel vector_kernel_ = VectorKernel::kNone;
   int vector_lanes_ = 0;
+  int kernel_block_dim_ = 0;  // the kernel's blocks per tile side (WalkFrame::block_dim); 0: none
   mutable std::mutex build_mutex_;
   mutable std::vector<std::unique_ptr<PreparedTile>> owned_;    // live tiles
   mutable std::vector<std::unique_ptr<PreparedTile>> retired_;  // dropped, maybe still in use
