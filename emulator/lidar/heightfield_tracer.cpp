@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -1015,24 +1017,61 @@ inline void validate_origin(const Eigen::Vector3d& origin_m, double max_range_m)
 }
 
 // Every ray of a bundle (ray k from origins[k * origin_stride]) checked as trace() checks one:
-// in one branch-free pass, then, only when one fails, again ray by ray for the message.
+// in one branch-free pass, then, only when one fails, again ray by ray for the message. The pass
+// takes two values at a time (GCC/Clang vector extensions, SSE2 on the x86-64 baseline): the
+// origins as one run of doubles (an Eigen::Vector3d is three packed doubles) summed as x - x (0
+// for a finite x, NaN otherwise), the directions two rays at a time, with trace()'s arithmetic.
 void validate_bundle(const Eigen::Vector3d* origins, std::size_t origin_stride,
                      std::span<const Eigen::Vector3d> directions, double max_range_m) {
-  unsigned bad = max_range_m >= 0.0 ? 0U : 1U;
-  const std::size_t n_origins = origin_stride == 0 ? 1 : directions.size();
-  for (std::size_t k = 0; k < n_origins; ++k) {
-    const Eigen::Vector3d& a = origins[k];
-    bad |= (a.x() - a.x()) + (a.y() - a.y()) + (a.z() - a.z()) == 0.0 ? 0U : 1U;
+  static_assert(sizeof(Eigen::Vector3d) == 3 * sizeof(double));
+  using Doubles2 = double __attribute__((vector_size(16)));
+  using Counts2 = std::int64_t __attribute__((vector_size(16)));
+  bool bad = !(max_range_m >= 0.0);
+  const std::size_t n_values = 3 * (origin_stride == 0 ? 1 : directions.size());
+  const auto* const o = reinterpret_cast<const double*>(origins);  // null for no rays
+  Doubles2 zero_a = {0.0, 0.0};
+  Doubles2 zero_b = {0.0, 0.0};
+  std::size_t i = 0;
+  for (; i + 4 <= n_values; i += 4) {
+    Doubles2 a;
+    Doubles2 b;
+    std::memcpy(&a, o + i, sizeof a);
+    std::memcpy(&b, o + i + 2, sizeof b);
+    zero_a += a - a;
+    zero_b += b - b;
   }
-  for (const Eigen::Vector3d& d : directions) {
-    const double n2 = d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
-    bad |= std::abs(n2 - 1.0) <= 2.0 * kUnitTolerance ? 0U : 1U;
+  double zero = (zero_a[0] + zero_a[1]) + (zero_b[0] + zero_b[1]);
+  for (; i < n_values; ++i) {
+    zero += o[i] - o[i];
   }
-  if (bad != 0) [[unlikely]] {
-    validate_origin(origins[0], max_range_m);
-    for (std::size_t k = 0; k < directions.size(); ++k) {
-      validate_origin(origins[k * origin_stride], max_range_m);
-      validate_direction(directions[k]);
+  bad = bad || !(zero == 0.0);
+  const std::size_t n = directions.size();
+  const Eigen::Vector3d* const d = directions.data();
+  const auto n2_minus_1 = [](Doubles2 x, Doubles2 y, Doubles2 z) {
+    return (x * x + y * y + z * z) - 1.0;
+  };
+  constexpr double kTolerance = 2.0 * kUnitTolerance;  // on |b|^2
+  Counts2 unit = {-1, -1};                             // a lane compare is all ones (-1) when true
+  std::size_t k = 0;
+  for (; k + 2 <= n; k += 2) {
+    const Doubles2 e =
+        n2_minus_1(Doubles2{d[k].x(), d[k + 1].x()}, Doubles2{d[k].y(), d[k + 1].y()},
+                   Doubles2{d[k].z(), d[k + 1].z()});
+    const Doubles2 abs_e = e < 0.0 ? -e : e;  // NaN stays NaN, and fails the test
+    unit &= abs_e <= kTolerance;
+  }
+  if (k < n) {
+    const Doubles2 e = n2_minus_1(Doubles2{d[k].x(), d[k].x()}, Doubles2{d[k].y(), d[k].y()},
+                                  Doubles2{d[k].z(), d[k].z()});
+    const Doubles2 abs_e = e < 0.0 ? -e : e;
+    unit &= abs_e <= kTolerance;
+  }
+  bad = bad || (unit[0] & unit[1]) != -1;
+  if (bad) [[unlikely]] {
+    validate_origin(n_values > 0 ? origins[0] : Eigen::Vector3d::Zero(), max_range_m);
+    for (std::size_t j = 0; j < n; ++j) {
+      validate_origin(origins[j * origin_stride], max_range_m);
+      validate_direction(directions[j]);
     }
   }
 }

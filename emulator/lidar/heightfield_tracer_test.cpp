@@ -670,6 +670,59 @@ TEST(HeightfieldTracer, BundleOfUpwardOrBelowSurfaceRaysIsTracedAlone) {
   EXPECT_THROW((void)tracer.bound_bundle({0.0, 0.0, 6.0}, not_unit), std::invalid_argument);
 }
 
+TEST(HeightfieldTracer, EveryRayOfABundleIsValidatedWhereverItIs) {
+  // The bundle checks run two values at a time with a tail: a bad origin or direction at any
+  // place of bundles of odd and even sizes is found by every bundle call.
+  auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
+  const HeightfieldTracer tracer(src);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  const Vector3d good_origin(0.2, 0.3, 6.0);
+  const Vector3d good_dir = Vector3d(0.1, -0.2, -1.0).normalized();
+  const std::vector<Vector3d> bad_origins = {Vector3d(nan, 0.3, 6.0), Vector3d(0.2, inf, 6.0),
+                                             Vector3d(0.2, 0.3, -inf)};
+  const std::vector<Vector3d> bad_dirs = {Vector3d(0.0, 0.0, nan), 1.001 * good_dir,
+                                          0.999 * good_dir, Vector3d::Zero(),
+                                          Vector3d(inf, 0.0, -1.0)};
+  for (std::size_t n : {1U, 2U, 3U, 4U, 5U, 8U, 19U}) {
+    for (std::size_t k = 0; k < n; ++k) {
+      SCOPED_TRACE("bundle of " + std::to_string(n) + ", ray " + std::to_string(k));
+      std::vector<RayHit> hits(n);
+      const std::vector<BundleBound> bounds(1);
+      for (const Vector3d& bad : bad_origins) {
+        std::vector<Vector3d> origins(n, good_origin);
+        const std::vector<Vector3d> dirs(n, good_dir);
+        origins[k] = bad;
+        EXPECT_THROW((void)tracer.bound_bundle(origins, dirs), std::invalid_argument);
+        EXPECT_THROW(tracer.trace_bundle(origins, dirs, 10.0, BundleBound{}, hits),
+                     std::invalid_argument);
+        EXPECT_THROW(tracer.trace_bundles(origins, dirs, bounds, 10.0, hits),
+                     std::invalid_argument);
+      }
+      for (const Vector3d& bad : bad_dirs) {
+        const std::vector<Vector3d> origins(n, good_origin);
+        std::vector<Vector3d> dirs(n, good_dir);
+        dirs[k] = bad;
+        EXPECT_THROW((void)tracer.bound_bundle(good_origin, dirs), std::invalid_argument);
+        EXPECT_THROW((void)tracer.bound_bundle(origins, dirs), std::invalid_argument);
+        EXPECT_THROW(tracer.trace_bundle(good_origin, dirs, 10.0, BundleBound{}, hits),
+                     std::invalid_argument);
+        EXPECT_THROW(tracer.trace_bundle(origins, dirs, 10.0, BundleBound{}, hits),
+                     std::invalid_argument);
+        EXPECT_THROW(tracer.trace_bundles(origins, dirs, bounds, 10.0, hits),
+                     std::invalid_argument);
+      }
+      // The good bundle passes (directions within 1e-6 of unit length too).
+      const std::vector<Vector3d> origins(n, good_origin);
+      std::vector<Vector3d> dirs(n, good_dir);
+      dirs[k] *= 1.0 + 0.9e-6;
+      EXPECT_NO_THROW(
+          tracer.trace_bundle(origins, dirs, 10.0, tracer.bound_bundle(origins, dirs), hits));
+      EXPECT_NO_THROW(tracer.trace_bundles(origins, dirs, bounds, 10.0, hits));
+    }
+  }
+}
+
 TEST(HeightfieldTracer, TileMemoryStaysUnderItsCapAndResultsDoNotChange) {
   // 10 x 10 tiles of 48 cells; a cap of ~3 tiles. Rays sweep the whole map, so tiles are dropped
   // and rebuilt; after every call the held bytes are within the cap, and every hit is the one an
