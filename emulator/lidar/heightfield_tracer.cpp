@@ -1580,37 +1580,47 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
   if (directions.empty()) {
     return;
   }
-  Ray ray{origins[0], directions[0], max_range_m};
-  // A ray whose origin is on or below the surface returns that; each origin is looked at once
-  // (runs of rays share one).
+  // A ray whose origin is on or below the surface returns that.
   RayHit below;
-  bool origin_below = origin_below_surface(ray, below);
-  if (origin_below && origin_stride == 0) {
+  const Ray first{origins[0], directions[0], max_range_m};
+  const bool first_below = origin_below_surface(first, below);
+  if (first_below && origin_stride == 0) {
     for (RayHit& h : hits) {
       h = below;
     }
     return;
   }
-  const Eigen::Vector3d* below_checked = &origins[0];
+  // Every piece in one tile: the kernel takes the rays straight from the arrays and finds their
+  // pieces itself (when no origin is on or below the surface).
   const PreparedTile* local = bound_tile(bound);
-  // Short pieces go several at a time through the vector kernel, each in the tile where it
-  // starts (`local` when the box lies in one); what it does not settle, and every other ray,
-  // takes the scalar path.
-  const bool vector = vector_lanes_ > 0 && bound.valid;
-  if (vector && local != nullptr && !origin_below) {
-    // Every piece in one tile: the kernel takes the rays straight from the arrays and finds
-    // their pieces itself (when no origin is on or below the surface).
-    if (origin_stride == 0 || !any_origin_below(std::span(origins, directions.size()))) {
-      trace_bundle_in_tile(origins, origin_stride, directions, max_range_m, std::span(&bound, 1),
-                           directions.size(), *local, hits);
-      return;
-    }
+  if (vector_lanes_ > 0 && bound.valid && local != nullptr && !first_below &&
+      (origin_stride == 0 || !any_origin_below(std::span(origins, directions.size())))) {
+    trace_bundle_in_tile(origins, origin_stride, directions, max_range_m, std::span(&bound, 1),
+                         directions.size(), *local, hits);
+    return;
   }
+  trace_rays_bounded(origins, origin_stride, directions, max_range_m, std::span(&bound, 1),
+                     directions.size(), hits);
+}
+
+void HeightfieldTracer::trace_rays_bounded(const Eigen::Vector3d* origins,
+                                           std::size_t origin_stride,
+                                           std::span<const Eigen::Vector3d> directions,
+                                           double max_range_m, std::span<const BundleBound> bounds,
+                                           std::size_t rays_per_bound,
+                                           std::span<RayHit> hits) const {
+  // Ray k takes bounds[k / rays_per_bound]. Short pieces go several at a time through the vector
+  // kernel, each in the tile where it starts (its bound's tile when the box lies in one), the
+  // lanes filled across bounds; what the kernel does not settle, and every other ray, takes the
+  // scalar path.
+  Ray ray{origins[0], directions[0], max_range_m};
+  RayHit below;
+  bool origin_below = origin_below_surface(ray, below);
+  Eigen::Vector3d below_checked = origins[0];  // runs of rays share an origin: looked at once
   detail::PieceLanes lanes{};  // zeros in the lanes a last, partial call leaves idle
   std::array<std::size_t, detail::kMaxLanes> lane_ray{};
   std::array<const PreparedTile*, detail::kMaxLanes> lane_tile{};
   const detail::WalkFrame frame = kernel_frame();
-  const PreparedTile* last_tile = local;
   const auto flush = [&] {
     detail::PieceHits got;  // NOLINT(cppcoreguidelines-pro-type-member-init): the kernel fills it
     run_cell_walk(vector_kernel_, vector_lanes_, frame, lanes, got);
@@ -1623,18 +1633,31 @@ void HeightfieldTracer::trace_bundle_impl(const Eigen::Vector3d* origins, std::s
       } else {
         ray.origin_m = origins[k * origin_stride];
         ray.direction = directions[k];
-        hit = trace_piece(ray, bound, lane_tile[li], std::max(lanes.t0[li], got.t_resume[li]),
-                          lanes.t1[li]);
+        hit = trace_piece(ray, bounds[k / rays_per_bound], lane_tile[li],
+                          std::max(lanes.t0[li], got.t_resume[li]), lanes.t1[li]);
       }
     }
     lanes.count = 0;
   };
+  std::size_t bound_index = bounds.size();  // none looked at yet
+  const PreparedTile* local = nullptr;
+  const PreparedTile* last_tile = nullptr;
+  bool vector = false;
   for (std::size_t k = 0; k < directions.size(); ++k) {
+    if (k / rays_per_bound != bound_index) {
+      bound_index = k / rays_per_bound;
+      local = bound_tile(bounds[bound_index]);
+      vector = vector_lanes_ > 0 && bounds[bound_index].valid;
+      if (local != nullptr) {
+        last_tile = local;
+      }
+    }
+    const BundleBound& bound = bounds[bound_index];
     const Eigen::Vector3d& a = origins[k * origin_stride];
     ray.origin_m = a;
     ray.direction = directions[k];
-    if (&a != below_checked) {
-      below_checked = &a;
+    if (a != below_checked) {
+      below_checked = a;
       origin_below = origin_below_surface(ray, below);
     }
     if (origin_below) {
@@ -1779,10 +1802,12 @@ void HeightfieldTracer::trace_bundles(std::span<const Eigen::Vector3d> origins_m
     trace_bundle_in_tile(origins_m.data(), 1, directions, max_range_m, bounds, per, *tile, hits);
     return;
   }
-  for (std::size_t b = 0; b < bounds.size(); ++b) {
-    trace_bundle_impl(origins_m.data() + b * per, 1, directions.subspan(b * per, per), max_range_m,
-                      bounds[b], hits.subspan(b * per, per));
+  if (directions.empty()) {
+    return;
   }
+  // Each ray with its own bound (its bound's tile where the box lies in one), the kernel's lanes
+  // filled across the bundles.
+  trace_rays_bounded(origins_m.data(), 1, directions, max_range_m, bounds, per, hits);
 }
 
 void HeightfieldTracer::trace_bundle_in_tile(const Eigen::Vector3d* origins,

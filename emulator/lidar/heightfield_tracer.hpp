@@ -284,6 +284,12 @@ class HeightfieldTracer {
   void trace_bundle_impl(const Eigen::Vector3d* origins, std::size_t origin_stride,
                          std::span<const Eigen::Vector3d> directions, double max_range_m,
                          const BundleBound& bound, std::span<RayHit> hits) const;
+  // The rays of trace_bundle_impl and trace_bundles past their checks and shortcuts: ray k with
+  // bounds[k / rays_per_bound], the vector kernel's lanes filled across the bounds.
+  void trace_rays_bounded(const Eigen::Vector3d* origins, std::size_t origin_stride,
+                          std::span<const Eigen::Vector3d> directions, double max_range_m,
+                          std::span<const BundleBound> bounds, std::size_t rays_per_bound,
+                          std::span<RayHit> hits) const;
   // clip() and walk() of the whole ray from where it enters the slab (no shared bound).
   [[nodiscard]] RayHit walk_whole(const Ray& ray) const;
   // The vector kernel's view of the surface and the tiles' layout.

@@ -670,6 +670,75 @@ TEST(HeightfieldTracer, BundleOfUpwardOrBelowSurfaceRaysIsTracedAlone) {
   EXPECT_THROW((void)tracer.bound_bundle({0.0, 0.0, 6.0}, not_unit), std::invalid_argument);
 }
 
+TEST(HeightfieldTracer, BundlesWithTheirOwnBoundsGiveEachBundlesOwnHits) {
+  // trace_bundles on 1 to 6 consecutive 19-ray beams at once, each with its own bound, over
+  // 4.8 m tiles: near nadir and oblique, beams far apart (their bounds in different tiles or
+  // spanning several), some with an upward ray (no shared start), some from below the surface.
+  // Every hit is, bit for bit, the one trace_bundle finds for that beam with its bound alone,
+  // and the reference march's.
+  auto src = make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
+  for (const auto model : {SurfaceModel::kBilinear, SurfaceModel::kTriangulated}) {
+    const HeightfieldTracer tracer(src, model);
+    std::mt19937_64 rng(31);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int several_tiles = 0;
+    for (int g = 0; g < 240; ++g) {
+      const std::size_t beams = 1 + static_cast<std::size_t>(g % 6);
+      const double tilt = g % 3 == 0 ? 0.1 : 1.0;
+      const double apart = g % 4 == 0 ? 3.0 : 0.05;  // [m] between consecutive beams
+      const Vector3d o(6.0 * u(rng), 6.0 * u(rng), 5.0 + 2.0 * u(rng));
+      const Vector3d axis = Vector3d(tilt * u(rng), tilt * u(rng), -1.0).normalized();
+      std::vector<Vector3d> origins;
+      std::vector<Vector3d> dirs;
+      std::vector<BundleBound> bounds;
+      for (std::size_t b = 0; b < beams; ++b) {
+        Vector3d origin = o + apart * static_cast<double>(b) * Vector3d(1.0, 0.3, 0.0);
+        if (g % 10 == 7 && b == beams - 1) {
+          origin.z() = 0.5;  // under the surface (which is above 0.5 m everywhere)
+        }
+        std::vector<Vector3d> beam;
+        for (int k = 0; k < 19; ++k) {
+          beam.push_back((axis + 0.004 * Vector3d(u(rng), u(rng), 0.0)).normalized());
+        }
+        if (g % 10 == 3 && b == 0) {
+          beam[5] = Vector3d(0.3, 0.0, 1.0).normalized();  // upward
+        }
+        bounds.push_back(tracer.bound_bundle(origin, beam));
+        for (const Vector3d& d : beam) {
+          origins.push_back(origin);
+          dirs.push_back(d);
+        }
+      }
+      std::vector<RayHit> got(dirs.size());
+      tracer.trace_bundles(origins, dirs, bounds, 100.0, got);
+      bool tiles_differ = false;
+      for (std::size_t b = 0; b < beams; ++b) {
+        const std::span<const Vector3d> beam = std::span(dirs).subspan(19 * b, 19);
+        std::vector<RayHit> alone(19);
+        tracer.trace_bundle(origins[19 * b], beam, 100.0, bounds[b], alone);
+        for (std::size_t k = 0; k < 19; ++k) {
+          const RayHit& h = got[19 * b + k];
+          SCOPED_TRACE("group " + std::to_string(g) + ", beam " + std::to_string(b) + ", ray " +
+                       std::to_string(k));
+          ASSERT_EQ(h.kind, alone[k].kind);
+          EXPECT_EQ(h.range_m, alone[k].range_m);
+          EXPECT_EQ(h.point_m, alone[k].point_m);
+          EXPECT_EQ(h.normal, alone[k].normal);
+          const RayHit ref = tracer.trace_reference(Ray{origins[19 * b], beam[k], 100.0});
+          ASSERT_EQ(h.kind, ref.kind);
+          if (ref.hit()) {
+            EXPECT_NEAR(h.range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m));
+          }
+        }
+        tiles_differ =
+            tiles_differ || std::floor(bounds[b].x0_m / 4.8) != std::floor(bounds[0].x0_m / 4.8);
+      }
+      several_tiles += tiles_differ ? 1 : 0;
+    }
+    EXPECT_GT(several_tiles, 40);  // the groups whose beams' boxes start in different tiles
+  }
+}
+
 TEST(HeightfieldTracer, EveryRayOfABundleIsValidatedWhereverItIs) {
   // The bundle checks run two values at a time with a tail: a bad origin or direction at any
   // place of bundles of odd and even sizes is found by every bundle call.
