@@ -1166,18 +1166,25 @@ BundleSlopes bundle_slopes(const Eigen::Vector3d* origins, std::size_t origin_st
 
 BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
                                             std::span<const Eigen::Vector3d> directions) const {
-  return bound_bundle_impl(&origin_m, 0, directions);
+  return bound_bundle_impl(&origin_m, 0, directions, nullptr);
+}
+
+BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
+                                            std::span<const Eigen::Vector3d> directions,
+                                            const BundleBound& within) const {
+  return bound_bundle_impl(&origin_m, 0, directions, &within);
 }
 
 BundleBound HeightfieldTracer::bound_bundle(std::span<const Eigen::Vector3d> origins_m,
                                             std::span<const Eigen::Vector3d> directions) const {
   require_one_origin_per_ray("bound_bundle", origins_m.size(), directions.size());
-  return bound_bundle_impl(origins_m.data(), 1, directions);
+  return bound_bundle_impl(origins_m.data(), 1, directions, nullptr);
 }
 
-BundleBound HeightfieldTracer::bound_bundle_impl(
-    const Eigen::Vector3d* origins, std::size_t origin_stride,
-    std::span<const Eigen::Vector3d> directions) const {
+BundleBound HeightfieldTracer::bound_bundle_impl(const Eigen::Vector3d* origins,
+                                                 std::size_t origin_stride,
+                                                 std::span<const Eigen::Vector3d> directions,
+                                                 const BundleBound* within) const {
   const CallGuard guard(*this);
   BundleBound out;
   if (origin_stride == 0 || !directions.empty()) {
@@ -1194,6 +1201,16 @@ BundleBound HeightfieldTracer::bound_bundle_impl(
   const double az = origin_m.z();
   double z_top = std::min(z_max_m_, s.az_min);  // no ray meets the terrain above z_top
   double z_low = z_min_m_;                      // every ray has met it by z_low, once `low_holds`
+  bool low_holds = false;
+  if (within != nullptr && within->has_top) {
+    // These rays are among `within`'s: its heights hold for them (their paths between the two
+    // lie in its box), so the march starts there.
+    z_top = std::min(z_top, within->top_m);
+    if (within->valid) {
+      z_low = std::max(z_low, within->low_m);
+      low_holds = true;
+    }
+  }
   if (!(z_top >= z_low)) {
     return out;  // the origin is under the slab floor: below the surface or off the map
   }
@@ -1233,7 +1250,6 @@ BundleBound HeightfieldTracer::bound_bundle_impl(
   // An interval's box travels at most a tile: the march prepares only tiles near the rays' paths
   // (an oblique bundle's box over the whole slab would span a strip of the map).
   const double max_dz = s_max > 0.0 ? cell_m_ * tile_cells_ / s_max : kInf;
-  bool low_holds = false;
   double dz = std::min(z_top - z_low, max_dz);
   double last_min = z_low;  // the lowest terrain in the last box looked at
   for (int step = 0; step < kMaxMarchSteps; ++step) {

@@ -194,6 +194,13 @@ class HeightfieldTracer {
   // or the bound is invalid). Throws like trace() on a non-finite origin or non-unit direction.
   [[nodiscard]] BundleBound bound_bundle(const Eigen::Vector3d& origin_m,
                                          std::span<const Eigen::Vector3d> directions) const;
+  // The bound of some of the rays `within` was made for (bound_bundle() of several origins, e.g.
+  // a group of consecutive pulses), from one of its origins: the march starts from within's
+  // heights, which hold for these rays too, instead of the map's, and takes fewer steps. The
+  // caller guarantees the rays are among within's; a wrong guarantee can only lose hits.
+  [[nodiscard]] BundleBound bound_bundle(const Eigen::Vector3d& origin_m,
+                                         std::span<const Eigen::Vector3d> directions,
+                                         const BundleBound& within) const;
   // Traces every ray from `origin_m` along `directions` up to max_range_m into hits (same size),
   // using `bound` from bound_bundle() on the same origin and a superset of the directions (an
   // invalid bound traces each ray alone). Each hit is the one trace() finds. Throws like trace().
@@ -280,7 +287,8 @@ class HeightfieldTracer {
   // The bundle calls with ray k's origin at origins[k * origin_stride] (stride 0: one origin).
   [[nodiscard]] BundleBound bound_bundle_impl(const Eigen::Vector3d* origins,
                                               std::size_t origin_stride,
-                                              std::span<const Eigen::Vector3d> directions) const;
+                                              std::span<const Eigen::Vector3d> directions,
+                                              const BundleBound* within) const;
   void trace_bundle_impl(const Eigen::Vector3d* origins, std::size_t origin_stride,
                          std::span<const Eigen::Vector3d> directions, double max_range_m,
                          const BundleBound& bound, std::span<RayHit> hits) const;

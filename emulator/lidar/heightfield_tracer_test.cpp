@@ -670,6 +670,83 @@ TEST(HeightfieldTracer, BundleOfUpwardOrBelowSurfaceRaysIsTracedAlone) {
   EXPECT_THROW((void)tracer.bound_bundle({0.0, 0.0, 6.0}, not_unit), std::invalid_argument);
 }
 
+TEST(HeightfieldTracer, BeamBoundsMarchedFromTheirGroupsBoundHoldEveryHit) {
+  // Four 19-ray beams of consecutive pulses bounded together, then each beam from the group's
+  // bound (bound_bundle(origin, beam, group)): near nadir and oblique (up to ~70 deg), on rough
+  // ground and on hills with 20 m of relief. Each beam's bound is within the group's heights,
+  // holds every reference hit of its rays, and trace_bundle and trace_bundles with it find them.
+  const auto hills = [](double x, double y) {
+    return 10.0 + 10.0 * std::sin(0.25 * x) * std::cos(0.2 * y) + rough(x, y);
+  };
+  for (const bool hilly : {false, true}) {
+    auto src = hilly ? make_source(hills, 0.1, 48, {-2, -2}, {2, 2}, -1.0, 22.5)
+                     : make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2);
+    const HeightfieldTracer tracer(src);
+    std::mt19937_64 rng(37);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int valid = 0;
+    int tighter = 0;
+    for (int b = 0; b < 200; ++b) {
+      const Vector3d o(3.0 * u(rng), 3.0 * u(rng), (hilly ? 30.0 : 8.0) + 4.0 * u(rng));
+      const double tilt = b % 2 == 0 ? 0.15 : 2.5;
+      const Vector3d axis = Vector3d(tilt * u(rng), tilt * u(rng), -1.0).normalized();
+      const Vector3d step = (b % 3 == 0 ? 0.3 : 0.02) * Vector3d(u(rng), u(rng), 0.1 * u(rng));
+      std::vector<Vector3d> origins;
+      std::vector<Vector3d> dirs;
+      for (int g = 0; g < 4; ++g) {
+        const Vector3d beam = (axis + 0.002 * g * Vector3d(1.0, 0.5, 0.0)).normalized();
+        for (int k = 0; k < 19; ++k) {
+          origins.push_back(o + g * step);
+          dirs.push_back((beam + 0.003 * Vector3d(u(rng), u(rng), 0.0)).normalized());
+        }
+      }
+      const BundleBound group = tracer.bound_bundle(origins, dirs);
+      ASSERT_TRUE(group.has_top) << b;
+      std::vector<BundleBound> beams(4);
+      for (std::size_t g = 0; g < 4; ++g) {
+        const std::span<const Vector3d> beam = std::span(dirs).subspan(19 * g, 19);
+        const BundleBound& bound = beams[g] = tracer.bound_bundle(origins[19 * g], beam, group);
+        ASSERT_TRUE(bound.has_top) << b << " " << g;
+        EXPECT_LE(bound.top_m, group.top_m) << b << " " << g;
+        if (group.valid) {
+          EXPECT_GE(bound.low_m, group.low_m) << b << " " << g;
+        }
+        valid += bound.valid ? 1 : 0;
+        tighter += bound.top_m < group.top_m - 1e-6 ? 1 : 0;
+        std::vector<RayHit> got(19);
+        tracer.trace_bundle(origins[19 * g], beam, 100.0, bound, got);
+        for (std::size_t k = 0; k < 19; ++k) {
+          const RayHit ref = tracer.trace_reference(Ray{origins[19 * g], beam[k], 100.0});
+          ASSERT_EQ(got[k].kind, ref.kind) << b << " " << g << " " << k;
+          if (!ref.hit()) {
+            continue;
+          }
+          EXPECT_NEAR(got[k].range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m));
+          EXPECT_LE(ref.point_m.z(), bound.top_m + 1e-9) << b << " " << g << " " << k;
+          if (bound.valid) {
+            EXPECT_GE(ref.point_m.z(), bound.low_m - 1e-9) << b << " " << g << " " << k;
+            EXPECT_GE(ref.point_m.x(), bound.x0_m - 1e-9);
+            EXPECT_LE(ref.point_m.x(), bound.x1_m + 1e-9);
+            EXPECT_GE(ref.point_m.y(), bound.y0_m - 1e-9);
+            EXPECT_LE(ref.point_m.y(), bound.y1_m + 1e-9);
+          }
+        }
+      }
+      std::vector<RayHit> all(dirs.size());
+      tracer.trace_bundles(origins, dirs, beams, 100.0, all);
+      for (std::size_t k = 0; k < dirs.size(); ++k) {
+        const RayHit ref = tracer.trace_reference(Ray{origins[k], dirs[k], 100.0});
+        ASSERT_EQ(all[k].kind, ref.kind) << b << " " << k;
+        if (ref.hit()) {
+          EXPECT_NEAR(all[k].range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m)) << b << " " << k;
+        }
+      }
+    }
+    EXPECT_GT(valid, 350) << hilly;    // of 800; the others leave the map
+    EXPECT_GT(tighter, 200) << hilly;  // the beams' own marches go on below the group's top
+  }
+}
+
 TEST(HeightfieldTracer, BundlesWithTheirOwnBoundsGiveEachBundlesOwnHits) {
   // trace_bundles on 1 to 6 consecutive 19-ray beams at once, each with its own bound, over
   // 4.8 m tiles: near nadir and oblique, beams far apart (their bounds in different tiles or

@@ -467,12 +467,14 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
   // incidence every metre the group's wider bound adds to a ray's walk is many cells, more than
   // the shared bound saves. The others are bounded one by one and traced together.
   const double cos_max = std::cos(kMaxGroupSpreadFootprints * bundle_.max_offset_rad);
-  bool shared = true;
-  for (std::size_t g = 0; g < count && shared; ++g) {
+  bool close = true;
+  bool steep = true;
+  for (std::size_t g = 0; g < count && close; ++g) {
     const Eigen::Vector3d axis = beam_axes_L[g].col(2);
-    shared = axis.dot(beam_axes_L[0].col(2)) >= cos_max &&
-             axis.head<2>().norm() <= -kMaxGroupSlope * axis.z();
+    close = axis.dot(beam_axes_L[0].col(2)) >= cos_max;
+    steep = steep && axis.head<2>().norm() <= -kMaxGroupSlope * axis.z();
   }
+  const bool shared = close && steep;
   const std::size_t rays = count * n;
   scratch.size_for(n);
   scratch.size_group_for(rays, count);
@@ -488,10 +490,15 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
     const BundleBound bound = tracer_->bound_bundle(origins, dirs);
     tracer_->trace_bundle(origins, dirs, config_.max_range_m, bound, hits);
   } else {
-    // Each pulse's own bound (range_pulse's: its bundle rays, the axis among them), so each ray
-    // walks exactly range_pulse's piece.
+    // Each pulse's own bound (over its bundle rays, the axis among them). Beams close together
+    // start their marches from the group's bound: the group's first, long steps are made once
+    // (bench_relief100m at 45 deg: 5.6 hierarchy queries a pulse where each pulse alone made 8.7,
+    // the scan 0.92 of the time).
+    const BundleBound group = close ? tracer_->bound_bundle(origins, dirs) : BundleBound{};
     for (std::size_t g = 0; g < count; ++g) {
-      scratch.group_bounds[g] = tracer_->bound_bundle(origins_m[g], dirs.subspan(g * n, n));
+      scratch.group_bounds[g] =
+          close ? tracer_->bound_bundle(origins_m[g], dirs.subspan(g * n, n), group)
+                : tracer_->bound_bundle(origins_m[g], dirs.subspan(g * n, n));
     }
     tracer_->trace_bundles(origins, dirs, std::span(scratch.group_bounds.data(), count),
                            config_.max_range_m, hits);
