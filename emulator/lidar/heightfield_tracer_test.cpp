@@ -502,6 +502,39 @@ TEST(HeightfieldTracer, BundleBoundHoldsEveryHitBetweenItsHeights) {
   }
 }
 
+// Four 19-ray beams of consecutive pulses: beam g from o + g step, its axis 2 mrad further along
+// (1, 0.5, 0) than the last, its rays within ~3 mrad of it; appended to origins and dirs.
+void add_four_beams(std::mt19937_64& rng, const Vector3d& o, const Vector3d& axis,
+                    const Vector3d& step, std::vector<Vector3d>& origins,
+                    std::vector<Vector3d>& dirs) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int g = 0; g < 4; ++g) {
+    const Vector3d beam = (axis + 0.002 * g * Vector3d(1.0, 0.5, 0.0)).normalized();
+    for (int k = 0; k < 19; ++k) {
+      origins.push_back(o + g * step);
+      dirs.push_back((beam + 0.003 * Vector3d(u(rng), u(rng), 0.0)).normalized());
+    }
+  }
+}
+
+// A ray's reference hit `ref` and its hit `got` traced with `bound`: the same hit, at or below
+// the bound's top, and at or above its low and inside its box where the bound is valid.
+void expect_hit_within_bound(const RayHit& got, const RayHit& ref, const BundleBound& bound) {
+  ASSERT_EQ(got.kind, ref.kind);
+  if (!ref.hit()) {
+    return;
+  }
+  EXPECT_NEAR(got.range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m));
+  EXPECT_LE(ref.point_m.z(), bound.top_m + 1e-9);
+  if (bound.valid) {
+    EXPECT_GE(ref.point_m.z(), bound.low_m - 1e-9);
+    EXPECT_GE(ref.point_m.x(), bound.x0_m - 1e-9);
+    EXPECT_LE(ref.point_m.x(), bound.x1_m + 1e-9);
+    EXPECT_GE(ref.point_m.y(), bound.y0_m - 1e-9);
+    EXPECT_LE(ref.point_m.y(), bound.y1_m + 1e-9);
+  }
+}
+
 TEST(HeightfieldTracer, BundlesFromSeveralOriginsShareOneBound) {
   // Four 19-ray beams from four origins up to ~1 m apart (consecutive pulses of a moving
   // sensor), near nadir and oblique: the one bound holds every ray's reference hit, and each
@@ -519,33 +552,16 @@ TEST(HeightfieldTracer, BundlesFromSeveralOriginsShareOneBound) {
       const Vector3d step = (b % 3 == 0 ? 0.3 : 0.002) * Vector3d(u(rng), u(rng), u(rng));
       std::vector<Vector3d> origins;
       std::vector<Vector3d> dirs;
-      for (int g = 0; g < 4; ++g) {
-        const Vector3d beam = (axis + 0.002 * g * Vector3d(1.0, 0.5, 0.0)).normalized();
-        for (int k = 0; k < 19; ++k) {
-          origins.push_back(o + g * step);
-          dirs.push_back((beam + 0.003 * Vector3d(u(rng), u(rng), 0.0)).normalized());
-        }
-      }
+      add_four_beams(rng, o, axis, step, origins, dirs);
       const BundleBound bound = tracer.bound_bundle(origins, dirs);
       ASSERT_TRUE(bound.has_top) << b;
       valid += bound.valid ? 1 : 0;
       std::vector<RayHit> got(dirs.size());
       tracer.trace_bundle(origins, dirs, 100.0, bound, got);
       for (std::size_t k = 0; k < dirs.size(); ++k) {
-        const RayHit ref = tracer.trace_reference(Ray{origins[k], dirs[k], 100.0});
-        ASSERT_EQ(got[k].kind, ref.kind) << b << " " << k;
-        if (!ref.hit()) {
-          continue;
-        }
-        EXPECT_NEAR(got[k].range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m)) << b << " " << k;
-        EXPECT_LE(ref.point_m.z(), bound.top_m + 1e-9) << b << " " << k;
-        if (bound.valid) {
-          EXPECT_GE(ref.point_m.z(), bound.low_m - 1e-9) << b << " " << k;
-          EXPECT_GE(ref.point_m.x(), bound.x0_m - 1e-9);
-          EXPECT_LE(ref.point_m.x(), bound.x1_m + 1e-9);
-          EXPECT_GE(ref.point_m.y(), bound.y0_m - 1e-9);
-          EXPECT_LE(ref.point_m.y(), bound.y1_m + 1e-9);
-        }
+        SCOPED_TRACE("bundle " + std::to_string(b) + ", ray " + std::to_string(k));
+        expect_hit_within_bound(got[k], tracer.trace_reference(Ray{origins[k], dirs[k], 100.0}),
+                                bound);
       }
     }
     EXPECT_GT(valid, 250);
@@ -693,13 +709,7 @@ TEST(HeightfieldTracer, BeamBoundsMarchedFromTheirGroupsBoundHoldEveryHit) {
       const Vector3d step = (b % 3 == 0 ? 0.3 : 0.02) * Vector3d(u(rng), u(rng), 0.1 * u(rng));
       std::vector<Vector3d> origins;
       std::vector<Vector3d> dirs;
-      for (int g = 0; g < 4; ++g) {
-        const Vector3d beam = (axis + 0.002 * g * Vector3d(1.0, 0.5, 0.0)).normalized();
-        for (int k = 0; k < 19; ++k) {
-          origins.push_back(o + g * step);
-          dirs.push_back((beam + 0.003 * Vector3d(u(rng), u(rng), 0.0)).normalized());
-        }
-      }
+      add_four_beams(rng, o, axis, step, origins, dirs);
       const BundleBound group = tracer.bound_bundle(origins, dirs);
       ASSERT_TRUE(group.has_top) << b;
       std::vector<BundleBound> beams(4);
@@ -716,20 +726,10 @@ TEST(HeightfieldTracer, BeamBoundsMarchedFromTheirGroupsBoundHoldEveryHit) {
         std::vector<RayHit> got(19);
         tracer.trace_bundle(origins[19 * g], beam, 100.0, bound, got);
         for (std::size_t k = 0; k < 19; ++k) {
-          const RayHit ref = tracer.trace_reference(Ray{origins[19 * g], beam[k], 100.0});
-          ASSERT_EQ(got[k].kind, ref.kind) << b << " " << g << " " << k;
-          if (!ref.hit()) {
-            continue;
-          }
-          EXPECT_NEAR(got[k].range_m, ref.range_m, 1e-9 * (1.0 + ref.range_m));
-          EXPECT_LE(ref.point_m.z(), bound.top_m + 1e-9) << b << " " << g << " " << k;
-          if (bound.valid) {
-            EXPECT_GE(ref.point_m.z(), bound.low_m - 1e-9) << b << " " << g << " " << k;
-            EXPECT_GE(ref.point_m.x(), bound.x0_m - 1e-9);
-            EXPECT_LE(ref.point_m.x(), bound.x1_m + 1e-9);
-            EXPECT_GE(ref.point_m.y(), bound.y0_m - 1e-9);
-            EXPECT_LE(ref.point_m.y(), bound.y1_m + 1e-9);
-          }
+          SCOPED_TRACE("group " + std::to_string(b) + ", beam " + std::to_string(g) + ", ray " +
+                       std::to_string(k));
+          expect_hit_within_bound(
+              got[k], tracer.trace_reference(Ray{origins[19 * g], beam[k], 100.0}), bound);
         }
       }
       std::vector<RayHit> all(dirs.size());
