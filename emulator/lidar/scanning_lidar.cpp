@@ -463,9 +463,11 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
     return GroupTrace::kOwnBounds;
   }
   // Only beams within a few footprints of each other share a bound (a raster's line end, a
-  // sparse pattern or a jump of the pose trace do not), and only steep ones: at a shallow
-  // incidence every metre the group's wider bound adds to a ray's walk is many cells, more than
-  // the shared bound saves. The others are bounded one by one and traced together.
+  // sparse pattern or a jump of the pose trace do not). Steep ones always do. Oblique ones do
+  // where the group's bound is a few levels deep (its pieces at most 2^kMaxSharedObliqueLevel
+  // cells): at a shallow incidence, where the relief under the group is deeper, every metre the
+  // group's wider bound adds to a ray's walk is many cells, more than the shared bound saves, and
+  // each pulse is bounded on its own (marched on from the group's bound) and traced together.
   const double cos_max = std::cos(kMaxGroupSpreadFootprints * bundle_.max_offset_rad);
   bool close = true;
   bool steep = true;
@@ -474,7 +476,6 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
     close = axis.dot(beam_axes_L[0].col(2)) >= cos_max;
     steep = steep && axis.head<2>().norm() <= -kMaxGroupSlope * axis.z();
   }
-  const bool shared = close && steep;
   const std::size_t rays = count * n;
   scratch.size_for(n);
   scratch.size_group_for(rays, count);
@@ -486,15 +487,15 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
   const std::span<const Eigen::Vector3d> origins(scratch.group_origins.data(), rays);
   const std::span<const Eigen::Vector3d> dirs(scratch.group_dirs.data(), rays);
   const std::span<RayHit> hits(scratch.group_hits.data(), rays);
+  const BundleBound group = close ? tracer_->bound_bundle(origins, dirs) : BundleBound{};
+  const bool shared = close && (steep || (group.valid && group.level <= kMaxSharedObliqueLevel));
   if (shared) {
-    const BundleBound bound = tracer_->bound_bundle(origins, dirs);
-    tracer_->trace_bundle(origins, dirs, config_.max_range_m, bound, hits);
+    tracer_->trace_bundle(origins, dirs, config_.max_range_m, group, hits);
   } else {
     // Each pulse's own bound (over its bundle rays, the axis among them). Beams close together
     // start their marches from the group's bound: the group's first, long steps are made once
     // (bench_relief100m at 45 deg: 5.6 hierarchy queries a pulse where each pulse alone made 8.7,
     // the scan 0.92 of the time).
-    const BundleBound group = close ? tracer_->bound_bundle(origins, dirs) : BundleBound{};
     for (std::size_t g = 0; g < count; ++g) {
       scratch.group_bounds[g] =
           close ? tracer_->bound_bundle(origins_m[g], dirs.subspan(g * n, n), group)

@@ -181,11 +181,15 @@ struct PulseRange {
 class ScanningLidar {
  public:
   // Consecutive pulses traced together (range_pulses); how far apart their beams may be, in
-  // bundle radii (BeamBundle::max_offset_rad); and how far off nadir, as the horizontal travel
-  // per metre of descent (0.5: 26.6 deg).
+  // bundle radii (BeamBundle::max_offset_rad); how far off nadir, as the horizontal travel per
+  // metre of descent (0.5: 26.6 deg), they always share one bound; and, further off, the deepest
+  // level of a group bound they still share (its pieces of at most 2^5 = 32 cells; in one process
+  // the 19-ray scans at 30, 45 and 60 deg took 0.87, 0.91 and 0.97 of the time on mars_default,
+  // 0.95, 0.98 and 1.0 on bench_relief100m, against a bound per pulse).
   static constexpr std::size_t kPulsesPerGroup = 4;
   static constexpr double kMaxGroupSpreadFootprints = 6.0;
   static constexpr double kMaxGroupSlope = 0.5;
+  static constexpr int kMaxSharedObliqueLevel = 5;
 
   ScanningLidar(std::shared_ptr<const HeightfieldTracer> tracer, LidarConfig config);
 
@@ -243,12 +247,15 @@ class ScanningLidar {
   void detect(const Eigen::Vector3d* dirs, const RayHit* hits, PulseScratch& scratch,
               PulseRange& out) const;
   // Consecutive pulses traced together, into out[g] each (then each pulse's detection), in one
-  // of two ways: close, steep beams share one tracer bound over all their rays (kSharedBound;
-  // each ray's hit is range_pulse's to rounding, its walk starting at another height); others
-  // are bounded one by one and traced in one trace_bundles call (kOwnBounds; each ray walks
-  // exactly range_pulse's piece; always in the adaptive mode). kAlone, with nothing done, where
-  // neither applies: a bundle whose ray 0 is not the axis, or one ray. Close: within
-  // kMaxGroupSpreadFootprints bundle radii of each other; steep: within kMaxGroupSlope of nadir.
+  // of two ways: close beams, steep ones or oblique ones over shallow relief, share one tracer
+  // bound over all their rays (kSharedBound; each ray's hit is range_pulse's to rounding, its
+  // walk starting at another height); others are bounded one by one and traced in one
+  // trace_bundles call (kOwnBounds; close ones marched on from the group's bound, so each ray's
+  // hit is range_pulse's to rounding; always in the adaptive mode, where each ray walks exactly
+  // range_pulse's piece). kAlone, with nothing done, where neither applies: a bundle whose ray 0
+  // is not the axis, or one ray. Close: within kMaxGroupSpreadFootprints bundle radii of each
+  // other; steep: within kMaxGroupSlope of nadir; shallow: the group's bound valid and at most
+  // kMaxSharedObliqueLevel levels deep.
   enum class GroupTrace : std::uint8_t { kAlone, kOwnBounds, kSharedBound };
   [[nodiscard]] GroupTrace range_pulse_group(const Eigen::Vector3d* origins_m,
                                              const Eigen::Matrix3d* beam_axes_L, std::size_t count,

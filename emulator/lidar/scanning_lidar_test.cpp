@@ -210,9 +210,9 @@ double rocks_on_rough_ground(double x, double y) {
 
 TEST(ScanningLidar, PulsesTracedTogetherGiveEachPulsesOwnOutcome) {
   // Four consecutive pulses of a raster line (Table 1's 0.1 deg spacing, 19-ray bundles), from
-  // 50-150 m, 0-23 deg off nadir, over rocks; the sensor moving 2 mm to 0.4 m between pulses
-  // (the group's bound must cover every origin's rays). range_pulses traces them together and
-  // each pulse's outcome is range_pulse's, to rounding.
+  // 50-150 m, 0-23 deg off nadir (and 30-60 deg further down), over rocks; the sensor moving 2 mm
+  // to 0.4 m between pulses (the group's bound must cover every origin's rays). range_pulses traces
+  // them together and each pulse's outcome is range_pulse's, to rounding.
   const auto tracer = tracer_for(rocks_on_rough_ground, -0.05, 0.36);
   const ScanningLidar lidar(tracer, LidarConfig{});
   constexpr double kDeg = std::numbers::pi / 180.0;
@@ -269,15 +269,43 @@ TEST(ScanningLidar, PulsesTracedTogetherGiveEachPulsesOwnOutcome) {
   for (std::size_t g = 0; g < 4; ++g) {
     EXPECT_EQ(apart[g].range_m, lidar.range_pulse(origins[g], axes[g]).range_m);
   }
-  // Nor are beams 45 deg off nadir or one-ray bundles; adaptive ones keep a bound each (traced
-  // together, each exactly as alone: AdaptivePulsesTracedTogetherAreBitIdenticalToOneByOne).
-  const Eigen::Quaterniond tilted =
-      Eigen::Quaterniond(Eigen::AngleAxisd(45.0 * kDeg, Vector3d::UnitY())) * kNadir;
-  for (std::size_t g = 0; g < 4; ++g) {
-    axes[g] =
-        tilted.toRotationMatrix() * beam_axes_sensor(0.1 * kDeg * static_cast<double>(g), 0.0);
+  // Beams 30 to 60 deg off nadir share a bound over this shallow ground (the group's bound a few
+  // levels deep) and keep one each over 20 m hills; either way each pulse's outcome is
+  // range_pulse's, to rounding. One-ray bundles are not grouped; adaptive ones keep a bound each
+  // (traced together, each exactly as alone:
+  // AdaptivePulsesTracedTogetherAreBitIdenticalToOneByOne).
+  const auto hills_tracer = tracer_for(
+      [](double x, double y) {
+        return 10.0 * std::sin(0.25 * x) * std::cos(0.2 * y) + rocks_on_rough_ground(x, y);
+      },
+      -10.1, 10.4);
+  const ScanningLidar on_hills(hills_tracer, LidarConfig{});
+  int shared_on_rocks = 0;
+  int shared_on_hills = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const double off = (30.0 + 30.0 * (0.5 + 0.5 * u(rng))) * kDeg;
+    const Eigen::Quaterniond tilted =
+        Eigen::Quaterniond(Eigen::AngleAxisd(off, Vector3d::UnitY())) * kNadir;
+    const Vector3d o(10.0 * u(rng), 10.0 * u(rng), 100.0 + 50.0 * u(rng));
+    for (std::size_t g = 0; g < 4; ++g) {
+      origins[g] = o + 0.01 * static_cast<double>(g) * Vector3d::UnitX();
+      axes[g] =
+          tilted.toRotationMatrix() * beam_axes_sensor(0.1 * kDeg * static_cast<double>(g), 0.0);
+    }
+    shared_on_rocks += lidar.range_pulses(origins, axes, apart) ? 1 : 0;
+    for (std::size_t g = 0; g < 4; ++g) {
+      expect_same(apart[g], lidar.range_pulse(origins[g], axes[g]), trial, g);
+    }
+    shared_on_hills += on_hills.range_pulses(origins, axes, apart) ? 1 : 0;
+    for (std::size_t g = 0; g < 4; ++g) {
+      expect_same(apart[g], on_hills.range_pulse(origins[g], axes[g]), trial, g);
+    }
   }
-  EXPECT_FALSE(lidar.range_pulses(origins, axes, apart));
+  EXPECT_EQ(shared_on_rocks, 40);
+  EXPECT_LT(shared_on_hills, 20);  // 14 of 40: most groups over the hills keep a bound each
+  for (std::size_t g = 0; g < 4; ++g) {
+    origins[g] = Vector3d(0.0, 0.0, 100.0);
+  }
   LidarConfig adaptive;
   adaptive.adaptive_bundle = true;
   LidarConfig one_ray;
