@@ -1052,18 +1052,11 @@ void validate_bundle(const Eigen::Vector3d* origins, std::size_t origin_stride,
   };
   constexpr double kTolerance = 2.0 * kUnitTolerance;  // on |b|^2
   Counts2 unit = {-1, -1};                             // a lane compare is all ones (-1) when true
-  std::size_t k = 0;
-  for (; k + 2 <= n; k += 2) {
-    const Doubles2 e =
-        n2_minus_1(Doubles2{d[k].x(), d[k + 1].x()}, Doubles2{d[k].y(), d[k + 1].y()},
-                   Doubles2{d[k].z(), d[k + 1].z()});
+  for (std::size_t k = 0; k < n; k += 2) {
+    const std::size_t k1 = k + 1 < n ? k + 1 : k;  // an odd last ray in both lanes
+    const Doubles2 e = n2_minus_1(Doubles2{d[k].x(), d[k1].x()}, Doubles2{d[k].y(), d[k1].y()},
+                                  Doubles2{d[k].z(), d[k1].z()});
     const Doubles2 abs_e = e < 0.0 ? -e : e;  // NaN stays NaN, and fails the test
-    unit &= abs_e <= kTolerance;
-  }
-  if (k < n) {
-    const Doubles2 e = n2_minus_1(Doubles2{d[k].x(), d[k].x()}, Doubles2{d[k].y(), d[k].y()},
-                                  Doubles2{d[k].z(), d[k].z()});
-    const Doubles2 abs_e = e < 0.0 ? -e : e;
     unit &= abs_e <= kTolerance;
   }
   bad = bad || (unit[0] & unit[1]) != -1;

@@ -197,7 +197,9 @@ class HeightfieldTracer {
   // The bound of some of the rays `within` was made for (bound_bundle() of several origins, e.g.
   // a group of consecutive pulses), from one of its origins: the march starts from within's
   // heights, which hold for these rays too, instead of the map's, and takes fewer steps. The
-  // caller guarantees the rays are among within's; a wrong guarantee can only lose hits.
+  // caller guarantees the rays are among within's; a wrong guarantee can only lose hits. A
+  // `within` without a top (has_top false, e.g. BundleBound{}) gives bound_bundle(origin_m,
+  // directions).
   [[nodiscard]] BundleBound bound_bundle(const Eigen::Vector3d& origin_m,
                                          std::span<const Eigen::Vector3d> directions,
                                          const BundleBound& within) const;

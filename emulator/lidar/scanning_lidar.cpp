@@ -495,11 +495,9 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
     // Each pulse's own bound (over its bundle rays, the axis among them). Beams close together
     // start their marches from the group's bound: the group's first, long steps are made once
     // (bench_relief100m at 45 deg: 5.6 hierarchy queries a pulse where each pulse alone made 8.7,
-    // the scan 0.92 of the time).
+    // the scan 0.92 of the time). Others march from the map (`group` has no top).
     for (std::size_t g = 0; g < count; ++g) {
-      scratch.group_bounds[g] =
-          close ? tracer_->bound_bundle(origins_m[g], dirs.subspan(g * n, n), group)
-                : tracer_->bound_bundle(origins_m[g], dirs.subspan(g * n, n));
+      scratch.group_bounds[g] = tracer_->bound_bundle(origins_m[g], dirs.subspan(g * n, n), group);
     }
     tracer_->trace_bundles(origins, dirs, std::span(scratch.group_bounds.data(), count),
                            config_.max_range_m, hits);
