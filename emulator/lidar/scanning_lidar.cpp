@@ -170,23 +170,21 @@ void insertion_sort_by_range(std::vector<RayReturn>& v) {
   }
 }
 
-// Sorts v by range, equal ranges in their order: the order insertion_sort_by_range gives. A
-// bundle's ranges come in no useful order (the terrain's centimetres outweigh the rings'
-// geometric range differences, R psi^2 / 2 < 0.5 mm at 500 m and 0.1 deg), so an insertion sort
-// mispredicts on nearly every ray (with the energies, that loop held ~3/4 of range_pulse's perf
-// samples). Instead each element's final place is counted, branch free: rank_i = #{j : r_j < r_i},
-// over a copy of the ranges padded with +inf to a multiple of 4 (inf is never below a hit's
-// finite range). Distinct ranges give distinct ranks; equal ranges (flat synthetic ground) or a
-// NaN share one, which the placed-mask shows, and take the insertion sort, as do long bundles
-// (the count is quadratic). `spare` and `ranges_m` are working space (v and spare are swapped:
-// placing into a second array saves copying back).
-void sort_by_range(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
-                   std::vector<double>& ranges_m) {
-  constexpr std::size_t kMaxRanked = 64;  // one bit per place in `placed`
+constexpr std::size_t kMaxRanked = 64;  // one bit per place in range_ranks' `placed`
+
+// Each element's place in v sorted by range, branch free, into rank[0 .. v.size() - 1]; false
+// where two ranges are equal or one is NaN (ranks shared; the placed-mask shows it), or v has
+// fewer than 2 or more than kMaxRanked elements. A bundle's ranges come in no useful order (the
+// terrain's centimetres outweigh the rings' geometric range differences, R psi^2 / 2 < 0.5 mm at
+// 500 m and 0.1 deg), so an insertion sort mispredicts on nearly every ray (with the energies,
+// that loop held ~3/4 of range_pulse's perf samples). Instead rank_i = #{j : r_j < r_i} is
+// counted over a copy of the ranges padded with +inf to a multiple of 4 (inf is never below a
+// hit's finite range). `ranges_m` is working space.
+bool range_ranks(const std::vector<RayReturn>& v, std::vector<double>& ranges_m,
+                 std::uint8_t* rank) {
   const std::size_t m = v.size();
   if (m < 2 || m > kMaxRanked) {
-    insertion_sort_by_range(v);
-    return;
+    return false;
   }
   const std::size_t padded = (m + 3) & ~std::size_t{3};
   ranges_m.resize(padded);
@@ -201,7 +199,6 @@ void sort_by_range(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
   // a lane compare is all ones (-1) when true.
   using Doubles2 = double __attribute__((vector_size(16)));
   using Counts2 = std::int64_t __attribute__((vector_size(16)));
-  std::array<std::uint8_t, kMaxRanked> rank{};
   std::uint64_t placed = 0;
   for (std::size_t i = 0; i < m; ++i) {
     const Doubles2 ri = {r[i], r[i]};
@@ -220,16 +217,62 @@ void sort_by_range(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
     rank[i] = k;
     placed |= std::uint64_t{1} << k;
   }
-  if (placed != (m == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << m) - 1U)) {
-    insertion_sort_by_range(v);  // equal ranges or a NaN
-    return;
-  }
+  return placed == (m == kMaxRanked ? ~std::uint64_t{0} : (std::uint64_t{1} << m) - 1U);
+}
+
+// v[order[0]], v[order[1]], ... into spare, then swapped into v (placing into a second array
+// saves copying back).
+void place_in_order(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
+                    const std::uint8_t* order) {
+  const std::size_t m = v.size();
   spare.resize(m);
-  RayReturn* const sorted = spare.data();
   for (std::size_t i = 0; i < m; ++i) {
-    sorted[rank[i]] = v[i];
+    spare[i] = v[order[i]];
   }
   v.swap(spare);
+}
+
+// Sorts v by range, equal ranges in their order: the order insertion_sort_by_range gives, which
+// takes the cases range_ranks refuses (equal ranges, as on flat synthetic ground, a NaN, long
+// bundles: the count is quadratic). `spare` and `ranges_m` are working space. With `order` (room
+// for kMaxRanked), the sorted elements' places in v go there, as far as `ordered` says.
+void sort_by_range(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
+                   std::vector<double>& ranges_m, std::uint8_t* order = nullptr,
+                   bool* ordered = nullptr) {
+  std::array<std::uint8_t, kMaxRanked> rank{};
+  const bool ranked = range_ranks(v, ranges_m, rank.data());
+  if (ordered != nullptr) {
+    *ordered = ranked;
+  }
+  if (!ranked) {
+    insertion_sort_by_range(v);
+    return;
+  }
+  std::array<std::uint8_t, kMaxRanked> local{};
+  std::uint8_t* const by_rank = order != nullptr ? order : local.data();
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    by_rank[rank[i]] = static_cast<std::uint8_t>(i);
+  }
+  place_in_order(v, spare, by_rank);
+}
+
+// Sorts v as sort_by_range does, trying `order` first (a sort of v's elements' places, e.g. a
+// related vector's): when v[order[i]] is increasing in (range, place), that is the sorted
+// order, placed in one pass; otherwise the full sort.
+void sort_by_range_like(std::vector<RayReturn>& v, const std::uint8_t* order,
+                        std::vector<RayReturn>& spare, std::vector<double>& ranges_m) {
+  const std::size_t m = v.size();
+  bool fits = true;
+  for (std::size_t i = 1; i < m && fits; ++i) {
+    const double a = v[order[i - 1]].range_m;
+    const double b = v[order[i]].range_m;
+    fits = a < b || (a == b && order[i - 1] < order[i]);
+  }
+  if (fits) {
+    place_in_order(v, spare, order);
+  } else {
+    sort_by_range(v, spare, ranges_m);
+  }
 }
 
 }  // namespace
@@ -669,9 +712,6 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
     e_hi_total += a.energy_J;
     e_model_total += m.energy_J;
   }
-  for (std::vector<RayReturn>* v : {&model, &early, &late}) {
-    insertion_sort_by_range(*v);  // ties in ray order, as the crossings below expect
-  }
   // One return for certain (no gap can exceed the separation), detected for certain.
   if (t_max - t_min > config_.return_separation_m) {
     return false;
@@ -683,6 +723,21 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
   const double level_hi = std::max(lb.detection_threshold_J, f * e_hi_total);
   if (!(e_lo_total >= level_hi) || !(e_model_total >= level_model)) {
     return false;  // detection or its crossing not certain from the bounds
+  }
+  // Ties in ray order, as the crossings below expect. On a plane the three come in nearly one
+  // order (t_plane -+ e_k = (offset +- deviation) / D_k keep t_plane's order; only the clamps to
+  // [t(Z), t(L)] can move one), so the bounds take the model's order where it fits them: one
+  // sort a pulse instead of three (the insertion sorts there were a fifth of a 61-ray adaptive
+  // scan's samples).
+  std::array<std::uint8_t, kMaxRanked> order{};
+  bool ordered = false;
+  sort_by_range(model, scratch.spare_returns, scratch.ranges_m, order.data(), &ordered);
+  for (std::vector<RayReturn>* v : {&early, &late}) {
+    if (ordered) {
+      sort_by_range_like(*v, order.data(), scratch.spare_returns, scratch.ranges_m);
+    } else {
+      sort_by_range(*v, scratch.spare_returns, scratch.ranges_m);
+    }
   }
   const auto crossing = [](const std::vector<RayReturn>& v, double level) {
     double cumulative = 0.0;
