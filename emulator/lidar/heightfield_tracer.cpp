@@ -1155,6 +1155,28 @@ BundleSlopes bundle_slopes(const Eigen::Vector3d* origins, std::size_t origin_st
   return out;
 }
 
+// The box of every ray's path between heights top and low (a_z - z >= 0 on both: both at or
+// below every origin), `origin_m` the first origin.
+void bundle_box(const Eigen::Vector3d& origin_m, const BundleSlopes& s, double top, double low,
+                double& x0, double& y0, double& x1, double& y1) {
+  const double dt = origin_m.z() - top;
+  const double db = origin_m.z() - low;
+  x0 = origin_m.x() + std::min(dt * s.sx_lo, db * s.sx_lo) + s.ex_lo;
+  x1 = origin_m.x() + std::max(dt * s.sx_hi, db * s.sx_hi) + s.ex_hi;
+  y0 = origin_m.y() + std::min(dt * s.sy_lo, db * s.sy_lo) + s.ey_lo;
+  y1 = origin_m.y() + std::max(dt * s.sy_hi, db * s.sy_hi) + s.ey_hi;
+}
+
+// The level to start the walks at: blocks about as wide as the rays travel across [low, top].
+int bundle_start_level(double top, double low, const BundleSlopes& s, double inv_cell_m) {
+  const double cells = (top - low) * std::sqrt(s.max_slope2) * inv_cell_m;
+  int level = 0;
+  while (level < 30 && static_cast<double>(1 << level) < cells) {
+    ++level;
+  }
+  return level;
+}
+
 }  // namespace
 
 BundleBound HeightfieldTracer::bound_bundle(const Eigen::Vector3d& origin_m,
@@ -1207,15 +1229,8 @@ BundleBound HeightfieldTracer::bound_bundle_impl(const Eigen::Vector3d* origins,
   if (!(z_top >= z_low)) {
     return out;  // the origin is under the slab floor: below the surface or off the map
   }
-  // The box of every ray's path between heights top and low (a_z - z >= 0 on both, top below
-  // every origin).
   const auto box = [&](double top, double low, double& x0, double& y0, double& x1, double& y1) {
-    const double dt = az - top;
-    const double db = az - low;
-    x0 = origin_m.x() + std::min(dt * s.sx_lo, db * s.sx_lo) + s.ex_lo;
-    x1 = origin_m.x() + std::max(dt * s.sx_hi, db * s.sx_hi) + s.ex_hi;
-    y0 = origin_m.y() + std::min(dt * s.sy_lo, db * s.sy_lo) + s.ey_lo;
-    y1 = origin_m.y() + std::max(dt * s.sy_hi, db * s.sy_hi) + s.ey_hi;
+    bundle_box(origin_m, s, top, low, x0, y0, x1, y1);
   };
   const auto on_map = [&](double x0, double y0, double x1, double y1) {
     return x0 >= map_x0_m_ && x1 <= map_x1_m_ && y0 >= map_y0_m_ && y1 <= map_y1_m_;
@@ -1309,13 +1324,31 @@ BundleBound HeightfieldTracer::bound_bundle_impl(const Eigen::Vector3d* origins,
   out.low_m = z_low;  // the slab floor unless low holds
   box(out.top_m, out.low_m, out.x0_m, out.y0_m, out.x1_m, out.y1_m);
   out.valid = low_holds && on_map(out.x0_m, out.y0_m, out.x1_m, out.y1_m);
-  // Start in blocks about as wide as the rays travel across the remaining relief.
-  const double cells = (out.top_m - out.low_m) * std::sqrt(s.max_slope2) * inv_cell_m_;
-  int level = 0;
-  while (level < 30 && static_cast<double>(1 << level) < cells) {
-    ++level;
+  out.level = bundle_start_level(out.top_m, out.low_m, s, inv_cell_m_);
+  return out;
+}
+
+BundleBound HeightfieldTracer::narrow_bound(const Eigen::Vector3d& origin_m,
+                                            std::span<const Eigen::Vector3d> directions,
+                                            const BundleBound& within) const {
+  validate_bundle(&origin_m, 0, directions, 0.0);
+  BundleBound out;
+  if (!within.valid || directions.empty()) {
+    return out;
   }
-  out.level = level;
+  const BundleSlopes s = bundle_slopes(&origin_m, 0, directions);
+  if (!s.descending || !(origin_m.z() >= within.top_m)) {
+    return out;
+  }
+  out = within;
+  bundle_box(origin_m, s, within.top_m, within.low_m, out.x0_m, out.y0_m, out.x1_m, out.y1_m);
+  // These paths lie in within's box (the caller's guarantee); the intersection keeps rounding
+  // from widening it.
+  out.x0_m = std::max(out.x0_m, within.x0_m);
+  out.y0_m = std::max(out.y0_m, within.y0_m);
+  out.x1_m = std::min(out.x1_m, within.x1_m);
+  out.y1_m = std::min(out.y1_m, within.y1_m);
+  out.level = bundle_start_level(out.top_m, out.low_m, s, inv_cell_m_);
   return out;
 }
 

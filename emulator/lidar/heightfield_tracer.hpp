@@ -203,6 +203,14 @@ class HeightfieldTracer {
   [[nodiscard]] BundleBound bound_bundle(const Eigen::Vector3d& origin_m,
                                          std::span<const Eigen::Vector3d> directions,
                                          const BundleBound& within) const;
+  // The same heights as `within` (valid) for some of its rays from one of its origins, with the
+  // box of these rays' paths alone between them: no march, so no hierarchy query. The caller
+  // guarantees the rays are among within's (their paths between its heights then lie in its box,
+  // so both heights hold for them); a wrong guarantee can only lose hits. Invalid where within
+  // is, for upward rays, or for an origin below within's top. Throws like bound_bundle().
+  [[nodiscard]] BundleBound narrow_bound(const Eigen::Vector3d& origin_m,
+                                         std::span<const Eigen::Vector3d> directions,
+                                         const BundleBound& within) const;
   // Traces every ray from `origin_m` along `directions` up to max_range_m into hits (same size),
   // using `bound` from bound_bundle() on the same origin and a superset of the directions (an
   // invalid bound traces each ray alone). Each hit is the one trace() finds. Throws like trace().

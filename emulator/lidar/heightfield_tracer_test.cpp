@@ -688,9 +688,11 @@ TEST(HeightfieldTracer, BundleOfUpwardOrBelowSurfaceRaysIsTracedAlone) {
 
 TEST(HeightfieldTracer, BeamBoundsMarchedFromTheirGroupsBoundHoldEveryHit) {
   // Four 19-ray beams of consecutive pulses bounded together, then each beam from the group's
-  // bound (bound_bundle(origin, beam, group)): near nadir and oblique (up to ~70 deg), on rough
-  // ground and on hills with 20 m of relief. Each beam's bound is within the group's heights,
-  // holds every reference hit of its rays, and trace_bundle and trace_bundles with it find them.
+  // bound (bound_bundle(origin, beam, group)) and narrowed to the beam's box between the group's
+  // heights (narrow_bound): near nadir and oblique (up to ~70 deg), on rough ground and on hills
+  // with 20 m of relief. Each beam's bound is within the group's heights, its narrowed box within
+  // the group's box, each holds every reference hit of its rays, and trace_bundle and
+  // trace_bundles with them find them.
   const auto hills = [](double x, double y) {
     return 10.0 + 10.0 * std::sin(0.25 * x) * std::cos(0.2 * y) + rough(x, y);
   };
@@ -702,6 +704,7 @@ TEST(HeightfieldTracer, BeamBoundsMarchedFromTheirGroupsBoundHoldEveryHit) {
     std::uniform_real_distribution<double> u(-1.0, 1.0);
     int valid = 0;
     int tighter = 0;
+    int narrower = 0;
     for (int b = 0; b < 200; ++b) {
       const Vector3d o(3.0 * u(rng), 3.0 * u(rng), (hilly ? 30.0 : 8.0) + 4.0 * u(rng));
       const double tilt = b % 2 == 0 ? 0.15 : 2.5;
@@ -723,13 +726,33 @@ TEST(HeightfieldTracer, BeamBoundsMarchedFromTheirGroupsBoundHoldEveryHit) {
         }
         valid += bound.valid ? 1 : 0;
         tighter += bound.top_m < group.top_m - 1e-6 ? 1 : 0;
+        // The group's heights over this beam's own box: no march.
+        const BundleBound narrow = tracer.narrow_bound(origins[19 * g], beam, group);
+        ASSERT_EQ(narrow.valid, group.valid) << b << " " << g;
+        if (narrow.valid) {
+          EXPECT_EQ(narrow.top_m, group.top_m);
+          EXPECT_EQ(narrow.low_m, group.low_m);
+          EXPECT_GE(narrow.x0_m, group.x0_m);
+          EXPECT_LE(narrow.x1_m, group.x1_m);
+          EXPECT_GE(narrow.y0_m, group.y0_m);
+          EXPECT_LE(narrow.y1_m, group.y1_m);
+          narrower += (narrow.x1_m - narrow.x0_m) * (narrow.y1_m - narrow.y0_m) <
+                              0.5 * (group.x1_m - group.x0_m) * (group.y1_m - group.y0_m)
+                          ? 1
+                          : 0;
+        }
         std::vector<RayHit> got(19);
+        std::vector<RayHit> got_narrow(19);
         tracer.trace_bundle(origins[19 * g], beam, 100.0, bound, got);
+        tracer.trace_bundle(origins[19 * g], beam, 100.0, narrow, got_narrow);
         for (std::size_t k = 0; k < 19; ++k) {
           SCOPED_TRACE("group " + std::to_string(b) + ", beam " + std::to_string(g) + ", ray " +
                        std::to_string(k));
-          expect_hit_within_bound(
-              got[k], tracer.trace_reference(Ray{origins[19 * g], beam[k], 100.0}), bound);
+          const RayHit ref = tracer.trace_reference(Ray{origins[19 * g], beam[k], 100.0});
+          expect_hit_within_bound(got[k], ref, bound);
+          if (narrow.valid) {
+            expect_hit_within_bound(got_narrow[k], ref, narrow);
+          }
         }
       }
       std::vector<RayHit> all(dirs.size());
@@ -744,7 +767,24 @@ TEST(HeightfieldTracer, BeamBoundsMarchedFromTheirGroupsBoundHoldEveryHit) {
     }
     EXPECT_GT(valid, 350) << hilly;    // of 800; the others leave the map
     EXPECT_GT(tighter, 200) << hilly;  // the beams' own marches go on below the group's top
+    EXPECT_GT(narrower, 100) << hilly;  // a beam's box is well inside the group's
+    std::printf("%s: %d of 800 beam bounds valid, %d below the group's top, %d narrowed boxes "
+                "under half the group's\n",
+                hilly ? "hills" : "rough", valid, tighter, narrower);
   }
+  // narrow_bound needs a valid bound and descending rays from at or above its top.
+  const HeightfieldTracer tracer(make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2));
+  const std::vector<Vector3d> down = {Vector3d(0.0, 0.0, -1.0), Vector3d(0.01, 0.0, -1.0).normalized()};
+  const BundleBound bound = tracer.bound_bundle(Vector3d(0.0, 0.0, 8.0), down);
+  ASSERT_TRUE(bound.valid);
+  EXPECT_TRUE(tracer.narrow_bound(Vector3d(0.0, 0.0, 8.0), down, bound).valid);
+  EXPECT_FALSE(tracer.narrow_bound(Vector3d(0.0, 0.0, 8.0), down, BundleBound{}).valid);
+  EXPECT_FALSE(tracer.narrow_bound(Vector3d(0.0, 0.0, bound.top_m - 0.5), down, bound).valid);
+  const std::vector<Vector3d> up = {Vector3d(0.0, 0.0, -1.0), Vector3d(0.0, 0.6, 0.8)};
+  EXPECT_FALSE(tracer.narrow_bound(Vector3d(0.0, 0.0, 8.0), up, bound).valid);
+  const std::vector<Vector3d> bad = {Vector3d(0.0, 0.0, -1.0), Vector3d(0.0, 0.0, -2.0)};
+  EXPECT_THROW((void)tracer.narrow_bound(Vector3d(0.0, 0.0, 8.0), bad, bound),
+               std::invalid_argument);
 }
 
 TEST(HeightfieldTracer, BundlesWithTheirOwnBoundsGiveEachBundlesOwnHits) {

@@ -501,10 +501,6 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
   if (count < 2 || n < 2 || !ray0_is_axis_) {
     return GroupTrace::kAlone;
   }
-  if (config_.adaptive_bundle) {
-    range_adaptive_group(origins_m, beam_axes_L, count, scratch, out);
-    return GroupTrace::kOwnBounds;
-  }
   // Only beams within a few footprints of each other share a bound (a raster's line end, a
   // sparse pattern or a jump of the pose trace do not). Steep ones always do. Oblique ones do
   // where the group's bound is a few levels deep (its pieces at most 2^kMaxSharedObliqueLevel
@@ -532,6 +528,11 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
   const std::span<RayHit> hits(scratch.group_hits.data(), rays);
   const BundleBound group = close ? tracer_->bound_bundle(origins, dirs) : BundleBound{};
   const bool shared = close && (steep || (group.valid && group.level <= kMaxSharedObliqueLevel));
+  if (config_.adaptive_bundle) {
+    const bool narrowed = shared && group.valid;
+    range_adaptive_group(origins_m, count, group, narrowed, scratch, out);
+    return narrowed ? GroupTrace::kSharedBound : GroupTrace::kOwnBounds;
+  }
   if (shared) {
     tracer_->trace_bundle(origins, dirs, config_.max_range_m, group, hits);
   } else {
@@ -558,28 +559,37 @@ ScanningLidar::GroupTrace ScanningLidar::range_pulse_group(const Eigen::Vector3d
   return shared ? GroupTrace::kSharedBound : GroupTrace::kOwnBounds;
 }
 
-void ScanningLidar::range_adaptive_group(const Eigen::Vector3d* origins_m,
-                                         const Eigen::Matrix3d* beam_axes_L, std::size_t count,
+void ScanningLidar::range_adaptive_group(const Eigen::Vector3d* origins_m, std::size_t count,
+                                         const BundleBound& group, bool narrowed,
                                          PulseScratch& scratch, PulseRange* out) const {
-  // range_pulse's adaptive steps, each for the whole group: every pulse's own bound, the axes
-  // traced together, each pulse's plane test, then the rest of the bundles whose test failed
-  // traced together. Each ray walks exactly range_pulse's piece (its pulse's bound).
+  // range_pulse's adaptive steps, each for the whole group: every pulse's bound, the axes traced
+  // together, each pulse's plane test, then the rest of the bundles whose test failed traced
+  // together. Narrowed: the group's heights with each pulse's own box (narrow_bound: no
+  // hierarchy query), every ray traced with the group's bound as the full bundle's mode does;
+  // otherwise each pulse's bound marched on from the group's, each ray traced with its pulse's.
   const std::size_t n = bundle_.rays.size();
-  scratch.size_for(n);
-  scratch.size_group_for(count * n, count);
   scratch.axis_origins.resize(count);
   scratch.axis_dirs.resize(count);
   scratch.axis_hits.resize(count);
   for (std::size_t g = 0; g < count; ++g) {
-    Eigen::Vector3d* dirs = scratch.group_dirs.data() + g * n;
-    bundle_directions(beam_axes_L[g], dirs);
-    scratch.group_bounds[g] = tracer_->bound_bundle(origins_m[g], std::span(dirs, n));
+    const std::span<const Eigen::Vector3d> dirs(scratch.group_dirs.data() + g * n, n);
+    scratch.group_bounds[g] = narrowed ? tracer_->narrow_bound(origins_m[g], dirs, group)
+                                       : tracer_->bound_bundle(origins_m[g], dirs, group);
     scratch.axis_origins[g] = origins_m[g];
     scratch.axis_dirs[g] = dirs[0];  // ray 0 is the beam axis
   }
   const std::span<const BundleBound> bounds(scratch.group_bounds.data(), count);
-  tracer_->trace_bundles(scratch.axis_origins, scratch.axis_dirs, bounds, config_.max_range_m,
-                         scratch.axis_hits);
+  // Rays of these pulses, with the group's bound or each with its pulse's.
+  const auto trace = [&](std::span<const Eigen::Vector3d> origins,
+                         std::span<const Eigen::Vector3d> dirs,
+                         std::span<const BundleBound> pulse_bounds, std::span<RayHit> hits) {
+    if (narrowed) {
+      tracer_->trace_bundle(origins, dirs, config_.max_range_m, group, hits);
+    } else {
+      tracer_->trace_bundles(origins, dirs, pulse_bounds, config_.max_range_m, hits);
+    }
+  };
+  trace(scratch.axis_origins, scratch.axis_dirs, bounds, scratch.axis_hits);
   scratch.rest_origins.clear();
   scratch.rest_dirs.clear();
   scratch.rest_bounds.clear();
@@ -608,8 +618,7 @@ void ScanningLidar::range_adaptive_group(const Eigen::Vector3d* origins_m,
     return;
   }
   scratch.rest_hits.resize(scratch.rest_dirs.size());
-  tracer_->trace_bundles(scratch.rest_origins, scratch.rest_dirs, scratch.rest_bounds,
-                         config_.max_range_m, scratch.rest_hits);
+  trace(scratch.rest_origins, scratch.rest_dirs, scratch.rest_bounds, scratch.rest_hits);
   for (std::size_t p = 0; p < scratch.rest_pulse.size(); ++p) {
     const std::size_t g = scratch.rest_pulse[p];
     RayHit* hits = scratch.group_hits.data() + g * n;

@@ -220,11 +220,14 @@ class ScanningLidar {
 
   // The range model for consecutive pulses (origins and beam axes as range_pulse, one each)
   // into out, as scan() does for the pattern's aligned groups of kPulsesPerGroup pulses: where
-  // the beams are close and steep, with one tracer bound over all their rays (true is
-  // returned; each outcome is range_pulse's to rounding of the ranges, ~1e-12 m, as a ray's walk
-  // starts at another height); else each pulse with its own bound but their rays traced
-  // together (false; exactly range_pulse's outcomes). Throws std::invalid_argument when the
-  // sizes differ.
+  // the beams are close and steep (or oblique over shallow relief), with one tracer bound over
+  // all their rays (true is returned; each outcome is range_pulse's to rounding of the ranges,
+  // ~1e-12 m, as a ray's walk starts at another height; in the adaptive mode each pulse's plane
+  // test then looks at its own box between the group's heights, looser than its own bound, so a
+  // pulse may keep its bundle that would take the plane alone, each within its stated bound);
+  // else each pulse with its own bound but their rays traced together (false; range_pulse's
+  // outcomes, to rounding where the bounds were marched on from the group's). Throws
+  // std::invalid_argument when the sizes differ.
   bool range_pulses(std::span<const Eigen::Vector3d> origins_m,
                     std::span<const Eigen::Matrix3d> beam_axes_L, std::span<PulseRange> out) const;
 
@@ -251,8 +254,8 @@ class ScanningLidar {
   // bound over all their rays (kSharedBound; each ray's hit is range_pulse's to rounding, its
   // walk starting at another height); others are bounded one by one and traced in one
   // trace_bundles call (kOwnBounds; close ones marched on from the group's bound, so each ray's
-  // hit is range_pulse's to rounding; always in the adaptive mode, where each ray walks exactly
-  // range_pulse's piece). kAlone, with nothing done, where neither applies: a bundle whose ray 0
+  // hit is range_pulse's to rounding). The adaptive mode takes the same two ways
+  // (range_adaptive_group). kAlone, with nothing done, where neither applies: a bundle whose ray 0
   // is not the axis, or one ray. Close: within kMaxGroupSpreadFootprints bundle radii of each
   // other; steep: within kMaxGroupSlope of nadir; shallow: the group's bound valid and at most
   // kMaxSharedObliqueLevel levels deep.
@@ -260,10 +263,14 @@ class ScanningLidar {
   [[nodiscard]] GroupTrace range_pulse_group(const Eigen::Vector3d* origins_m,
                                              const Eigen::Matrix3d* beam_axes_L, std::size_t count,
                                              PulseScratch& scratch, PulseRange* out) const;
-  // range_pulse_group's adaptive mode: each pulse's own bound and plane test, the rays of every
-  // step traced together.
-  void range_adaptive_group(const Eigen::Vector3d* origins_m, const Eigen::Matrix3d* beam_axes_L,
-                            std::size_t count, PulseScratch& scratch, PulseRange* out) const;
+  // range_pulse_group's adaptive mode, on the group's directions (PulseScratch::group_dirs) and
+  // bound: each pulse's bound and plane test, the rays of every step traced together. Narrowed
+  // (close, steep or shallow beams with a valid group bound): each pulse's bound is the group's
+  // heights with its own box, and every ray is traced with the group's bound, as the full
+  // bundle's rays are; otherwise each pulse's bound is marched on from the group's.
+  void range_adaptive_group(const Eigen::Vector3d* origins_m, std::size_t count,
+                            const BundleBound& group, bool narrowed, PulseScratch& scratch,
+                            PulseRange* out) const;
   // The adaptive single-ray model (header); false when its bound exceeds the tolerance or does
   // not apply, and the bundle is traced instead.
   [[nodiscard]] bool adaptive_from_plane(const Eigen::Vector3d& origin_m,

@@ -4,6 +4,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <numbers>
 #include <random>
 #include <span>
@@ -271,9 +272,8 @@ TEST(ScanningLidar, PulsesTracedTogetherGiveEachPulsesOwnOutcome) {
   }
   // Beams 30 to 60 deg off nadir share a bound over this shallow ground (the group's bound a few
   // levels deep) and keep one each over 20 m hills; either way each pulse's outcome is
-  // range_pulse's, to rounding. One-ray bundles are not grouped; adaptive ones keep a bound each
-  // (traced together, each exactly as alone:
-  // AdaptivePulsesTracedTogetherAreBitIdenticalToOneByOne).
+  // range_pulse's, to rounding. One-ray bundles are not grouped; adaptive ones share the group's
+  // heights (AdaptivePulsesTracedTogetherKeepEveryPulseWithinItsBound).
   const auto hills_tracer = tracer_for(
       [](double x, double y) {
         return 10.0 * std::sin(0.25 * x) * std::cos(0.2 * y) + rocks_on_rough_ground(x, y);
@@ -315,7 +315,7 @@ TEST(ScanningLidar, PulsesTracedTogetherGiveEachPulsesOwnOutcome) {
         kNadir.toRotationMatrix() * beam_axes_sensor(0.1 * kDeg * static_cast<double>(g), 0.0);
   }
   EXPECT_TRUE(lidar.range_pulses(origins, axes, apart));
-  EXPECT_FALSE(ScanningLidar(tracer, adaptive).range_pulses(origins, axes, apart));
+  EXPECT_TRUE(ScanningLidar(tracer, adaptive).range_pulses(origins, axes, apart));
   EXPECT_FALSE(ScanningLidar(tracer, one_ray).range_pulses(origins, axes, apart));
   EXPECT_THROW(lidar.range_pulses(origins, std::span(axes).first(3), apart), std::invalid_argument);
 }
@@ -762,10 +762,15 @@ TEST(ScanningLidar, AdaptiveErrorStaysWithinTheStatedBoundOnRoughGround) {
   EXPECT_LT(single, 900);  // the steps need the full bundle
 }
 
-TEST(ScanningLidar, AdaptivePulsesTracedTogetherAreBitIdenticalToOneByOne) {
-  // The adaptive mode's groups (range_adaptive_group: the axes together, each pulse's plane test,
-  // the failed pulses' bundles together) against every pulse on its own, with Table 1's noise,
-  // over ground where some footprints take the plane and others need the bundle.
+TEST(ScanningLidar, AdaptivePulsesTracedTogetherKeepEveryPulseWithinItsBound) {
+  // The adaptive mode's groups (range_adaptive_group: every pulse's bound, the axes together,
+  // each pulse's plane test, the failed pulses' bundles together) against every pulse on its own
+  // and against the full bundle, with Table 1's noise, over ground where some footprints take
+  // the plane and others need the bundle. Pulses 0.33 deg apart (10 deg over 30 samples) are
+  // too far apart to share a bound: each keeps its own, and the group is bit-identical to the
+  // pulses one by one. Pulses 0.1 deg apart (3 deg over 30) take the group's heights with their
+  // own boxes (narrow_bound) and the group's bound for every ray: the bundles they trace are
+  // the full mode's bit for bit, and the plane model stays within its stated bound of them.
   LidarConfig c;
   c.pattern.samples_per_line = 30;
   c.pattern.lines = 30;
@@ -773,25 +778,61 @@ TEST(ScanningLidar, AdaptivePulsesTracedTogetherAreBitIdenticalToOneByOne) {
   c.adaptive_bundle = true;
   c.adaptive_tolerance_m = 0.05;
   const auto ground = tracer_for(undulation_with_steps, -0.1, 0.5);
-  const ScanningLidar grouped(ground, c);
-  c.group_pulses = false;
-  const ScanningLidar alone(ground, c);
-  for (const double off_deg : {0.0, 30.0}) {
-    const Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd(
-                                     off_deg * std::numbers::pi / 180.0, Vector3d::UnitY())) *
-                                 kNadir;
-    const PoseFunction pose = [q](double t) {
-      return SensorPose{Vector3d(-60.0 + 2.0 * t, 0.0, 150.0 - 20.0 * t), q};
-    };
-    const Scan a = grouped.scan(pose, 0.0, 0);
-    const Scan b = alone.scan(pose, 0.0, 0);
-    expect_bit_identical(a, b);
-    int single = 0;
-    for (const LidarSample& p : a.samples) {
-      single += (p.flags & kSampleAdaptiveSingleRay) != 0 ? 1 : 0;
+  for (const double fov_deg : {10.0, 3.0}) {
+    c.pattern.fov_rad = fov_deg * std::numbers::pi / 180.0;
+    LidarConfig alone_c = c;
+    alone_c.group_pulses = false;
+    LidarConfig full_c = c;
+    full_c.adaptive_bundle = false;
+    const ScanningLidar grouped(ground, c);
+    const ScanningLidar alone(ground, alone_c);
+    const ScanningLidar full(ground, full_c);
+    for (const double off_deg : {0.0, 30.0}) {
+      const Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd(
+                                       off_deg * std::numbers::pi / 180.0, Vector3d::UnitY())) *
+                                   kNadir;
+      const PoseFunction pose = [q](double t) {
+        return SensorPose{Vector3d(-60.0 + 2.0 * t, 0.0, 150.0 - 20.0 * t), q};
+      };
+      SCOPED_TRACE(testing::Message() << "fov " << fov_deg << " deg, off nadir " << off_deg);
+      const Scan a = grouped.scan(pose, 0.0, 0);
+      const Scan b = alone.scan(pose, 0.0, 0);
+      const Scan f = full.scan(pose, 0.0, 0);
+      // Cut at multiples of kPulsesPerGroup, the scan is the same scan.
+      Scan pieces = grouped.begin_scan(0.0, 0);
+      for (std::size_t first = 0; first < 900; first += 128) {
+        grouped.scan_pulses(pose, first, std::min<std::size_t>(128, 900 - first), pieces);
+      }
+      expect_bit_identical(pieces, a);
+      if (fov_deg == 10.0) {
+        expect_bit_identical(a, b);
+      }
+      int single_grouped = 0;
+      int single_alone = 0;
+      ASSERT_EQ(a.samples.size(), f.samples.size());
+      for (std::size_t k = 0; k < a.samples.size(); ++k) {
+        // The noise is the same draw in every scan (one generator per pulse).
+        const double want = f.samples[k].range_m;
+        if ((a.samples[k].flags & kSampleAdaptiveSingleRay) != 0) {
+          ++single_grouped;
+          EXPECT_LE(a.truth[k].adaptive_bound_m, c.adaptive_tolerance_m) << k;
+          EXPECT_LE(std::abs(a.truth[k].detected_range_m - f.truth[k].detected_range_m),
+                    a.truth[k].adaptive_bound_m + 1e-9)
+              << k;
+        } else if (fov_deg == 3.0) {
+          EXPECT_EQ(a.samples[k].range_m, want) << k;
+          EXPECT_EQ(a.samples[k].flags, f.samples[k].flags) << k;
+        }
+        single_alone += (b.samples[k].flags & kSampleAdaptiveSingleRay) != 0 ? 1 : 0;
+      }
+      EXPECT_GT(single_grouped, 50);
+      EXPECT_LT(single_grouped, 850);
+      // The group's heights are looser than a pulse's own: a few plane tests fail that pass
+      // alone, never many.
+      EXPECT_GE(single_grouped, single_alone * 8 / 10);
+      std::printf("fov %.0f deg, off nadir %.0f deg: %d single-ray pulses grouped, %d alone\n",
+                  fov_deg, off_deg, single_grouped, single_alone);
     }
-    EXPECT_GT(single, 50) << off_deg;
-    EXPECT_LT(single, 850) << off_deg;
   }
 }
 
