@@ -665,38 +665,42 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
   const double plane_offset =
       fp.z_c_m + fp.slope_x * (origin_m.x() - fp.x_c_m) + fp.slope_y * (origin_m.y() - fp.y_c_m) -
       origin_m.z();  // plane height under the origin minus the origin's [m], < 0 above it
+  const std::size_t n = bundle_.rays.size();
   std::vector<RayReturn>& model = scratch.model;
   std::vector<RayReturn>& early = scratch.early;  // earliest ranges, largest energies
   std::vector<RayReturn>& late = scratch.late;    // latest ranges, smallest energies
-  model.clear();
-  early.clear();
-  late.clear();
+  model.resize(n);
+  early.resize(n);
+  late.resize(n);
+  // Every ray's hit lies in [t(top), t(low)] as well (bound_bundle).
+  const double top_gap = bound.top_m - origin_m.z();
+  const double low_gap = bound.low_m - origin_m.z();
+  const double inv_plane_norm = 1.0 / plane_norm;
+  const double inv_norm_hi = 1.0 / norm_hi;
+  const double inv_norm_lo = 1.0 / norm_lo;
   double t_min = std::numeric_limits<double>::infinity();
   double t_max = 0.0;
   double e_lo_total = 0.0;
   double e_hi_total = 0.0;
   double e_model_total = 0.0;
-  const std::size_t n = bundle_.rays.size();
+  // The rays are independent: no exit inside the loop (any ray out of the model refuses the
+  // pulse after it), three divisions a ray (they bound its time: there were nine).
+  bool fits = true;
   for (std::size_t k = 0; k < n; ++k) {
     const Eigen::Vector3d& d = dirs[k];
     // Ray against the plane: a_z + t b_z = z_c + s_x (a_x + t b_x - x_c) + s_y (...).
     const double denom = d.z() - fp.slope_x * d.x() - fp.slope_y * d.y();
-    if (!(denom < -1e-6)) {
-      return false;  // grazing or leaving the plane
-    }
-    const double t_plane = plane_offset / denom;
-    const double e = fp.deviation_m / -denom;  // the terrain is within +-deviation of the plane
-    // Every ray's hit lies in [t(top), t(low)] as well (bound_bundle).
-    const double t_top = (bound.top_m - origin_m.z()) / d.z();
-    const double t_low = (bound.low_m - origin_m.z()) / d.z();
-    const double lo = std::max(t_plane - e, t_top);
-    const double hi = std::min(t_plane + e, t_low);
-    if (!(lo <= hi) || !(hi <= config_.max_range_m) || !(lo > kMinLinkRange_m)) {
-      return false;
-    }
+    fits = fits && denom < -1e-6;  // else grazing or leaving the plane
+    const double inv_denom = 1.0 / denom;
+    const double t_plane = plane_offset * inv_denom;
+    const double e = -fp.deviation_m * inv_denom;  // the terrain is within +-deviation of it
+    const double inv_dz = 1.0 / d.z();
+    const double lo = std::max(t_plane - e, top_gap * inv_dz);
+    const double hi = std::min(t_plane + e, low_gap * inv_dz);
+    fits = fits && lo <= hi && hi <= config_.max_range_m && lo > kMinLinkRange_m;
     const double w = ray_link_J_m2_[k];
     const double num_plane = fp.slope_x * d.x() + fp.slope_y * d.y() - d.z();
-    const double cos_plane = std::max(0.0, num_plane / plane_norm);
+    const double cos_plane = std::max(0.0, num_plane * inv_plane_norm);
     double num_lo = std::numeric_limits<double>::infinity();
     double num_hi = -num_lo;
     for (const double gx : {fp.grad_x_lo, fp.grad_x_hi}) {
@@ -706,20 +710,28 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
         num_hi = std::max(num_hi, v);
       }
     }
-    const double cos_lo = std::max(0.0, num_lo) / norm_hi;
-    const double cos_hi = std::max(0.0, num_hi) / norm_lo;
+    const double cos_lo = std::max(0.0, num_lo) * inv_norm_hi;
+    const double cos_hi = std::max(0.0, num_hi) * inv_norm_lo;
     const double t_model = std::clamp(t_plane, lo, hi);
-    const RayReturn m{t_model, w * cos_plane / (t_model * t_model), false};
-    const RayReturn a{lo, w * cos_hi / (lo * lo), false};
-    const RayReturn b{hi, w * cos_lo / (hi * hi), false};
-    model.push_back(m);
-    early.push_back(a);
-    late.push_back(b);
+    // 1 / R^2 of the three ranges from one division.
+    const double m2 = t_model * t_model;
+    const double lo2 = lo * lo;
+    const double hi2 = hi * hi;
+    const double inv_all = 1.0 / (m2 * lo2 * hi2);
+    const RayReturn m{t_model, w * cos_plane * (inv_all * lo2 * hi2), false};
+    const RayReturn a{lo, w * cos_hi * (inv_all * m2 * hi2), false};
+    const RayReturn b{hi, w * cos_lo * (inv_all * m2 * lo2), false};
+    model[k] = m;
+    early[k] = a;
+    late[k] = b;
     t_min = std::min(t_min, lo);
     t_max = std::max(t_max, hi);
     e_lo_total += b.energy_J;
     e_hi_total += a.energy_J;
     e_model_total += m.energy_J;
+  }
+  if (!fits) {
+    return false;
   }
   // One return for certain (no gap can exceed the separation), detected for certain.
   if (t_max - t_min > config_.return_separation_m) {
