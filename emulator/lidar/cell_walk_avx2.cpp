@@ -126,4 +126,29 @@ void cell_walk_avx2_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits
   _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }
 
+std::uint64_t range_ranks_avx2(const double* r, int count, int padded, std::uint8_t* rank) {
+  std::uint64_t placed = 0;
+  for (int i = 0; i < count; ++i) {
+    const __m256d ri = _mm256_set1_pd(r[i]);
+    // Two chains of four counts (a true compare is all ones: -1).
+    __m256i below_a = _mm256_setzero_si256();
+    __m256i below_b = _mm256_setzero_si256();
+    for (int j = 0; j < padded; j += 8) {
+      below_a = _mm256_sub_epi64(
+          below_a, _mm256_castpd_si256(_mm256_cmp_pd(_mm256_loadu_pd(r + j), ri, _CMP_LT_OQ)));
+      below_b = _mm256_sub_epi64(
+          below_b, _mm256_castpd_si256(_mm256_cmp_pd(_mm256_loadu_pd(r + j + 4), ri, _CMP_LT_OQ)));
+    }
+    const __m256i sum4 = _mm256_add_epi64(below_a, below_b);
+    const __m128i sum2 =
+        _mm_add_epi64(_mm256_castsi256_si128(sum4), _mm256_extracti128_si256(sum4, 1));
+    const auto k = static_cast<std::uint8_t>(_mm_cvtsi128_si64(sum2) +
+                                             _mm_cvtsi128_si64(_mm_unpackhi_epi64(sum2, sum2)));
+    rank[i] = k;
+    placed |= std::uint64_t{1} << k;
+  }
+  _mm256_zeroupper();  // see cell_walk_kernel.hpp
+  return placed;
+}
+
 }  // namespace lidar_hil::lidar::detail

@@ -144,4 +144,22 @@ void cell_walk_avx512_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHi
   _mm256_zeroupper();  // see cell_walk_kernel.hpp
 }
 
+std::uint64_t range_ranks_avx512(const double* r, int count, int padded, std::uint8_t* rank) {
+  std::uint64_t placed = 0;
+  const __m512i one = _mm512_set1_epi64(1);
+  for (int i = 0; i < count; ++i) {
+    const __m512d ri = _mm512_set1_pd(r[i]);
+    __m512i below = _mm512_setzero_si512();
+    for (int j = 0; j < padded; j += 8) {
+      const __mmask8 lt = _mm512_cmp_pd_mask(_mm512_loadu_pd(r + j), ri, _CMP_LT_OQ);
+      below = _mm512_mask_add_epi64(below, lt, below, one);
+    }
+    const auto k = static_cast<std::uint8_t>(_mm512_reduce_add_epi64(below));
+    rank[i] = k;
+    placed |= std::uint64_t{1} << k;
+  }
+  _mm256_zeroupper();  // see cell_walk_kernel.hpp
+  return placed;
+}
+
 }  // namespace lidar_hil::lidar::detail

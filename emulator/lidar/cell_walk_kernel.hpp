@@ -125,4 +125,13 @@ void cell_walk_avx2_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits
 void cell_walk_avx512(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
 void cell_walk_avx512_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits& out);
 
+// ScanningLidar's sort of a pulse's returns (scanning_lidar.cpp, range_ranks), in the same
+// translation units: rank[i] = #{j < padded : r[j] < r[i]} (ordered compares: a NaN is below
+// nothing and nothing is below it) for i < count, r[] holding `padded` values (a multiple of 8,
+// the ranges then +inf); returns the mask of ranks taken (bit rank[i] for every i), so that
+// count distinct ranges give its count lowest bits. Counts <= 64. The same integers as a plain
+// count, four (AVX2) or eight (AVX-512) compares an instruction.
+std::uint64_t range_ranks_avx2(const double* r, int count, int padded, std::uint8_t* rank);
+std::uint64_t range_ranks_avx512(const double* r, int count, int padded, std::uint8_t* rank);
+
 }  // namespace lidar_hil::lidar::detail

@@ -4,12 +4,15 @@
 #include <array>
 #include <cassert>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 #include <numbers>
 #include <optional>
 #include <stdexcept>
 #include <string>
+
+#include "emulator/lidar/cell_walk_kernel.hpp"
 
 namespace lidar_hil::lidar {
 namespace {
@@ -178,15 +181,16 @@ constexpr std::size_t kMaxRanked = 64;  // one bit per place in range_ranks' `pl
 // terrain's centimetres outweigh the rings' geometric range differences, R psi^2 / 2 < 0.5 mm at
 // 500 m and 0.1 deg), so an insertion sort mispredicts on nearly every ray (with the energies,
 // that loop held ~3/4 of range_pulse's perf samples). Instead rank_i = #{j : r_j < r_i} is
-// counted over a copy of the ranges padded with +inf to a multiple of 4 (inf is never below a
-// hit's finite range). `ranges_m` is working space.
+// counted over a copy of the ranges padded with +inf to a multiple of 8 (inf is never below a
+// hit's finite range), on the vector kernels' instruction sets where the CPU has them. `ranges_m`
+// is working space.
 bool range_ranks(const std::vector<RayReturn>& v, std::vector<double>& ranges_m,
                  std::uint8_t* rank) {
   const std::size_t m = v.size();
   if (m < 2 || m > kMaxRanked) {
     return false;
   }
-  const std::size_t padded = (m + 3) & ~std::size_t{3};
+  const std::size_t padded = (m + 7) & ~std::size_t{7};
   ranges_m.resize(padded);
   double* const r = ranges_m.data();
   for (std::size_t i = 0; i < m; ++i) {
@@ -194,6 +198,24 @@ bool range_ranks(const std::vector<RayReturn>& v, std::vector<double>& ranges_m,
   }
   for (std::size_t i = m; i < padded; ++i) {
     r[i] = std::numeric_limits<double>::infinity();
+  }
+  const std::uint64_t all = m == kMaxRanked ? ~std::uint64_t{0} : (std::uint64_t{1} << m) - 1U;
+  // The counts eight or four compares an instruction where the CPU has them (the kernels'
+  // translation units), else two.
+  static const auto vector_ranks = [] {
+    using Ranks = std::uint64_t (*)(const double*, int, int, std::uint8_t*);
+    Ranks f = nullptr;
+#ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
+    if (detail::cpu_has_avx512()) {
+      f = detail::range_ranks_avx512;
+    } else if (detail::cpu_has_avx2_fma()) {
+      f = detail::range_ranks_avx2;
+    }
+#endif
+    return f;
+  }();
+  if (vector_ranks != nullptr) {
+    return vector_ranks(r, static_cast<int>(m), static_cast<int>(padded), rank) == all;
   }
   // Four ranges a step in two pairs (GCC/Clang vector extensions: SSE2 on the x86-64 baseline);
   // a lane compare is all ones (-1) when true.
@@ -217,7 +239,7 @@ bool range_ranks(const std::vector<RayReturn>& v, std::vector<double>& ranges_m,
     rank[i] = k;
     placed |= std::uint64_t{1} << k;
   }
-  return placed == (m == kMaxRanked ? ~std::uint64_t{0} : (std::uint64_t{1} << m) - 1U);
+  return placed == all;
 }
 
 // v[order[0]], v[order[1]], ... into spare, then swapped into v (placing into a second array

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <span>
@@ -13,6 +14,7 @@
 
 #include <gtest/gtest.h>
 
+#include "emulator/lidar/cell_walk_kernel.hpp"
 #include "emulator/terrain/function_height_source.hpp"
 
 namespace lidar_hil::lidar {
@@ -636,6 +638,59 @@ double pulse_on_slope(double alpha, double divergence, double fraction) {
   const PulseRange r = lidar.range_pulse(Vector3d(0.0, 0.0, 500.0), axes);
   EXPECT_TRUE(r.detected);
   return r.range_m;
+}
+
+TEST(ScanningLidar, RangeRanksOfEveryInstructionSetAreThePlainCount) {
+  // The returns' sort counts each range's rank with the vector kernels' instruction sets where
+  // the CPU has them: the same integers and taken-ranks mask as a plain count, on 1 to 64 ranges
+  // with ties, NaN, infinities and zeros, padded with +inf as the caller pads them.
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  int checked = 0;
+  for (int count = 1; count <= 64; ++count) {
+    for (int trial = 0; trial < 20; ++trial) {
+      const int padded = (count + 7) & ~7;
+      std::vector<double> r(static_cast<std::size_t>(padded),
+                            std::numeric_limits<double>::infinity());
+      for (int i = 0; i < count; ++i) {
+        const double x = u(rng);
+        r[i] = trial % 4 == 0 ? std::floor(8.0 * x)  // many ties
+               : x < 0.03     ? std::numeric_limits<double>::quiet_NaN()
+               : x < 0.06     ? std::numeric_limits<double>::infinity()
+               : x < 0.09     ? 0.0
+                              : 500.0 + x;
+      }
+      std::vector<std::uint8_t> want(static_cast<std::size_t>(count));
+      std::uint64_t want_placed = 0;
+      for (int i = 0; i < count; ++i) {
+        int below = 0;
+        for (int j = 0; j < padded; ++j) {
+          below += r[j] < r[i] ? 1 : 0;
+        }
+        want[i] = static_cast<std::uint8_t>(below);
+        want_placed |= std::uint64_t{1} << below;
+      }
+      const auto check = [&](auto ranks, const char* name) {
+        std::vector<std::uint8_t> got(static_cast<std::size_t>(count), 0xff);
+        EXPECT_EQ(ranks(r.data(), count, padded, got.data()), want_placed) << name << count;
+        EXPECT_EQ(got, want) << name << " " << count << " " << trial;
+        ++checked;
+      };
+#if defined(__x86_64__)  // where the kernels are built (CMakeLists.txt)
+      if (detail::cpu_has_avx2_fma()) {
+        check(detail::range_ranks_avx2, "avx2");
+      }
+      if (detail::cpu_has_avx512()) {
+        check(detail::range_ranks_avx512, "avx512");
+      }
+#else
+      (void)check;
+#endif
+    }
+  }
+  if (checked == 0) {
+    GTEST_SKIP() << "no AVX2 on this CPU: only the baseline count runs";
+  }
 }
 
 TEST(ScanningLidar, PulseStretchingOnASlopeGrowsWithDivergenceAsGeometryPredicts) {
