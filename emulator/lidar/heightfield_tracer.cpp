@@ -1489,8 +1489,9 @@ FootprintPlane HeightfieldTracer::footprint_plane_impl(const BundleBound& bound,
     return true;
   };
   if (anchor != nullptr) {
-    // One pass: deviation from the given plane (stopping once past max_deviation_m) and the
-    // gradient bounds.
+    // One pass, a node row at a time: deviation from the given plane (stopping at the node where
+    // it passes max_deviation_m: a rough footprint is refused after a few), then the row's
+    // gradient bounds. Each node's arithmetic is the node-by-node pass's, so are the results.
     const double px = anchor->slope_x * cell_m_;  // [m per cell]
     const double py = anchor->slope_y * cell_m_;
     const double ai = anchor->point_m.x() * inv_cell_m_;
@@ -1501,18 +1502,51 @@ FootprintPlane HeightfieldTracer::footprint_plane_impl(const BundleBound& bound,
     double gx_hi = -kInf;
     double gy_lo = kInf;
     double gy_hi = -kInf;
-    const bool complete = for_each_node([&](int i, int j, double h, double right, double up) {
-      dev = std::max(dev, std::abs(h - (az + px * (i - ai) + py * (j - aj))));
-      if (right == right) {
-        gx_lo = std::min(gx_lo, right - h);
-        gx_hi = std::max(gx_hi, right - h);
+    bool complete = true;
+    const int tx0 = floor_index(static_cast<double>(c0) / n);
+    const int tx1 = std::min(floor_index(static_cast<double>(c1 + 1) / n), tile_max_.x);
+    const int ty0 = floor_index(static_cast<double>(r0) / n);
+    const int ty1 = std::min(floor_index(static_cast<double>(r1 + 1) / n), tile_max_.y);
+    for (int ty = ty0; ty <= ty1 && complete; ++ty) {
+      for (int tx = tx0; tx <= tx1 && complete; ++tx) {
+        // As for_each_node: this tile's nodes of the box, up to its last row and column but for
+        // the box's last tile on each axis. A node's right neighbour counts where its cell is in
+        // the box (i <= c1), its upper one where j <= r1; both are then in this tile.
+        const PreparedTile& t = prepared(tx, ty);
+        const int i_lo = std::max(c0, tx * n);
+        const int i_hi = tx == tx1 ? c1 + 1 : std::min(c1 + 1, tx * n + n - 1);
+        const int j_lo = std::max(r0, ty * n);
+        const int j_hi = ty == ty1 ? r1 + 1 : std::min(r1 + 1, ty * n + n - 1);
+        const int i_right_hi = std::min(i_hi, c1);
+        for (int j = j_lo; j <= j_hi; ++j) {
+          const int lj = j - ty * n;
+          const float* row = t.h + static_cast<std::size_t>(lj) * static_cast<std::size_t>(t.stride) +
+                             static_cast<std::size_t>(i_lo - tx * n);
+          const double row_term = py * (j - aj);
+          for (int i = i_lo; i <= i_hi && complete; ++i) {
+            const double h = row[i - i_lo];
+            dev = std::max(dev, std::abs(h - (az + px * (i - ai) + row_term)));
+            complete = dev <= anchor->max_deviation_m;
+          }
+          if (!complete) {
+            break;
+          }
+          for (int i = i_lo; i <= i_right_hi; ++i) {
+            const double d = static_cast<double>(row[i - i_lo + 1]) - row[i - i_lo];
+            gx_lo = std::min(gx_lo, d);
+            gx_hi = std::max(gx_hi, d);
+          }
+          if (j <= r1) {
+            const float* up = row + t.stride;
+            for (int i = i_lo; i <= i_hi; ++i) {
+              const double d = static_cast<double>(up[i - i_lo]) - row[i - i_lo];
+              gy_lo = std::min(gy_lo, d);
+              gy_hi = std::max(gy_hi, d);
+            }
+          }
+        }
       }
-      if (up == up) {
-        gy_lo = std::min(gy_lo, up - h);
-        gy_hi = std::max(gy_hi, up - h);
-      }
-      return dev <= anchor->max_deviation_m;
-    });
+    }
     if (!complete || !(gx_lo <= gx_hi) || !(gy_lo <= gy_hi)) {
       return out;
     }
