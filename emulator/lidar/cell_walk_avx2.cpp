@@ -127,27 +127,30 @@ void cell_walk_avx2_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHits
 }
 
 std::uint64_t range_ranks_avx2(const double* r, int count, int padded, std::uint8_t* rank) {
-  std::uint64_t placed = 0;
-  for (int i = 0; i < count; ++i) {
-    const __m256d ri = _mm256_set1_pd(r[i]);
-    // Two chains of four counts (a true compare is all ones: -1).
+  // Eight ranks at a time in two vectors, each range r[j] against all eight (padding +inf is
+  // below nothing, so j stops at count): a true compare is all ones (-1).
+  for (int i = 0; i < padded; i += 8) {
+    const __m256d ri_a = _mm256_loadu_pd(r + i);
+    const __m256d ri_b = _mm256_loadu_pd(r + i + 4);
     __m256i below_a = _mm256_setzero_si256();
     __m256i below_b = _mm256_setzero_si256();
-    for (int j = 0; j < padded; j += 8) {
-      below_a = _mm256_sub_epi64(
-          below_a, _mm256_castpd_si256(_mm256_cmp_pd(_mm256_loadu_pd(r + j), ri, _CMP_LT_OQ)));
-      below_b = _mm256_sub_epi64(
-          below_b, _mm256_castpd_si256(_mm256_cmp_pd(_mm256_loadu_pd(r + j + 4), ri, _CMP_LT_OQ)));
+    for (int j = 0; j < count; ++j) {
+      const __m256d rj = _mm256_broadcast_sd(r + j);
+      below_a = _mm256_sub_epi64(below_a, _mm256_castpd_si256(_mm256_cmp_pd(rj, ri_a, _CMP_LT_OQ)));
+      below_b = _mm256_sub_epi64(below_b, _mm256_castpd_si256(_mm256_cmp_pd(rj, ri_b, _CMP_LT_OQ)));
     }
-    const __m256i sum4 = _mm256_add_epi64(below_a, below_b);
-    const __m128i sum2 =
-        _mm_add_epi64(_mm256_castsi256_si128(sum4), _mm256_extracti128_si256(sum4, 1));
-    const auto k = static_cast<std::uint8_t>(_mm_cvtsi128_si64(sum2) +
-                                             _mm_cvtsi128_si64(_mm_unpackhi_epi64(sum2, sum2)));
-    rank[i] = k;
-    placed |= std::uint64_t{1} << k;
+    alignas(32) long long counts[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(counts), below_a);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(counts + 4), below_b);
+    for (int k = 0; k < 8; ++k) {
+      rank[i + k] = static_cast<std::uint8_t>(counts[k]);
+    }
   }
   _mm256_zeroupper();  // see cell_walk_kernel.hpp
+  std::uint64_t placed = 0;
+  for (int i = 0; i < count; ++i) {
+    placed |= std::uint64_t{1} << rank[i];
+  }
   return placed;
 }
 

@@ -145,20 +145,23 @@ void cell_walk_avx512_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHi
 }
 
 std::uint64_t range_ranks_avx512(const double* r, int count, int padded, std::uint8_t* rank) {
-  std::uint64_t placed = 0;
+  // Eight ranks at a time, each range r[j] against all eight (padding +inf is below nothing,
+  // so j stops at count): no reduction across lanes.
   const __m512i one = _mm512_set1_epi64(1);
-  for (int i = 0; i < count; ++i) {
-    const __m512d ri = _mm512_set1_pd(r[i]);
+  for (int i = 0; i < padded; i += 8) {
+    const __m512d ri = _mm512_loadu_pd(r + i);
     __m512i below = _mm512_setzero_si512();
-    for (int j = 0; j < padded; j += 8) {
-      const __mmask8 lt = _mm512_cmp_pd_mask(_mm512_loadu_pd(r + j), ri, _CMP_LT_OQ);
+    for (int j = 0; j < count; ++j) {
+      const __mmask8 lt = _mm512_cmp_pd_mask(_mm512_set1_pd(r[j]), ri, _CMP_LT_OQ);
       below = _mm512_mask_add_epi64(below, lt, below, one);
     }
-    const auto k = static_cast<std::uint8_t>(_mm512_reduce_add_epi64(below));
-    rank[i] = k;
-    placed |= std::uint64_t{1} << k;
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(rank + i), _mm512_cvtepi64_epi8(below));
   }
   _mm256_zeroupper();  // see cell_walk_kernel.hpp
+  std::uint64_t placed = 0;
+  for (int i = 0; i < count; ++i) {
+    placed |= std::uint64_t{1} << rank[i];
+  }
   return placed;
 }
 

@@ -128,9 +128,10 @@ void cell_walk_avx512_x2(const WalkFrame& frame, const BoundedLanes& in, PieceHi
 // ScanningLidar's sort of a pulse's returns (scanning_lidar.cpp, range_ranks), in the same
 // translation units: rank[i] = #{j < padded : r[j] < r[i]} (ordered compares: a NaN is below
 // nothing and nothing is below it) for i < count, r[] holding `padded` values (a multiple of 8,
-// the ranges then +inf); returns the mask of ranks taken (bit rank[i] for every i), so that
-// count distinct ranges give its count lowest bits. Counts <= 64. The same integers as a plain
-// count, four (AVX2) or eight (AVX-512) compares an instruction.
+// the ranges then +inf; rank[] has room for `padded`, the entries past count unspecified);
+// returns the mask of ranks taken (bit rank[i] for every i < count), so that count distinct
+// ranges give its count lowest bits. Counts <= 64. The same integers as a plain count, eight
+// ranks at a time.
 std::uint64_t range_ranks_avx2(const double* r, int count, int padded, std::uint8_t* rank);
 std::uint64_t range_ranks_avx512(const double* r, int count, int padded, std::uint8_t* rank);
 

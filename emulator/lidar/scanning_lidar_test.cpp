@@ -671,8 +671,9 @@ TEST(ScanningLidar, RangeRanksOfEveryInstructionSetAreThePlainCount) {
         want_placed |= std::uint64_t{1} << below;
       }
       const auto check = [&](auto ranks, const char* name) {
-        std::vector<std::uint8_t> got(static_cast<std::size_t>(count), 0xff);
+        std::vector<std::uint8_t> got(static_cast<std::size_t>(padded), 0xff);
         EXPECT_EQ(ranks(r.data(), count, padded, got.data()), want_placed) << name << count;
+        got.resize(static_cast<std::size_t>(count));  // the entries past count are unspecified
         EXPECT_EQ(got, want) << name << " " << count << " " << trial;
         ++checked;
       };
