@@ -40,8 +40,10 @@
 // The detected range is where the cumulative energy, nearest first, reaches the level, so it lies
 // in [t_lo, t_hi]: t_lo the crossing of (lo_k, E_hi,k), t_hi that of (hi_k, E_lo,k) (for the
 // constant-fraction rule with the level's own bounds). When detection is certain (sum E_lo
-// reaches the level), all ranges fit in one return (max hi - min lo <= return_separation_m) and
-// the stated bound max(t_hi - t_model, t_model - t_lo) is <= adaptive_tolerance_m, the pulse
+// reaches the level), all ranges fit in one return (no gap between neighbours can pass
+// return_separation_m s: max hi - min lo <= s, or, on steeper footprints, every window
+// (c, c + s) across [min lo, max hi] holds some whole [lo_k, hi_k], so some range must fall in
+// it) and the stated bound max(t_hi - t_model, t_model - t_lo) is <= adaptive_tolerance_m, the pulse
 // reports t_model, the same detector run on the plane's ranges and energies (t_k, plane normal),
 // with that bound in PulseTruth::adaptive_bound_m; only the beam axis is traced (for the truth).
 // Otherwise the full bundle is traced. A sloped footprint within a few mm of a plane thus takes

@@ -892,16 +892,16 @@ TEST(ScanningLidar, AdaptivePulsesTracedTogetherKeepEveryPulseWithinItsBound) {
   }
 }
 
-TEST(ScanningLidar, AdaptiveBundleUsesOneRayOnASlopedPlaneWithinItsBound) {
-  // A 20 deg slope with 2 mm node jitter, 19-ray bundle from 300 m, 5 deg field: the footprint's
-  // height range is ~0.2 m (the old height-range bound kept every ray), but the terrain is within
-  // a few mm of a plane, so the plane model's ranges carry a bound of about a centimetre.
+// A slope of `slope_deg` with 2 mm node jitter, 19-ray bundle from 300 m, 5 deg field: the
+// terrain is within a few mm of a plane, so the plane model's ranges carry a bound of about a
+// centimetre. Returns the pulses that took the plane (of 144).
+int expect_plane_pulses_within_their_bound(double slope_deg) {
   LidarConfig c = ideal(12);
   c.pattern.fov_rad = 5.0 * std::numbers::pi / 180.0;
   c.bundle_rays = 19;
   c.adaptive_bundle = true;
   c.adaptive_tolerance_m = 0.02;
-  const double slope = std::tan(20.0 * std::numbers::pi / 180.0);
+  const double slope = std::tan(slope_deg * std::numbers::pi / 180.0);
   const auto sloped = tracer_for(
       [slope](double x, double y) {
         const auto i = static_cast<long>(std::lround(x / 0.1));
@@ -910,7 +910,7 @@ TEST(ScanningLidar, AdaptiveBundleUsesOneRayOnASlopedPlaneWithinItsBound) {
             0.002 * std::sin(12.9898 * static_cast<double>(i) + 78.233 * static_cast<double>(j));
         return 50.0 + slope * x + jitter;
       },
-      -60.0, 160.0);
+      50.0 - 60.0 * slope - 0.01, 50.0 + 60.0 * slope + 0.01);
   const ScanningLidar adaptive(sloped, c);
   c.adaptive_bundle = false;
   const ScanningLidar full(sloped, c);
@@ -919,8 +919,9 @@ TEST(ScanningLidar, AdaptiveBundleUsesOneRayOnASlopedPlaneWithinItsBound) {
   int single = 0;
   double worst_ratio = 0.0;
   for (std::size_t k = 0; k < a.samples.size(); ++k) {
-    ASSERT_TRUE(f.samples[k].flags & kSampleValid);
-    ASSERT_TRUE(a.samples[k].flags & kSampleValid);
+    EXPECT_TRUE(f.samples[k].flags & kSampleValid) << k;
+    EXPECT_TRUE(a.samples[k].flags & kSampleValid) << k;
+    EXPECT_FALSE(f.samples[k].flags & kSampleMultipleReturns) << k;
     if (a.samples[k].flags & kSampleAdaptiveSingleRay) {
       ++single;
       EXPECT_EQ(a.truth[k].rays_traced, 1);
@@ -932,8 +933,48 @@ TEST(ScanningLidar, AdaptiveBundleUsesOneRayOnASlopedPlaneWithinItsBound) {
       EXPECT_DOUBLE_EQ(a.samples[k].range_m, f.samples[k].range_m);
     }
   }
-  EXPECT_GT(single, 130);  // of 144 pulses
   EXPECT_LE(worst_ratio, 1.0);
+  return single;
+}
+
+TEST(ScanningLidar, AdaptiveBundleUsesOneRayOnASlopedPlaneWithinItsBound) {
+  // 20 deg: the footprint's height range is ~0.2 m (the old height-range bound kept every ray).
+  EXPECT_GT(expect_plane_pulses_within_their_bound(20.0), 130);  // of 144 pulses
+  // 60 deg: the footprint's ranges spread over ~1 m, more than one return's 0.75 m, yet no gap
+  // between neighbours can reach it (one_return_certain); before that test, none took the plane.
+  EXPECT_GT(expect_plane_pulses_within_their_bound(60.0), 130);
+}
+
+TEST(ScanningLidar, AdaptiveBundleKeepsTheBundleWhereTheFootprintCanSplitInTwoReturns) {
+  // A 2 m step (a ramp one cell wide) under footprints 0.35 m wide, with a 2.5 m tolerance (the
+  // terrain is within it of the plane of either side): the ranges of the two sides can be 2 m
+  // apart, more than return_separation_m, so the pulses across the step keep their bundle and
+  // its two returns.
+  LidarConfig c = ideal(20);
+  c.pattern.fov_rad = 0.5 * std::numbers::pi / 180.0;
+  c.bundle_rays = 19;
+  c.adaptive_bundle = true;
+  c.adaptive_tolerance_m = 2.5;
+  c.return_selection = ReturnSelection::kLast;
+  const auto step = tracer_for([](double x, double) { return x < 0.0 ? 0.0 : 2.0; }, 0.0, 2.0);
+  const ScanningLidar adaptive(step, c);
+  c.adaptive_bundle = false;
+  const ScanningLidar full(step, c);
+  const Scan a = adaptive.scan(hover({0.0, 0.0, 200.0}), 0.0, 0);
+  const Scan f = full.scan(hover({0.0, 0.0, 200.0}), 0.0, 0);
+  int two_returns = 0;
+  int single = 0;
+  for (std::size_t k = 0; k < a.samples.size(); ++k) {
+    single += (a.samples[k].flags & kSampleAdaptiveSingleRay) != 0 ? 1 : 0;
+    if ((f.samples[k].flags & kSampleMultipleReturns) == 0) {
+      continue;
+    }
+    ++two_returns;
+    EXPECT_EQ(a.samples[k].flags, f.samples[k].flags) << k;
+    EXPECT_EQ(a.samples[k].range_m, f.samples[k].range_m) << k;
+  }
+  EXPECT_GT(two_returns, 20);  // of 400: the footprints across the step
+  EXPECT_GT(single, 200);      // the others, on either side, take the plane
 }
 
 TEST(ScanningLidar, AdaptiveBundleKeepsTheFullBundleOnRocks) {
