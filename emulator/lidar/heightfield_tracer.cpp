@@ -1157,8 +1157,8 @@ BundleSlopes bundle_slopes(const Eigen::Vector3d* origins, std::size_t origin_st
 
 // The box of every ray's path between heights top and low (a_z - z >= 0 on both: both at or
 // below every origin), `origin_m` the first origin.
-void bundle_box(const Eigen::Vector3d& origin_m, const BundleSlopes& s, double top, double low,
-                double& x0, double& y0, double& x1, double& y1) {
+inline void bundle_box(const Eigen::Vector3d& origin_m, const BundleSlopes& s, double top,
+                       double low, double& x0, double& y0, double& x1, double& y1) {
   const double dt = origin_m.z() - top;
   const double db = origin_m.z() - low;
   x0 = origin_m.x() + std::min(dt * s.sx_lo, db * s.sx_lo) + s.ex_lo;
@@ -1520,7 +1520,8 @@ FootprintPlane HeightfieldTracer::footprint_plane_impl(const BundleBound& bound,
         const int i_right_hi = std::min(i_hi, c1);
         for (int j = j_lo; j <= j_hi; ++j) {
           const int lj = j - ty * n;
-          const float* row = t.h + static_cast<std::size_t>(lj) * static_cast<std::size_t>(t.stride) +
+          const float* row = t.h +
+                             static_cast<std::size_t>(lj) * static_cast<std::size_t>(t.stride) +
                              static_cast<std::size_t>(i_lo - tx * n);
           const double row_term = py * (j - aj);
           for (int i = i_lo; i <= i_hi && complete; ++i) {

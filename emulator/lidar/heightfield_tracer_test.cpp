@@ -765,16 +765,18 @@ TEST(HeightfieldTracer, BeamBoundsMarchedFromTheirGroupsBoundHoldEveryHit) {
         }
       }
     }
-    EXPECT_GT(valid, 350) << hilly;    // of 800; the others leave the map
-    EXPECT_GT(tighter, 200) << hilly;  // the beams' own marches go on below the group's top
+    EXPECT_GT(valid, 350) << hilly;     // of 800; the others leave the map
+    EXPECT_GT(tighter, 200) << hilly;   // the beams' own marches go on below the group's top
     EXPECT_GT(narrower, 100) << hilly;  // a beam's box is well inside the group's
-    std::printf("%s: %d of 800 beam bounds valid, %d below the group's top, %d narrowed boxes "
-                "under half the group's\n",
-                hilly ? "hills" : "rough", valid, tighter, narrower);
+    std::printf(
+        "%s: %d of 800 beam bounds valid, %d below the group's top, %d narrowed boxes "
+        "under half the group's\n",
+        hilly ? "hills" : "rough", valid, tighter, narrower);
   }
   // narrow_bound needs a valid bound and descending rays from at or above its top.
   const HeightfieldTracer tracer(make_source(rough, 0.1, 48, {-2, -2}, {2, 2}, 0.0, 3.2));
-  const std::vector<Vector3d> down = {Vector3d(0.0, 0.0, -1.0), Vector3d(0.01, 0.0, -1.0).normalized()};
+  const std::vector<Vector3d> down = {Vector3d(0.0, 0.0, -1.0),
+                                      Vector3d(0.01, 0.0, -1.0).normalized()};
   const BundleBound bound = tracer.bound_bundle(Vector3d(0.0, 0.0, 8.0), down);
   ASSERT_TRUE(bound.valid);
   EXPECT_TRUE(tracer.narrow_bound(Vector3d(0.0, 0.0, 8.0), down, bound).valid);

@@ -43,11 +43,11 @@
 // reaches the level), all ranges fit in one return (no gap between neighbours can pass
 // return_separation_m s: max hi - min lo <= s, or, on steeper footprints, every window
 // (c, c + s) across [min lo, max hi] holds some whole [lo_k, hi_k], so some range must fall in
-// it) and the stated bound max(t_hi - t_model, t_model - t_lo) is <= adaptive_tolerance_m, the pulse
-// reports t_model, the same detector run on the plane's ranges and energies (t_k, plane normal),
-// with that bound in PulseTruth::adaptive_bound_m; only the beam axis is traced (for the truth).
-// Otherwise the full bundle is traced. A sloped footprint within a few mm of a plane thus takes
-// one ray; a rough one (rocks, 0.1 m roughness above the tolerance) keeps the bundle.
+// it) and the stated bound max(t_hi - t_model, t_model - t_lo) is <= adaptive_tolerance_m, the
+// pulse reports t_model, the same detector run on the plane's ranges and energies (t_k, plane
+// normal), with that bound in PulseTruth::adaptive_bound_m; only the beam axis is traced (for the
+// truth). Otherwise the full bundle is traced. A sloped footprint within a few mm of a plane thus
+// takes one ray; a rough one (rocks, 0.1 m roughness above the tolerance) keeps the bundle.
 // Randomness: each pulse draws from its own generator seeded by (seed, scan_id, pulse index), so
 // a scan is bit-reproducible on any thread count.
 
