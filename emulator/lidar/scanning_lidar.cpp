@@ -298,20 +298,23 @@ void sort_by_range_like(std::vector<RayReturn>& v, const std::uint8_t* order,
   }
 }
 
-// Whether ranges x_k, each anywhere in [lo_k, hi_k] (early[k], late[k]: ray k's interval), are
-// certain to leave no gap wider than `sep` between neighbours: every window (c, c + sep) with c in
-// [t_min, t_max - sep] must hold some whole interval (lo_k > c and hi_k < c + sep, i.e. c in
-// (hi_k - sep, lo_k)), or the x_k could all stay out of it and split there. Sweeps those c ranges
-// in order of their starts (sorted into `windows`); a margin of 1e-9 m on sep keeps rounding on
-// the safe side.
-bool one_return_certain(const std::vector<RayReturn>& early, const std::vector<RayReturn>& late,
-                        double t_min, double t_max, double sep,
-                        std::vector<std::pair<double, double>>& windows) {
-  const double s = sep - 1e-9;
+}  // namespace
+
+bool detail::one_return_certain(std::span<const double> lo, std::span<const double> hi,
+                                double sep_m, std::vector<std::pair<double, double>>& windows) {
+  if (lo.empty()) {
+    return true;
+  }
+  const double t_min = *std::min_element(lo.begin(), lo.end());
+  const double t_max = *std::max_element(hi.begin(), hi.end());
+  if (t_max - t_min <= sep_m) {
+    return true;  // every range within one separation of every other
+  }
+  const double s = sep_m - 1e-9;
   windows.clear();
-  for (std::size_t k = 0; k < early.size(); ++k) {
-    const double a = late[k].range_m - s;
-    const double b = early[k].range_m;
+  for (std::size_t k = 0; k < lo.size(); ++k) {
+    const double a = hi[k] - s;
+    const double b = lo[k];
     if (a < b) {
       windows.emplace_back(a, b);
     }
@@ -320,14 +323,12 @@ bool one_return_certain(const std::vector<RayReturn>& early, const std::vector<R
   double reach = t_min;  // every c in [t_min, reach) is covered
   for (const auto& [a, b] : windows) {
     if (!(a < reach)) {
-      break;  // reach itself is in no window
+      break;  // reach itself is in no window: the ranges can split there
     }
     reach = std::max(reach, b);
   }
   return reach > t_max - s;
 }
-
-}  // namespace
 
 struct ScanningLidar::PulseScratch {
   std::vector<Eigen::Vector3d> dirs;     // [0] the beam axis, [1 + k] bundle ray k
@@ -341,7 +342,10 @@ struct ScanningLidar::PulseScratch {
   std::vector<RayReturn> model;
   std::vector<RayReturn> early;
   std::vector<RayReturn> late;
-  std::vector<std::pair<double, double>> windows;  // one_return_certain's working space
+  // one_return_certain's input (the rays' range intervals) and working space.
+  std::vector<double> lo_m;
+  std::vector<double> hi_m;
+  std::vector<std::pair<double, double>> windows;
   // A group of pulses traced together (range_pulse_group): pulse g's bundle ray k at g n + k.
   std::vector<Eigen::Vector3d> group_origins;
   std::vector<Eigen::Vector3d> group_dirs;
@@ -787,10 +791,17 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
     return false;
   }
   // One return for certain (no gap can exceed the separation), detected for certain.
-  if (t_max - t_min > config_.return_separation_m &&
-      !one_return_certain(early, late, t_min, t_max, config_.return_separation_m,
-                          scratch.windows)) {
-    return false;
+  if (t_max - t_min > config_.return_separation_m) {
+    scratch.lo_m.resize(n);
+    scratch.hi_m.resize(n);
+    for (std::size_t k = 0; k < n; ++k) {
+      scratch.lo_m[k] = early[k].range_m;
+      scratch.hi_m[k] = late[k].range_m;
+    }
+    if (!detail::one_return_certain(scratch.lo_m, scratch.hi_m, config_.return_separation_m,
+                                    scratch.windows)) {
+      return false;
+    }
   }
   const double f =
       config_.discriminator == Discriminator::kThreshold ? 0.0 : config_.constant_fraction;

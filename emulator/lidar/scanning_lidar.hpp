@@ -55,6 +55,7 @@
 #include <functional>
 #include <memory>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -293,5 +294,18 @@ class ScanningLidar {
 
 // Quantise x to the nearest multiple of step (step = 0: unchanged).
 [[nodiscard]] double quantize(double x, double step);
+
+namespace detail {
+// The adaptive mode's one-return test (internal; tests call it): whether ranges x_k, each
+// anywhere in [lo[k], hi[k]], are certain to leave no gap of more than sep_m between neighbours,
+// so that the detector sees one return. True where all lie within sep_m of each other, or where
+// every window (c, c + s) with c in [min lo, max hi - s] holds some whole interval (lo_k > c and
+// hi_k < c + s, i.e. c in (hi_k - s, lo_k)), so that some x_k must fall in it; s is sep_m less a
+// 1e-9 m margin for rounding. The windows' c ranges are swept in order of their starts (sorted
+// into `windows`, working space). Sufficient, not necessary.
+[[nodiscard]] bool one_return_certain(std::span<const double> lo, std::span<const double> hi,
+                                      double sep_m,
+                                      std::vector<std::pair<double, double>>& windows);
+}  // namespace detail
 
 }  // namespace lidar_hil::lidar

@@ -977,6 +977,57 @@ TEST(ScanningLidar, AdaptiveBundleKeepsTheBundleWhereTheFootprintCanSplitInTwoRe
   EXPECT_GT(single, 200);      // the others, on either side, take the plane
 }
 
+TEST(ScanningLidar, OneReturnIsCertainOnlyWhereNoChoiceOfRangesSplitsIt) {
+  // detail::one_return_certain against every choice of the ranges at their intervals' ends (the
+  // widest gap any choice can open is between ends: the ranges below a gap at their lows, those
+  // above at their highs): 1 to 8 intervals up to 0.4 m wide over 1.6 m, a 0.75 m separation.
+  // Where it says certain, no choice opens a gap of more than the separation; it says so for
+  // most spans wider than the separation that no choice can split.
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double sep = 0.75;
+  std::vector<std::pair<double, double>> windows;
+  int certain_wide = 0;
+  int unsplittable_wide = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const int n = 1 + trial % 8;
+    std::vector<double> lo(static_cast<std::size_t>(n));
+    std::vector<double> hi(lo.size());
+    for (std::size_t k = 0; k < lo.size(); ++k) {
+      const double c = 1.6 * u(rng);
+      const double w = 0.4 * u(rng);
+      lo[k] = c - 0.5 * w;
+      hi[k] = c + 0.5 * w;
+    }
+    double widest = 0.0;  // over all 2^n choices of ends
+    std::vector<double> x(lo.size());
+    for (unsigned m = 0; m < (1U << static_cast<unsigned>(n)); ++m) {
+      for (std::size_t k = 0; k < lo.size(); ++k) {
+        x[k] = (m >> k & 1U) != 0 ? hi[k] : lo[k];
+      }
+      std::sort(x.begin(), x.end());
+      for (std::size_t k = 1; k < x.size(); ++k) {
+        widest = std::max(widest, x[k] - x[k - 1]);
+      }
+    }
+    const bool certain = detail::one_return_certain(lo, hi, sep, windows);
+    if (certain) {
+      EXPECT_LE(widest, sep) << trial;
+    }
+    const double span =
+        *std::max_element(hi.begin(), hi.end()) - *std::min_element(lo.begin(), lo.end());
+    if (span > sep && widest <= sep - 1e-6) {
+      ++unsplittable_wide;
+      certain_wide += certain ? 1 : 0;
+    }
+  }
+  EXPECT_GT(unsplittable_wide, 500);
+  EXPECT_GT(certain_wide, unsplittable_wide * 7 / 10);
+  std::printf("spans wider than one return that no choice splits: %d, said certain: %d\n",
+              unsplittable_wide, certain_wide);
+  EXPECT_TRUE(detail::one_return_certain({}, {}, sep, windows));
+}
+
 TEST(ScanningLidar, AdaptiveBundleKeepsTheFullBundleOnRocks) {
   // Rocks of 0.3 m in the footprint: no plane is within 2 cm, every pulse near one traces all rays.
   LidarConfig c = ideal(10);
