@@ -122,7 +122,8 @@ CellSegment cell_segment(double lax, double lay, double az, double bxs, double b
 
 // min of mn[] and max of mx[] over blocks [bi0, bi1] x [bj0, bj1] of a level with d blocks a
 // side (row-major), folded into lo and hi: four blocks of a row at a time (SSE, the x86-64
-// baseline), the rest one by one. min and max are exact, so the order changes nothing.
+// baseline), the rest one by one. min and max are exact, so the order changes nothing. Also the
+// nodes' own min and max, with mn = mx = the node heights and d their row stride.
 void min_max_blocks(const float* mn, const float* mx, int d, int bi0, int bi1, int bj0, int bj1,
                     float& lo, float& hi) {
 #ifdef __SSE2__
@@ -136,8 +137,10 @@ void min_max_blocks(const float* mn, const float* mx, int d, int bi0, int bi1, i
     int bi = bi0;
 #ifdef __SSE2__
     for (; bi + 3 <= bi1; bi += 4) {
-      vlo = _mm_min_ps(vlo, _mm_loadu_ps(rmn + bi));
-      vhi = _mm_max_ps(vhi, _mm_loadu_ps(rmx + bi));
+      // The loaded value first: minps/maxps return the second operand where either is NaN, so
+      // a NaN node is skipped, as std::min and std::max (the scalar tail) skip it.
+      vlo = _mm_min_ps(_mm_loadu_ps(rmn + bi), vlo);
+      vhi = _mm_max_ps(_mm_loadu_ps(rmx + bi), vhi);
     }
 #endif
     for (; bi <= bi1; ++bi) {
@@ -667,21 +670,19 @@ HeightBounds HeightfieldTracer::height_bounds_impl(double x0_m, double y0_m, dou
       while (l < t.top && (1 << (l + 1)) * blocks_per_span <= span) {
         ++l;
       }
+      float lo = std::numeric_limits<float>::infinity();
+      float hi = -lo;
       if (l == 0) {
-        for (int j = cy0; j <= cy1 + 1; ++j) {
-          for (int i = cx0; i <= cx1 + 1; ++i) {
-            const double v = t.node(i, j);
-            out.min_m = std::min(out.min_m, v);
-            out.max_m = std::max(out.max_m, v);
-          }
-        }
+        // The nodes themselves: a row of nodes is a row of "blocks" whose min and max are the
+        // node (four at a time; the scalar loop's min/max chains waited on each node).
+        min_max_blocks(t.h, t.h, t.stride, cx0, cx1 + 1, cy0, cy1 + 1, lo, hi);
+        out.min_m = std::min(out.min_m, static_cast<double>(lo));
+        out.max_m = std::max(out.max_m, static_cast<double>(hi));
         continue;
       }
       const int d = t.level[static_cast<std::size_t>(l)].dim;
       const float* mx = t.level[static_cast<std::size_t>(l)].max_m;
       const float* mn = t.level[static_cast<std::size_t>(l)].min_m;
-      float lo = std::numeric_limits<float>::infinity();
-      float hi = -lo;
       min_max_blocks(mn, mx, d, cx0 >> l, cx1 >> l, cy0 >> l, cy1 >> l, lo, hi);
       out.min_m = std::min(out.min_m, static_cast<double>(lo));
       out.max_m = std::max(out.max_m, static_cast<double>(hi));
