@@ -126,9 +126,18 @@ CellSegment cell_segment(double lax, double lay, double az, double bxs, double b
 // nodes' own min and max, with mn = mx = the node heights and d their row stride.
 void min_max_blocks(const float* mn, const float* mx, int d, int bi0, int bi1, int bj0, int bj1,
                     float& lo, float& hi) {
+  // Folded in locals (through the references, every step of the scalar loop stored them).
+  float l = lo;
+  float h = hi;
 #ifdef __SSE2__
-  __m128 vlo = _mm_set1_ps(lo);
-  __m128 vhi = _mm_set1_ps(hi);
+  __m128 vlo = _mm_set1_ps(l);
+  __m128 vhi = _mm_set1_ps(h);
+  // The loaded value first: minps/maxps return the second operand where either is NaN, so a
+  // NaN node is skipped, as std::min and std::max (the scalar loop) skip it.
+  const auto fold4 = [&](const float* rmn, const float* rmx, int at) {
+    vlo = _mm_min_ps(_mm_loadu_ps(rmn + at), vlo);
+    vhi = _mm_max_ps(_mm_loadu_ps(rmx + at), vhi);
+  };
 #endif
   for (int bj = bj0; bj <= bj1; ++bj) {
     const std::size_t row = static_cast<std::size_t>(bj) * static_cast<std::size_t>(d);
@@ -136,16 +145,19 @@ void min_max_blocks(const float* mn, const float* mx, int d, int bi0, int bi1, i
     const float* rmx = mx + row;
     int bi = bi0;
 #ifdef __SSE2__
-    for (; bi + 3 <= bi1; bi += 4) {
-      // The loaded value first: minps/maxps return the second operand where either is NaN, so
-      // a NaN node is skipped, as std::min and std::max (the scalar tail) skip it.
-      vlo = _mm_min_ps(_mm_loadu_ps(rmn + bi), vlo);
-      vhi = _mm_max_ps(_mm_loadu_ps(rmx + bi), vhi);
+    if (bi1 - bi0 >= 3) {
+      for (; bi + 3 <= bi1; bi += 4) {
+        fold4(rmn, rmx, bi);
+      }
+      if (bi <= bi1) {
+        fold4(rmn, rmx, bi1 - 3);  // the last four, overlapping the ones before (min and max
+        bi = bi1 + 1;              // are idempotent)
+      }
     }
 #endif
     for (; bi <= bi1; ++bi) {
-      lo = std::min(lo, rmn[bi]);
-      hi = std::max(hi, rmx[bi]);
+      l = std::min(l, rmn[bi]);
+      h = std::max(h, rmx[bi]);
     }
   }
 #ifdef __SSE2__
@@ -153,9 +165,11 @@ void min_max_blocks(const float* mn, const float* mx, int d, int bi0, int bi1, i
   alignas(16) float h4[4];
   _mm_store_ps(l4, vlo);
   _mm_store_ps(h4, vhi);
-  lo = std::min({lo, l4[0], l4[1], l4[2], l4[3]});
-  hi = std::max({hi, h4[0], h4[1], h4[2], h4[3]});
+  l = std::min({l, l4[0], l4[1], l4[2], l4[3]});
+  h = std::max({h, h4[0], h4[1], h4[2], h4[3]});
 #endif
+  lo = l;
+  hi = h;
 }
 
 double exit_param(double lo, double hi, double origin, double dir) {
