@@ -7,9 +7,10 @@
 // 1 mm agreement check) and with the bilinear patch (the emulator's default surface).
 //
 // Two ways to trace: one ray at a time (our trace(), Embree's rtcIntersect1), and coherent
-// packets of neighbouring raster rays (ours: 8 x 8 rays per bound_bundle + trace_bundle; Embree:
-// rtcIntersect16 on 4 x 4 rays with the coherent context flag, four per 8 x 8 block). Both see
-// the same rays in the same order. Every packet hit is checked against our single-ray hit.
+// packets of neighbouring raster rays (ours: 8 x 8 rays per bound_bundle + trace_bundle, the next
+// packet bounded and its box prefetched ahead where boxes are wide; Embree: rtcIntersect16 on
+// 4 x 4 rays with the coherent context flag, four per 8 x 8 block). Both see the same rays in the
+// same order. Every packet hit is checked against our single-ray hit.
 //
 // Usage: lidar_trace_bench [--json] [--rays N] [--repeats R] [--kernel K] [--no-blocks]
 //   --kernel: our packets' vector kernel (TracerLimits::vector_kernel): widest (default),
@@ -25,6 +26,7 @@
 #include <numbers>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -284,20 +286,48 @@ int main(int argc, char** argv) {
                          : std::numeric_limits<float>::infinity();
         }
       });
-      // Coherent packets. Ours: one bound per 8 x 8 block, then its rays.
+      // Coherent packets. Ours: one bound per 8 x 8 block, then its rays. Where a packet's bound
+      // box is wider than kPrefetchBox_m (oblique views, whose pieces cross many cells), the next
+      // packet is bounded before this one is traced and its box prefetched
+      // (HeightfieldTracer::prefetch, as the scan prefetches its footprints ahead), so that its
+      // node rows arrive while this packet is traced; small boxes (near nadir) go one after
+      // another, as bounding ahead cost ~8 % there.
+      constexpr double kPrefetchBox_m = 1.0;
       std::vector<double> r_pkt(count);
       std::vector<RayHit> pkt_hits(static_cast<std::size_t>(kPacket * kPacket));
       std::vector<Eigen::Vector3d> pkt_dirs(static_cast<std::size_t>(kPacket * kPacket));
+      std::vector<Eigen::Vector3d> next_dirs(pkt_dirs.size());
       const auto run_packets = [&](const HeightfieldTracer& tracer) {
-        for (std::size_t b = 0; b < count; b += pkt_dirs.size()) {
-          for (std::size_t k = 0; k < pkt_dirs.size(); ++k) {
-            pkt_dirs[k] = ours[b + k].direction;
+        const std::size_t n = pkt_dirs.size();
+        const auto load = [&](std::size_t b, std::vector<Eigen::Vector3d>& dirs) {
+          for (std::size_t k = 0; k < n; ++k) {
+            dirs[k] = ours[b + k].direction;
           }
+        };
+        bool have_next = false;
+        BundleBound next;
+        for (std::size_t b = 0; b < count; b += n) {
           const Eigen::Vector3d& o = ours[b].origin_m;
-          const BundleBound bound = tracer.bound_bundle(o, pkt_dirs);
+          BundleBound bound;
+          if (have_next) {
+            std::swap(pkt_dirs, next_dirs);
+            bound = next;
+          } else {
+            load(b, pkt_dirs);
+            bound = tracer.bound_bundle(o, pkt_dirs);
+          }
+          have_next = bound.valid && b + n < count &&
+                      std::max(bound.x1_m - bound.x0_m, bound.y1_m - bound.y0_m) > kPrefetchBox_m;
+          if (have_next) {
+            load(b + n, next_dirs);
+            next = tracer.bound_bundle(ours[b + n].origin_m, next_dirs);
+            if (next.valid) {
+              tracer.prefetch(next.x0_m, next.y0_m, next.x1_m, next.y1_m);
+            }
+          }
           tracer.trace_bundle(o, pkt_dirs, std::numeric_limits<double>::infinity(), bound,
                               pkt_hits);
-          for (std::size_t k = 0; k < pkt_dirs.size(); ++k) {
+          for (std::size_t k = 0; k < n; ++k) {
             r_pkt[b + k] = pkt_hits[k].range_m;
           }
         }
