@@ -225,12 +225,13 @@ class ScanningLidar {
   // into out, as scan() does for the pattern's aligned groups of kPulsesPerGroup pulses: where
   // the beams are close and steep (or oblique over shallow relief), with one tracer bound over
   // all their rays (true is returned; each outcome is range_pulse's to rounding of the ranges,
-  // ~1e-12 m, as a ray's walk starts at another height; in the adaptive mode each pulse's plane
-  // test then looks at its own box between the group's heights, looser than its own bound, so a
-  // pulse may keep its bundle that would take the plane alone, each within its stated bound);
-  // else each pulse with its own bound but their rays traced together (false; range_pulse's
-  // outcomes, to rounding where the bounds were marched on from the group's). Throws
-  // std::invalid_argument when the sizes differ.
+  // ~1e-12 m, as a ray's walk starts at another height); else each pulse with its own bound but
+  // their rays traced together (false; range_pulse's outcomes, to rounding where the bounds were
+  // marched on from the group's, exactly where the beams are far apart). In the adaptive mode a
+  // close group's plane tests look at boxes other than range_pulse's (between the group's
+  // heights, or marched on from them), so a pulse may keep its bundle that would take the plane
+  // alone, or the other way round; each plane pulse is within its stated bound either way.
+  // Throws std::invalid_argument when the sizes differ.
   bool range_pulses(std::span<const Eigen::Vector3d> origins_m,
                     std::span<const Eigen::Matrix3d> beam_axes_L, std::span<PulseRange> out) const;
 
