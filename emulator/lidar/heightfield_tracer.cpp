@@ -1469,11 +1469,13 @@ FootprintPlane HeightfieldTracer::footprint_plane_impl(const BundleBound& bound,
   if (c1 - c0 + 2 > kMaxNodesPerSide || r1 - r0 + 2 > kMaxNodesPerSide) {
     return out;
   }
-  // Visit every node once: tile (tx, ty) gives its nodes up to, not including, its last row and
-  // column, except the box's last tile on each axis (neighbours share those nodes bit for bit).
-  // f(i, j, h, h_right, h_up): global node (i, j), its height, and its neighbours' (NaN where the
-  // neighbour's cell is outside the box).
-  const auto for_each_node = [&](auto&& f) {
+  // Visit every node once, a row at a time: tile (tx, ty) gives its nodes up to, not including,
+  // its last row and column, except the box's last tile on each axis (neighbours share those
+  // nodes bit for bit). f(j, i_lo, i_hi, i_right_hi, row, up) for global node row j: its nodes
+  // i_lo..i_hi at row[0 .. i_hi - i_lo]; a node's right neighbour counts where its cell is in the
+  // box (i <= i_right_hi = min(i_hi, c1)), its upper one where j <= r1 (up, the next row, else
+  // null); both are then in this tile. f returns false to stop (for_each_row then does too).
+  const auto for_each_row = [&](auto&& f) {
     const int tx0 = floor_index(static_cast<double>(c0) / n);
     const int tx1 = std::min(floor_index(static_cast<double>(c1 + 1) / n), tile_max_.x);
     const int ty0 = floor_index(static_cast<double>(r0) / n);
@@ -1486,27 +1488,38 @@ FootprintPlane HeightfieldTracer::footprint_plane_impl(const BundleBound& bound,
         const int j_lo = std::max(r0, ty * n);
         const int j_hi = ty == ty1 ? r1 + 1 : std::min(r1 + 1, ty * n + n - 1);
         for (int j = j_lo; j <= j_hi; ++j) {
-          for (int i = i_lo; i <= i_hi; ++i) {
-            const int li = i - tx * n;
-            const int lj = j - ty * n;
-            const double h = t.node(li, lj);
-            const double right = (i <= c1 && li < n) ? static_cast<double>(t.node(li + 1, lj))
-                                                     : std::numeric_limits<double>::quiet_NaN();
-            const double up = (j <= r1 && lj < n) ? static_cast<double>(t.node(li, lj + 1))
-                                                  : std::numeric_limits<double>::quiet_NaN();
-            if (!f(i, j, h, right, up)) {
-              return false;
-            }
+          const float* row =
+              t.h + static_cast<std::size_t>(j - ty * n) * static_cast<std::size_t>(t.stride) +
+              static_cast<std::size_t>(i_lo - tx * n);
+          if (!f(j, i_lo, i_hi, std::min(i_hi, c1), row, j <= r1 ? row + t.stride : nullptr)) {
+            return false;
           }
         }
       }
     }
     return true;
   };
+  // Node by node: f(i, j, h, h_right, h_up), NaN for a neighbour that does not count.
+  const auto for_each_node = [&](auto&& f) {
+    return for_each_row(
+        [&](int j, int i_lo, int i_hi, int i_right_hi, const float* row, const float* up) {
+          for (int i = i_lo; i <= i_hi; ++i) {
+            const double h = row[i - i_lo];
+            const double right = i <= i_right_hi ? static_cast<double>(row[i - i_lo + 1])
+                                                 : std::numeric_limits<double>::quiet_NaN();
+            const double above = up != nullptr ? static_cast<double>(up[i - i_lo])
+                                               : std::numeric_limits<double>::quiet_NaN();
+            if (!f(i, j, h, right, above)) {
+              return false;
+            }
+          }
+          return true;
+        });
+  };
   if (anchor != nullptr) {
     // One pass, a node row at a time: deviation from the given plane (stopping at the node where
     // it passes max_deviation_m: a rough footprint is refused after a few), then the row's
-    // gradient bounds. Each node's arithmetic is the node-by-node pass's, so are the results.
+    // gradient bounds without the per-node neighbour tests.
     const double px = anchor->slope_x * cell_m_;  // [m per cell]
     const double py = anchor->slope_y * cell_m_;
     const double ai = anchor->point_m.x() * inv_cell_m_;
@@ -1517,52 +1530,30 @@ FootprintPlane HeightfieldTracer::footprint_plane_impl(const BundleBound& bound,
     double gx_hi = -kInf;
     double gy_lo = kInf;
     double gy_hi = -kInf;
-    bool complete = true;
-    const int tx0 = floor_index(static_cast<double>(c0) / n);
-    const int tx1 = std::min(floor_index(static_cast<double>(c1 + 1) / n), tile_max_.x);
-    const int ty0 = floor_index(static_cast<double>(r0) / n);
-    const int ty1 = std::min(floor_index(static_cast<double>(r1 + 1) / n), tile_max_.y);
-    for (int ty = ty0; ty <= ty1 && complete; ++ty) {
-      for (int tx = tx0; tx <= tx1 && complete; ++tx) {
-        // As for_each_node: this tile's nodes of the box, up to its last row and column but for
-        // the box's last tile on each axis. A node's right neighbour counts where its cell is in
-        // the box (i <= c1), its upper one where j <= r1; both are then in this tile.
-        const PreparedTile& t = prepared(tx, ty);
-        const int i_lo = std::max(c0, tx * n);
-        const int i_hi = tx == tx1 ? c1 + 1 : std::min(c1 + 1, tx * n + n - 1);
-        const int j_lo = std::max(r0, ty * n);
-        const int j_hi = ty == ty1 ? r1 + 1 : std::min(r1 + 1, ty * n + n - 1);
-        const int i_right_hi = std::min(i_hi, c1);
-        for (int j = j_lo; j <= j_hi; ++j) {
-          const int lj = j - ty * n;
-          const float* row = t.h +
-                             static_cast<std::size_t>(lj) * static_cast<std::size_t>(t.stride) +
-                             static_cast<std::size_t>(i_lo - tx * n);
+    const bool complete = for_each_row(
+        [&](int j, int i_lo, int i_hi, int i_right_hi, const float* row, const float* up) {
           const double row_term = py * (j - aj);
-          for (int i = i_lo; i <= i_hi && complete; ++i) {
+          for (int i = i_lo; i <= i_hi; ++i) {
             const double h = row[i - i_lo];
             dev = std::max(dev, std::abs(h - (az + px * (i - ai) + row_term)));
-            complete = dev <= anchor->max_deviation_m;
-          }
-          if (!complete) {
-            break;
+            if (!(dev <= anchor->max_deviation_m)) {
+              return false;
+            }
           }
           for (int i = i_lo; i <= i_right_hi; ++i) {
             const double d = static_cast<double>(row[i - i_lo + 1]) - row[i - i_lo];
             gx_lo = std::min(gx_lo, d);
             gx_hi = std::max(gx_hi, d);
           }
-          if (j <= r1) {
-            const float* up = row + t.stride;
+          if (up != nullptr) {
             for (int i = i_lo; i <= i_hi; ++i) {
               const double d = static_cast<double>(up[i - i_lo]) - row[i - i_lo];
               gy_lo = std::min(gy_lo, d);
               gy_hi = std::max(gy_hi, d);
             }
           }
-        }
-      }
-    }
+          return true;
+        });
     if (!complete || !(gx_lo <= gx_hi) || !(gy_lo <= gy_hi)) {
       return out;
     }
