@@ -257,19 +257,15 @@ void place_in_order(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
 
 // Sorts v by range, equal ranges in their order: the order insertion_sort_by_range gives, which
 // takes the cases range_ranks refuses (equal ranges, as on flat synthetic ground, a NaN, long
-// bundles: the count is quadratic). `spare` and `ranges_m` are working space. With `order` (room
-// for kMaxRanked), the sorted elements' places in v go there, as far as `ordered` says.
-void sort_by_range(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
-                   std::vector<double>& ranges_m, std::uint8_t* order = nullptr,
-                   bool* ordered = nullptr) {
+// bundles: the count is quadratic). `spare` and `ranges_m` are working space. True where the
+// ranks were counted; then, with `order` (room for kMaxRanked), the sorted elements' places in v
+// are there.
+bool sort_by_range(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
+                   std::vector<double>& ranges_m, std::uint8_t* order = nullptr) {
   std::array<std::uint8_t, kMaxRanked> rank{};
-  const bool ranked = range_ranks(v, ranges_m, rank.data());
-  if (ordered != nullptr) {
-    *ordered = ranked;
-  }
-  if (!ranked) {
+  if (!range_ranks(v, ranges_m, rank.data())) {
     insertion_sort_by_range(v);
-    return;
+    return false;
   }
   std::array<std::uint8_t, kMaxRanked> local{};
   std::uint8_t* const by_rank = order != nullptr ? order : local.data();
@@ -277,6 +273,7 @@ void sort_by_range(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
     by_rank[rank[i]] = static_cast<std::uint8_t>(i);
   }
   place_in_order(v, spare, by_rank);
+  return true;
 }
 
 // Sorts v as sort_by_range does, trying `order` first (a sort of v's elements' places, e.g. a
@@ -817,8 +814,7 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
   // sort a pulse instead of three (the insertion sorts there were a fifth of a 61-ray adaptive
   // scan's samples).
   std::array<std::uint8_t, kMaxRanked> order{};
-  bool ordered = false;
-  sort_by_range(model, scratch.spare_returns, scratch.ranges_m, order.data(), &ordered);
+  const bool ordered = sort_by_range(model, scratch.spare_returns, scratch.ranges_m, order.data());
   for (std::vector<RayReturn>* v : {&early, &late}) {
     if (ordered) {
       sort_by_range_like(*v, order.data(), scratch.spare_returns, scratch.ranges_m);
