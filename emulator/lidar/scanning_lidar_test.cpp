@@ -40,6 +40,20 @@ PoseFunction hover(Vector3d p, Eigen::Quaterniond q = kNadir) {
   return [p, q](double) { return SensorPose{p, q}; };
 }
 
+// One scan hovering at `at` with the adaptive mode on (c's tolerance) and the same with the full
+// bundle.
+struct AdaptiveAndFull {
+  Scan adaptive;
+  Scan full;
+};
+AdaptiveAndFull adaptive_and_full(const std::shared_ptr<HeightfieldTracer>& tracer, LidarConfig c,
+                                  const Vector3d& at) {
+  c.adaptive_bundle = true;
+  const Scan a = ScanningLidar(tracer, c).scan(hover(at), 0.0, 0);
+  c.adaptive_bundle = false;
+  return {a, ScanningLidar(tracer, c).scan(hover(at), 0.0, 0)};
+}
+
 // An ideal lidar: one ray, no noise, no quantisation.
 LidarConfig ideal(int n = 20) {
   LidarConfig c;
@@ -772,13 +786,9 @@ TEST(ScanningLidar, AdaptiveBundleUsesOneRayOnFlatGroundWithinItsBound) {
   LidarConfig c = ideal(10);
   c.pattern.fov_rad = 0.5 * std::numbers::pi / 180.0;
   c.bundle_rays = 37;
-  c.adaptive_bundle = true;
   c.adaptive_tolerance_m = 0.01;
   const auto flat = tracer_for([](double, double) { return 5.0; }, 5.0, 5.0);
-  const ScanningLidar lidar(flat, c);
-  const Scan s = lidar.scan(hover({0.0, 0.0, 400.0}), 0.0, 0);
-  c.adaptive_bundle = false;
-  const Scan full = ScanningLidar(flat, c).scan(hover({0.0, 0.0, 400.0}), 0.0, 0);
+  const auto [s, full] = adaptive_and_full(flat, c, {0.0, 0.0, 400.0});
   for (std::size_t k = 0; k < s.samples.size(); ++k) {
     EXPECT_TRUE(s.samples[k].flags & kSampleAdaptiveSingleRay);
     EXPECT_EQ(s.truth[k].rays_traced, 1);
@@ -796,14 +806,9 @@ double undulation_with_steps(double x, double y) {
 TEST(ScanningLidar, AdaptiveErrorStaysWithinTheStatedBoundOnRoughGround) {
   LidarConfig c = ideal(30);
   c.bundle_rays = 19;
-  c.adaptive_bundle = true;
   c.adaptive_tolerance_m = 0.05;
   const auto rough = tracer_for(undulation_with_steps, -0.1, 0.5);
-  const ScanningLidar adaptive(rough, c);
-  c.adaptive_bundle = false;
-  const ScanningLidar full(rough, c);
-  const Scan a = adaptive.scan(hover({0.0, 0.0, 150.0}), 0.0, 0);
-  const Scan f = full.scan(hover({0.0, 0.0, 150.0}), 0.0, 0);
+  const auto [a, f] = adaptive_and_full(rough, c, {0.0, 0.0, 150.0});
   int single = 0;
   for (std::size_t k = 0; k < a.samples.size(); ++k) {
     if (a.samples[k].flags & kSampleAdaptiveSingleRay) {
@@ -899,7 +904,6 @@ int expect_plane_pulses_within_their_bound(double slope_deg) {
   LidarConfig c = ideal(12);
   c.pattern.fov_rad = 5.0 * std::numbers::pi / 180.0;
   c.bundle_rays = 19;
-  c.adaptive_bundle = true;
   c.adaptive_tolerance_m = 0.02;
   const double slope = std::tan(slope_deg * std::numbers::pi / 180.0);
   const auto sloped = tracer_for(
@@ -911,11 +915,7 @@ int expect_plane_pulses_within_their_bound(double slope_deg) {
         return 50.0 + slope * x + jitter;
       },
       50.0 - 60.0 * slope - 0.01, 50.0 + 60.0 * slope + 0.01);
-  const ScanningLidar adaptive(sloped, c);
-  c.adaptive_bundle = false;
-  const ScanningLidar full(sloped, c);
-  const Scan a = adaptive.scan(hover({0.0, 0.0, 350.0}), 0.0, 0);
-  const Scan f = full.scan(hover({0.0, 0.0, 350.0}), 0.0, 0);
+  const auto [a, f] = adaptive_and_full(sloped, c, {0.0, 0.0, 350.0});
   int single = 0;
   double worst_ratio = 0.0;
   for (std::size_t k = 0; k < a.samples.size(); ++k) {
@@ -953,15 +953,10 @@ TEST(ScanningLidar, AdaptiveBundleKeepsTheBundleWhereTheFootprintCanSplitInTwoRe
   LidarConfig c = ideal(20);
   c.pattern.fov_rad = 0.5 * std::numbers::pi / 180.0;
   c.bundle_rays = 19;
-  c.adaptive_bundle = true;
   c.adaptive_tolerance_m = 2.5;
   c.return_selection = ReturnSelection::kLast;
   const auto step = tracer_for([](double x, double) { return x < 0.0 ? 0.0 : 2.0; }, 0.0, 2.0);
-  const ScanningLidar adaptive(step, c);
-  c.adaptive_bundle = false;
-  const ScanningLidar full(step, c);
-  const Scan a = adaptive.scan(hover({0.0, 0.0, 200.0}), 0.0, 0);
-  const Scan f = full.scan(hover({0.0, 0.0, 200.0}), 0.0, 0);
+  const auto [a, f] = adaptive_and_full(step, c, {0.0, 0.0, 200.0});
   int two_returns = 0;
   int single = 0;
   for (std::size_t k = 0; k < a.samples.size(); ++k) {
