@@ -20,6 +20,7 @@
 
 #include <fstream>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -109,7 +110,7 @@ int main(int argc, char** argv) {
           (void)campaign::merge_shards(out_file, leftover);
         }
       } catch (const std::exception& e) {
-        std::cerr << "lidar-hil-campaign-mpi: " << e.what() << "\n";
+        std::cerr << std::string("lidar-hil-campaign-mpi: ") + e.what() + "\n" << std::flush;
         status = 1;
       }
     }
@@ -156,10 +157,13 @@ int main(int argc, char** argv) {
       std::vector<nlohmann::json> sessions;
       if (all.ran > 0 || all.interrupted) sessions.push_back(campaign::session_json("mpi", size, all));
       (void)campaign::merge_shards(out_file, campaign::shard_files(out_file), sessions);
-      std::cerr << "lidar-hil-campaign-mpi: " << all.ran << " runs in " << all.wall_s << " s on "
-                << size << " ranks (" << all.already_done << " done before, " << all.errors
-                << " errors)" << (all.interrupted ? "; interrupted, resume with --resume" : "")
-                << "\n";
+      // One write: std::cerr is unbuffered, and mpirun forwards stderr and stdout on separate
+      // channels, so a line written piece by piece can come out split by the table below.
+      std::ostringstream line;
+      line << "lidar-hil-campaign-mpi: " << all.ran << " runs in " << all.wall_s << " s on "
+           << size << " ranks (" << all.already_done << " done before, " << all.errors
+           << " errors)" << (all.interrupted ? "; interrupted, resume with --resume" : "") << "\n";
+      std::cerr << line.str() << std::flush;
       const campaign::CampaignSummary s =
           campaign::summarize(campaign::read_results(out_file));
       std::cout << campaign::summary_table(s);
@@ -170,7 +174,8 @@ int main(int argc, char** argv) {
       code = all.interrupted ? 130 : 0;
     }
   } catch (const std::exception& e) {
-    std::cerr << "lidar-hil-campaign-mpi (rank " << rank << "): " << e.what() << "\n";
+    std::cerr << "lidar-hil-campaign-mpi (rank " + std::to_string(rank) + "): " + e.what() + "\n"
+              << std::flush;
     MPI_Abort(MPI_COMM_WORLD, 1);
   }
   MPI_Finalize();
