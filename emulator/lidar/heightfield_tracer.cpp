@@ -460,6 +460,19 @@ const HeightfieldTracer::PreparedTile& HeightfieldTracer::prepared(int tx, int t
                              " has surface_m.size() = " + std::to_string(th->surface_m.size()) +
                              ", expected " + std::to_string(nodes));
   }
+  // Every march clips to the source's bounds and the hierarchy's min/max skip a NaN, so a height
+  // outside them would be a surface the rays pass through: refuse the tile instead.
+  for (std::size_t k = 0; k < nodes; ++k) {
+    const float v = th->surface_m[k];
+    if (!(v >= z_min_m_ && v <= z_max_m_)) {
+      const std::size_t stride = static_cast<std::size_t>(n) + 1;
+      throw std::runtime_error("HeightfieldTracer: " + where + " node (" +
+                               std::to_string(k % stride) + ", " + std::to_string(k / stride) +
+                               ") height " + std::to_string(v) +
+                               " m is not within the source's [min_height_m, max_height_m] = [" +
+                               std::to_string(z_min_m_) + ", " + std::to_string(z_max_m_) + "]");
+    }
+  }
   tile->h = th->surface_m.data();
   tile->n = n;
   tile->stride = n + 1;

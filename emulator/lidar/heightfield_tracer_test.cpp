@@ -1,8 +1,12 @@
 #include "emulator/lidar/heightfield_tracer.hpp"
 
 #include <cmath>
+#include <limits>
+#include <memory>
 #include <cstdint>
 #include <random>
+#include <stdexcept>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -945,6 +949,53 @@ TEST(HeightfieldTracer, TileMemoryStaysUnderItsCapAndResultsDoNotChange) {
   EXPECT_LE(tiny.held_bytes(), one_tile);
   EXPECT_THROW(HeightfieldTracer(src, SurfaceModel::kBilinear, TracerLimits{0}),
                std::invalid_argument);
+}
+
+// A source that breaks the HeightSource contract at one node of tile (0, 0): a height it did
+// not declare (NaN, or above its max_height_m).
+class BadNodeSource : public terrain::HeightSource {
+ public:
+  explicit BadNodeSource(float bad) : bad_(bad) {}
+  double cell_m() const override { return 0.5; }
+  int tile_cells() const override { return 8; }
+  TileIndex tile_min() const override { return {0, 0}; }
+  TileIndex tile_max() const override { return {1, 0}; }
+  float min_height_m() const override { return 0.0F; }
+  float max_height_m() const override { return 1.0F; }
+  std::shared_ptr<const terrain::TileHeights> tile(TileIndex index) const override {
+    auto t = std::make_shared<terrain::TileHeights>();
+    t->index = index;
+    t->cells = 8;
+    t->cell_m = 0.5;
+    t->surface_m.assign(81, 0.5F);
+    if (index.x == 0) {
+      t->surface_m[3 * 9 + 5] = bad_;  // node (5, 3)
+    }
+    t->smooth_m = t->surface_m;
+    t->min_m = 0.5F;
+    t->max_m = 0.5F;
+    return t;
+  }
+
+ private:
+  float bad_;
+};
+
+TEST(HeightfieldTracer, RefusesATileWithAHeightItsSourceDidNotDeclare) {
+  // The marches clip to the declared bounds and the hierarchy skips a NaN, so such a node would
+  // be traced wrongly without a word (each case fails with the check taken out).
+  for (const float bad : {std::numeric_limits<float>::quiet_NaN(), 7.0F, -0.5F}) {
+    const HeightfieldTracer tracer(std::make_shared<BadNodeSource>(bad));
+    // Tile (1, 0) is good and traces; tile (0, 0) is refused, naming the tile and the node.
+    EXPECT_NEAR(tracer.trace(make_ray({6.0, 2.0, 10.0}, {0.0, 0.0, -1.0})).range_m, 9.5, 1e-9);
+    try {
+      (void)tracer.trace(make_ray({2.6, 1.6, 10.0}, {0.0, 0.0, -1.0}));
+      ADD_FAILURE() << "no throw for height " << bad;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("tile (0, 0) node (5, 3)"), std::string::npos)
+          << e.what();
+    }
+  }
 }
 
 TEST(HeightfieldTracer, CappedTracerSharedByThreadsGivesTheUncappedHits) {

@@ -53,7 +53,9 @@ class HeightSource {
   // The map's extent in tiles, inclusive on both ends; outside it there is no surface.
   [[nodiscard]] virtual TileIndex tile_min() const = 0;
   [[nodiscard]] virtual TileIndex tile_max() const = 0;
-  // Conservative height bounds over the whole map, known without generating any tile.
+  // Conservative height bounds over the whole map, known without generating any tile: every
+  // surface height of every tile is finite and within them (readers rely on it; the lidar's
+  // tracer refuses a tile that breaks it).
   [[nodiscard]] virtual float min_height_m() const = 0;  // [m]
   [[nodiscard]] virtual float max_height_m() const = 0;  // [m]
   // The tile, generated on first use and cached; never null for an index inside the extent.
