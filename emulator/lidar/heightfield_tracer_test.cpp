@@ -1,9 +1,9 @@
 #include "emulator/lidar/heightfield_tracer.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <memory>
-#include <cstdint>
 #include <random>
 #include <stdexcept>
 #include <string>
