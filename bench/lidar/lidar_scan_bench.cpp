@@ -12,7 +12,8 @@
 // (ScanningLidar::scan_into, as a HIL loop does: no per-scan allocation or page faults).
 //
 // Usage: lidar_scan_bench [--json] [--repeats R] [--scene bench_relief100m|mars_default]
-//                         [--case SUBSTRING]   (only the cases whose view/name contains it)
+//                         [--case SUBSTRING]   (only the cases whose view/name contains it;
+//                                               a final '$' anchors it at the end: bundle_1$)
 //                         [--reference-rays N] (default 1000; smaller only for quick profiles)
 //                         [--digest]  (also print a 64-bit digest of every field of each case's
 //                                      samples and truth: two builds' scans are bit-identical
@@ -37,6 +38,7 @@
 #include <memory>
 #include <numbers>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "bench/lidar/bench_terrain.hpp"
@@ -121,6 +123,18 @@ std::uint64_t scan_digest(const Scan& s) {
     d.add(t.adaptive_bound_m);
   }
   return d.value();
+}
+
+// --case: a substring of "view/name", or with a final '$' a suffix of it.
+bool case_matches(const std::string& view_name, const std::string& filter) {
+  if (filter.empty()) {
+    return true;
+  }
+  if (filter.back() == '$') {
+    const std::string_view suffix(filter.data(), filter.size() - 1);
+    return std::string_view(view_name).ends_with(suffix);
+  }
+  return view_name.find(filter) != std::string::npos;
 }
 
 void emit_digest(const std::string& bench_case, const Scan& s) {
@@ -256,8 +270,7 @@ int main(int argc, char** argv) {
 
         std::map<int, Scan> full_by_rays;  // the non-adaptive scans, for the adaptive cases' check
         for (const Case& c : cases) {
-          if (!case_filter.empty() &&
-              (std::string(view) + "/" + c.name).find(case_filter) == std::string::npos) {
+          if (!case_matches(std::string(view) + "/" + c.name, case_filter)) {
             continue;
           }
           LidarConfig cfg = base;
