@@ -178,7 +178,8 @@ bool Session::start_scan(const protocols::ScanRequest& r, double start_time_s,
 bool Session::advance_scan(SessionResult& result) {
   ActiveScan& a = *active_;
   (void)sim_.trace_flown(a.scan);
-  const std::size_t total = static_cast<std::size_t>(a.scan.columns) * a.scan.rows;
+  const std::size_t total =
+      static_cast<std::size_t>(a.scan.columns) * static_cast<std::size_t>(a.scan.rows);
   const bool complete = a.scan.samples.size() == total;
   const std::uint16_t per_block = samples_per_block(channel_.framing());
   protocols::SampleBlock block;

@@ -664,9 +664,10 @@ TEST(ScanningLidar, RangeRanksOfEveryInstructionSetAreThePlainCount) {
   for (int count = 1; count <= 64; ++count) {
     for (int trial = 0; trial < 20; ++trial) {
       const int padded = (count + 7) & ~7;
-      std::vector<double> r(static_cast<std::size_t>(padded),
-                            std::numeric_limits<double>::infinity());
-      for (int i = 0; i < count; ++i) {
+      const auto n = static_cast<std::size_t>(count);
+      const auto np = static_cast<std::size_t>(padded);
+      std::vector<double> r(np, std::numeric_limits<double>::infinity());
+      for (std::size_t i = 0; i < n; ++i) {
         const double x = u(rng);
         r[i] = trial % 4 == 0 ? std::floor(8.0 * x)  // many ties
                : x < 0.03     ? std::numeric_limits<double>::quiet_NaN()
@@ -674,20 +675,20 @@ TEST(ScanningLidar, RangeRanksOfEveryInstructionSetAreThePlainCount) {
                : x < 0.09     ? 0.0
                               : 500.0 + x;
       }
-      std::vector<std::uint8_t> want(static_cast<std::size_t>(count));
+      std::vector<std::uint8_t> want(n);
       std::uint64_t want_placed = 0;
-      for (int i = 0; i < count; ++i) {
+      for (std::size_t i = 0; i < n; ++i) {
         int below = 0;
-        for (int j = 0; j < padded; ++j) {
+        for (std::size_t j = 0; j < np; ++j) {
           below += r[j] < r[i] ? 1 : 0;
         }
         want[i] = static_cast<std::uint8_t>(below);
         want_placed |= std::uint64_t{1} << below;
       }
       const auto check = [&](auto ranks, const char* name) {
-        std::vector<std::uint8_t> got(static_cast<std::size_t>(padded), 0xff);
+        std::vector<std::uint8_t> got(np, 0xff);
         EXPECT_EQ(ranks(r.data(), count, padded, got.data()), want_placed) << name << count;
-        got.resize(static_cast<std::size_t>(count));  // the entries past count are unspecified
+        got.resize(n);  // the entries past count are unspecified
         EXPECT_EQ(got, want) << name << " " << count << " " << trial;
         ++checked;
       };

@@ -217,6 +217,21 @@ std::vector<std::string> mpirun(const std::filesystem::path& out, std::vector<st
   // Two ranks on this host, traffic on the loopback only; root needs the two OMPI variables.
   ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
   ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+#if defined(__SANITIZE_ADDRESS__)
+#define LIDAR_HIL_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LIDAR_HIL_TEST_ASAN 1
+#endif
+#endif
+#ifdef LIDAR_HIL_TEST_ASAN
+  // Under the asan preset the ranks are ASan builds too, and LeakSanitizer reports what Open MPI
+  // itself leaves allocated at MPI_Finalize (ompi_op_base_op_select and its dlopen'ed components,
+  // which no suppression can name once unloaded). The leak check is off for the ranks only
+  // (every other ASan check stays); the program's code is the forked runner's, which
+  // CampaignProgram runs with it on. Read by the ranks at start, not by this process.
+  ::setenv("ASAN_OPTIONS", "detect_leaks=0", 1);
+#endif
   std::vector<std::string> args = {LIDAR_HIL_MPIEXEC, "-np", "2", "--oversubscribe",
                                    "--mca", "btl", "self,tcp", "--mca", "btl_tcp_if_include", "lo",
                                    "--mca", "oob_tcp_if_include", "lo",
