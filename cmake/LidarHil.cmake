@@ -1,10 +1,11 @@
 # Project-wide CMake helpers: target defaults, tests, and the layering check.
 
 # Warnings on project code only; third-party headers come in through imported targets, which CMake
-# marks SYSTEM, so they do not trip these.
+# marks SYSTEM, so they do not trip these. -Wsign-conversion: clang's -Wconversion has it and GCC's
+# does not (for C++), so without it the g++ build CI runs passed code the clang presets rejected.
 function(lidar_hil_target_defaults target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wconversion -Wshadow
-                                           -Wnon-virtual-dtor -Wold-style-cast -Wcast-align
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion
+                                           -Wshadow -Wnon-virtual-dtor -Wold-style-cast -Wcast-align
                                            )
   if(LIDAR_HIL_WERROR)
     target_compile_options(${target} PRIVATE -Werror)

@@ -345,7 +345,9 @@ int main(int argc, char** argv) {
                 const double e =
                     std::abs(s.truth[k].detected_range_m - it->second.truth[k].detected_range_m);
                 max_err = std::max(max_err, e);
-                over += e > s.truth[k].adaptive_bound_m + 1e-9 ? 1 : 0;
+                if (e > s.truth[k].adaptive_bound_m + 1e-9) {
+                  ++over;
+                }
               }
               emit(name, "max_single_ray_error_vs_full_bundle", max_err, "m");
               emit(name, "single_ray_pulses_over_their_bound", static_cast<double>(over), "pulses");

@@ -73,7 +73,7 @@ void BM_udp_encode(benchmark::State& state) {
     benchmark::DoNotOptimize(encode_datagram(m, out, n));
     benchmark::DoNotOptimize(out.data());
   }
-  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * kUdpSamplesPerBlock));
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(kUdpSamplesPerBlock));
 }
 
 void BM_udp_decode(benchmark::State& state) {
@@ -87,7 +87,7 @@ void BM_udp_decode(benchmark::State& state) {
     benchmark::DoNotOptimize(decode_datagram({d.data(), n}, out));
     benchmark::ClobberMemory();
   }
-  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * kUdpSamplesPerBlock));
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(kUdpSamplesPerBlock));
 }
 
 void BM_usb_encode(benchmark::State& state) {
@@ -98,7 +98,7 @@ void BM_usb_encode(benchmark::State& state) {
     benchmark::DoNotOptimize(encode_usb_frame(m, out, n));
     benchmark::DoNotOptimize(out.data());
   }
-  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * kUsbSamplesPerBlock));
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(kUsbSamplesPerBlock));
 }
 
 // A whole scan's frames in 16 KB transfers, pushed through the deframer.
@@ -225,7 +225,7 @@ void BM_crc32c(benchmark::State& state) {
     benchmark::DoNotOptimize(hardware ? crc32c(data)
                                       : crc32c_finish(crc32c_update_portable(kCrc32cInit, data)));
   }
-  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * data.size()));
+  state.SetBytesProcessed(state.iterations() * static_cast<std::int64_t>(data.size()));
 }
 
 BENCHMARK(BM_udp_encode);

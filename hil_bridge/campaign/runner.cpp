@@ -208,8 +208,8 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
     cpu_set_t allowed;
     CPU_ZERO(&allowed);
     if (::sched_getaffinity(0, sizeof allowed, &allowed) == 0) {
-      for (int c = 0; c < CPU_SETSIZE; ++c) {
-        if (CPU_ISSET(c, &allowed)) cpus.push_back(c);
+      for (std::size_t c = 0; c < CPU_SETSIZE; ++c) {  // size_t: the macros compare with one
+        if (CPU_ISSET(c, &allowed)) cpus.push_back(static_cast<int>(c));
       }
     }
   }
@@ -233,7 +233,7 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
       if (!cpus.empty()) {
         cpu_set_t one;
         CPU_ZERO(&one);
-        CPU_SET(cpus[slot % cpus.size()], &one);
+        CPU_SET(static_cast<std::size_t>(cpus[slot % cpus.size()]), &one);
         (void)::sched_setaffinity(0, sizeof one, &one);  // best effort: unpinned still works
       }
       for (Worker& other : workers) {
