@@ -5,10 +5,34 @@
 #include <cstdlib>
 #include <new>
 
+// ThreadSanitizer's runtime defines the global operator new and delete itself (strongly: a
+// second definition does not link), so under it the counter takes the sanitizer's malloc hook,
+// which sees every allocation its allocator makes, operator new's included.
+#if defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define LIDAR_HIL_COUNT_BY_SANITIZER_HOOK 1
+#endif
+#endif
+#if !defined(LIDAR_HIL_COUNT_BY_SANITIZER_HOOK) && defined(__SANITIZE_THREAD__)
+#define LIDAR_HIL_COUNT_BY_SANITIZER_HOOK 1
+#endif
+#ifdef LIDAR_HIL_COUNT_BY_SANITIZER_HOOK
+#include <sanitizer/allocator_interface.h>
+#endif
+
 namespace {
 
 std::atomic<int> g_scopes{0};
 std::atomic<long> g_allocations{0};
+
+#ifdef LIDAR_HIL_COUNT_BY_SANITIZER_HOOK
+void on_malloc(const volatile void* /*p*/, std::size_t /*size*/) {
+  if (g_scopes.load(std::memory_order_relaxed) > 0) {
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
+  }
+}
+void on_free(const volatile void* /*p*/) {}  // the runtime takes the pair or neither
+#else
 
 void* counted(std::size_t size, std::size_t align) {
   if (g_scopes.load(std::memory_order_relaxed) > 0) {
@@ -34,11 +58,19 @@ void* counted_nothrow(std::size_t size, std::size_t align) noexcept {
   }
 }
 
+#endif  // LIDAR_HIL_COUNT_BY_SANITIZER_HOOK
+
 }  // namespace
 
 namespace lidar_hil::test_support {
 
 CountAllocations::CountAllocations() {
+#ifdef LIDAR_HIL_COUNT_BY_SANITIZER_HOOK
+  static const bool hooked = __sanitizer_install_malloc_and_free_hooks(on_malloc, on_free) != 0;
+  if (!hooked) {
+    std::abort();  // no hook slot left: counting would silently see nothing
+  }
+#endif
   g_allocations.store(0);
   g_scopes.fetch_add(1);
 }
@@ -47,6 +79,7 @@ long CountAllocations::allocations() const { return g_allocations.load(); }
 
 }  // namespace lidar_hil::test_support
 
+#ifndef LIDAR_HIL_COUNT_BY_SANITIZER_HOOK
 constexpr std::size_t kDefaultAlign = alignof(std::max_align_t);
 
 void* operator new(std::size_t size) { return counted(size, kDefaultAlign); }
@@ -79,3 +112,4 @@ void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::fre
 void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
 void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
+#endif  // !LIDAR_HIL_COUNT_BY_SANITIZER_HOOK

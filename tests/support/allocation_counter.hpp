@@ -1,7 +1,8 @@
 #pragma once
 // Allocation counting for tests that prove a path never touches the heap (after Drake's
 // LimitMalloc). Linking the `test_allocation_counter` library replaces the global operator new
-// and delete of the whole test binary; a CountAllocations scope counts every allocation made on
+// and delete of the whole test binary (under ThreadSanitizer, whose runtime owns them, it installs
+// the sanitizer's malloc hook instead); a CountAllocations scope counts every allocation made on
 // any thread while it lives.
 //
 //   {

@@ -9,14 +9,21 @@ namespace lidar_hil::test_support {
 namespace {
 
 // The counter itself must be able to fail: a path that allocates is seen.
+// The pointers escape to a volatile sink: an allocation nothing looks at may be elided (clang
+// does at -O2), and would then rightly not be counted.
+const void* volatile g_sink = nullptr;
+
 TEST(CountAllocations, SeesEveryKindOfAllocation) {
   CountAllocations count;
   auto a = std::make_unique<int>(3);
+  g_sink = a.get();
   std::vector<double> v(100);
+  g_sink = v.data();
   struct alignas(64) Wide {
     double x[8];
   };
   auto w = std::make_unique<Wide>();
+  g_sink = w.get();
   EXPECT_EQ(count.allocations(), 3);
 }
 
