@@ -6,7 +6,8 @@
 #   scripts/test.sh -L unit         # extra arguments go to the main ctest run
 #
 # Two builds: `release` (g++) runs every label but fuzz; `fuzz` (clang, libFuzzer, ASan+UBSan)
-# runs the fuzz targets for a bounded time. The last line sums both: "total: N passed, N failed".
+# runs the fuzz targets for a bounded time, then protocols' unit tests once more under the
+# sanitizers. The last line sums every ctest run: "total: N passed, N failed".
 set -uo pipefail
 cd "$(dirname "$0")/.."
 jobs=${JOBS:-$(nproc)}
@@ -33,9 +34,16 @@ run() {  # run NAME PRESET [ctest args...]
 
 run main release "$@"
 run fuzz fuzz -L fuzz -V  # verbose: each target's executions and corpus size
+# The same clang ASan + UBSan build holds protocols' unit tests: the decoders' tests once more,
+# under the sanitizers.
+if [ -x build/fuzz/protocols/protocols_test ]; then
+  echo "== fuzz build: protocols unit tests under ASan + UBSan"
+  ctest --preset fuzz -j "$jobs" -L unit 2>&1 | tee "$log_dir/fuzz-unit-ctest.log"
+  [ "${PIPESTATUS[0]}" -eq 0 ] || status=1
+fi
 
 passed=0; failed=0
-for f in "$log_dir"/main-ctest.log "$log_dir"/fuzz-ctest.log; do
+for f in "$log_dir"/main-ctest.log "$log_dir"/fuzz-ctest.log "$log_dir"/fuzz-unit-ctest.log; do
   [ -f "$f" ] || continue
   line=$(grep -E '[0-9]+% tests passed, [0-9]+ tests? failed out of [0-9]+' "$f" | tail -n 1)
   [ -n "$line" ] || continue
