@@ -12,6 +12,8 @@
 //                  --upscale N (4, range image pixels per sample)
 // Prints a summary (JSON with --json). Errors name the option and exit with status 2.
 
+#include <array>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -108,6 +110,14 @@ Args parse(int argc, char** argv) {
   return a;
 }
 
+// The shortest text that reads back as x ("1", "0.01", "1e+06"), for messages: std::to_string
+// would print 1.000000.
+std::string text(double x) {
+  std::array<char, 32> buf{};
+  const auto r = std::to_chars(buf.data(), buf.data() + buf.size(), x);
+  return {buf.data(), r.ptr};
+}
+
 double number(const Args& a, const std::string& opt, double fallback, double lo, double hi) {
   const auto it = a.values.find(opt);
   if (it == a.values.end()) {
@@ -124,8 +134,8 @@ double number(const Args& a, const std::string& opt, double fallback, double lo,
     throw UsageError(opt + " = '" + it->second + "' is not a number");
   }
   if (v < lo || v > hi) {
-    throw UsageError(opt + " = " + it->second + " is outside [" + std::to_string(lo) + ", " +
-                     std::to_string(hi) + "]");
+    throw UsageError(opt + " = " + it->second + " is outside [" + text(lo) + ", " + text(hi) +
+                     "]");
   }
   return v;
 }
@@ -206,9 +216,8 @@ int run(const Args& a) {
   const double drift = number(a, "--drift", 0.0, -1000.0, 1000.0);
   const double ground = tracer->height_at(x, y);
   if (std::isnan(ground)) {
-    throw UsageError("--x/--y = (" + std::to_string(x) + ", " + std::to_string(y) +
-                     ") is outside the map [0, " + std::to_string(map_x) + "] x [0, " +
-                     std::to_string(map_y) + "]");
+    throw UsageError("--x/--y = (" + text(x) + ", " + text(y) + ") is outside the map [0, " +
+                     text(map_x) + "] x [0, " + text(map_y) + "]");
   }
   const Eigen::Vector3d boresight(std::sin(off), 0.0, -std::cos(off));
   const Eigen::Vector3d start =

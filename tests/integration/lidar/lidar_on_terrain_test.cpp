@@ -171,6 +171,13 @@ TEST(LidarOnTerrain, CliWritesACloudAndARangeImageAndRejectsBadInput) {
     const int status = std::system(cmd.c_str());
     EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 2) << bad;
   }
+  // The message names the option, the value and its range as a user would write them.
+  const std::string err = (dir / "err.txt").string();
+  ASSERT_NE(std::system((cli + " --ply x.ply --fov -3 2> " + err).c_str()), 0);
+  std::ifstream e(err);
+  std::string first;
+  std::getline(e, first);
+  EXPECT_EQ(first, "lidar-hil-scan: --fov = -3 is outside [0.01, 90]");
   std::filesystem::remove_all(dir);
 }
 
