@@ -27,6 +27,13 @@ endif()
 if(LIDAR_HIL_SANITIZE)
   add_compile_options(-fsanitize=${LIDAR_HIL_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${LIDAR_HIL_SANITIZE})
+  # For the few places that must know (test support: allocation counting, MPI ranks' leak check).
+  if(LIDAR_HIL_SANITIZE MATCHES "address")
+    add_compile_definitions(LIDAR_HIL_SANITIZE_ADDRESS=1)
+  endif()
+  if(LIDAR_HIL_SANITIZE MATCHES "thread")
+    add_compile_definitions(LIDAR_HIL_SANITIZE_THREAD=1)
+  endif()
 endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")

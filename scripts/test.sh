@@ -18,32 +18,37 @@ log_dir=build/test-logs
 mkdir -p "$log_dir"
 status=0
 
-run() {  # run NAME PRESET [ctest args...]
-  local name=$1 preset=$2; shift 2
+build() {  # build NAME PRESET: configure and build, or say why not (and fail the run)
+  local name=$1 preset=$2
   echo "== $name: configure and build ($preset)"
   if ! cmake --preset "$preset" >"$log_dir/$name-configure.log" 2>&1; then
-    cat "$log_dir/$name-configure.log"; echo "$name: configure failed"; status=1; return
+    cat "$log_dir/$name-configure.log"; echo "$name: configure failed"; status=1; return 1
   fi
   if ! cmake --build --preset "$preset" -j "$jobs" >"$log_dir/$name-build.log" 2>&1; then
-    tail -n 80 "$log_dir/$name-build.log"; echo "$name: build failed"; status=1; return
+    tail -n 80 "$log_dir/$name-build.log"; echo "$name: build failed"; status=1; return 1
   fi
+}
+
+check() {  # check NAME PRESET [ctest args...]: one ctest run, its log summed below
+  local name=$1 preset=$2; shift 2
   echo "== $name: ctest"
   ctest --preset "$preset" -j "$jobs" "$@" 2>&1 | tee "$log_dir/$name-ctest.log"
   [ "${PIPESTATUS[0]}" -eq 0 ] || status=1
 }
 
-run main release "$@"
-run fuzz fuzz -L fuzz -V  # verbose: each target's executions and corpus size
-# The same clang ASan + UBSan build holds protocols' unit tests: the decoders' tests once more,
-# under the sanitizers.
-if [ -x build/fuzz/protocols/protocols_test ]; then
-  echo "== fuzz build: protocols unit tests under ASan + UBSan"
-  ctest --preset fuzz -j "$jobs" -L unit 2>&1 | tee "$log_dir/fuzz-unit-ctest.log"
-  [ "${PIPESTATUS[0]}" -eq 0 ] || status=1
+rm -f "$log_dir"/*-ctest.log  # only this run's counts are summed
+if build main release; then
+  check main release "$@"
+fi
+if build fuzz fuzz; then
+  check fuzz fuzz -L fuzz -V  # verbose: each target's executions and corpus size
+  # The same clang ASan + UBSan build holds protocols' unit tests: the decoders' tests once
+  # more, under the sanitizers.
+  check fuzz-unit fuzz -L unit
 fi
 
 passed=0; failed=0
-for f in "$log_dir"/main-ctest.log "$log_dir"/fuzz-ctest.log "$log_dir"/fuzz-unit-ctest.log; do
+for f in "$log_dir"/*-ctest.log; do
   [ -f "$f" ] || continue
   line=$(grep -E '[0-9]+% tests passed, [0-9]+ tests? failed out of [0-9]+' "$f" | tail -n 1)
   [ -n "$line" ] || continue

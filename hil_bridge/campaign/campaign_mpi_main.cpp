@@ -110,7 +110,7 @@ int main(int argc, char** argv) {
           (void)campaign::merge_shards(out_file, leftover);
         }
       } catch (const std::exception& e) {
-        std::cerr << std::string("lidar-hil-campaign-mpi: ") + e.what() + "\n" << std::flush;
+        std::cerr << std::string("lidar-hil-campaign-mpi: ") + e.what() + "\n";
         status = 1;
       }
     }
@@ -157,13 +157,14 @@ int main(int argc, char** argv) {
       std::vector<nlohmann::json> sessions;
       if (all.ran > 0 || all.interrupted) sessions.push_back(campaign::session_json("mpi", size, all));
       (void)campaign::merge_shards(out_file, campaign::shard_files(out_file), sessions);
-      // One write: std::cerr is unbuffered, and mpirun forwards stderr and stdout on separate
-      // channels, so a line written piece by piece can come out split by the table below.
+      // One write a line (here and in the catches): std::cerr is unbuffered, writing at every <<,
+      // and mpirun forwards stderr and stdout on separate channels, so a line written piece by
+      // piece can come out split by the table below.
       std::ostringstream line;
       line << "lidar-hil-campaign-mpi: " << all.ran << " runs in " << all.wall_s << " s on "
            << size << " ranks (" << all.already_done << " done before, " << all.errors
            << " errors)" << (all.interrupted ? "; interrupted, resume with --resume" : "") << "\n";
-      std::cerr << line.str() << std::flush;
+      std::cerr << line.str();
       const campaign::CampaignSummary s =
           campaign::summarize(campaign::read_results(out_file));
       std::cout << campaign::summary_table(s);
@@ -174,8 +175,7 @@ int main(int argc, char** argv) {
       code = all.interrupted ? 130 : 0;
     }
   } catch (const std::exception& e) {
-    std::cerr << "lidar-hil-campaign-mpi (rank " + std::to_string(rank) + "): " + e.what() + "\n"
-              << std::flush;
+    std::cerr << "lidar-hil-campaign-mpi (rank " + std::to_string(rank) + "): " + e.what() + "\n";
     MPI_Abort(MPI_COMM_WORLD, 1);
   }
   MPI_Finalize();

@@ -8,15 +8,8 @@
 // ThreadSanitizer's runtime defines the global operator new and delete itself (strongly: a
 // second definition does not link), so under it the counter takes the sanitizer's malloc hook,
 // which sees every allocation its allocator makes, operator new's included.
-#if defined(__has_feature)
-#if __has_feature(thread_sanitizer)
+#ifdef LIDAR_HIL_SANITIZE_THREAD
 #define LIDAR_HIL_COUNT_BY_SANITIZER_HOOK 1
-#endif
-#endif
-#if !defined(LIDAR_HIL_COUNT_BY_SANITIZER_HOOK) && defined(__SANITIZE_THREAD__)
-#define LIDAR_HIL_COUNT_BY_SANITIZER_HOOK 1
-#endif
-#ifdef LIDAR_HIL_COUNT_BY_SANITIZER_HOOK
 #include <sanitizer/allocator_interface.h>
 #endif
 

@@ -217,14 +217,7 @@ std::vector<std::string> mpirun(const std::filesystem::path& out, std::vector<st
   // Two ranks on this host, traffic on the loopback only; root needs the two OMPI variables.
   ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
   ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
-#if defined(__SANITIZE_ADDRESS__)
-#define LIDAR_HIL_TEST_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define LIDAR_HIL_TEST_ASAN 1
-#endif
-#endif
-#ifdef LIDAR_HIL_TEST_ASAN
+#ifdef LIDAR_HIL_SANITIZE_ADDRESS
   // Under the asan preset the ranks are ASan builds too, and LeakSanitizer reports what Open MPI
   // itself leaves allocated at MPI_Finalize (ompi_op_base_op_select and its dlopen'ed components,
   // which no suppression can name once unloaded). The leak check is off for the ranks only
