@@ -2,7 +2,9 @@
 // against the kernel's CAN_ISOTP (net/can/isotp.c) as the independent peer, both directions,
 // classic CAN (TX_DL 8, padded) and CAN FD (TX_DL 64), single- and multi-frame payloads up to
 // the 4095-byte maximum, with and without the receiver asking for blocks and separation time.
+#include <algorithm>
 #include <cstdio>
+#include <ostream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -26,6 +28,12 @@ struct Case {
   std::uint8_t block_size;
   std::uint8_t st_min;
 };
+
+// gtest prints a failing case with this instead of its bytes.
+void PrintTo(const Case& c, std::ostream* os) {
+  *os << (c.fd ? "CAN FD, " : "classic CAN, ") << c.size << " bytes, BS " << int{c.block_size}
+      << ", STmin " << int{c.st_min};
+}
 
 std::string case_name(const ::testing::TestParamInfo<Case>& info) {
   return std::string(info.param.fd ? "Fd" : "Classic") + std::to_string(info.param.size) +
@@ -124,16 +132,29 @@ TEST_P(IsoTpInterop, OurSenderToKernelReceiver) {
   EXPECT_EQ(got, payload);
 }
 
-TEST_P(IsoTpInterop, KernelSenderToOurReceiver) {
-  const Case c = GetParam();
+// One transfer from the kernel's sender to our receiver over a fresh pair of sockets.
+struct Reception {
+  bool done = false;              // our receiver gave back a whole payload
+  std::vector<std::uint8_t> got;  // that payload
+  // Our receiver refused a consecutive frame with kBadSequence and that frame is the one the
+  // kernel sends `lost_frames` frames later: its sequence number and its bytes are those of a
+  // later frame of this payload, so the frames between never reached our socket. The refusal
+  // was right; the loss is the host's (a TCG guest on a loaded host), not the codec's.
+  std::size_t lost_frames = 0;
+  std::string failure;  // anything else that went wrong, with the frame trace
+  LinkStatus kernel_send = LinkStatus::ok;
+};
+
+Reception receive_from_kernel(const Case& c, const std::vector<std::uint8_t>& payload) {
+  Reception r;
   SocketCanLink link = raw_link(kDataId);
   IsoTpSocketConfig kc;
   kc.tx_id = kDataId;
   kc.rx_id = kFcId;
   kc.fd = c.fd;
   IsoTpSocket kernel(kc);
-  const auto payload = pattern(c.size);
-  std::thread sender([&] { EXPECT_EQ(kernel.send(payload), LinkStatus::ok); });
+  // jthread: every way out of this function joins the sender.
+  std::jthread sender([&] { r.kernel_send = kernel.send(payload); });
 
   protocols::IsoTpConfig oc;
   oc.tx_id = kFcId;
@@ -142,11 +163,15 @@ TEST_P(IsoTpInterop, KernelSenderToOurReceiver) {
   oc.block_size = c.block_size;
   oc.st_min = c.st_min;
   protocols::IsoTpReceiver receiver(oc);
+  // Payload bytes in the first frame (2-byte PCI: lengths up to 4095) and in each consecutive
+  // frame (1-byte PCI), for telling which frame of the payload a consecutive frame is.
+  const std::size_t ff_bytes = oc.tx_dl - 2;
+  const std::size_t cf_bytes = oc.tx_dl - 1;
+  std::size_t cf_accepted = 0;
   const auto deadline = std::chrono::steady_clock::now() + kPatience;
   std::uint8_t buf[64];
-  bool done = false;
   std::string trace;  // what the kernel sent and what our receiver said, for a failure message
-  while (!done && std::chrono::steady_clock::now() < deadline) {
+  while (!r.done && std::chrono::steady_clock::now() < deadline) {
     ReceivedFrame rx;
     if (link.receive(buf, rx) != LinkStatus::ok) {
       static_cast<void>(link.wait_readable(std::chrono::milliseconds(20)));
@@ -160,19 +185,63 @@ TEST_P(IsoTpInterop, KernelSenderToOurReceiver) {
                   (rx.flags & kFrameCanFd) != 0 ? 1 : 0, buf[0], buf[1], static_cast<int>(s),
                   send_fc ? 1 : 0);
     trace += line;
-    if (send_fc) {
-      ASSERT_EQ(link.send(to_frame(fc)), LinkStatus::ok);
+    if (send_fc && link.send(to_frame(fc)) != LinkStatus::ok) {
+      r.failure = "sending our flow control failed\n" + trace;
+      return r;
     }
+    const bool consecutive = rx.size > 0 && (buf[0] >> 4) == 2;
     if (s == protocols::DecodeStatus::kOk) {
-      done = true;
+      r.done = true;
+    } else if (s == protocols::DecodeStatus::kIncomplete) {
+      if (consecutive) ++cf_accepted;
     } else {
-      ASSERT_EQ(s, protocols::DecodeStatus::kIncomplete) << trace;
+      if (s == protocols::DecodeStatus::kBadSequence && consecutive) {
+        const std::size_t expected_sn = (cf_accepted + 1) % 16;
+        const std::size_t skip = ((buf[0] & 0x0FU) + 16 - expected_sn) % 16;
+        const std::size_t offset = ff_bytes + (cf_accepted + skip) * cf_bytes;
+        if (skip > 0 && offset < payload.size()) {
+          const std::size_t n = std::min(rx.size - 1, payload.size() - offset);
+          if (std::equal(buf + 1, buf + 1 + n,
+                         payload.begin() + static_cast<std::ptrdiff_t>(offset))) {
+            r.lost_frames = skip;
+            return r;
+          }
+        }
+      }
+      r.failure = trace + "frames our socket lost (SO_RXQ_OVFL): " +
+                  std::to_string(link.counters().dropped);
+      return r;
     }
   }
-  sender.join();
-  ASSERT_TRUE(done) << "transfer did not finish:\n" << trace;
+  if (!r.done) r.failure = "transfer did not finish:\n" + trace;
   const auto got = receiver.payload();
-  EXPECT_EQ(std::vector<std::uint8_t>(got.begin(), got.end()), payload);
+  r.got.assign(got.begin(), got.end());
+  return r;
+}
+
+TEST_P(IsoTpInterop, KernelSenderToOurReceiver) {
+  const Case c = GetParam();
+  const auto payload = pattern(c.size);
+  // A frame lost on the way (seen once in some hundred CI runs: one consecutive frame of 65)
+  // makes our receiver drop the transfer with kBadSequence, as ISO 15765-2 says it must; that
+  // refusal is checked, and the transfer is tried again, at most twice.
+  constexpr int kAttempts = 3;
+  for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+    const Reception r = receive_from_kernel(c, payload);
+    if (r.lost_frames > 0) {
+      std::printf(
+          "attempt %d: %zu frame(s) of the kernel's never reached our socket; our "
+          "receiver refused the next with kBadSequence; trying again\n",
+          attempt, r.lost_frames);
+      continue;
+    }
+    ASSERT_TRUE(r.failure.empty()) << r.failure;
+    ASSERT_TRUE(r.done);
+    EXPECT_EQ(r.kernel_send, LinkStatus::ok);
+    EXPECT_EQ(r.got, payload);
+    return;
+  }
+  FAIL() << "frames were lost in each of " << kAttempts << " attempts";
 }
 
 INSTANTIATE_TEST_SUITE_P(Vcan, IsoTpInterop,
