@@ -222,7 +222,7 @@ Reception receive_from_kernel(const Case& c, const std::vector<std::uint8_t>& pa
 TEST_P(IsoTpInterop, KernelSenderToOurReceiver) {
   const Case c = GetParam();
   const auto payload = pattern(c.size);
-  // A frame lost on the way (seen once in some hundred CI runs: one consecutive frame of 65)
+  // A frame lost on the way (seen once in CI: one consecutive frame of 65, under load)
   // makes our receiver drop the transfer with kBadSequence, as ISO 15765-2 says it must; that
   // refusal is checked, and the transfer is tried again, at most twice.
   constexpr int kAttempts = 3;

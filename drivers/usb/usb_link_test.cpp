@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
+#include <stop_token>
 #include <string>
 #include <thread>
 
@@ -101,18 +102,20 @@ TEST(UsbHotplug, UnbindMidStreamLosesNoAcknowledgedMessage) {
 
   constexpr std::uint32_t kMessages = 3'000;
   constexpr std::uint32_t kUnbindAt = 1'000;
-  std::set<std::uint32_t> seen;
+  std::set<std::uint32_t> seen;  // the reader's; read here only after it is joined
+  std::atomic<std::size_t> seen_count{0};
   std::uint32_t highest_in_order = 0;
-  std::atomic<bool> done{false};
-  std::thread reader([&] {
+  // jthread: an ASSERT that returns early stops and joins the reader too.
+  std::jthread reader([&](const std::stop_token& stop) {
     std::vector<std::uint8_t> buf(4096);
     ReceivedFrame rx;
-    while (!done) {
+    while (!stop.stop_requested()) {
       const LinkStatus s = device.receive(buf, rx);
       if (s == LinkStatus::ok) {
         const std::uint32_t q = seq_of(buf.data());
         if (q == highest_in_order) ++highest_in_order;
         seen.insert(q);
+        seen_count = seen.size();
       } else {
         static_cast<void>(device.wait_readable(std::chrono::milliseconds(20)));
       }
@@ -149,10 +152,10 @@ TEST(UsbHotplug, UnbindMidStreamLosesNoAcknowledgedMessage) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   const auto wait_reader = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while (seen.size() < kMessages && std::chrono::steady_clock::now() < wait_reader) {
+  while (seen_count < kMessages && std::chrono::steady_clock::now() < wait_reader) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  done = true;
+  reader.request_stop();
   reader.join();
   const UsbHostStats hs = host.stats();
   EXPECT_GE(hs.disconnects, 1U);
@@ -221,8 +224,8 @@ TEST(UsbSpeed, EnumeratesAtTheRigsSpeedWithThatSpeedsBulkPacketSize) {
   }
   // Messages that are not a multiple of the packet size, shorter than one packet, and spanning
   // many packets (4096 bytes: 64 packets at full speed) cross intact both ways.
-  for (const std::size_t size : {std::size_t{1}, std::size_t{63}, std::size_t{64},
-                                 std::size_t{65}, std::size_t{1000}, std::size_t{4096}}) {
+  for (const std::size_t size : {std::size_t{1}, std::size_t{63}, std::size_t{64}, std::size_t{65},
+                                 std::size_t{1000}, std::size_t{4096}}) {
     std::vector<std::uint8_t> out(size);
     for (std::size_t i = 0; i < size; ++i) out[i] = static_cast<std::uint8_t>(i * 7 + size);
     ASSERT_EQ(host.send(Frame{0, 0, out}), LinkStatus::ok) << size;
