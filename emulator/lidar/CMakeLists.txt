@@ -15,10 +15,15 @@ lidar_hil_library(NAME emulator_lidar
 # and the rest of the build stays at the x86-64 baseline (cell_walk_kernel.hpp).
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND
    CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  target_sources(emulator_lidar PRIVATE cell_walk_avx2.cpp cell_walk_avx512.cpp)
+  target_sources(emulator_lidar PRIVATE cell_walk_avx2.cpp cell_walk_avx512.cpp
+                                        plane_model_avx512.cpp)
   set_source_files_properties(cell_walk_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
   set_source_files_properties(cell_walk_avx512.cpp PROPERTIES COMPILE_OPTIONS
     "-mavx512f;-mavx512vl;-mavx512dq;-mavx2;-mfma")
+  # The adaptive mode's plane model, vectorized by the compiler; without contracted multiply-adds
+  # it gives the baseline build's bits (plane_model_rays.hpp).
+  set_source_files_properties(plane_model_avx512.cpp PROPERTIES COMPILE_OPTIONS
+    "-mavx512f;-mavx512vl;-mavx512dq;-ffp-contract=off")
   target_compile_definitions(emulator_lidar PRIVATE LIDAR_HIL_HAVE_VECTOR_KERNELS=1)
 endif()
 

@@ -14,6 +14,7 @@
 #include <utility>
 
 #include "emulator/lidar/cell_walk_kernel.hpp"
+#include "emulator/lidar/plane_model_rays.hpp"
 
 namespace lidar_hil::lidar {
 namespace {
@@ -243,6 +244,19 @@ bool range_ranks(const std::vector<RayReturn>& v, std::vector<double>& ranges_m,
   return placed == all;
 }
 
+// The plane model's rays (plane_model_rays.hpp), eight a step where the CPU has AVX-512, else two
+// (this unit's baseline build of the same loop); the same bits either way.
+void plane_model_rays(const detail::PlaneModelInput& in, const detail::PlaneModelOutput& out) {
+#ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
+  static const bool avx512 = detail::cpu_has_avx512();
+  if (avx512) {
+    detail::plane_model_rays_avx512(in, out);
+    return;
+  }
+#endif
+  detail::plane_model_rays_body(in, out);
+}
+
 // v[order[0]], v[order[1]], ... into spare, then swapped into v (placing into a second array
 // saves copying back).
 void place_in_order(std::vector<RayReturn>& v, std::vector<RayReturn>& spare,
@@ -343,6 +357,10 @@ struct ScanningLidar::PulseScratch {
   std::vector<double> lo_m;
   std::vector<double> hi_m;
   std::vector<std::pair<double, double>> windows;
+  // The plane model's ray arrays (plane_model_rays.hpp): the model's ranges, its energies, the
+  // energies at lo and at hi, n each; which rays fit.
+  std::vector<double> plane_values;
+  std::vector<std::int64_t> plane_fits;
   // A group of pulses traced together (range_pulse_group): pulse g's bundle ray k at g n + k.
   std::vector<Eigen::Vector3d> group_origins;
   std::vector<Eigen::Vector3d> group_dirs;
@@ -720,85 +738,70 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
       fp.z_c_m + fp.slope_x * (origin_m.x() - fp.x_c_m) + fp.slope_y * (origin_m.y() - fp.y_c_m) -
       origin_m.z();  // plane height under the origin minus the origin's [m], < 0 above it
   const std::size_t n = bundle_.rays.size();
+  // Every ray's range and energies on the plane, with nothing carried between rays
+  // (plane_model_rays.hpp: vectorized, eight rays a step where the CPU has AVX-512), then the
+  // sums and extremes in ray order.
+  static_assert(sizeof(Eigen::Vector3d) == 3 * sizeof(double));
+  detail::PlaneModelInput in;
+  in.dirs = dirs.data()->data();
+  in.link_J_m2 = ray_link_J_m2_.data();
+  in.count = n;
+  in.slope_x = fp.slope_x;
+  in.slope_y = fp.slope_y;
+  in.plane_offset_m = plane_offset;
+  in.deviation_m = fp.deviation_m;
+  // Every ray's hit lies in [t(top), t(low)] as well (bound_bundle).
+  in.top_gap_m = bound.top_m - origin_m.z();
+  in.low_gap_m = bound.low_m - origin_m.z();
+  in.inv_plane_norm = 1.0 / plane_norm;
+  in.inv_norm_hi = 1.0 / norm_hi;
+  in.inv_norm_lo = 1.0 / norm_lo;
+  in.grad_x_lo = fp.grad_x_lo;
+  in.grad_x_hi = fp.grad_x_hi;
+  in.grad_y_lo = fp.grad_y_lo;
+  in.grad_y_hi = fp.grad_y_hi;
+  in.max_range_m = config_.max_range_m;
+  in.min_range_m = kMinLinkRange_m;
+  scratch.plane_values.resize(4 * n);
+  scratch.plane_fits.resize(n);
+  scratch.lo_m.resize(n);
+  scratch.hi_m.resize(n);
+  double* const values = scratch.plane_values.data();
+  const detail::PlaneModelOutput rays{
+      values,         values + n,     scratch.lo_m.data(),      scratch.hi_m.data(),
+      values + 2 * n, values + 3 * n, scratch.plane_fits.data()};
+  plane_model_rays(in, rays);
   std::vector<RayReturn>& model = scratch.model;
   std::vector<RayReturn>& early = scratch.early;  // earliest ranges, largest energies
   std::vector<RayReturn>& late = scratch.late;    // latest ranges, smallest energies
   model.resize(n);
   early.resize(n);
   late.resize(n);
-  // Every ray's hit lies in [t(top), t(low)] as well (bound_bundle).
-  const double top_gap = bound.top_m - origin_m.z();
-  const double low_gap = bound.low_m - origin_m.z();
-  const double inv_plane_norm = 1.0 / plane_norm;
-  const double inv_norm_hi = 1.0 / norm_hi;
-  const double inv_norm_lo = 1.0 / norm_lo;
   double t_min = std::numeric_limits<double>::infinity();
   double t_max = 0.0;
   double e_lo_total = 0.0;
   double e_hi_total = 0.0;
   double e_model_total = 0.0;
-  // The rays are independent: no exit inside the loop (any ray out of the model refuses the
-  // pulse after it), three divisions a ray (they bound its time: there were nine).
-  bool fits = true;
+  std::int64_t fits = 1;
   for (std::size_t k = 0; k < n; ++k) {
-    const Eigen::Vector3d& d = dirs[k];
-    // Ray against the plane: a_z + t b_z = z_c + s_x (a_x + t b_x - x_c) + s_y (...).
-    const double denom = d.z() - fp.slope_x * d.x() - fp.slope_y * d.y();
-    fits = fits && denom < -1e-6;  // else grazing or leaving the plane
-    const double inv_denom = 1.0 / denom;
-    const double t_plane = plane_offset * inv_denom;
-    const double e = -fp.deviation_m * inv_denom;  // the terrain is within +-deviation of it
-    const double inv_dz = 1.0 / d.z();
-    const double lo = std::max(t_plane - e, top_gap * inv_dz);
-    const double hi = std::min(t_plane + e, low_gap * inv_dz);
-    fits = fits && lo <= hi && hi <= config_.max_range_m && lo > kMinLinkRange_m;
-    const double w = ray_link_J_m2_[k];
-    const double num_plane = fp.slope_x * d.x() + fp.slope_y * d.y() - d.z();
-    const double cos_plane = std::max(0.0, num_plane * inv_plane_norm);
-    double num_lo = std::numeric_limits<double>::infinity();
-    double num_hi = -num_lo;
-    for (const double gx : {fp.grad_x_lo, fp.grad_x_hi}) {
-      for (const double gy : {fp.grad_y_lo, fp.grad_y_hi}) {
-        const double v = gx * d.x() + gy * d.y() - d.z();
-        num_lo = std::min(num_lo, v);
-        num_hi = std::max(num_hi, v);
-      }
-    }
-    const double cos_lo = std::max(0.0, num_lo) * inv_norm_hi;
-    const double cos_hi = std::max(0.0, num_hi) * inv_norm_lo;
-    const double t_model = std::clamp(t_plane, lo, hi);
-    // 1 / R^2 of the three ranges from one division.
-    const double m2 = t_model * t_model;
-    const double lo2 = lo * lo;
-    const double hi2 = hi * hi;
-    const double inv_all = 1.0 / (m2 * lo2 * hi2);
-    const RayReturn m{t_model, w * cos_plane * (inv_all * lo2 * hi2), false};
-    const RayReturn a{lo, w * cos_hi * (inv_all * m2 * hi2), false};
-    const RayReturn b{hi, w * cos_lo * (inv_all * m2 * lo2), false};
-    model[k] = m;
-    early[k] = a;
-    late[k] = b;
-    t_min = std::min(t_min, lo);
-    t_max = std::max(t_max, hi);
-    e_lo_total += b.energy_J;
-    e_hi_total += a.energy_J;
-    e_model_total += m.energy_J;
+    fits &= rays.fits[k];
+    model[k] = RayReturn{rays.t_model_m[k], rays.e_model_J[k], false};
+    early[k] = RayReturn{rays.lo_m[k], rays.e_early_J[k], false};
+    late[k] = RayReturn{rays.hi_m[k], rays.e_late_J[k], false};
+    t_min = std::min(t_min, rays.lo_m[k]);
+    t_max = std::max(t_max, rays.hi_m[k]);
+    e_lo_total += rays.e_late_J[k];
+    e_hi_total += rays.e_early_J[k];
+    e_model_total += rays.e_model_J[k];
   }
-  if (!fits) {
+  if (fits == 0) {
     return false;
   }
   // One return for certain (no gap can exceed the separation), detected for certain.
-  if (t_max - t_min > config_.return_separation_m) {
-    scratch.lo_m.resize(n);
-    scratch.hi_m.resize(n);
-    for (std::size_t k = 0; k < n; ++k) {
-      scratch.lo_m[k] = early[k].range_m;
-      scratch.hi_m[k] = late[k].range_m;
-    }
-    if (!detail::one_return_certain(scratch.lo_m, scratch.hi_m, config_.return_separation_m,
-                                    scratch.windows)) {
-      return false;
-    }
+  if (t_max - t_min > config_.return_separation_m &&
+      !detail::one_return_certain(scratch.lo_m, scratch.hi_m, config_.return_separation_m,
+                                  scratch.windows)) {
+    return false;
   }
   const double f =
       config_.discriminator == Discriminator::kThreshold ? 0.0 : config_.constant_fraction;

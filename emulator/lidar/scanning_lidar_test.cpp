@@ -1,6 +1,7 @@
 #include "emulator/lidar/scanning_lidar.hpp"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -15,6 +16,7 @@
 #include <gtest/gtest.h>
 
 #include "emulator/lidar/cell_walk_kernel.hpp"
+#include "emulator/lidar/plane_model_rays.hpp"
 #include "emulator/terrain/function_height_source.hpp"
 
 namespace lidar_hil::lidar {
@@ -707,6 +709,115 @@ TEST(ScanningLidar, RangeRanksOfEveryInstructionSetAreThePlainCount) {
   if (checked == 0) {
     GTEST_SKIP() << "no AVX2 on this CPU: only the baseline count runs";
   }
+}
+
+// The adaptive plane model's rays (plane_model_rays.hpp). By hand first: over the plane z = 0, a
+// nadir ray from 500 m meets it at 500 m; the terrain within +-0.2 m of it puts the true range in
+// [499.8, 500.2] (the bound's own [t(top), t(low)] = [499.5, 500.5] is wider); cos(incidence) is 1
+// on the plane and over a gradient box of +-0.1 lies in [1 / sqrt(1.02), 1] (the numerator is 1
+// at every corner for a vertical ray); energies W cos / R^2. Then the AVX-512 build, eight rays a
+// vector, against this unit's baseline build of the same loop, bit for bit, on random bundles of
+// 1 to 61 rays (every remainder of eight) with rays that do and do not fit.
+TEST(ScanningLidar, PlaneModelRaysByHandAndTheVectorBuildGivesTheSameBits) {
+  const double w = 2.0;
+  const std::vector<double> nadir = {0.0, 0.0, -1.0};
+  detail::PlaneModelInput in;
+  in.dirs = nadir.data();
+  in.link_J_m2 = &w;
+  in.count = 1;
+  in.plane_offset_m = -500.0;
+  in.deviation_m = 0.2;
+  in.top_gap_m = -499.5;
+  in.low_gap_m = -500.5;
+  in.inv_plane_norm = 1.0;
+  in.inv_norm_hi = 1.0 / std::sqrt(1.02);
+  in.inv_norm_lo = 1.0;
+  in.grad_x_lo = -0.1;
+  in.grad_x_hi = 0.1;
+  in.grad_y_lo = -0.1;
+  in.grad_y_hi = 0.1;
+  in.max_range_m = 1000.0;
+  in.min_range_m = 1e-3;
+  std::array<double, 6> v{};
+  std::int64_t fits = -1;
+  detail::plane_model_rays_body(in, {&v[0], &v[1], &v[2], &v[3], &v[4], &v[5], &fits});
+  EXPECT_EQ(fits, 1);
+  EXPECT_NEAR(v[0], 500.0, 1e-12);  // t_model
+  EXPECT_NEAR(v[2], 499.8, 1e-12);  // lo
+  EXPECT_NEAR(v[3], 500.2, 1e-12);  // hi
+  EXPECT_NEAR(v[1], w / (500.0 * 500.0), 1e-18);
+  EXPECT_NEAR(v[4], w / (499.8 * 499.8), 1e-18);                    // cos 1 at lo
+  EXPECT_NEAR(v[5], w / std::sqrt(1.02) / (500.2 * 500.2), 1e-18);  // smallest cos at hi
+  in.max_range_m = 500.1;  // hi past the maximum range: the ray does not fit
+  detail::plane_model_rays_body(in, {&v[0], &v[1], &v[2], &v[3], &v[4], &v[5], &fits});
+  EXPECT_EQ(fits, 0);
+
+#if defined(__x86_64__)  // where the vector builds are (CMakeLists.txt)
+  if (!detail::cpu_has_avx512()) {
+    GTEST_SKIP() << "no AVX-512 on this CPU: only the baseline loop runs";
+  }
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int fitting = 0;
+  int refused = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const std::size_t n = 1 + static_cast<std::size_t>(trial) % 61;
+    std::vector<double> dirs(3 * n);
+    std::vector<double> weights(n);
+    for (std::size_t k = 0; k < n; ++k) {
+      // Around a beam 0-60 deg off nadir, some rays grazing or upward (those do not fit).
+      Eigen::Vector3d d(0.6 * u(rng), 0.6 * u(rng), -1.0 + (trial % 7 == 0 ? 1.2 : 0.2) * u(rng));
+      d.normalize();
+      dirs[3 * k] = d.x();
+      dirs[3 * k + 1] = d.y();
+      dirs[3 * k + 2] = d.z();
+      weights[k] = 1.0 + u(rng);
+    }
+    in.dirs = dirs.data();
+    in.link_J_m2 = weights.data();
+    in.count = n;
+    in.slope_x = 0.5 * u(rng);
+    in.slope_y = 0.5 * u(rng);
+    in.plane_offset_m = -500.0 + 100.0 * u(rng);
+    in.deviation_m = 0.05 * (1.0 + u(rng));
+    // The bound's heights: tight around the plane in some trials (rays clamped to or outside
+    // them), loose in the others.
+    const double spread = trial % 3 == 0 ? 2.0 : 300.0;
+    in.top_gap_m = std::min(-1.0, in.plane_offset_m + spread * (1.0 + 0.5 * u(rng)));
+    in.low_gap_m = in.plane_offset_m - spread * (1.0 + 0.5 * u(rng));
+    in.inv_plane_norm = 1.0 / std::sqrt(1.0 + in.slope_x * in.slope_x + in.slope_y * in.slope_y);
+    in.grad_x_lo = in.slope_x - 0.1;
+    in.grad_x_hi = in.slope_x + 0.1 * (1.0 + u(rng));
+    in.grad_y_lo = in.slope_y - 0.1;
+    in.grad_y_hi = in.slope_y + 0.1;
+    in.inv_norm_hi = in.inv_plane_norm * 0.9;
+    in.inv_norm_lo = in.inv_plane_norm * 1.1;
+    in.max_range_m = trial % 5 == 0 ? 450.0 : 1000.0;
+    std::vector<double> base(6 * n, -7.0);
+    std::vector<double> vec(6 * n, -9.0);
+    std::vector<std::int64_t> base_fits(n, -1);
+    std::vector<std::int64_t> vec_fits(n, -2);
+    const auto out = [n](std::vector<double>& a, std::vector<std::int64_t>& f) {
+      double* p = a.data();
+      return detail::PlaneModelOutput{p,         p + n,     p + 2 * n, p + 3 * n,
+                                      p + 4 * n, p + 5 * n, f.data()};
+    };
+    detail::plane_model_rays_body(in, out(base, base_fits));
+    detail::plane_model_rays_avx512(in, out(vec, vec_fits));
+    for (std::size_t i = 0; i < 6 * n; ++i) {
+      ASSERT_EQ(std::bit_cast<std::uint64_t>(vec[i]), std::bit_cast<std::uint64_t>(base[i]))
+          << "trial " << trial << " array " << i / n << " ray " << i % n << ": " << vec[i]
+          << " against " << base[i];
+    }
+    ASSERT_EQ(vec_fits, base_fits) << "trial " << trial;
+    for (const std::int64_t f : base_fits) {
+      (f == 1 ? fitting : refused) += 1;
+    }
+  }
+  // Both outcomes were exercised.
+  EXPECT_GT(fitting, 1000);
+  EXPECT_GT(refused, 1000);
+#endif
 }
 
 TEST(ScanningLidar, PulseStretchingOnASlopeGrowsWithDivergenceAsGeometryPredicts) {
