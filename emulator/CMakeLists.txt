@@ -1,3 +1,5 @@
 add_subdirectory(terrain)
 add_subdirectory(lidar)
-add_subdirectory(dynamics)
+if(NOT LIDAR_HIL_FUZZ_ONLY)  # the fuzz build holds terrain and lidar only (top CMakeLists.txt)
+  add_subdirectory(dynamics)
+endif()

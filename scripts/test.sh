@@ -6,7 +6,8 @@
 #   scripts/test.sh -L unit         # extra arguments go to the main ctest run
 #
 # Two builds: `release` (g++) runs every label but fuzz; `fuzz` (clang, libFuzzer, ASan+UBSan)
-# runs the fuzz targets for a bounded time, then protocols' unit tests once more under the
+# runs the fuzz targets for a bounded time, then the unit tests it holds (protocols', imaging's,
+# the terrain's and the lidar's with its ray tracer's vector kernels) once more under the
 # sanitizers. The last line sums every ctest run: "total: N passed, N failed".
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -42,8 +43,8 @@ if build main release; then
 fi
 if build fuzz fuzz; then
   check fuzz fuzz -L fuzz -V  # verbose: each target's executions and corpus size
-  # The same clang ASan + UBSan build holds protocols' unit tests: the decoders' tests once
-  # more, under the sanitizers.
+  # The same clang ASan + UBSan build holds the unit tests of protocols, imaging, the terrain
+  # and the lidar: those once more, under the sanitizers.
   check fuzz-unit fuzz -L unit
 fi
 

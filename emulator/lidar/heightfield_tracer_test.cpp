@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <ostream>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -16,6 +17,11 @@
 #include "emulator/terrain/function_height_source.hpp"
 
 namespace lidar_hil::lidar {
+
+// gtest (and ctest's test list) print a kernel parameter by its name, not as its byte. Here, not
+// in the unnamed namespace, so that argument-dependent lookup finds it.
+void PrintTo(VectorKernel kernel, std::ostream* os) { *os << to_string(kernel); }
+
 namespace {
 
 using terrain::FunctionHeightSource;
