@@ -141,7 +141,8 @@ struct Reception {
   // later frame of this payload, so the frames between never reached our socket. The refusal
   // was right; the loss is the host's (a TCG guest on a loaded host), not the codec's.
   std::size_t lost_frames = 0;
-  std::string failure;  // anything else that went wrong, with the frame trace
+  std::uint64_t socket_drops = 0;  // of them, what the kernel counted as our queue's (SO_RXQ_OVFL)
+  std::string failure;             // anything else that went wrong, with the frame trace
   LinkStatus kernel_send = LinkStatus::ok;
 };
 
@@ -204,6 +205,7 @@ Reception receive_from_kernel(const Case& c, const std::vector<std::uint8_t>& pa
           if (std::equal(buf + 1, buf + 1 + n,
                          payload.begin() + static_cast<std::ptrdiff_t>(offset))) {
             r.lost_frames = skip;
+            r.socket_drops = link.counters().dropped;
             return r;
           }
         }
@@ -230,9 +232,10 @@ TEST_P(IsoTpInterop, KernelSenderToOurReceiver) {
     const Reception r = receive_from_kernel(c, payload);
     if (r.lost_frames > 0) {
       std::printf(
-          "attempt %d: %zu frame(s) of the kernel's never reached our socket; our "
-          "receiver refused the next with kBadSequence; trying again\n",
-          attempt, r.lost_frames);
+          "attempt %d: %zu frame(s) of the kernel's never reached our socket (%llu counted as "
+          "our receive queue's overflow); our receiver refused the next with kBadSequence; "
+          "trying again\n",
+          attempt, r.lost_frames, static_cast<unsigned long long>(r.socket_drops));
       continue;
     }
     ASSERT_TRUE(r.failure.empty()) << r.failure;
