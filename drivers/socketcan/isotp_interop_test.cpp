@@ -146,17 +146,11 @@ struct Reception {
   LinkStatus kernel_send = LinkStatus::ok;
 };
 
-Reception receive_from_kernel(const Case& c, const std::vector<std::uint8_t>& payload) {
+// Our receiver's side of one transfer: the frames on `link` until a whole payload, a refusal or
+// the deadline.
+Reception read_transfer(SocketCanLink& link, const Case& c,
+                        const std::vector<std::uint8_t>& payload) {
   Reception r;
-  SocketCanLink link = raw_link(kDataId);
-  IsoTpSocketConfig kc;
-  kc.tx_id = kDataId;
-  kc.rx_id = kFcId;
-  kc.fd = c.fd;
-  IsoTpSocket kernel(kc);
-  // jthread: every way out of this function joins the sender.
-  std::jthread sender([&] { r.kernel_send = kernel.send(payload); });
-
   protocols::IsoTpConfig oc;
   oc.tx_id = kFcId;
   oc.tx_dl = c.fd ? 64 : 8;
@@ -218,6 +212,25 @@ Reception receive_from_kernel(const Case& c, const std::vector<std::uint8_t>& pa
   if (!r.done) r.failure = "transfer did not finish:\n" + trace;
   const auto got = receiver.payload();
   r.got.assign(got.begin(), got.end());
+  return r;
+}
+
+Reception receive_from_kernel(const Case& c, const std::vector<std::uint8_t>& payload) {
+  SocketCanLink link = raw_link(kDataId);
+  IsoTpSocketConfig kc;
+  kc.tx_id = kDataId;
+  kc.rx_id = kFcId;
+  kc.fd = c.fd;
+  IsoTpSocket kernel(kc);
+  LinkStatus kernel_send = LinkStatus::ok;
+  Reception r;
+  {
+    // jthread: joined at the end of this scope, however read_transfer ended, and before the
+    // sender's status is read.
+    std::jthread sender([&] { kernel_send = kernel.send(payload); });
+    r = read_transfer(link, c, payload);
+  }
+  r.kernel_send = kernel_send;
   return r;
 }
 

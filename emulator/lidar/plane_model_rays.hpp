@@ -3,11 +3,12 @@
 // ScanningLidar::adaptive_from_plane's, scanning_lidar.hpp states them): for each bundle ray, its
 // range on the footprint plane (clamped to its interval), the interval [lo, hi] the true range
 // lies in, and the energies at those three ranges. Nothing is carried from one ray to the next
-// (the sums, extremes and sorts come after, in ray order), so the compiler vectorizes the loop:
-// two lanes on the x86-64 baseline (scanning_lidar.cpp) and eight in plane_model_avx512.cpp,
-// which is compiled for AVX-512 and chosen at run time where the CPU has it. Both are compiled
-// without fused multiply-adds (-ffp-contract=off there; the baseline has none), so they give the
-// same bits: every operation is an IEEE one of the same operands in the same order, lane by lane.
+// (the sums, extremes and sorts come after, in ray order), so the compiler vectorizes the loop
+// in plane_model_avx512.cpp, eight rays a vector; that build is compiled for AVX-512 and chosen
+// at run time where the CPU has it. The x86-64 baseline build (scanning_lidar.cpp) stays scalar
+// (GCC 12 does not vectorize it for SSE2). Both are compiled without fused multiply-adds
+// (-ffp-contract=off there; the baseline has none), so they give the same bits: every operation
+// is an IEEE one of the same operands in the same order, lane by lane.
 //
 // The loop is defined here, in an unnamed namespace, so that each translation unit that includes
 // this header has its own copy built for its own instruction set (an inline function with

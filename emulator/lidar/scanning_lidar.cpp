@@ -244,8 +244,8 @@ bool range_ranks(const std::vector<RayReturn>& v, std::vector<double>& ranges_m,
   return placed == all;
 }
 
-// The plane model's rays (plane_model_rays.hpp), eight a step where the CPU has AVX-512, else two
-// (this unit's baseline build of the same loop); the same bits either way.
+// The plane model's rays (plane_model_rays.hpp), eight a step where the CPU has AVX-512, else one
+// at a time (this unit's baseline build of the same loop); the same bits either way.
 void plane_model_rays(const detail::PlaneModelInput& in, const detail::PlaneModelOutput& out) {
 #ifdef LIDAR_HIL_HAVE_VECTOR_KERNELS
   static const bool avx512 = detail::cpu_has_avx512();
