@@ -1,6 +1,6 @@
 // lidar-hil-scan: scan a synthetic Mars scene with the lidar model and write what it saw.
 //
-//   lidar-hil-scan --ply FILE.ply --png FILE.png [--json]
+//   lidar-hil-scan --ply FILE.ply --png FILE.png --relief FILE.png [--json] (any of the three)
 //                  [scene]  --seed N --rock-density K --size M --cell M
 //                  [sensor] --x M --y M (aim point, default the map centre) --altitude M (500)
 //                           --off-nadir DEG (0) --descent M/S (0) --drift M/S (0, east)
@@ -10,6 +10,8 @@
 //                           --adaptive-tol M (off) --returns first|last|strongest
 //                           --discriminator threshold|cfd
 //                  --upscale N (4, range image pixels per sample)
+// --png is the range image, --relief the range minus its quadratic trend over the scan (what an
+// oblique view's range image spends its colours on), showing rocks and craters at any angle.
 // Prints a summary (JSON with --json). Errors name the option and exit with status 2.
 
 #include <array>
@@ -44,7 +46,8 @@ class UsageError : public std::runtime_error {
 };
 
 constexpr const char* kUsage =
-    "usage: lidar-hil-scan --ply FILE.ply --png FILE.png [--json] [options]\n"
+    "usage: lidar-hil-scan --ply FILE.ply --png FILE.png --relief FILE.png (any of them) [--json]\n"
+    "                      [options]\n"
     "  scene:  --seed N --rock-density K --size M --cell M\n"
     "  sensor: --x M --y M --altitude M --off-nadir DEG --descent M/S --drift M/S\n"
     "  lidar:  --fov DEG --samples N --lines N --rate HZ --pattern raster|spiral --rays N\n"
@@ -53,6 +56,7 @@ constexpr const char* kUsage =
 
 const std::vector<std::string> kValueOptions = {"--ply",
                                                 "--png",
+                                                "--relief",
                                                 "--seed",
                                                 "--rock-density",
                                                 "--size",
@@ -159,8 +163,9 @@ std::string text(const Args& a, const std::string& opt, const std::string& fallb
 }
 
 int run(const Args& a) {
-  if (a.values.count("--ply") == 0U && a.values.count("--png") == 0U) {
-    throw UsageError("give --ply FILE and/or --png FILE");
+  if (a.values.count("--ply") == 0U && a.values.count("--png") == 0U &&
+      a.values.count("--relief") == 0U) {
+    throw UsageError("give --ply FILE, --png FILE or --relief FILE (or several)");
   }
   terrain::TerrainConfig scene = terrain::default_scene();
   scene.seed =
@@ -244,9 +249,12 @@ int run(const Args& a) {
   if (a.values.count("--ply") != 0U) {
     points = lidar::write_ply(a.values.at("--ply"), scan);
   }
+  const int up = static_cast<int>(number(a, "--upscale", 4, 1, 64));
   if (a.values.count("--png") != 0U) {
-    const int up = static_cast<int>(number(a, "--upscale", 4, 1, 64));
     imaging::write_png(a.values.at("--png"), lidar::range_image(scan, up));
+  }
+  if (a.values.count("--relief") != 0U) {
+    imaging::write_png(a.values.at("--relief"), lidar::relief_image(scan, up));
   }
   const auto st = terrain->stats();
   if (a.json) {

@@ -7,6 +7,10 @@
 #include <fstream>
 #include <limits>
 #include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <Eigen/QR>
 
 namespace lidar_hil::lidar {
 namespace {
@@ -77,17 +81,25 @@ std::size_t write_ply(const std::string& path, const Scan& scan) {
   return count;
 }
 
-imaging::Image range_image(const Scan& scan, int upscale, double lo_m, double hi_m) {
+namespace {
+
+// The scan's ranges on its column x line grid (NaN where no valid sample falls), as range_image
+// lays them out, and the ranges placed there.
+struct RangeField {
+  std::vector<double> range_m;  // row-major, columns x rows
+  std::vector<double> placed_m;
+};
+
+RangeField range_field(const Scan& scan, const char* caller, int upscale) {
   if (scan.columns < 1 || scan.rows < 1) {
-    throw std::invalid_argument("range_image: the scan has no columns or rows");
+    throw std::invalid_argument(std::string(caller) + ": the scan has no columns or rows");
   }
   if (upscale < 1 || upscale > 64) {
-    throw std::invalid_argument("range_image: upscale must be in [1, 64]");
+    throw std::invalid_argument(std::string(caller) + ": upscale must be in [1, 64]");
   }
-  std::vector<float> field(
-      static_cast<std::size_t>(scan.columns) * static_cast<std::size_t>(scan.rows),
-      std::numeric_limits<float>::quiet_NaN());
-  std::vector<double> valid;
+  RangeField out;
+  out.range_m.assign(static_cast<std::size_t>(scan.columns) * static_cast<std::size_t>(scan.rows),
+                     std::numeric_limits<double>::quiet_NaN());
   for (const LidarSample& s : scan.samples) {
     if ((s.flags & kSampleValid) == 0) {
       continue;
@@ -100,12 +112,28 @@ imaging::Image range_image(const Scan& scan, int upscale, double lo_m, double hi
       row = static_cast<int>(std::floor((s.phi_rad / scan.fov_rad + 0.5) * scan.rows));
     }
     if (col >= 0 && row >= 0 && col < scan.columns && row < scan.rows) {
-      field[static_cast<std::size_t>(row) * static_cast<std::size_t>(scan.columns) +
-            static_cast<std::size_t>(col)] = static_cast<float>(s.range_m);
-      valid.push_back(s.range_m);
+      out.range_m[static_cast<std::size_t>(row) * static_cast<std::size_t>(scan.columns) +
+                  static_cast<std::size_t>(col)] = s.range_m;
+      out.placed_m.push_back(s.range_m);
     }
   }
+  return out;
+}
+
+imaging::Image rendered(const std::vector<double>& values, const Scan& scan, int upscale,
+                        double lo, double hi) {
+  const std::vector<float> field(values.begin(), values.end());
+  imaging::Image small = imaging::render_field(field, scan.columns, scan.rows, lo, hi,
+                                               imaging::Colormap::viridis, imaging::kBlack);
+  return upscale == 1 ? small : imaging::upscale(small, upscale);
+}
+
+}  // namespace
+
+imaging::Image range_image(const Scan& scan, int upscale, double lo_m, double hi_m) {
+  RangeField f = range_field(scan, "range_image", upscale);
   if (!(hi_m > lo_m)) {
+    std::vector<double>& valid = f.placed_m;
     if (valid.empty()) {
       lo_m = 0.0;
       hi_m = 1.0;
@@ -118,9 +146,86 @@ imaging::Image range_image(const Scan& scan, int upscale, double lo_m, double hi
       }
     }
   }
-  imaging::Image small = imaging::render_field(field, scan.columns, scan.rows, lo_m, hi_m,
-                                               imaging::Colormap::viridis, imaging::kBlack);
-  return upscale == 1 ? small : imaging::upscale(small, upscale);
+  return rendered(f.range_m, scan, upscale, lo_m, hi_m);
+}
+
+imaging::Image relief_image(const Scan& scan, int upscale) {
+  std::vector<double> field = range_field(scan, "relief_image", upscale).range_m;
+  const auto at = [&](int col, int row) -> double& {
+    return field[static_cast<std::size_t>(row) * static_cast<std::size_t>(scan.columns) +
+                 static_cast<std::size_t>(col)];
+  };
+  // Least squares on the basis 1, u, v, u^2, u v, v^2, with u and v the column and line scaled to
+  // [-1, 1] (a well-conditioned 6 x 6 system), by the normal equations; then twice again without
+  // the samples off the fit by more than 3 robust sigmas (1.4826 x the median |residual|, at least
+  // 1 mm), so that rocks and craters do not bend the trend of the ground around them.
+  const auto scaled = [](int k, int n) { return n > 1 ? 2.0 * k / (n - 1) - 1.0 : 0.0; };
+  const auto basis = [&](int col, int row) {
+    const double u = scaled(col, scan.columns);
+    const double v = scaled(row, scan.rows);
+    return Eigen::Matrix<double, 6, 1>(1.0, u, v, u * u, u * v, v * v);
+  };
+  Eigen::Matrix<double, 6, 1> coef = Eigen::Matrix<double, 6, 1>::Zero();
+  double keep_m = std::numeric_limits<double>::infinity();
+  std::vector<double> size;
+  for (int round = 0; round < 3; ++round) {
+    Eigen::Matrix<double, 6, 6> ata = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> atb = Eigen::Matrix<double, 6, 1>::Zero();
+    double sum = 0.0;
+    int count = 0;
+    for (int row = 0; row < scan.rows; ++row) {
+      for (int col = 0; col < scan.columns; ++col) {
+        const double r = at(col, row);
+        const Eigen::Matrix<double, 6, 1> b = basis(col, row);
+        if (r == r && std::abs(r - b.dot(coef)) <= keep_m) {
+          ata += b * b.transpose();
+          atb += b * r;
+          sum += r;
+          ++count;
+        }
+      }
+    }
+    if (count == 0) {
+      break;
+    }
+    Eigen::Matrix<double, 6, 1> next = Eigen::Matrix<double, 6, 1>::Zero();
+    next(0) = sum / count;
+    if (count >= 6) {
+      // Rank-revealing: a single line or column leaves some terms undetermined (then the mean).
+      const Eigen::ColPivHouseholderQR<Eigen::Matrix<double, 6, 6>> qr(ata);
+      if (qr.rank() == 6) {
+        next = qr.solve(atb);
+      }
+    }
+    coef = next;
+    size.clear();
+    for (int row = 0; row < scan.rows; ++row) {
+      for (int col = 0; col < scan.columns; ++col) {
+        const double r = at(col, row);
+        if (r == r) {
+          size.push_back(std::abs(r - basis(col, row).dot(coef)));
+        }
+      }
+    }
+    const auto mid = size.begin() + static_cast<std::ptrdiff_t>(size.size() / 2);
+    std::nth_element(size.begin(), mid, size.end());
+    keep_m = std::max(3.0 * 1.4826 * *mid, 1e-3);
+  }
+  for (int row = 0; row < scan.rows; ++row) {
+    for (int col = 0; col < scan.columns; ++col) {
+      double& r = at(col, row);
+      if (r == r) {
+        r -= basis(col, row).dot(coef);
+      }
+    }
+  }
+  double span_m = 1e-3;
+  if (!size.empty()) {
+    const auto p99 = size.begin() + static_cast<std::ptrdiff_t>((size.size() - 1) * 99 / 100);
+    std::nth_element(size.begin(), p99, size.end());
+    span_m = std::max(span_m, *p99);
+  }
+  return rendered(field, scan, upscale, -span_m, span_m);
 }
 
 }  // namespace lidar_hil::lidar

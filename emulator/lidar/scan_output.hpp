@@ -31,4 +31,14 @@ std::size_t write_ply(const std::string& path, const Scan& scan);
 [[nodiscard]] imaging::Image range_image(const Scan& scan, int upscale = 1, double lo_m = 0.0,
                                          double hi_m = 0.0);
 
+// The range image with its trend taken out, laid out as range_image: each range minus a
+// quadratic in (column, line) fitted to the valid samples (least squares, then twice again
+// without the samples more than 3 robust sigmas off it, so that rocks do not bend the ground's
+// trend). An oblique view's range runs across the scan by tens of metres, which range_image's
+// colours spend on the slope of the view; the residual shows the rocks, craters and relief
+// instead. Through the viridis map over [-r, r], r the 99th percentile of |residual| (at least
+// 1 mm): nearer than the trend dark, farther bright, no return black. Fewer than 6 valid samples
+// (or all on one line) leave the trend at their mean.
+[[nodiscard]] imaging::Image relief_image(const Scan& scan, int upscale = 1);
+
 }  // namespace lidar_hil::lidar

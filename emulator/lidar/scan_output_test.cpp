@@ -1,5 +1,7 @@
 #include "emulator/lidar/scan_output.hpp"
 
+#include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -110,6 +112,108 @@ TEST(ScanOutput, RangeImageHasOneBlockPerSampleAndBlackHoles) {
     }
   }
   EXPECT_THROW((void)range_image(s, 0), std::invalid_argument);
+}
+
+// A raster scan's grid with ranges given as a function of (column, line).
+template <class F>
+Scan synthetic_scan(int columns, int rows, F range) {
+  Scan s;
+  s.columns = columns;
+  s.rows = rows;
+  for (int j = 0; j < rows; ++j) {
+    for (int i = 0; i < columns; ++i) {
+      LidarSample m;
+      m.column = static_cast<std::uint16_t>(i);
+      m.row = static_cast<std::uint16_t>(j);
+      m.range_m = range(i, j);
+      m.flags = m.range_m > 0.0 ? kSampleValid : kSampleNoReturn;
+      s.samples.push_back(m);
+    }
+  }
+  return s;
+}
+
+double viridis_position(imaging::Rgb px) {
+  // The t in [0, 1] whose viridis colour is nearest (the map is monotone in green).
+  double best = 0.0;
+  int best_d = 1 << 30;
+  for (int k = 0; k <= 1000; ++k) {
+    const imaging::Rgb c = imaging::colormap(imaging::Colormap::viridis, k / 1000.0);
+    const int d = (c.r - px.r) * (c.r - px.r) + (c.g - px.g) * (c.g - px.g) +
+                  (c.b - px.b) * (c.b - px.b);
+    if (d < best_d) {
+      best_d = d;
+      best = k / 1000.0;
+    }
+  }
+  return best;
+}
+
+TEST(ScanOutput, ReliefImageTakesOutTheQuadraticTrendAndShowsWhatStandsOut) {
+  // Ranges 700 m +- 40 m across an oblique scan (a quadratic in column and line), a rock of 3 x 2
+  // samples 0.5 m nearer at (12..14, 7..8), a pit of 2 x 2 samples 0.3 m farther at (3..4,
+  // 14..15), and one sample without a return.
+  const auto trend = [](int i, int j) {
+    return 700.0 + 2.0 * i - 1.5 * j + 0.01 * i * i + 0.02 * i * j - 0.005 * j * j;
+  };
+  const auto rock = [](int i, int j) { return i >= 12 && i <= 14 && j >= 7 && j <= 8; };
+  const auto pit = [](int i, int j) { return i >= 3 && i <= 4 && j >= 14 && j <= 15; };
+  const Scan s = synthetic_scan(20, 18, [&](int i, int j) {
+    if (i == 5 && j == 5) {
+      return 0.0;
+    }
+    return trend(i, j) - (rock(i, j) ? 0.5 : 0.0) + (pit(i, j) ? 0.3 : 0.0);
+  });
+  const imaging::Image relief = relief_image(s);
+  ASSERT_EQ(relief.width(), 20);
+  ASSERT_EQ(relief.height(), 18);
+  const auto at = [&](const imaging::Image& img, int i, int j) {
+    return img.at(i, s.rows - 1 - j);  // first line at the bottom
+  };
+  EXPECT_EQ(at(relief, 5, 5), imaging::kBlack);
+  // The robust fit leaves the rock and the pit out and finds the trend to rounding. The colour
+  // range is +-r, r the 99th percentile of |residual|: the 5th largest of 359, a rock sample's
+  // 0.5 m. So the ground sits at the map's middle, the rock at its low end and the pit at
+  // (0.3 / 0.5 + 1) / 2 = 0.8 (the 256-step map: +-0.005).
+  for (int j = 7; j <= 8; ++j) {
+    for (int i = 12; i <= 14; ++i) {
+      EXPECT_LT(viridis_position(at(relief, i, j)), 0.005) << i << " " << j;
+    }
+  }
+  EXPECT_NEAR(viridis_position(at(relief, 3, 14)), 0.8, 0.005);
+  EXPECT_NEAR(viridis_position(at(relief, 4, 15)), 0.8, 0.005);
+  int ground = 0;
+  for (int j = 0; j < s.rows; ++j) {
+    for (int i = 0; i < s.columns; ++i) {
+      if (rock(i, j) || pit(i, j) || (i == 5 && j == 5)) {
+        continue;
+      }
+      EXPECT_NEAR(viridis_position(at(relief, i, j)), 0.5, 0.005) << i << " " << j;
+      ++ground;
+    }
+  }
+  EXPECT_EQ(ground, 20 * 18 - 11);
+  // The range image spends its colours on the trend: the two ends of the scan differ by far more
+  // than the rock does.
+  const imaging::Image range = range_image(s);
+  EXPECT_GT(std::abs(viridis_position(at(range, 19, 0)) - viridis_position(at(range, 0, 17))), 0.5);
+  // A pure trend leaves residuals of rounding only (~1e-12 m): the 1 mm floor of the colour range
+  // keeps every sample at the middle.
+  const Scan plane = synthetic_scan(7, 5, trend);
+  const imaging::Image flat = relief_image(plane, 2);
+  ASSERT_EQ(flat.width(), 14);
+  for (int y = 0; y < flat.height(); ++y) {
+    for (int x = 0; x < flat.width(); ++x) {
+      EXPECT_NEAR(viridis_position(flat.at(x, y)), 0.5, 0.005);
+    }
+  }
+  // Too few samples for the quadratic: the trend is their mean, and no NaN appears.
+  const Scan tiny = synthetic_scan(2, 2, [](int i, int j) { return 100.0 + i + j; });
+  const imaging::Image t = relief_image(tiny);
+  EXPECT_LT(viridis_position(t.at(0, 1)), 0.02);  // (0, 0): 1 m nearer than the mean
+  EXPECT_GT(viridis_position(t.at(1, 0)), 0.98);  // (1, 1): 1 m farther
+  EXPECT_THROW((void)relief_image(s, 0), std::invalid_argument);
+  EXPECT_THROW((void)relief_image(Scan{}), std::invalid_argument);
 }
 
 TEST(ScanOutput, SpiralRangeImageBinsByAngleInsideTheInscribedDisc) {

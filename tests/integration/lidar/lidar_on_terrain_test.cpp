@@ -150,13 +150,18 @@ TEST(LidarOnTerrain, CliWritesACloudAndARangeImageAndRejectsBadInput) {
   const std::string ply = (dir / "scan.ply").string();
   const std::string png = (dir / "scan.png").string();
   const std::string cli = LIDAR_HIL_SCAN_CLI;
-  const std::string ok = cli + " --ply " + ply + " --png " + png +
+  const std::string relief = (dir / "relief.png").string();
+  const std::string ok = cli + " --ply " + ply + " --png " + png + " --relief " + relief +
                          " --samples 40 --lines 30 --upscale 2 --off-nadir 20 --json > " +
                          (dir / "out.json").string();
   ASSERT_EQ(std::system(ok.c_str()), 0);
   const imaging::Image img = imaging::read_png(png);
   EXPECT_EQ(img.width(), 80);
   EXPECT_EQ(img.height(), 60);
+  const imaging::Image rel = imaging::read_png(relief);
+  EXPECT_EQ(rel.width(), 80);
+  EXPECT_EQ(rel.height(), 60);
+  EXPECT_NE(rel.at(0, 0), img.at(0, 0));  // an oblique view: the range image's corner is its trend
   std::ifstream in(ply, std::ios::binary);
   std::string magic;
   std::getline(in, magic);
