@@ -188,14 +188,17 @@ imaging::Image relief_image(const Scan& scan, int upscale) {
     if (count == 0) {
       break;
     }
+    // Rank-revealing: two lines (or columns) leave the quadratic undetermined, then the plane
+    // 1, u, v (the leading block); one line leaves that too, then the mean.
     Eigen::Matrix<double, 6, 1> next = Eigen::Matrix<double, 6, 1>::Zero();
-    next(0) = sum / count;
-    if (count >= 6) {
-      // Rank-revealing: a single line or column leaves some terms undetermined (then the mean).
-      const Eigen::ColPivHouseholderQR<Eigen::Matrix<double, 6, 6>> qr(ata);
-      if (qr.rank() == 6) {
-        next = qr.solve(atb);
-      }
+    const Eigen::ColPivHouseholderQR<Eigen::Matrix<double, 6, 6>> quadratic(ata);
+    const Eigen::ColPivHouseholderQR<Eigen::Matrix3d> plane(ata.topLeftCorner<3, 3>());
+    if (quadratic.rank() == 6) {
+      next = quadratic.solve(atb);
+    } else if (plane.rank() == 3) {
+      next.head<3>() = plane.solve(atb.head<3>());
+    } else {
+      next(0) = sum / count;
     }
     coef = next;
     size.clear();

@@ -37,8 +37,8 @@ std::size_t write_ply(const std::string& path, const Scan& scan);
 // trend). An oblique view's range runs across the scan by tens of metres, which range_image's
 // colours spend on the slope of the view; the residual shows the rocks, craters and relief
 // instead. Through the viridis map over [-r, r], r the 99th percentile of |residual| (at least
-// 1 mm): nearer than the trend dark, farther bright, no return black. Fewer than 6 valid samples
-// (or all on one line) leave the trend at their mean.
+// 1 mm): nearer than the trend dark, farther bright, no return black. Where the samples do not
+// determine a quadratic (two lines or columns) the trend is a plane, and on one line their mean.
 [[nodiscard]] imaging::Image relief_image(const Scan& scan, int upscale = 1);
 
 }  // namespace lidar_hil::lidar

@@ -207,11 +207,27 @@ TEST(ScanOutput, ReliefImageTakesOutTheQuadraticTrendAndShowsWhatStandsOut) {
       EXPECT_NEAR(viridis_position(flat.at(x, y)), 0.5, 0.005);
     }
   }
-  // Too few samples for the quadratic: the trend is their mean, and no NaN appears.
-  const Scan tiny = synthetic_scan(2, 2, [](int i, int j) { return 100.0 + i + j; });
-  const imaging::Image t = relief_image(tiny);
-  EXPECT_LT(viridis_position(t.at(0, 1)), 0.02);  // (0, 0): 1 m nearer than the mean
-  EXPECT_GT(viridis_position(t.at(1, 0)), 0.98);  // (1, 1): 1 m farther
+  // Two lines do not determine the quadratic: the trend is a plane, taken out to rounding.
+  const Scan two = synthetic_scan(9, 2, [](int i, int j) { return 100.0 + 3.0 * i - 2.0 * j; });
+  const imaging::Image t = relief_image(two);
+  for (int y = 0; y < t.height(); ++y) {
+    for (int x = 0; x < t.width(); ++x) {
+      EXPECT_NEAR(viridis_position(t.at(x, y)), 0.5, 0.005) << x << " " << y;
+    }
+  }
+  // One line leaves only the mean: 1 m nearer and 1 m farther at its ends.
+  const Scan line = synthetic_scan(3, 1, [](int i, int) { return 100.0 + i; });
+  const imaging::Image l = relief_image(line);
+  EXPECT_LT(viridis_position(l.at(0, 0)), 0.005);
+  EXPECT_NEAR(viridis_position(l.at(1, 0)), 0.5, 0.005);
+  EXPECT_GT(viridis_position(l.at(2, 0)), 0.995);
+  // No return anywhere: all black.
+  const imaging::Image none = relief_image(synthetic_scan(4, 3, [](int, int) { return 0.0; }));
+  for (int y = 0; y < none.height(); ++y) {
+    for (int x = 0; x < none.width(); ++x) {
+      EXPECT_EQ(none.at(x, y), imaging::kBlack);
+    }
+  }
   EXPECT_THROW((void)relief_image(s, 0), std::invalid_argument);
   EXPECT_THROW((void)relief_image(Scan{}), std::invalid_argument);
 }
