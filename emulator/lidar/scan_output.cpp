@@ -120,8 +120,8 @@ RangeField range_field(const Scan& scan, const char* caller, int upscale) {
   return out;
 }
 
-imaging::Image rendered(const std::vector<double>& values, const Scan& scan, int upscale,
-                        double lo, double hi) {
+imaging::Image rendered(const std::vector<double>& values, const Scan& scan, int upscale, double lo,
+                        double hi) {
   const std::vector<float> field(values.begin(), values.end());
   imaging::Image small = imaging::render_field(field, scan.columns, scan.rows, lo, hi,
                                                imaging::Colormap::viridis, imaging::kBlack);

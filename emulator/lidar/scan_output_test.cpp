@@ -139,8 +139,8 @@ double viridis_position(imaging::Rgb px) {
   int best_d = 1 << 30;
   for (int k = 0; k <= 1000; ++k) {
     const imaging::Rgb c = imaging::colormap(imaging::Colormap::viridis, k / 1000.0);
-    const int d = (c.r - px.r) * (c.r - px.r) + (c.g - px.g) * (c.g - px.g) +
-                  (c.b - px.b) * (c.b - px.b);
+    const int d =
+        (c.r - px.r) * (c.r - px.r) + (c.g - px.g) * (c.g - px.g) + (c.b - px.b) * (c.b - px.b);
     if (d < best_d) {
       best_d = d;
       best = k / 1000.0;
