@@ -83,6 +83,55 @@ std::size_t write_ply(const std::string& path, const Scan& scan) {
 
 namespace {
 
+// A spiral's samples binned on the grid leave empty bins between its arms (it samples more
+// densely along an arm than across them). Each empty bin inside the scanned disc takes the range
+// of the nearest bin within two that holds a sample (the first such in row-major order at equal
+// distance); bins where a sample had no return stay empty, as do bins outside the disc.
+void fill_spiral_gaps(const Scan& scan, std::vector<double>& range_m) {
+  const int w = scan.columns;
+  const int h = scan.rows;
+  const auto index = [w](int i, int j) {
+    return static_cast<std::size_t>(j) * static_cast<std::size_t>(w) + static_cast<std::size_t>(i);
+  };
+  std::vector<char> missed(range_m.size(), 0);
+  for (const LidarSample& s : scan.samples) {
+    if ((s.flags & kSampleValid) == 0) {
+      const int col = static_cast<int>(std::floor((s.theta_rad / scan.fov_rad + 0.5) * w));
+      const int row = static_cast<int>(std::floor((s.phi_rad / scan.fov_rad + 0.5) * h));
+      if (col >= 0 && row >= 0 && col < w && row < h) {
+        missed[index(col, row)] = 1;
+      }
+    }
+  }
+  const std::vector<double> sampled = range_m;
+  const double radius = 0.5 * std::min(w, h);
+  constexpr int kReach = 2;
+  for (int j = 0; j < h; ++j) {
+    for (int i = 0; i < w; ++i) {
+      const std::size_t at = index(i, j);
+      if (sampled[at] == sampled[at] || missed[at] != 0 ||
+          std::hypot(i + 0.5 - 0.5 * w, j + 0.5 - 0.5 * h) > radius) {
+        continue;
+      }
+      int best = kReach * kReach + kReach * kReach + 1;
+      for (int dj = -kReach; dj <= kReach; ++dj) {
+        for (int di = -kReach; di <= kReach; ++di) {
+          const int ni = i + di;
+          const int nj = j + dj;
+          const int d = di * di + dj * dj;
+          if (ni >= 0 && nj >= 0 && ni < w && nj < h && d < best) {
+            const double r = sampled[index(ni, nj)];
+            if (r == r) {
+              best = d;
+              range_m[at] = r;
+            }
+          }
+        }
+      }
+    }
+  }
+}
+
 // The scan's ranges on its column x line grid (NaN where no valid sample falls), as range_image
 // lays them out, and the ranges placed there.
 struct RangeField {
@@ -116,6 +165,9 @@ RangeField range_field(const Scan& scan, const char* caller, int upscale) {
                   static_cast<std::size_t>(col)] = s.range_m;
       out.placed_m.push_back(s.range_m);
     }
+  }
+  if (scan.kind == ScanKind::kSpiral && scan.fov_rad > 0.0) {
+    fill_spiral_gaps(scan, out.range_m);
   }
   return out;
 }

@@ -25,7 +25,9 @@ namespace lidar_hil::lidar {
 std::size_t write_ply(const std::string& path, const Scan& scan);
 
 // The range image: column i, scan line j at pixel (i, rows - 1 - j) (first line at the bottom);
-// a spiral's samples are binned by beam angle (theta across, phi up) over the field of view,
+// a spiral's samples are binned by beam angle (theta across, phi up) over the field of view, the
+// empty bins between its arms inside the scanned disc taking the nearest sample's range within
+// two bins (a bin where a sample had no return stays black),
 // range through the viridis map over [lo, hi] (the valid ranges' 1st..99th percentile when
 // lo >= hi), no return in black. Each sample becomes an upscale x upscale block.
 [[nodiscard]] imaging::Image range_image(const Scan& scan, int upscale = 1, double lo_m = 0.0,

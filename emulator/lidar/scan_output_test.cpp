@@ -251,16 +251,60 @@ TEST(ScanOutput, SpiralRangeImageBinsByAngleInsideTheInscribedDisc) {
   const imaging::Image img = range_image(s);
   ASSERT_EQ(img.width(), 20);
   int lit = 0;
+  int disc = 0;
   for (int y = 0; y < 20; ++y) {
     for (int x = 0; x < 20; ++x) {
+      const double r = std::hypot(x + 0.5 - 10.0, y + 0.5 - 10.0);
+      disc += r <= 10.0 ? 1 : 0;
       if (img.at(x, y) != imaging::kBlack) {
         ++lit;
         // Pixel centres of lit bins lie within the disc (radius 10 px, plus a bin's diagonal).
-        EXPECT_LE(std::hypot(x + 0.5 - 10.0, y + 0.5 - 10.0), 10.0 + 0.75) << x << " " << y;
+        EXPECT_LE(r, 10.0 + 0.75) << x << " " << y;
       }
     }
   }
-  EXPECT_GT(lit, 150);  // most of the disc's ~314 bins
+  // The 400 samples bin into ~60 % of the disc's bins; the gaps between the arms are filled.
+  EXPECT_GE(lit, disc * 95 / 100) << disc;
+}
+
+TEST(ScanOutput, SpiralGapsFillFromTheNearestSampleButNotWhereAPulseHadNoReturn) {
+  // A hand-made spiral scan on a 10 x 10 grid over a 1 rad field of view: samples at the bin
+  // centres of the even columns (range 100 + column), an odd column's bin at (5, 5) where a pulse
+  // had no return, and nothing outside.
+  Scan s;
+  s.kind = ScanKind::kSpiral;
+  s.columns = 10;
+  s.rows = 10;
+  s.fov_rad = 1.0;
+  const auto angle = [](int k) { return (k + 0.5) / 10.0 - 0.5; };
+  for (int j = 0; j < 10; ++j) {
+    for (int i = 0; i < 10; i += 2) {
+      LidarSample m;
+      m.theta_rad = angle(i);
+      m.phi_rad = angle(j);
+      m.range_m = 100.0 + i;
+      m.flags = kSampleValid;
+      s.samples.push_back(m);
+    }
+  }
+  LidarSample miss;
+  miss.theta_rad = angle(5);
+  miss.phi_rad = angle(5);
+  miss.flags = kSampleNoReturn;
+  s.samples.push_back(miss);
+  const imaging::Image img = range_image(s, 1, 99.0, 110.0);
+  const auto at = [&](int i, int j) { return img.at(i, 9 - j); };
+  EXPECT_EQ(at(5, 5), imaging::kBlack);  // the pulse without a return
+  // An odd column's bin takes its nearer even neighbour's range: the left one at equal distance
+  // (row-major order), so (3, 4) shows column 2's range, 102.
+  const imaging::Rgb want = imaging::colormap(imaging::Colormap::viridis, (102.0 - 99.0) / 11.0);
+  EXPECT_EQ(at(3, 4), want);
+  EXPECT_NE(at(3, 4), at(4, 4));  // column 4's own range, 104
+  // Corners lie outside the scanned disc: black although samples are within two bins.
+  EXPECT_EQ(at(9, 9), imaging::kBlack);
+  EXPECT_EQ(at(9, 0), imaging::kBlack);
+  // The corner samples themselves (column 0) are drawn.
+  EXPECT_NE(at(0, 0), imaging::kBlack);
 }
 
 }  // namespace
