@@ -87,22 +87,13 @@ namespace {
 // densely along an arm than across them). Each empty bin inside the scanned disc takes the range
 // of the nearest bin within two that holds a sample (the first such in row-major order at equal
 // distance); bins where a sample had no return stay empty, as do bins outside the disc.
-void fill_spiral_gaps(const Scan& scan, std::vector<double>& range_m) {
+void fill_spiral_gaps(const Scan& scan, const std::vector<char>& missed,
+                      std::vector<double>& range_m) {
   const int w = scan.columns;
   const int h = scan.rows;
   const auto index = [w](int i, int j) {
     return static_cast<std::size_t>(j) * static_cast<std::size_t>(w) + static_cast<std::size_t>(i);
   };
-  std::vector<char> missed(range_m.size(), 0);
-  for (const LidarSample& s : scan.samples) {
-    if ((s.flags & kSampleValid) == 0) {
-      const int col = static_cast<int>(std::floor((s.theta_rad / scan.fov_rad + 0.5) * w));
-      const int row = static_cast<int>(std::floor((s.phi_rad / scan.fov_rad + 0.5) * h));
-      if (col >= 0 && row >= 0 && col < w && row < h) {
-        missed[index(col, row)] = 1;
-      }
-    }
-  }
   const std::vector<double> sampled = range_m;
   const double radius = 0.5 * std::min(w, h);
   constexpr int kReach = 2;
@@ -146,28 +137,34 @@ RangeField range_field(const Scan& scan, const char* caller, int upscale) {
   if (upscale < 1 || upscale > 64) {
     throw std::invalid_argument(std::string(caller) + ": upscale must be in [1, 64]");
   }
+  const std::size_t bins =
+      static_cast<std::size_t>(scan.columns) * static_cast<std::size_t>(scan.rows);
+  const bool spiral = scan.kind == ScanKind::kSpiral && scan.fov_rad > 0.0;
   RangeField out;
-  out.range_m.assign(static_cast<std::size_t>(scan.columns) * static_cast<std::size_t>(scan.rows),
-                     std::numeric_limits<double>::quiet_NaN());
+  out.range_m.assign(bins, std::numeric_limits<double>::quiet_NaN());
+  std::vector<char> missed(spiral ? bins : 0, 0);  // a spiral's bins where a pulse had no return
   for (const LidarSample& s : scan.samples) {
-    if ((s.flags & kSampleValid) == 0) {
-      continue;
-    }
     int col = s.column;
     int row = s.row;
-    if (scan.kind == ScanKind::kSpiral && scan.fov_rad > 0.0) {
+    if (spiral) {
       // A spiral has no rows: bin its samples by beam angle over the field of view.
       col = static_cast<int>(std::floor((s.theta_rad / scan.fov_rad + 0.5) * scan.columns));
       row = static_cast<int>(std::floor((s.phi_rad / scan.fov_rad + 0.5) * scan.rows));
     }
-    if (col >= 0 && row >= 0 && col < scan.columns && row < scan.rows) {
-      out.range_m[static_cast<std::size_t>(row) * static_cast<std::size_t>(scan.columns) +
-                  static_cast<std::size_t>(col)] = s.range_m;
+    if (col < 0 || row < 0 || col >= scan.columns || row >= scan.rows) {
+      continue;
+    }
+    const std::size_t at = static_cast<std::size_t>(row) * static_cast<std::size_t>(scan.columns) +
+                           static_cast<std::size_t>(col);
+    if ((s.flags & kSampleValid) != 0) {
+      out.range_m[at] = s.range_m;
       out.placed_m.push_back(s.range_m);
+    } else if (spiral) {
+      missed[at] = 1;
     }
   }
-  if (scan.kind == ScanKind::kSpiral && scan.fov_rad > 0.0) {
-    fill_spiral_gaps(scan, out.range_m);
+  if (spiral) {
+    fill_spiral_gaps(scan, missed, out.range_m);
   }
   return out;
 }

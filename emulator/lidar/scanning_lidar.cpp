@@ -771,6 +771,14 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
       values,         values + n,     scratch.lo_m.data(),      scratch.hi_m.data(),
       values + 2 * n, values + 3 * n, scratch.plane_fits.data()};
   plane_model_rays(in, rays);
+  // Any ray out of the model refuses the pulse, before anything is copied.
+  std::int64_t fits = 1;
+  for (std::size_t k = 0; k < n; ++k) {
+    fits &= rays.fits[k];
+  }
+  if (fits == 0) {
+    return false;
+  }
   std::vector<RayReturn>& model = scratch.model;
   std::vector<RayReturn>& early = scratch.early;  // earliest ranges, largest energies
   std::vector<RayReturn>& late = scratch.late;    // latest ranges, smallest energies
@@ -782,9 +790,7 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
   double e_lo_total = 0.0;
   double e_hi_total = 0.0;
   double e_model_total = 0.0;
-  std::int64_t fits = 1;
   for (std::size_t k = 0; k < n; ++k) {
-    fits &= rays.fits[k];
     model[k] = RayReturn{rays.t_model_m[k], rays.e_model_J[k], false};
     early[k] = RayReturn{rays.lo_m[k], rays.e_early_J[k], false};
     late[k] = RayReturn{rays.hi_m[k], rays.e_late_J[k], false};
@@ -793,9 +799,6 @@ bool ScanningLidar::adaptive_from_plane(const Eigen::Vector3d& origin_m,
     e_lo_total += rays.e_late_J[k];
     e_hi_total += rays.e_early_J[k];
     e_model_total += rays.e_model_J[k];
-  }
-  if (fits == 0) {
-    return false;
   }
   // One return for certain (no gap can exceed the separation), detected for certain.
   if (t_max - t_min > config_.return_separation_m &&
