@@ -6,14 +6,20 @@
 #include <cmath>
 #include <optional>
 #include <sstream>
+#include <thread>
+#include <utility>
 #include <variant>
 
 #include "drivers/channel/message_channel.hpp"
 #include "protocols/body_codec.hpp"
+#include "protocols/can_link.hpp"
 #include "protocols/ccsds.hpp"
+#include "protocols/envelope.hpp"
+#include "protocols/isotp.hpp"
 #include "protocols/crc.hpp"
 #include "protocols/quantization.hpp"
 #include "protocols/status_codes.hpp"
+#include "protocols/usb_framing.hpp"
 
 namespace lidar_hil::bridge {
 namespace {
@@ -22,29 +28,73 @@ using Clock = std::chrono::steady_clock;
 using protocols::Message;
 using protocols::Node;
 
-// The checker's side: its own sequence counters (so that it can send counts out of order on
-// purpose) and a MessageChannel for reading what the target sends.
+// The checker's side: one MessageChannel of the link's framing (it frames our messages, reads the
+// target's and, on CAN, answers and awaits ISO-TP flow control), whose sequence counts it sets
+// to send counts out of order on purpose, and raw units and frames for bad input.
 class Checker {
  public:
-  Checker(drivers::Link& link, const ConformanceOptions& o)
-      : link_(link), rx_(link, drivers::Framing::ccsds_datagram, Node::kEmulator), options_(o) {}
+  Checker(drivers::Link& link, drivers::Framing framing, const ConformanceOptions& o)
+      : link_(link), framing_(framing), ch_(link, framing, Node::kEmulator), options_(o) {}
 
-  // Encodes a message of ours with the next count of its stream (or `sequence` if given).
-  std::vector<std::uint8_t> encode(const protocols::MessageBody& body,
-                                   std::optional<std::uint16_t> sequence = std::nullopt) {
-    Message m{Node::kEmulator, 0, body};
-    auto& next = next_[protocols::stream_index(m.stream())];
-    m.sequence = sequence ? *sequence : next++;
-    std::vector<std::uint8_t> bytes(protocols::kMaxDatagramBytes + 64);
+  [[nodiscard]] drivers::Framing framing() const { return framing_; }
+  [[nodiscard]] bool can() const {
+    return framing_ == drivers::Framing::can_fd || framing_ == drivers::Framing::can_classic;
+  }
+
+  // The framing's unit for message m (a datagram, a USB frame, or on CAN the envelope an ISO-TP
+  // transfer carries), without taking a count.
+  [[nodiscard]] std::vector<std::uint8_t> unit(const Message& m) const {
+    std::vector<std::uint8_t> bytes(protocols::kIsoTpMaxPayload);
     std::size_t n = 0;
-    (void)protocols::encode_datagram(m, bytes, n);
+    switch (framing_) {
+      case drivers::Framing::ccsds_datagram: (void)protocols::encode_datagram(m, bytes, n); break;
+      case drivers::Framing::usb_bulk: (void)protocols::encode_usb_frame(m, bytes, n); break;
+      default: (void)protocols::encode_envelope(m, bytes, n); break;
+    }
     bytes.resize(n);
     return bytes;
   }
-  bool raw(const std::vector<std::uint8_t>& bytes) {
-    return link_.send(drivers::Frame{0, 0, bytes}) == drivers::LinkStatus::ok;
+  // The unit of a message of ours with the count its stream takes next (not taken).
+  [[nodiscard]] std::vector<std::uint8_t> next_unit(const protocols::MessageBody& body) const {
+    Message m{Node::kEmulator, 0, body};
+    m.sequence = static_cast<std::uint16_t>(ch_.next_sequence(m.stream()));
+    return unit(m);
   }
-  bool send(const protocols::MessageBody& body) { return raw(encode(body)); }
+
+  // A unit in the place of one message of `stream`, as given.
+  bool raw(protocols::StreamId stream, std::span<const std::uint8_t> bytes) {
+    const auto deadline = Clock::now() + deadline_duration();
+    for (;;) {
+      const drivers::ChannelStatus s = ch_.send_raw(stream, bytes);
+      if (s != drivers::ChannelStatus::would_block) return s == drivers::ChannelStatus::ok;
+      if (Clock::now() >= deadline) return false;
+      pump();
+    }
+  }
+  // CAN: one frame straight onto the bus, after everything queued before it has gone.
+  bool raw_frame(std::uint32_t id, std::span<const std::uint8_t> payload) {
+    const auto deadline = Clock::now() + deadline_duration();
+    while (!ch_.flush()) {
+      if (Clock::now() >= deadline) return false;
+      pump();
+    }
+    std::uint32_t flags = 0;
+    if (framing_ == drivers::Framing::can_fd) {
+      flags = drivers::kFrameCanFd | drivers::kFrameBitRateSwitch;
+    }
+    for (;;) {
+      const drivers::LinkStatus s = link_.send(drivers::Frame{id, flags, payload});
+      if (s == drivers::LinkStatus::ok) return true;
+      if ((s != drivers::LinkStatus::would_block && s != drivers::LinkStatus::queue_full) ||
+          Clock::now() >= deadline) {
+        return false;
+      }
+      pump();
+    }
+  }
+  bool send(const protocols::MessageBody& body) {
+    return ch_.send_blocking(body, deadline_duration()) == drivers::ChannelStatus::ok;
+  }
 
   // Waits up to the deadline for a message of type T matching `accept`; keeps what else came.
   template <class T, class Pred>
@@ -53,7 +103,7 @@ class Checker {
                                              std::chrono::duration<double>(deadline_s));
     Message m;
     while (Clock::now() < deadline) {
-      if (rx_.receive_blocking(m, deadline - Clock::now()) != drivers::ChannelStatus::ok) continue;
+      if (ch_.receive_blocking(m, deadline - Clock::now()) != drivers::ChannelStatus::ok) continue;
       note(m);
       if (const auto* x = std::get_if<T>(&m.body); x != nullptr && accept(*x)) return *x;
     }
@@ -71,32 +121,209 @@ class Checker {
     if (const auto* s = std::get_if<protocols::Status>(&m.body)) {
       last_rx_bad_ = s->rx_bad;
       last_rx_lost_ = s->rx_lost;
+      if (s->code == protocols::kStatusScanIncomplete ||
+          s->code == protocols::kStatusScanCrcMismatch) {
+        scan_fault_ = *s;
+      }
     } else if (const auto* r = std::get_if<protocols::ScanRequest>(&m.body)) {
       request_ = *r;
     }
   }
 
-  // A NavState at time t (hovering at the checker's altitude) and the reply to it.
-  std::optional<protocols::ThrustCommand> nav(double t) {
+  // The NavState of time t (hovering at the checker's altitude).
+  [[nodiscard]] protocols::NavState nav_state(double t) const {
     protocols::NavState n;
     n.time_ns = protocols::time_to_ns(t);
     n.position_mm = protocols::vec3_to_code(0, 0, options_.altitude_m + 1.0, 1e-3);
     n.attitude = protocols::quat_to_code(1, 0, 0, 0);
     n.mass_g = 1'000'000;
+    return n;
+  }
+  // A NavState at time t and the reply to it.
+  std::optional<protocols::ThrustCommand> nav(double t) {
+    const protocols::NavState n = nav_state(t);
     if (!send(n)) return std::nullopt;
     return await<protocols::ThrustCommand>(
         [&](const protocols::ThrustCommand& c) { return c.time_ns == n.time_ns; },
         options_.deadline_s);
   }
 
-  drivers::Link& link_;
-  drivers::MessageChannel rx_;
-  ConformanceOptions options_;
-  std::array<std::uint16_t, protocols::kStreamCount> next_{};
+  drivers::MessageChannel& channel() { return ch_; }
+
   std::uint32_t last_rx_bad_ = 0;
   std::uint32_t last_rx_lost_ = 0;
   std::optional<protocols::ScanRequest> request_;
+  std::optional<protocols::Status> scan_fault_;  // the last scan incomplete / CRC mismatch
+
+ private:
+  [[nodiscard]] Clock::duration deadline_duration() const {
+    return std::chrono::duration_cast<Clock::duration>(
+        std::chrono::duration<double>(options_.deadline_s));
+  }
+  // Takes in what the target sent (flow control among it) while we wait to send.
+  void pump() {
+    Message m;
+    if (ch_.receive(m) == drivers::ChannelStatus::ok) {
+      note(m);
+    } else {
+      std::this_thread::sleep_for(std::chrono::microseconds(50));
+    }
+  }
+
+  drivers::Link& link_;
+  drivers::Framing framing_;
+  drivers::MessageChannel ch_;
+  ConformanceOptions options_;
 };
+
+// One bad input: a unit in the place of a message of `stream`, or (CAN) raw frames; the
+// rejections the ICD has the target count for it (one, or none for bytes that are no message).
+struct Bad {
+  std::string name;
+  std::vector<std::uint8_t> unit;
+  protocols::StreamId stream{};
+  std::vector<std::pair<std::uint32_t, std::vector<std::uint8_t>>> frames;
+  std::uint32_t rejections = 1;
+};
+
+// A copy of `bytes` whose CRC-32C trailer (the last four bytes, big-endian) is made good again.
+std::vector<std::uint8_t> with_crc(std::vector<std::uint8_t> b) {
+  const std::uint32_t c =
+      protocols::crc32c(std::span<const std::uint8_t>(b.data(), b.size() - 4));
+  for (std::size_t i = 0; i < 4; ++i) {
+    b[b.size() - 4 + i] = static_cast<std::uint8_t>(c >> (24 - 8 * i));
+  }
+  return b;
+}
+
+// The bad input of each framing (docs/protocol.md, "Bad input"), built from a valid Heartbeat of
+// ours (`good`, its count not taken: every damaged copy is refused before sequence accounting,
+// so taking it would leave a real gap behind).
+std::vector<Bad> bad_inputs(const Checker& k) {
+  const protocols::StreamId hb{Node::kEmulator, protocols::MessageKind::kHeartbeat};
+  const protocols::StreamId nav{Node::kEmulator, protocols::MessageKind::kNavState};
+  const std::vector<std::uint8_t> good = k.next_unit(protocols::Heartbeat{});
+  // A ThrustCommand (target -> emulator) as the target would send it.
+  const std::vector<std::uint8_t> thrust =
+      k.unit(Message{Node::kTarget, 0, protocols::ThrustCommand{}});
+  std::vector<Bad> bad;
+  auto add = [&](std::string name, std::vector<std::uint8_t> unit, std::uint32_t rejections = 1) {
+    bad.push_back({std::move(name), std::move(unit), hb, {}, rejections});
+  };
+  switch (k.framing()) {
+    case drivers::Framing::ccsds_datagram: {
+      auto b = good;
+      if (!b.empty()) b[b.size() - 1] ^= 0x01U;
+      add("wrong CRC", b);
+      add("truncated", std::vector<std::uint8_t>(good.begin(), good.begin() + 9));
+      auto o = good;
+      o.push_back(0);
+      add("oversized (trailing byte)", o);
+      auto v = good;
+      v[0] = static_cast<std::uint8_t>(v[0] | 0x20U);  // CCSDS version 1
+      add("wrong CCSDS version", v);
+      add("empty datagram", {});
+      add("garbage", std::vector<std::uint8_t>(300, 0xA5));
+      // Re-encoded with a valid CRC:
+      auto pv = good;
+      pv[6] = 0x7F;  // secondary header: protocol version
+      add("wrong protocol version", with_crc(pv));
+      auto ap = good;
+      ap[1] = 0x7E;  // APID 0x17E: not in the plan
+      add("unknown APID", with_crc(ap));
+      // The ThrustCommand as if the emulator had sent it: telemetry type bit, the emulator's
+      // APID and stream byte.
+      auto wd = thrust;
+      const std::uint16_t apid =
+          protocols::apid_of({Node::kEmulator, protocols::MessageKind::kThrustCommand});
+      wd[0] = static_cast<std::uint8_t>((wd[0] & 0xE8U) | ((apid >> 8U) & 0x7U));  // type bit 0
+      wd[1] = static_cast<std::uint8_t>(apid & 0xFFU);
+      wd[7] = protocols::stream_byte({Node::kEmulator, protocols::MessageKind::kThrustCommand});
+      add("wrong direction (ThrustCommand from the emulator)", with_crc(wd));
+      break;
+    }
+    case drivers::Framing::usb_bulk: {
+      // Frame: sync (0-3), envelope length (4-5), envelope (6..), CRC-32C.
+      auto b = good;
+      if (!b.empty()) b[b.size() - 1] ^= 0x01U;
+      add("wrong CRC", b);
+      // Completed by the next frame's first bytes, its CRC fails; the hunt finds that frame.
+      add("truncated frame (last 2 bytes missing)",
+          std::vector<std::uint8_t>(good.begin(), good.end() - 2));
+      auto l = good;
+      l[4] = 0;
+      l[5] = 2;  // L < 4
+      add("impossible length (envelope of 2 bytes)", l);
+      auto h = good;
+      h[4] = 0xFF;
+      h[5] = 0xFF;  // frame > 2048 bytes
+      add("impossible length (frame over 2048 bytes)", h);
+      auto pv = good;
+      pv[6] = 0x7F;
+      add("wrong protocol version", with_crc(pv));
+      auto uk = good;
+      uk[7] = static_cast<std::uint8_t>((uk[7] & 0x80U) | 0x7FU);  // kind 0x7F
+      add("unknown kind", with_crc(uk));
+      auto wd = thrust;
+      wd[7] = protocols::stream_byte({Node::kEmulator, protocols::MessageKind::kThrustCommand});
+      add("wrong direction (ThrustCommand from the emulator)", with_crc(wd));
+      // No sync word in it: skipped while hunting, no message to count.
+      add("garbage without a sync word (skipped, not counted)",
+          std::vector<std::uint8_t>(300, 0xA5), 0);
+      break;
+    }
+    case drivers::Framing::can_fd:
+    case drivers::Framing::can_classic: {
+      // Envelopes over ISO-TP on the Heartbeat stream's identifiers: version (0), stream byte
+      // (1), sequence (2-3), body.
+      auto pv = good;
+      pv[0] = 0x7F;
+      add("wrong protocol version", pv);
+      auto uk = good;
+      uk[1] = static_cast<std::uint8_t>((uk[1] & 0x80U) | 0x7FU);
+      add("unknown kind", uk);
+      auto wd = thrust;
+      wd[1] = protocols::stream_byte({Node::kEmulator, protocols::MessageKind::kThrustCommand});
+      add("wrong direction (ThrustCommand from the emulator)", wd);
+      add("truncated envelope", std::vector<std::uint8_t>(good.begin(), good.end() - 1));
+      auto o = good;
+      o.push_back(0);
+      add("oversized envelope (trailing byte)", o);
+      bad.push_back({"envelope on another stream's identifiers (a Heartbeat on NavState's)", good,
+                     nav, {}, 1});
+      // Raw frames.
+      const bool fd = k.framing() == drivers::Framing::can_fd;
+      const std::uint32_t data_id = protocols::isotp_ids(hb)->data;
+      const std::uint8_t pad = 0xCC;
+      auto frame = [&](std::initializer_list<std::uint8_t> head) {
+        std::vector<std::uint8_t> f(head);
+        f.resize(8, pad);
+        return f;
+      };
+      bad.push_back({"ISO-TP consecutive frame without a first frame", {}, hb,
+                     {{data_id, frame({0x21, 1, 2, 3, 4, 5, 6, 7})}}, 1});
+      // A first frame announcing 100 bytes (FD: the escape-free FF carries 62 of them), then a
+      // consecutive frame numbered 2 where 1 is due: the transfer is dropped.
+      std::vector<std::uint8_t> ff(fd ? 64 : 8, 0);
+      ff[0] = 0x10;
+      ff[1] = 100;
+      std::vector<std::uint8_t> cf = frame({0x22, 1, 2, 3, 4, 5, 6, 7});
+      cf.resize(fd ? 64 : 8, pad);  // FD: a CF before the last fills TX_DL
+      bad.push_back({"ISO-TP consecutive frame out of sequence", {}, hb,
+                     {{data_id, ff}, {data_id, cf}}, 1});
+      if (fd) {
+        bad.push_back({"sample frame with sample count 0", {}, hb,
+                       {{protocols::kSampleFrameId, std::vector<std::uint8_t>(8, 0)}}, 1});
+      } else {
+        bad.push_back({"ISO-TP single frame of length 0", {}, hb, {{data_id, frame({0x00})}}, 1});
+      }
+      bad.push_back({"frame on an identifier outside the plan (0x7F0)", {}, hb,
+                     {{0x7F0, frame({0x01, 0})}}, 1});
+      break;
+    }
+  }
+  return bad;
+}
 
 std::string seconds(double s) {
   std::ostringstream o;
@@ -122,9 +349,10 @@ std::string ConformanceReport::text() const {
   return o.str();
 }
 
-ConformanceReport run_conformance(drivers::Link& link, const ConformanceOptions& options) {
+ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
+                                  const ConformanceOptions& options) {
   ConformanceReport report;
-  Checker k(link, options);
+  Checker k(link, framing, options);
   auto check = [&](std::string name, bool passed, std::string detail) {
     report.checks.push_back({std::move(name), passed, std::move(detail)});
   };
@@ -152,18 +380,34 @@ ConformanceReport run_conformance(drivers::Link& link, const ConformanceOptions&
   if (!first) return report;
 
   // 3. The target asks for a scan (at the latest a few guidance cycles later).
-  for (int i = 0; i < 30 && !k.request_; ++i) {
-    t += dt;
-    (void)k.nav(t);
-  }
-  check("ScanRequest sent", k.request_.has_value(),
-        k.request_ ? std::to_string(k.request_->samples_per_line) + " x " +
-                         std::to_string(k.request_->lines) + " samples"
-                   : "none within 3 s of navigation");
+  const auto await_request = [&] {
+    k.request_.reset();
+    for (int i = 0; i < 30 && !k.request_; ++i) {
+      t += dt;
+      (void)k.nav(t);
+    }
+    return k.request_;
+  };
+  const std::optional<protocols::ScanRequest> first_request = await_request();
+  check("ScanRequest sent", first_request.has_value(),
+        first_request ? std::to_string(first_request->samples_per_line) + " x " +
+                            std::to_string(first_request->lines) + " samples"
+                      : "none within 3 s of navigation");
 
-  // 4. A well-formed scan of flat ground is answered by a SiteReport, safe.
-  if (k.request_) {
-    const protocols::ScanRequest r = *k.request_;
+  // 4. Scans of flat ground, as requested: a well-formed one is answered by a SiteReport, safe,
+  //    with no scan fault reported; one whose ScanEnd CRC is wrong, and one with a SampleBlock
+  //    missing, are reported (Status scan CRC mismatch with the scan id, scan incomplete with the
+  //    samples missing).
+  enum class Flaw : std::uint8_t { none, wrong_crc, block_missing };
+  struct ScanOutcome {
+    std::uint32_t scan_id = 0;
+    int missing = 0;  // samples not sent
+    std::optional<protocols::SiteReport> report;
+    std::optional<protocols::Status> fault;
+  };
+  const auto send_scan = [&](const protocols::ScanRequest& r, Flaw flaw) {
+    ScanOutcome out;
+    out.scan_id = r.scan_id;
     const int n = r.samples_per_line;
     const int m = r.lines;
     const double f = r.fov_theta_nrad * protocols::kFovLsb_rad;
@@ -179,12 +423,16 @@ ConformanceReport run_conformance(drivers::Link& link, const ConformanceOptions&
     h.lines = static_cast<std::uint16_t>(m);
     h.fov_theta_nrad = r.fov_theta_nrad;
     h.fov_phi_nrad = r.fov_phi_nrad;
+    k.scan_fault_.reset();
     (void)k.send(h);
     protocols::ScanCrc crc;
     protocols::SampleBlock b;
     b.scan_id = r.scan_id;
-    const int per_block = static_cast<int>(protocols::kUdpSamplesPerBlock);
-    for (int first_k = 0; first_k < n * m; first_k += per_block) {
+    const int per_block = static_cast<int>(framing == drivers::Framing::usb_bulk
+                                               ? protocols::kUsbSamplesPerBlock
+                                               : protocols::kUdpSamplesPerBlock);
+    const int dropped_block = flaw == Flaw::block_missing ? 3 : -1;
+    for (int first_k = 0, index = 0; first_k < n * m; first_k += per_block, ++index) {
       b.first_sample_index = static_cast<std::uint32_t>(first_k);
       b.count = static_cast<std::uint16_t>(std::min(per_block, n * m - first_k));
       for (int i = 0; i < b.count; ++i) {
@@ -195,8 +443,13 @@ ConformanceReport run_conformance(drivers::Link& link, const ConformanceOptions&
         b.samples[static_cast<std::size_t>(i)] =
             protocols::sample_to_code(range, th, ph, 0.5, 0, h.quantization);
       }
-      crc.add(std::span<const protocols::SampleCode>(b.samples.data(), b.count));
-      (void)k.send(b);
+      drivers::add_carried_samples(crc, framing, h, b.first_sample_index,
+                                   std::span<const protocols::SampleCode>(b.samples.data(), b.count));
+      if (index == dropped_block) {
+        out.missing += b.count;  // lost on the way, as far as the target can tell
+      } else {
+        (void)k.send(b);
+      }
       const double pulse_t = start_s + (first_k + b.count) * 1e-4;
       while (t + dt <= pulse_t) {
         t += dt;
@@ -206,93 +459,98 @@ ConformanceReport run_conformance(drivers::Link& link, const ConformanceOptions&
     protocols::ScanEnd e;
     e.scan_id = r.scan_id;
     e.sample_count = static_cast<std::uint32_t>(n * m);
-    e.samples_crc32c = crc.value();
+    e.samples_crc32c = crc.value() ^ (flaw == Flaw::wrong_crc ? 0x1U : 0x0U);
     e.end_time_ns = protocols::time_to_ns(t);
     (void)k.send(e);
-    const auto report_msg = k.await<protocols::SiteReport>(
+    out.report = k.await<protocols::SiteReport>(
         [&](const protocols::SiteReport& s) { return s.scan_id == r.scan_id; },
         options.deadline_s);
-    check("scan answered by a SiteReport", report_msg.has_value() && report_msg->safe,
-          report_msg ? std::string("site safe = ") + (report_msg->safe ? "true" : "false")
-                     : "no SiteReport within " + seconds(options.deadline_s) + " of ScanEnd");
+    out.fault = k.scan_fault_;
+    return out;
+  };
+  const auto fault_text = [](const std::optional<protocols::Status>& s) {
+    if (!s) return std::string("no scan fault reported");
+    return std::string(s->code == protocols::kStatusScanIncomplete ? "scan incomplete"
+                                                                   : "scan CRC mismatch") +
+           " reported (detail " + std::to_string(s->detail) + ")";
+  };
+  if (first_request) {
+    const ScanOutcome o = send_scan(*first_request, Flaw::none);
+    check("well-formed scan answered by a SiteReport, no scan fault",
+          o.report.has_value() && o.report->safe && !o.fault,
+          (o.report ? std::string("site safe = ") + (o.report->safe ? "true" : "false")
+                    : "no SiteReport within " + seconds(options.deadline_s) + " of ScanEnd") +
+              ", " + fault_text(o.fault));
+  }
+  for (const Flaw flaw : {Flaw::wrong_crc, Flaw::block_missing}) {
+    const std::string name = flaw == Flaw::wrong_crc
+                                 ? "scan with a wrong ScanEnd CRC: scan CRC mismatch reported"
+                                 : "scan with a SampleBlock missing: scan incomplete reported";
+    const std::optional<protocols::ScanRequest> r = await_request();
+    if (!r) {
+      check(name, false, "no ScanRequest within 3 s of navigation");
+      continue;
+    }
+    const ScanOutcome o = send_scan(*r, flaw);
+    const bool reported =
+        o.fault &&
+        (flaw == Flaw::wrong_crc
+             ? o.fault->code == protocols::kStatusScanCrcMismatch && o.fault->detail == o.scan_id
+             : o.fault->code == protocols::kStatusScanIncomplete &&
+                   o.fault->detail == static_cast<std::uint32_t>(o.missing));
+    check(name, reported,
+          fault_text(o.fault) + (flaw == Flaw::wrong_crc
+                                     ? " for scan " + std::to_string(o.scan_id)
+                                     : ", " + std::to_string(o.missing) + " samples not sent"));
   }
 
-  // 5. Bad input: each is counted once (Status rx_bad up by one) and the target keeps working.
-  // A valid datagram to damage. Its count is not taken from the stream: every damaged copy is
-  // refused before sequence accounting, so taking it would leave a real gap behind.
-  const protocols::StreamId hb_stream{Node::kEmulator, protocols::MessageKind::kHeartbeat};
-  const auto good =
-      k.encode(protocols::Heartbeat{}, k.next_[protocols::stream_index(hb_stream)]);
-  struct Bad {
-    const char* name;
-    std::vector<std::uint8_t> bytes;
-  };
-  std::vector<Bad> bad;
-  {
-    auto b = good;
-    b.back() ^= 0x01;
-    bad.push_back({"wrong CRC", b});
-    bad.push_back({"truncated", std::vector<std::uint8_t>(good.begin(), good.begin() + 9)});
-    auto o = good;
-    o.push_back(0);
-    bad.push_back({"oversized (trailing byte)", o});
-    auto v = good;
-    v[0] = static_cast<std::uint8_t>(v[0] | 0x20U);  // CCSDS version 1
-    bad.push_back({"wrong CCSDS version", v});
-    bad.push_back({"empty datagram", {}});
-    bad.push_back({"garbage", std::vector<std::uint8_t>(300, 0xA5)});
-  }
-  // Wrong protocol version, unknown APID, wrong direction: re-encoded with a valid CRC.
-  auto with_crc = [](std::vector<std::uint8_t> b) {
-    const std::uint32_t c = protocols::crc32c(std::span<const std::uint8_t>(b.data(), b.size() - 4));
-    for (int i = 0; i < 4; ++i) b[b.size() - 4 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(c >> (24 - 8 * i));
-    return b;
-  };
-  {
-    auto pv = good;
-    pv[6] = 0x7F;  // secondary header: protocol version
-    bad.push_back({"wrong protocol version", with_crc(pv)});
-    auto ap = good;
-    ap[1] = 0x7E;  // APID 0x17E: not in the plan
-    bad.push_back({"unknown APID", with_crc(ap)});
-    // A ThrustCommand (target -> emulator) rewritten as if the emulator had sent it: telemetry
-    // type bit, the emulator's APID 0x106 and stream byte 0x06.
-    std::vector<std::uint8_t> wd(protocols::kMaxDatagramBytes);
-    std::size_t n = 0;
-    (void)protocols::encode_datagram(Message{Node::kTarget, 0, protocols::ThrustCommand{}}, wd, n);
-    wd.resize(n);
-    const std::uint16_t apid = protocols::apid_of({Node::kEmulator, protocols::MessageKind::kThrustCommand});
-    wd[0] = static_cast<std::uint8_t>((wd[0] & 0xE8U) | ((apid >> 8U) & 0x7U));  // type bit 0
-    wd[1] = static_cast<std::uint8_t>(apid & 0xFFU);
-    wd[7] = protocols::stream_byte({Node::kEmulator, protocols::MessageKind::kThrustCommand});
-    bad.push_back({"wrong direction (ThrustCommand from the emulator)", with_crc(wd)});
-  }
-  for (const Bad& b : bad) {
+  // 5. Bad input: each is counted as the ICD says (Status rx_bad up by one, or not at all for
+  //    bytes that are no message) and the target keeps working. The NavState after it comes
+  //    first: on USB a partial frame is only found bad when the next frame's bytes arrive.
+  for (const Bad& b : bad_inputs(k)) {
     const std::uint32_t before = k.last_rx_bad_;
-    (void)k.raw(b.bytes);
-    const auto status = k.await<protocols::Status>(
-        [&](const protocols::Status& s) { return s.code == protocols::kStatusRxRejected; },
-        options.deadline_s);
+    const std::uint32_t expected = before + b.rejections;
+    bool sent = true;
+    if (b.frames.empty()) {
+      sent = k.raw(b.stream, b.unit);
+    } else {
+      for (const auto& [id, payload] : b.frames) sent = sent && k.raw_frame(id, payload);
+    }
     t += dt;
-    const bool alive = k.nav(t).has_value();
-    const bool counted = status && status->rx_bad == before + 1;
+    const bool alive = sent && k.nav(t).has_value();
+    if (k.last_rx_bad_ != expected) {
+      (void)k.await<protocols::Status>(
+          [&](const protocols::Status& s) { return s.rx_bad == expected; }, options.deadline_s);
+    }
+    if (b.rejections == 0) {
+      // Anything counted for it is reported by the time the next NavState is answered.
+      t += dt;
+      (void)k.nav(t);
+    }
+    const bool counted = k.last_rx_bad_ == expected;
+    const std::string what = b.rejections == 0 ? "not counted" : "counted once";
     check(std::string("bad input: ") + b.name, counted && alive,
-          std::string(counted ? "counted once" : "not counted as one rejection (rx_bad " +
-                                                     std::to_string(before) + " -> " +
-                                                     std::to_string(status ? status->rx_bad : before) + ")") +
+          std::string(!sent    ? "could not be sent"
+                      : counted ? what
+                                : "not " + what + " (rx_bad " + std::to_string(before) + " -> " +
+                                      std::to_string(k.last_rx_bad_) + ")") +
               (alive ? ", still answering" : ", then NavState unanswered"));
   }
 
   // 6. Sequence: a skipped count is a loss, the late one a reordering; a repeated count is a
   //    duplicate. The target keeps answering and reports its loss total.
   {
-    const std::uint16_t n = k.next_[protocols::stream_index(hb_stream)];
-    k.next_[protocols::stream_index(hb_stream)] = static_cast<std::uint16_t>(n + 2);
+    drivers::MessageChannel& ch = k.channel();
+    const protocols::StreamId hb_stream{Node::kEmulator, protocols::MessageKind::kHeartbeat};
+    const std::uint32_t n = ch.next_sequence(hb_stream);
     const std::uint32_t lost_before = k.last_rx_lost_;
-    (void)k.raw(k.encode(protocols::Heartbeat{}, static_cast<std::uint16_t>(n + 1)));
+    ch.set_next_sequence(hb_stream, n + 1);
+    (void)k.send(protocols::Heartbeat{});
     const auto loss = k.await<protocols::Status>(
         [&](const protocols::Status& s) { return s.rx_lost == lost_before + 1; }, options.deadline_s);
-    (void)k.raw(k.encode(protocols::Heartbeat{}, n));  // the late one: no longer lost
+    ch.set_next_sequence(hb_stream, n);
+    (void)k.send(protocols::Heartbeat{});  // the late one: no longer lost
+    ch.set_next_sequence(hb_stream, n + 2);
     const auto found = k.await<protocols::Status>(
         [&](const protocols::Status& s) { return s.rx_lost == lost_before; }, options.deadline_s);
     t += dt;
@@ -302,15 +560,13 @@ ConformanceReport run_conformance(drivers::Link& link, const ConformanceOptions&
               (found ? ", late arrival taken off the losses" : ", late arrival not accounted") +
               (alive ? ", still answering" : ", then NavState unanswered"));
 
-    protocols::NavState dup;
     t += dt;
-    dup.time_ns = protocols::time_to_ns(t);
-    dup.position_mm = protocols::vec3_to_code(0, 0, options.altitude_m + 1.0, 1e-3);
-    dup.attitude = protocols::quat_to_code(1, 0, 0, 0);
-    dup.mass_g = 1'000'000;
-    const auto bytes = k.encode(dup);
-    (void)k.raw(bytes);
-    (void)k.raw(bytes);
+    const protocols::NavState dup = k.nav_state(t);
+    const protocols::StreamId nav_stream{Node::kEmulator, protocols::MessageKind::kNavState};
+    const std::vector<std::uint8_t> bytes = k.next_unit(dup);
+    ch.set_next_sequence(nav_stream, ch.next_sequence(nav_stream) + 1);
+    (void)k.raw(nav_stream, bytes);
+    (void)k.raw(nav_stream, bytes);
     int answers = 0;
     while (k.await<protocols::ThrustCommand>(
         [&](const protocols::ThrustCommand& c) { return c.time_ns == dup.time_ns; }, 0.3)) {

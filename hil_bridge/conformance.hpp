@@ -7,14 +7,19 @@
 // deadline), it counts each bad input exactly once (its Status kStatusRxRejected / kStatusRxLoss
 // reports), and it answers within its deadline.
 //
-// Works on links with the CCSDS datagram framing (UDP, the in-process loopback), where a single
-// frame can be corrupted on purpose.
+// Works on every framing (drivers/channel/message_channel.hpp): CCSDS datagrams (UDP), USB bulk
+// frames, CAN FD and classic CAN with ISO-TP. The well-formed traffic is the same on each; the bad
+// input is the framing's own (ICD "Bad input"): damaged datagrams; damaged USB frames (CRC,
+// length, partial frames, bytes without a sync word, which are skipped and not counted); damaged
+// envelopes over ISO-TP, ISO-TP frames out of place or out of sequence, bad sample frames and
+// identifiers outside the plan on CAN.
 
 #include <chrono>
 #include <cstdint>
 #include <string>
 #include <vector>
 
+#include "drivers/channel/message_channel.hpp"
 #include "drivers/link/link.hpp"
 
 namespace lidar_hil::bridge {
@@ -37,8 +42,8 @@ struct ConformanceOptions {
   int samples_per_line = 100;       // the raster the target is expected to request
 };
 
-// Runs every check against the target at the other end of `link`.
-[[nodiscard]] ConformanceReport run_conformance(drivers::Link& link,
+// Runs every check against the target at the other end of `link`, framed as `framing`.
+[[nodiscard]] ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
                                                 const ConformanceOptions& options = {});
 
 }  // namespace lidar_hil::bridge

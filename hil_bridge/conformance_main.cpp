@@ -2,7 +2,10 @@
 // check by check (hil_bridge/conformance.hpp).
 //
 //   lidar-hil-conformance --link udp:9000:9001      a target listening on 127.0.0.1:9001
-//   lidar-hil-conformance --self                    our own target, in-process, over loopback
+//   lidar-hil-conformance --link canfd:can0         a target on a CAN FD bus (can:IFACE classic)
+//   lidar-hil-conformance --link usb-device         the checker as the lidar's USB gadget
+//   lidar-hil-conformance --self [--framing F]      our own target, in-process, over loopback,
+//                                                   F one of ccsds (default), usb, canfd, can
 //
 // Exit status: 0 every check passed, 1 some failed, 2 bad arguments or no link.
 // LIDAR_HIL_CONFORMANCE_TRACE=1 prints the kind and count of every message received.
@@ -24,26 +27,40 @@ int main(int argc, char** argv) {
   std::string link_spec;
   bool self = false;
   lidar_hil::bridge::ConformanceOptions options;
-  app.add_option("--link", link_spec, "udp:BIND_PORT:PEER_PORT[:ADDRESS] (CCSDS framing)");
+  std::string framing_name = "ccsds";
+  app.add_option("--link", link_spec,
+                 "udp:BIND_PORT:PEER_PORT[:ADDRESS], can[:IFACE], canfd[:IFACE], "
+                 "usb-device[:FFS_MOUNT] or usb-host[:VID:PID]");
   app.add_flag("--self", self, "check our own target, in-process over the loopback");
+  app.add_option("--framing", framing_name, "with --self: the loopback's framing")
+      ->check(CLI::IsMember({"ccsds", "usb", "canfd", "can"}));
   app.add_option("--deadline", options.deadline_s, "seconds a required reply may take");
   CLI11_PARSE(app, argc, argv);
   if (self == !link_spec.empty()) {
     std::cerr << "lidar-hil-conformance: give exactly one of --link and --self\n";
     return 2;
   }
+  if (!self && app.count("--framing") > 0) {
+    std::cerr << "lidar-hil-conformance: --framing goes with --self (a --link has its own)\n";
+    return 2;
+  }
+  using lidar_hil::drivers::Framing;
+  const Framing framing = framing_name == "usb"     ? Framing::usb_bulk
+                          : framing_name == "canfd" ? Framing::can_fd
+                          : framing_name == "can"   ? Framing::can_classic
+                                                    : Framing::ccsds_datagram;
   lidar_hil::bridge::ConformanceReport report;
   if (self) {
     lidar_hil::drivers::LoopbackPair pair =
         lidar_hil::drivers::make_loopback_pair(lidar_hil::drivers::LoopbackConfig{});
-    lidar_hil::drivers::MessageChannel channel(*pair.b, lidar_hil::drivers::Framing::ccsds_datagram,
+    lidar_hil::drivers::MessageChannel channel(*pair.b, framing,
                                                lidar_hil::protocols::Node::kTarget);
     lidar_hil::target::Executive executive;
     if (!executive.initialise(lidar_hil::target::ExecutiveConfig{}).ok()) return 2;
     lidar_hil::target::TargetLoop loop(channel, executive);
     std::atomic<bool> stop{false};
     std::thread t([&] { (void)loop.run(stop); });
-    report = lidar_hil::bridge::run_conformance(*pair.a, options);
+    report = lidar_hil::bridge::run_conformance(*pair.a, framing, options);
     stop = true;
     t.join();
     const auto& a = executive.assembly();
@@ -61,11 +78,7 @@ int main(int argc, char** argv) {
       std::cerr << "lidar-hil-conformance: --link " << link_spec << ": " << e.what() << "\n";
       return 2;
     }
-    if (opened.framing != lidar_hil::drivers::Framing::ccsds_datagram) {
-      std::cerr << "lidar-hil-conformance: only CCSDS-framed links (udp) are supported\n";
-      return 2;
-    }
-    report = lidar_hil::bridge::run_conformance(*opened.link, options);
+    report = lidar_hil::bridge::run_conformance(*opened.link, opened.framing, options);
   }
   std::cout << report.text();
   return report.failed() == 0 ? 0 : 1;

@@ -162,6 +162,7 @@ bool Session::start_scan(const protocols::ScanRequest& r, double start_time_s,
   h.fov_theta_nrad = protocols::to_code_u32(fov_rad, protocols::kFovLsb_rad);
   h.fov_phi_nrad = h.fov_theta_nrad;
   h.quantization = a.quantization;
+  a.header = h;
   if (!send(h, result, "ScanHeader")) return false;
 
   ScanRecord rec;
@@ -209,7 +210,8 @@ bool Session::advance_scan(SessionResult& result) {
           s.range_m, s.theta_rad, s.phi_rad, std::min(1.0, s.intensity_J / kIntensityFullScaleJ),
           flags, a.quantization);
     }
-    a.crc.add(std::span<const protocols::SampleCode>(block.samples.data(), n));
+    drivers::add_carried_samples(a.crc, channel_.framing(), a.header, block.first_sample_index,
+                                 std::span<const protocols::SampleCode>(block.samples.data(), n));
     if (!send(block, result, "SampleBlock")) return false;
     a.sent += n;
   }

@@ -113,7 +113,8 @@ class Session {
     std::size_t sent = 0;           // samples sent so far
     int valid = 0;                  // samples with a return
     protocols::SampleQuantization quantization;
-    protocols::ScanCrc crc;
+    protocols::ScanHeader header;  // as sent
+    protocols::ScanCrc crc;        // of the samples as the link carries them
   };
   [[nodiscard]] bool send(const protocols::MessageBody& body, SessionResult& result,
                           const char* what);

@@ -1,5 +1,6 @@
 #include "protocols/can_link.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 
@@ -169,6 +170,22 @@ EncodeStatus encode_compact_sample_frame(const CompactScanContext& ctx, std::uin
   out.len = samples.size() == 2 ? 8 : 5;
   if (clamped != nullptr) *clamped += n_clamped;
   return EncodeStatus::kOk;
+}
+
+SampleCode compact_as_carried(const CompactScanContext& ctx, std::uint32_t k,
+                              const SampleCode& sample) {
+  unsigned clamped = 0;
+  const std::int32_t nominal_theta = ctx.nominal_theta_code(k);
+  const std::int32_t nominal_phi = ctx.nominal_phi_code(k);
+  SampleCode c;
+  c.range = std::min(sample.range, kCompactRangeMax);
+  c.theta = nominal_theta + clamp_i(sample.theta - nominal_theta, kCompactDeviationMin,
+                                    kCompactDeviationMax, clamped);
+  c.phi = nominal_phi +
+          clamp_i(sample.phi - nominal_phi, kCompactDeviationMin, kCompactDeviationMax, clamped);
+  c.intensity = 0;
+  c.flags = static_cast<std::uint8_t>(sample.flags & kFlagMask);
+  return c;
 }
 
 void CompactSampleDecoder::start_scan(const CompactScanContext& ctx) {

@@ -93,6 +93,12 @@ struct CompactScanContext {
                                                        std::span<const SampleCode> samples,
                                                        CanFrame& out, unsigned* clamped = nullptr);
 
+// Sample k of a scan as the compact frame carries it, i.e. as the receiver expands it: the range
+// and the angle deviations saturated as the encoder saturates them, no intensity, the flags. On
+// classic CAN the ScanEnd's CRC covers these codes (the samples "as the link carried them").
+[[nodiscard]] SampleCode compact_as_carried(const CompactScanContext& ctx, std::uint32_t k,
+                                            const SampleCode& sample);
+
 // Receiver of compact frames for one scan at a time: unwraps the 12-bit frame count (nearest to
 // the highest seen, so up to 2046 consecutive lost frames -- 4092 samples -- are placed
 // correctly; after more, the next frame reads as behind and is misplaced) and expands the

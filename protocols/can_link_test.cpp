@@ -174,6 +174,43 @@ TEST(CompactSampleFrame, AWholeScanRoundTripsWithLossAndAnOddCount) {
   }
 }
 
+TEST(CompactSampleFrame, AsCarriedIsWhatTheReceiverExpands) {
+  // Codes beyond every compact field (ranges over 17 bits, deviations beyond -8..7, intensity,
+  // flag bits): compact_as_carried gives exactly what the decoder expands from the frame.
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<std::int32_t> dev(-20, 20);
+  std::uniform_int_distribution<std::uint32_t> range(0, 2 * kCompactRangeMax);
+  std::uniform_int_distribution<std::uint32_t> byte(0, 255);
+  const CompactScanContext ctx = table1_context(100, 100);
+  CompactSampleDecoder dec;
+  dec.start_scan(ctx);
+  int saturated = 0;
+  for (std::uint32_t k = 0; k < 2000; k += 2) {
+    std::array<SampleCode, 2> s{};
+    for (std::uint32_t i = 0; i < 2; ++i) {
+      s[i] = SampleCode{range(rng), ctx.nominal_theta_code(k + i) + dev(rng),
+                        ctx.nominal_phi_code(k + i) + dev(rng), static_cast<std::uint8_t>(byte(rng) & 0x7FU),
+                        static_cast<std::uint8_t>(byte(rng))};
+    }
+    CanFrame f;
+    unsigned clamped = 0;
+    ASSERT_EQ(encode_compact_sample_frame(ctx, k, s, f, &clamped), EncodeStatus::kOk);
+    saturated += clamped > 0 ? 1 : 0;
+    Message msg;
+    ASSERT_EQ(dec.decode(f, msg), DecodeStatus::kOk);
+    const auto& b = std::get<SampleBlock>(msg.body);
+    for (std::uint32_t i = 0; i < 2; ++i) {
+      EXPECT_EQ(compact_as_carried(ctx, k + i, s[i]), b.samples[i]) << "sample " << k + i;
+    }
+  }
+  EXPECT_GT(saturated, 500);  // most pairs had a field to saturate
+  // A code the frame carries whole comes back unchanged, less its intensity.
+  const SampleCode whole{1234, ctx.nominal_theta_code(7) - 8, ctx.nominal_phi_code(7) + 7, 99, 5};
+  SampleCode expected = whole;
+  expected.intensity = 0;
+  EXPECT_EQ(compact_as_carried(ctx, 7, whole), expected);
+}
+
 TEST(CompactSampleFrame, TheTwelveBitFrameCountSpansIdentifierAndFirstByte) {
   const CompactScanContext ctx = table1_context(100, 100);
   const std::array<SampleCode, 2> s{

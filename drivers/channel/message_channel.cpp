@@ -140,6 +140,21 @@ unsigned sequence_bits(Framing framing, MessageKind kind) {
   return 16;
 }
 
+void add_carried_samples(protocols::ScanCrc& crc, Framing framing,
+                         const protocols::ScanHeader& header, std::uint32_t first,
+                         std::span<const protocols::SampleCode> samples) {
+  if (framing != Framing::can_classic) {
+    crc.add(samples);
+    return;
+  }
+  const protocols::CompactScanContext ctx = protocols::CompactScanContext::from(header);
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const protocols::SampleCode c =
+        protocols::compact_as_carried(ctx, first + static_cast<std::uint32_t>(i), samples[i]);
+    crc.add(std::span<const protocols::SampleCode>(&c, 1));
+  }
+}
+
 std::string_view to_string(ChannelStatus status) {
   switch (status) {
     case ChannelStatus::ok: return "ok";
@@ -202,6 +217,49 @@ ChannelStatus MessageChannel::send(const protocols::MessageBody& body) {
   }
   ++next_sequence_[stream];
   ++counters_.sent[static_cast<std::size_t>(protocols::kind_of(body))];
+  return ChannelStatus::ok;
+}
+
+std::uint32_t MessageChannel::next_sequence(protocols::StreamId stream) const {
+  return next_sequence_[protocols::stream_index(stream)];
+}
+
+void MessageChannel::set_next_sequence(protocols::StreamId stream, std::uint32_t count) {
+  next_sequence_[protocols::stream_index(stream)] = count;
+}
+
+ChannelStatus MessageChannel::send_raw(protocols::StreamId stream,
+                                       std::span<const std::uint8_t> unit) {
+  if (can_) {
+    CanState& c = *can_;
+    if (!protocols::isotp_ids(stream) || unit.size() > protocols::kIsoTpMaxPayload) {
+      ++counters_.encode_errors;
+      return ChannelStatus::encode_error;
+    }
+    if (c.payloads_used == c.payloads.size() || c.count == c.items.size()) {
+      ++counters_.queue_full;
+      return ChannelStatus::would_block;
+    }
+    const std::size_t slot = (c.payload_head + c.payloads_used) % c.payloads.size();
+    std::copy(unit.begin(), unit.end(), c.payloads[slot].bytes.begin());
+    c.payloads[slot].size = unit.size();
+    ++c.payloads_used;
+    CanState::Item* item = c.push();
+    item->isotp = true;
+    item->stream = protocols::stream_index(stream);
+    item->payload = slot;
+    (void)flush();
+    return ChannelStatus::ok;
+  }
+  const LinkStatus s = link_.send(Frame{0, 0, unit});
+  last_link_status_ = s;
+  if (is_back_pressure(s)) {
+    return ChannelStatus::would_block;
+  }
+  if (s != LinkStatus::ok) {
+    ++counters_.link_errors;
+    return ChannelStatus::link_error;
+  }
   return ChannelStatus::ok;
 }
 

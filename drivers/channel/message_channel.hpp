@@ -26,10 +26,12 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <string_view>
 #include <vector>
 
 #include "drivers/link/link.hpp"
+#include "protocols/body_codec.hpp"
 #include "protocols/messages.hpp"
 #include "protocols/sequence.hpp"
 #include "protocols/status.hpp"
@@ -46,6 +48,14 @@ enum class Framing : std::uint8_t { ccsds_datagram, usb_bulk, can_fd, can_classi
 [[nodiscard]] unsigned sequence_bits(Framing framing, protocols::MessageKind kind);
 
 inline constexpr std::chrono::milliseconds kIsoTpFlowControlTimeout{1000};
+
+// Adds samples [first, first + samples.size()) of the scan `header` announced to `crc` as
+// `framing` carries them (ScanEnd's CRC covers the samples "as the link carried them", ICD §4):
+// the codes themselves, except on classic CAN, whose compact frames carry less
+// (protocols::compact_as_carried).
+void add_carried_samples(protocols::ScanCrc& crc, Framing framing,
+                         const protocols::ScanHeader& header, std::uint32_t first,
+                         std::span<const protocols::SampleCode> samples);
 
 enum class ChannelStatus : std::uint8_t {
   ok,
@@ -87,6 +97,19 @@ class MessageChannel {
   // CAN: moves queued frames onto the link (send and receive do this too). True when nothing
   // is left waiting.
   bool flush();
+
+  // For conformance checks (hil_bridge/conformance.hpp), which send out of order, repeated and
+  // damaged input on purpose:
+  // The count the next message of `stream` takes (send() then goes on from it).
+  [[nodiscard]] std::uint32_t next_sequence(protocols::StreamId stream) const;
+  void set_next_sequence(protocols::StreamId stream, std::uint32_t count);
+  // Sends `unit` as given in the place of one framed message of `stream` (taking no count): a
+  // datagram (ccsds_datagram), a bulk message (usb_bulk), or an ISO-TP payload on the stream's
+  // identifiers, queued in order with everything else (CAN: `unit` is an envelope's place, at
+  // most protocols::kIsoTpMaxPayload bytes). encode_error when CAN has no identifiers for the
+  // stream or the unit is too long; otherwise as send().
+  [[nodiscard]] ChannelStatus send_raw(protocols::StreamId stream,
+                                       std::span<const std::uint8_t> unit);
   // Takes at most one frame off the link and decodes it.
   [[nodiscard]] ChannelStatus receive(protocols::Message& out);
   // Waits for a frame up to `timeout`, then receive(); would_block becomes timed_out.

@@ -278,6 +278,21 @@ void Executive::on_scan_completed(Outbox& out) {
     observer_->on_scan(scan.scan_id, detector_, last_hazard_, site_before_m, site_m_, retargeted);
   }
 
+  // Scan integrity (ICD "Status codes"): samples missing when the scan closed, or all of them
+  // there and the ScanEnd's CRC disagreeing. The target loop fills in the receive counters.
+  const int missing = scan.expected_samples - scan.received_samples;
+  if (missing > 0 || (scan.crc_checked && !scan.crc_ok)) {
+    ++counters_.scans_flawed;
+    if (protocols::Message* m = slot(out)) {
+      protocols::Status s;
+      s.time_ns = protocols::time_to_ns(now_s_ < 0.0 ? scan.end_time_s : now_s_);
+      s.severity = protocols::Severity::kWarning;
+      s.code = missing > 0 ? protocols::kStatusScanIncomplete : protocols::kStatusScanCrcMismatch;
+      s.detail = missing > 0 ? static_cast<std::uint32_t>(missing) : scan.scan_id;
+      m->body = s;
+    }
+  }
+
   if (protocols::Message* m = slot(out)) {
     protocols::SiteReport report;
     report.time_ns = protocols::time_to_ns(now_s_ < 0.0 ? scan.end_time_s : now_s_);

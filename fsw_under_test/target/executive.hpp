@@ -65,10 +65,13 @@ struct ExecutiveConfigError {
 // than kCapacity outputs.
 class Outbox {
  public:
-  static constexpr int kCapacity = 4;
+  static constexpr int kCapacity = 6;
   void clear() { size_ = 0; }
   [[nodiscard]] int size() const { return size_; }
   [[nodiscard]] const protocols::Message& operator[](int i) const {
+    return messages_[static_cast<std::size_t>(i)];
+  }
+  [[nodiscard]] protocols::Message& operator[](int i) {
     return messages_[static_cast<std::size_t>(i)];
   }
   // Returns a slot to fill, or nullptr when full (counted by the executive, never expected).
@@ -88,6 +91,7 @@ struct ExecutiveCounters {
   std::uint64_t scan_request_timeouts = 0;  // requests repeated because no scan came
   std::uint64_t scans_processed = 0;
   std::uint64_t scans_without_safe_site = 0;
+  std::uint64_t scans_flawed = 0;  // reported as incomplete or with a CRC mismatch
   std::uint64_t redesignations = 0;
   std::uint64_t unreachable_sites = 0;  // guidance reported the site beyond the limits
   std::uint64_t heartbeats = 0;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <variant>
 
 #include "protocols/status_codes.hpp"
 
@@ -17,13 +18,19 @@ const char* to_string(LoopExit exit) {
   return "?";
 }
 
+namespace {
+
+std::uint32_t clamp32(std::uint64_t v) {
+  return static_cast<std::uint32_t>(
+      std::min<std::uint64_t>(v, std::numeric_limits<std::uint32_t>::max()));
+}
+
+}  // namespace
+
 void TargetLoop::report_counters() {
   const std::uint64_t rejected = channel_.counters().decode.rejected();
   const std::uint64_t lost = channel_.total_counts().lost;
   if (rejected == reported_rejected_ && lost == reported_lost_) return;
-  const auto clamp32 = [](std::uint64_t v) {
-    return static_cast<std::uint32_t>(std::min<std::uint64_t>(v, std::numeric_limits<std::uint32_t>::max()));
-  };
   protocols::Status s;
   s.severity = protocols::Severity::kWarning;
   s.code = rejected != reported_rejected_ ? protocols::kStatusRxRejected : protocols::kStatusRxLoss;
@@ -54,6 +61,11 @@ LoopExit TargetLoop::run(const std::atomic<bool>& stop, std::chrono::millisecond
     ++counters_.messages_in;
     executive_.handle(in_, outbox_);
     for (int i = 0; i < outbox_.size(); ++i) {
+      if (auto* status = std::get_if<protocols::Status>(&outbox_[i].body)) {
+        // Every Status carries the sender's receive counters (ICD "Status").
+        status->rx_bad = clamp32(channel_.counters().decode.rejected());
+        status->rx_lost = clamp32(channel_.total_counts().lost);
+      }
       const drivers::ChannelStatus o = channel_.send_blocking(outbox_[i].body, send_timeout_);
       if (o == drivers::ChannelStatus::ok) {
         ++counters_.messages_out;

@@ -31,6 +31,14 @@ endif()
 # check; here against our own target, in-process over the loopback and as a separate process
 # over UDP on 127.0.0.1.
 add_test(NAME conformance.target_in_process COMMAND lidar-hil-conformance --self)
+# The same over the loopback with each other framing: USB bulk frames, CAN FD and classic CAN
+# with ISO-TP (over the kernel's vcan in the VM rig: tests/vm).
+foreach(framing usb canfd can)
+  add_test(NAME conformance.target_in_process_${framing}
+           COMMAND lidar-hil-conformance --self --framing ${framing})
+  set_tests_properties(conformance.target_in_process_${framing} PROPERTIES
+    LABELS conformance TIMEOUT 120 PASS_REGULAR_EXPRESSION "[0-9]+ passed, 0 failed")
+endforeach()
 add_test(NAME conformance.target_process_udp
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_target_conformance.sh
           $<TARGET_FILE:lidar-hil-target> $<TARGET_FILE:lidar-hil-conformance>)
