@@ -51,67 +51,6 @@ drivers::Framing framing_of(LinkKind link) {
   return drivers::Framing::ccsds_datagram;
 }
 
-// Both ends of an in-process link. On USB the emulator is the device (the lidar as a FunctionFS
-// gadget) and the target the host; the gadget outlives both links (members die in reverse).
-struct LinkPair {
-  std::shared_ptr<drivers::UsbGadget> gadget;
-  std::unique_ptr<drivers::Link> emulator;
-  std::unique_ptr<drivers::Link> target;
-};
-
-LinkPair open_links(const LandingConfig& c) {
-  LinkPair p;
-  if (c.link == LinkKind::loopback) {
-    drivers::LoopbackConfig lc;
-    lc.capacity = 4096;
-    drivers::LoopbackPair lp = drivers::make_loopback_pair(lc);
-    p.emulator = std::move(lp.a);
-    p.target = std::move(lp.b);
-    return p;
-  }
-  if (c.link == LinkKind::udp) {
-    drivers::UdpLinkConfig e;
-    e.bind_address = c.udp_host;
-    e.peer_address = c.udp_host;
-    e.bind_port = c.udp_port;
-    e.receive_buffer_bytes = 4 << 20;
-    auto emulator = std::make_unique<drivers::UdpLink>(e);
-    drivers::UdpLinkConfig t;
-    t.bind_address = c.udp_host;
-    t.peer_address = c.udp_host;
-    t.peer_port = emulator->local_port();
-    t.receive_buffer_bytes = 4 << 20;
-    auto target = std::make_unique<drivers::UdpLink>(t);
-    emulator->set_peer_port(target->local_port());
-    p.emulator = std::move(emulator);
-    p.target = std::move(target);
-    return p;
-  }
-  if (c.link == LinkKind::can || c.link == LinkKind::canfd) {
-    // Two raw sockets on one interface: each receives what the other sends (vcan0 in the VM
-    // rig; a real bus with a USB-CAN adapter works the same).
-    drivers::SocketCanConfig sc;
-    sc.interface = c.can_interface;
-    sc.fd = c.link == LinkKind::canfd;
-    sc.receive_buffer_bytes = 4 << 20;
-    p.emulator = std::make_unique<drivers::SocketCanLink>(sc);
-    p.target = std::make_unique<drivers::SocketCanLink>(sc);
-    return p;
-  }
-  // USB: needs configfs, usb_f_fs and a UDC (dummy_hcd in the VM rig).
-  p.gadget = std::make_shared<drivers::UsbGadget>(drivers::UsbGadgetConfig{});
-  drivers::UsbDeviceConfig dc;
-  dc.ffs_mount = p.gadget->ffs_mount();
-  auto device = std::make_unique<drivers::UsbDeviceLink>(dc);
-  p.gadget->bind();
-  p.target = std::make_unique<drivers::UsbHostLink>(drivers::UsbHostConfig{});
-  if (!device->wait_enabled(std::chrono::seconds(5))) {
-    throw std::runtime_error("link = usb: the gadget was not enabled by the host within 5 s");
-  }
-  p.emulator = std::move(device);
-  return p;
-}
-
 // A free UDP port on `host`, from the kernel (bound and released: the target binds it next).
 std::uint16_t free_udp_port(const std::string& host) {
   const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
@@ -209,6 +148,60 @@ class TargetProcess {
 
 }  // namespace
 
+LinkPair open_link_pair(const LandingConfig& c) {
+  LinkPair p;
+  if (c.link == LinkKind::loopback) {
+    drivers::LoopbackConfig lc;
+    lc.capacity = 4096;
+    drivers::LoopbackPair lp = drivers::make_loopback_pair(lc);
+    p.emulator = std::move(lp.a);
+    p.target = std::move(lp.b);
+    return p;
+  }
+  if (c.link == LinkKind::udp) {
+    drivers::UdpLinkConfig e;
+    e.bind_address = c.udp_host;
+    e.peer_address = c.udp_host;
+    e.bind_port = c.udp_port;
+    e.receive_buffer_bytes = 4 << 20;
+    auto emulator = std::make_unique<drivers::UdpLink>(e);
+    drivers::UdpLinkConfig t;
+    t.bind_address = c.udp_host;
+    t.peer_address = c.udp_host;
+    t.peer_port = emulator->local_port();
+    t.receive_buffer_bytes = 4 << 20;
+    auto target = std::make_unique<drivers::UdpLink>(t);
+    emulator->set_peer_port(target->local_port());
+    p.emulator = std::move(emulator);
+    p.target = std::move(target);
+    return p;
+  }
+  if (c.link == LinkKind::can || c.link == LinkKind::canfd) {
+    // Two raw sockets on one interface: each receives what the other sends (vcan0 in the VM
+    // rig; a real bus with a USB-CAN adapter works the same).
+    drivers::SocketCanConfig sc;
+    sc.interface = c.can_interface;
+    sc.fd = c.link == LinkKind::canfd;
+    sc.receive_buffer_bytes = 4 << 20;
+    p.emulator = std::make_unique<drivers::SocketCanLink>(sc);
+    p.target = std::make_unique<drivers::SocketCanLink>(sc);
+    return p;
+  }
+  // USB: needs configfs, usb_f_fs and a UDC (dummy_hcd in the VM rig).
+  p.gadget = std::make_shared<drivers::UsbGadget>(drivers::UsbGadgetConfig{});
+  drivers::UsbDeviceConfig dc;
+  dc.ffs_mount = p.gadget->ffs_mount();
+  auto device = std::make_unique<drivers::UsbDeviceLink>(dc);
+  p.gadget->bind();
+  p.target = std::make_unique<drivers::UsbHostLink>(drivers::UsbHostConfig{});
+  if (!device->wait_enabled(std::chrono::seconds(5))) {
+    throw std::runtime_error("link = usb: the gadget was not enabled by the host within 5 s");
+  }
+  p.emulator = std::move(device);
+  return p;
+}
+
+
 target::ExecutiveConfig executive_config(const LandingConfig& c, const Vec3& planned_site_m) {
   target::ExecutiveConfig e;
   e.hazard.field_of_view_rad = c.lidar.field_of_view_deg * kDegree;
@@ -297,7 +290,7 @@ LandingOutcome run_landing(const LandingConfig& config,
     const int code = process.finish();
     out.target_exit = "lidar-hil-target exit code " + std::to_string(code);
   } else {
-    LinkPair links = open_links(config);
+    LinkPair links = open_link_pair(config);
     drivers::FaultLink* fault_link = nullptr;
     if (config.faults.any()) {
       drivers::FaultConfig f;

@@ -5,6 +5,7 @@
 
 #include <functional>
 #include <map>
+#include <memory>
 #include <string>
 
 #include "drivers/faults/fault_link.hpp"
@@ -17,7 +18,23 @@
 #include "hil_bridge/session.hpp"
 #include "hil_bridge/simulator.hpp"
 
+namespace lidar_hil::drivers {
+class UsbGadget;
+}  // namespace lidar_hil::drivers
+
 namespace lidar_hil::bridge {
+
+// Both ends of an in-process link of config.link, for a landing or a conformance run: the loopback,
+// UDP on config.udp_host, two SocketCAN sockets on config.can_interface, or USB with the emulator
+// the device (the lidar as a FunctionFS gadget) and the target the libusb host (needs configfs,
+// usb_f_fs and a UDC: dummy_hcd in the VM rig). The gadget outlives both links (members die in
+// reverse order). Throws std::runtime_error when the link cannot be opened.
+struct LinkPair {
+  std::shared_ptr<drivers::UsbGadget> gadget;
+  std::unique_ptr<drivers::Link> emulator;
+  std::unique_ptr<drivers::Link> target;
+};
+[[nodiscard]] LinkPair open_link_pair(const LandingConfig& config);
 
 // The truth verdict on a touchdown.
 struct LandingJudgement {

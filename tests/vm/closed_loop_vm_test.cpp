@@ -1,5 +1,6 @@
 // The closed loop over the real kernel stacks (issue 8), run inside the VM rig: the same landing
-// over the in-process loopback, over vcan0 with CAN FD frames and ISO-TP, and over USB (the
+// over the in-process loopback, over vcan0 with CAN FD frames and with classic CAN frames (ISO-TP
+// both), and over USB (the
 // emulator a FunctionFS gadget, the target a libusb host, through dummy_hcd). Lockstep makes the
 // landing bit-identical on every link for one seed.
 
@@ -29,12 +30,12 @@ void print(const char* name, const LandingOutcome& o) {
               static_cast<unsigned long long>(o.session.frames_sent), o.session.wall_time_s);
 }
 
-TEST(ClosedLoopVm, SameLandingOverLoopbackCanFdAndUsb) {
+TEST(ClosedLoopVm, SameLandingOverLoopbackCanFdClassicCanAndUsb) {
   const LandingOutcome loop = run_landing(config(LinkKind::loopback));
   print("loopback", loop);
   ASSERT_TRUE(loop.landed) << loop.session.error;
   EXPECT_TRUE(loop.judgement.truly_safe);
-  for (const LinkKind link : {LinkKind::canfd, LinkKind::usb}) {
+  for (const LinkKind link : {LinkKind::canfd, LinkKind::can, LinkKind::usb}) {
     const LandingOutcome o = run_landing(config(link));
     print(to_string(link).c_str(), o);
     ASSERT_TRUE(o.landed) << to_string(link) << ": " << o.session.error;
@@ -43,6 +44,7 @@ TEST(ClosedLoopVm, SameLandingOverLoopbackCanFdAndUsb) {
     EXPECT_EQ(o.session.redesignations, loop.session.redesignations) << to_string(link);
     EXPECT_EQ(o.propellant_used_kg, loop.propellant_used_kg) << to_string(link);
     EXPECT_EQ(o.target_assembly.samples_missing, 0U) << to_string(link);
+    EXPECT_EQ(o.target_assembly.scans_crc_mismatch, 0U) << to_string(link);
     EXPECT_EQ(o.session.channel.decode.rejected(), 0U) << to_string(link);
   }
 }
