@@ -9,6 +9,9 @@
 #include "drivers/link/loopback_link.hpp"
 #include "protocols/can_link.hpp"
 #include "protocols/ccsds.hpp"
+#include "protocols/body_codec.hpp"
+#include "protocols/usb_framing.hpp"
+#include "protocols/envelope.hpp"
 
 namespace lidar_hil::drivers {
 namespace {
@@ -223,6 +226,16 @@ TEST_P(EveryFraming, ScanAndCommandsArriveInOrderAndIntact) {
   EXPECT_TRUE(nav_seen);
   const auto first = samples(0, 60);
   const auto second = samples(60, 40);
+  // The ScanEnd CRC of the samples as the link carried them is the one the receiver computes
+  // over what it got (classic CAN carries less than the codes: no intensity).
+  protocols::ScanCrc carried;
+  add_carried_samples(carried, GetParam(), header(), 0,
+                      std::span<const protocols::SampleCode>(first.samples.data(), 60));
+  add_carried_samples(carried, GetParam(), header(), 60,
+                      std::span<const protocols::SampleCode>(second.samples.data(), 40));
+  protocols::ScanCrc received;
+  received.add(std::span<const protocols::SampleCode>(got.data(), got.size()));
+  EXPECT_EQ(carried.value(), received.value());
   for (std::size_t k = 0; k < got.size(); ++k) {
     const auto& want = k < 60 ? first.samples[k] : second.samples[k - 60];
     EXPECT_EQ(got[k].range, want.range) << k;
@@ -252,6 +265,63 @@ TEST_P(EveryFraming, ScanAndCommandsArriveInOrderAndIntact) {
   EXPECT_EQ(emulator.total_counts().lost, 0U);
   EXPECT_EQ(target.counters().decode.rejected(), 0U);
   EXPECT_EQ(emulator.counters().isotp_aborted, 0U);
+}
+
+// The conformance checker's hooks: counts set by hand, and units sent as given (a damaged one
+// is refused and counted by the receiver, a good one arrives with the count it carries).
+TEST_P(EveryFraming, SetCountsAndRawUnits) {
+  const protocols::StreamId nav_stream{Node::kEmulator, protocols::MessageKind::kNavState};
+  const protocols::StreamId hb_stream{Node::kEmulator, protocols::MessageKind::kHeartbeat};
+  emulator.set_next_sequence(nav_stream, 40);
+  EXPECT_EQ(emulator.next_sequence(nav_stream), 40U);
+  ASSERT_EQ(emulator.send(protocols::NavState{}), ChannelStatus::ok);
+  EXPECT_EQ(emulator.next_sequence(nav_stream), 41U);
+  protocols::Message m = next(target, emulator);
+  ASSERT_TRUE(std::holds_alternative<protocols::NavState>(m.body));
+  EXPECT_EQ(m.sequence, 40);
+
+  const protocols::Message hb{Node::kEmulator, 7, protocols::Heartbeat{}};
+  std::vector<std::uint8_t> unit(protocols::kMaxDatagramBytes);
+  std::size_t n = 0;
+  switch (GetParam()) {
+    case Framing::ccsds_datagram: ASSERT_EQ(protocols::encode_datagram(hb, unit, n), protocols::EncodeStatus::kOk); break;
+    case Framing::usb_bulk: ASSERT_EQ(protocols::encode_usb_frame(hb, unit, n), protocols::EncodeStatus::kOk); break;
+    default: ASSERT_EQ(protocols::encode_envelope(hb, unit, n), protocols::EncodeStatus::kOk); break;
+  }
+  unit.resize(n);
+  ASSERT_EQ(emulator.send_raw(hb_stream, unit), ChannelStatus::ok);
+  EXPECT_EQ(emulator.next_sequence(hb_stream), 0U);  // no count taken
+  m = next(target, emulator);
+  ASSERT_TRUE(std::holds_alternative<protocols::Heartbeat>(m.body));
+  EXPECT_EQ(m.sequence, 7);
+
+  // Damaged: the CRC trailer (datagram, USB frame) or, on CAN, the envelope's version byte.
+  const bool can = GetParam() == Framing::can_fd || GetParam() == Framing::can_classic;
+  if (can) {
+    unit[0] = 0x7F;
+  } else {
+    unit[unit.size() - 1] ^= 0x01U;
+  }
+  ASSERT_EQ(emulator.send_raw(hb_stream, unit), ChannelStatus::ok);
+  // (USB goes on hunting past a bad frame within one receive(): it answers would_block.)
+  for (int i = 0; i < 20000 && target.counters().decode.rejected() == 0; ++i) {
+    (void)emulator.flush();
+    protocols::Message ignored;
+    (void)emulator.receive(ignored);
+    const ChannelStatus r = target.receive(m);
+    EXPECT_TRUE(r == ChannelStatus::decode_error || r == ChannelStatus::would_block)
+        << to_string(r);
+    std::this_thread::sleep_for(std::chrono::microseconds(100));
+  }
+  EXPECT_EQ(target.counters().decode.rejected(), 1U);
+  EXPECT_EQ(target.counters().decode[can ? protocols::DecodeStatus::kBadVersion
+                                          : protocols::DecodeStatus::kBadCrc],
+            1U);
+  // CAN: a stream without ISO-TP identifiers (SampleBlock has sample frames) has no unit.
+  if (can) {
+    EXPECT_EQ(emulator.send_raw({Node::kEmulator, protocols::MessageKind::kSampleBlock}, unit),
+              ChannelStatus::encode_error);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Framings, EveryFraming,

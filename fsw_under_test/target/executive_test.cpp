@@ -9,6 +9,7 @@
 
 #include "protocols/body_codec.hpp"
 #include "protocols/quantization.hpp"
+#include "protocols/status_codes.hpp"
 #include "tests/support/allocation_counter.hpp"
 
 namespace lidar_hil::target {
@@ -76,7 +77,9 @@ class ExecutiveTest : public ::testing::Test {
 
   // Streams a 100 x 100 raster scan of `scene` from (0, 0, kAltitudeM), looking straight down,
   // with NavStates every 50 ms, as the emulator would; `drop_block` loses one block.
-  void stream_scan(std::uint32_t id, double start_s, const Scene& scene, int drop_block = -1) {
+  // `crc_flip` is XORed into the ScanEnd's CRC.
+  void stream_scan(std::uint32_t id, double start_s, const Scene& scene, int drop_block = -1,
+                   std::uint32_t crc_flip = 0) {
     const int n = config.samples_per_line;
     const int m = config.lines;
     const double f = config.field_of_view_rad;
@@ -126,7 +129,7 @@ class ExecutiveTest : public ::testing::Test {
     protocols::ScanEnd e;
     e.scan_id = id;
     e.sample_count = static_cast<std::uint32_t>(n * m);
-    e.samples_crc32c = crc.value();
+    e.samples_crc32c = crc.value() ^ crc_flip;
     e.end_time_ns = protocols::time_to_ns(start_s + (n * m - 1) * 1e-4);
     feed(Message{protocols::Node::kEmulator, 0, e});
   }
@@ -208,6 +211,29 @@ TEST_F(ExecutiveTest, LostBlockStillGivesADecision) {
   EXPECT_EQ(exec.assembly().scans_partial, 1U);
   EXPECT_EQ(exec.assembly().samples_missing, 100U);
   EXPECT_GT(exec.last_hazard().cells_unknown, 0);
+  // Reported before the SiteReport: scan incomplete, the samples missing as detail.
+  const auto faults = replies_of<protocols::Status>();
+  ASSERT_EQ(faults.size(), 1U);
+  EXPECT_EQ(faults[0].code, protocols::kStatusScanIncomplete);
+  EXPECT_EQ(faults[0].detail, 100U);
+  EXPECT_EQ(faults[0].severity, protocols::Severity::kWarning);
+  EXPECT_EQ(exec.counters().scans_flawed, 1U);
+}
+
+TEST_F(ExecutiveTest, ScanFaultsAreReportedAndAGoodScanDrawsNone) {
+  feed(nav_at(0.0));
+  stream_scan(1, 0.05, Scene{});
+  EXPECT_TRUE(replies_of<protocols::Status>().empty());
+  EXPECT_EQ(exec.counters().scans_flawed, 0U);
+  // Every sample there, the ScanEnd's CRC one bit off: scan CRC mismatch, the scan id as detail.
+  stream_scan(2, 1.2, Scene{}, -1, 0x80000000U);
+  const auto faults = replies_of<protocols::Status>();
+  ASSERT_EQ(faults.size(), 1U);
+  EXPECT_EQ(faults[0].code, protocols::kStatusScanCrcMismatch);
+  EXPECT_EQ(faults[0].detail, 2U);
+  EXPECT_EQ(exec.assembly().scans_crc_mismatch, 1U);
+  EXPECT_EQ(replies_of<protocols::SiteReport>().size(), 2U);  // still decided on
+  EXPECT_EQ(exec.counters().scans_flawed, 1U);
 }
 
 // Flight-software discipline: after initialise(), a whole scan cycle (NavStates, guidance,
