@@ -34,8 +34,13 @@ int main(int argc, char** argv) {
   app.add_flag("--self", self, "check our own target, in-process over the loopback");
   app.add_option("--framing", framing_name, "with --self: the loopback's framing")
       ->check(CLI::IsMember({"ccsds", "usb", "canfd", "can"}));
-  app.add_option("--deadline", options.deadline_s, "seconds a required reply may take");
-  CLI11_PARSE(app, argc, argv);
+  app.add_option("--deadline", options.deadline_s, "seconds a required reply may take")
+      ->check(CLI::PositiveNumber);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;  // --help: 0; a bad argument: 2, as documented
+  }
   if (self == !link_spec.empty()) {
     std::cerr << "lidar-hil-conformance: give exactly one of --link and --self\n";
     return 2;
