@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
   app.add_option("--framing", framing_name, "with --self: the loopback's framing")
       ->check(CLI::IsMember({"ccsds", "usb", "canfd", "can"}));
   app.add_option("--deadline", options.deadline_s, "seconds a required reply may take")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(0.001, 3600.0));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
