@@ -132,6 +132,11 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
                  {"samples_received", a.samples_received},
                  {"samples_missing", a.samples_missing},
                  {"samples_duplicated", a.samples_duplicated},
+                 {"scans_crc_mismatch", a.scans_crc_mismatch},
+                 {"reported_scans_incomplete", o.session.target_scans_incomplete},
+                 {"reported_scans_crc_mismatch", o.session.target_scans_crc_mismatch},
+                 {"reported_rx_bad", o.session.target_rx_bad},
+                 {"reported_rx_lost", o.session.target_rx_lost},
                  {"redesignations", o.target_counters.redesignations},
                  {"guidance_faults", o.target_counters.guidance_faults}};
   if (config.clock == ClockMode::real_time) {
@@ -174,7 +179,12 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
   s << "   redesignations " << o.session.redesignations << " over " << o.session.scans.size()
     << " scans; propellant " << o.propellant_used_kg << " kg\n";
   s << "   link: " << o.session.frames_sent << " frames out, " << o.session.frames_received
-    << " in; target saw " << o.target_assembly.samples_missing << " samples missing\n";
+    << " in; target reported " << o.session.target_scans_incomplete << " scans incomplete, "
+    << o.session.target_scans_crc_mismatch << " with a CRC mismatch";
+  if (config.link != LinkKind::udp) {  // the in-process target's own counters
+    s << " (" << o.target_assembly.samples_missing << " samples missing)";
+  }
+  s << "\n";
   s << "   wall time " << wall_time_s << " s (session " << o.session.wall_time_s << " s); report in "
     << config.report_dir.string() << "\n";
   return s.str();

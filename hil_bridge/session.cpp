@@ -127,6 +127,11 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
       pending_request_ = *r;
     } else if (const auto* sr = std::get_if<protocols::SiteReport>(&m.body)) {
       on_site_report(*sr, result);
+    } else if (const auto* st = std::get_if<protocols::Status>(&m.body)) {
+      result.target_scans_incomplete += st->code == protocols::kStatusScanIncomplete ? 1 : 0;
+      result.target_scans_crc_mismatch += st->code == protocols::kStatusScanCrcMismatch ? 1 : 0;
+      result.target_rx_bad = st->rx_bad;
+      result.target_rx_lost = st->rx_lost;
     }
   }
 }

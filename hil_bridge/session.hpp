@@ -78,6 +78,12 @@ struct SessionResult {
   std::uint64_t frames_sent = 0;
   std::uint64_t frames_received = 0;
   std::uint64_t nav_retransmissions = 0;
+  // What the target reported in its Status messages: scan faults (ICD 0x0201, 0x0202) and the
+  // latest of its receive counters.
+  std::uint64_t target_scans_incomplete = 0;
+  std::uint64_t target_scans_crc_mismatch = 0;
+  std::uint32_t target_rx_bad = 0;
+  std::uint32_t target_rx_lost = 0;
 };
 
 struct SessionOptions {
