@@ -37,9 +37,6 @@ class Checker {
       : link_(link), framing_(framing), ch_(link, framing, Node::kEmulator), options_(o) {}
 
   [[nodiscard]] drivers::Framing framing() const { return framing_; }
-  [[nodiscard]] bool can() const {
-    return framing_ == drivers::Framing::can_fd || framing_ == drivers::Framing::can_classic;
-  }
 
   // The framing's unit for message m (a datagram, a USB frame, or on CAN the envelope an ISO-TP
   // transfer carries), without taking a count.

@@ -232,7 +232,8 @@ ChannelStatus MessageChannel::send_raw(protocols::StreamId stream,
                                        std::span<const std::uint8_t> unit) {
   if (can_) {
     CanState& c = *can_;
-    if (!protocols::isotp_ids(stream) || unit.size() > protocols::kIsoTpMaxPayload) {
+    if (!protocols::isotp_ids(stream) || unit.empty() ||
+        unit.size() > protocols::kIsoTpMaxPayload) {
       ++counters_.encode_errors;
       return ChannelStatus::encode_error;
     }

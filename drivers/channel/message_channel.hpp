@@ -107,7 +107,7 @@ class MessageChannel {
   // datagram (ccsds_datagram), a bulk message (usb_bulk), or an ISO-TP payload on the stream's
   // identifiers, queued in order with everything else (CAN: `unit` is an envelope's place, at
   // most protocols::kIsoTpMaxPayload bytes). encode_error when CAN has no identifiers for the
-  // stream or the unit is too long; otherwise as send().
+  // stream or the unit is empty or too long; otherwise as send().
   [[nodiscard]] ChannelStatus send_raw(protocols::StreamId stream,
                                        std::span<const std::uint8_t> unit);
   // Takes at most one frame off the link and decodes it.
