@@ -146,6 +146,12 @@ class Checker {
   }
 
   drivers::MessageChannel& channel() { return ch_; }
+  // Waits (up to the deadline) until everything queued has gone out: on CAN a multi-frame ISO-TP
+  // transfer needs the target's flow control before its consecutive frames can follow.
+  void finish() {
+    const auto deadline = Clock::now() + deadline_duration();
+    while (!ch_.flush() && Clock::now() < deadline) pump();
+  }
 
   std::uint32_t last_rx_bad_ = 0;
   std::uint32_t last_rx_lost_ = 0;
@@ -577,6 +583,7 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
   protocols::Status end;
   end.code = protocols::kStatusSessionEnd;
   (void)k.send(end);
+  k.finish();  // on classic CAN the Status is a multi-frame transfer: see it out
   return report;
 }
 

@@ -350,10 +350,23 @@ SessionResult Session::run() {
   end.code = protocols::kStatusSessionEnd;
   end.detail = result.completed ? 1 : 0;
   (void)channel_.send(end);
-  // Reports that crossed the touchdown still count.
+  // Reports that crossed the touchdown still count. On classic CAN the closing Status is a
+  // multi-frame ISO-TP transfer: it is only out once the target's flow control has come in.
   protocols::Message m;
-  while (channel_.receive(m) == drivers::ChannelStatus::ok) {
-    if (const auto* sr = std::get_if<protocols::SiteReport>(&m.body)) on_site_report(*sr, result);
+  const auto close_deadline =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                         std::chrono::duration<double>(options_.reply_timeout_s));
+  for (;;) {
+    const drivers::ChannelStatus s = channel_.receive(m);
+    if (s == drivers::ChannelStatus::ok) {
+      if (const auto* sr = std::get_if<protocols::SiteReport>(&m.body)) on_site_report(*sr, result);
+      continue;
+    }
+    if (s == drivers::ChannelStatus::link_error || channel_.flush() ||
+        Clock::now() >= close_deadline) {
+      break;
+    }
+    (void)channel_.link().wait_readable(std::chrono::milliseconds(1));
   }
   result.wall_time_s = std::chrono::duration<double>(Clock::now() - wall_start).count();
   result.channel = channel_.counters();

@@ -78,9 +78,9 @@ moddir="$kdir/lib/modules/$kver/kernel"
 root="$work/root"
 rm -rf "$root" && mkdir -p "$root"/{bin,sbin,dev,proc,sys,tmp,etc,lib/modules,lib64,usr/lib,results,work}
 cp "$busybox" "$root/bin/busybox"
-copy_with_libs() {  # copy_with_libs SRC DEST_DIR
+copy_with_libs() {  # copy_with_libs SRC DEST_DIR (a script has no libraries: ldd fails on it)
   cp "$1" "$2/"
-  ldd "$1" 2>/dev/null | awk '/=>/ {print $3} /^\s*\/lib64/ {print $1}' | while read -r lib; do
+  { ldd "$1" 2>/dev/null || true; } | awk '/=>/ {print $3} /^\s*\/lib64/ {print $1}' | while read -r lib; do
     [ -f "$lib" ] || continue
     mkdir -p "$root$(dirname "$lib")"
     [ -f "$root$lib" ] || cp -L "$lib" "$root$lib"

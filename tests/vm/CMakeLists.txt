@@ -58,6 +58,14 @@ foreach(entry IN LISTS vm_suites)
   list(APPEND vm_programs "$<TARGET_FILE:${target}>")
   list(APPEND vm_suite_names ${name})
 endforeach()
+# The conformance program against the target program, each a process of its own on vcan0
+# (conformance_program.sh): CAN FD, then classic CAN.
+foreach(kind canfd can)
+  list(APPEND guest_lines "run_suite conformance_program_${kind} /bin/conformance_program.sh ${kind}")
+  list(APPEND vm_suite_names conformance_program_${kind})
+endforeach()
+list(APPEND vm_programs "$<TARGET_FILE:lidar-hil-target>" "$<TARGET_FILE:lidar-hil-conformance>"
+     "${CMAKE_CURRENT_SOURCE_DIR}/conformance_program.sh")
 # Last, USB again at full speed: dummy_hcd reloaded with is_high_speed=0 enumerates the gadget
 # with its full-speed descriptors (64-byte bulk packets); the speed test, the link suite, the
 # unbind/rebind test and the full-receive-queue test run there too.
