@@ -94,6 +94,31 @@ struct MessageChannel::CanState {
     return it;
   }
   Item& front() { return items[head]; }
+  // The slot the next ISO-TP payload on `stream` goes to; nullptr, and in `why` the reason
+  // (counted), when the stream has no ISO-TP identifiers or the queues are full.
+  Payload* next_payload(protocols::StreamId stream, ChannelCounters& counters, ChannelStatus& why) {
+    if (!protocols::isotp_ids(stream)) {
+      ++counters.encode_errors;
+      why = ChannelStatus::encode_error;
+      return nullptr;
+    }
+    if (payloads_used == payloads.size() || count == items.size()) {
+      ++counters.queue_full;
+      why = ChannelStatus::would_block;
+      return nullptr;
+    }
+    return &payloads[(payload_head + payloads_used) % payloads.size()];
+  }
+  // Queues the payload next_payload() gave, `size` bytes of it, as a transfer on `stream`.
+  void queue_payload(std::size_t stream, std::size_t size) {
+    const std::size_t slot = (payload_head + payloads_used) % payloads.size();
+    payloads[slot].size = size;
+    ++payloads_used;
+    Item* item = push();
+    item->isotp = true;
+    item->stream = stream;
+    item->payload = slot;
+  }
   void pop() {
     head = (head + 1) % items.size();
     --count;
@@ -205,15 +230,9 @@ ChannelStatus MessageChannel::send(const protocols::MessageBody& body) {
     ++counters_.encode_errors;
     return ChannelStatus::encode_error;
   }
-  const LinkStatus s =
-      link_.send(Frame{0, 0, std::span<const std::uint8_t>(tx_buffer_.data(), written)});
-  last_link_status_ = s;
-  if (is_back_pressure(s)) {
-    return ChannelStatus::would_block;
-  }
-  if (s != LinkStatus::ok) {
-    ++counters_.link_errors;
-    return ChannelStatus::link_error;
+  const ChannelStatus s = send_unit(std::span<const std::uint8_t>(tx_buffer_.data(), written));
+  if (s != ChannelStatus::ok) {
+    return s;
   }
   ++next_sequence_[stream];
   ++counters_.sent[static_cast<std::size_t>(protocols::kind_of(body))];
@@ -232,26 +251,22 @@ ChannelStatus MessageChannel::send_raw(protocols::StreamId stream,
                                        std::span<const std::uint8_t> unit) {
   if (can_) {
     CanState& c = *can_;
-    if (!protocols::isotp_ids(stream) || unit.empty() ||
-        unit.size() > protocols::kIsoTpMaxPayload) {
+    if (unit.empty() || unit.size() > protocols::kIsoTpMaxPayload) {
       ++counters_.encode_errors;
       return ChannelStatus::encode_error;
     }
-    if (c.payloads_used == c.payloads.size() || c.count == c.items.size()) {
-      ++counters_.queue_full;
-      return ChannelStatus::would_block;
-    }
-    const std::size_t slot = (c.payload_head + c.payloads_used) % c.payloads.size();
-    std::copy(unit.begin(), unit.end(), c.payloads[slot].bytes.begin());
-    c.payloads[slot].size = unit.size();
-    ++c.payloads_used;
-    CanState::Item* item = c.push();
-    item->isotp = true;
-    item->stream = protocols::stream_index(stream);
-    item->payload = slot;
+    ChannelStatus why = ChannelStatus::ok;
+    CanState::Payload* p = c.next_payload(stream, counters_, why);
+    if (p == nullptr) return why;
+    std::copy(unit.begin(), unit.end(), p->bytes.begin());
+    c.queue_payload(protocols::stream_index(stream), unit.size());
     (void)flush();
     return ChannelStatus::ok;
   }
+  return send_unit(unit);
+}
+
+ChannelStatus MessageChannel::send_unit(std::span<const std::uint8_t> unit) {
   const LinkStatus s = link_.send(Frame{0, 0, unit});
   last_link_status_ = s;
   if (is_back_pressure(s)) {
@@ -312,27 +327,15 @@ ChannelStatus MessageChannel::send_can(const protocols::Message& m) {
   }
 
   // Everything else: an envelope over ISO-TP on the stream's identifiers.
-  if (!protocols::isotp_ids(m.stream())) {
-    ++counters_.encode_errors;
-    return ChannelStatus::encode_error;
-  }
-  if (c.payloads_used == c.payloads.size() || c.count == c.items.size()) {
-    ++counters_.queue_full;
-    return ChannelStatus::would_block;
-  }
-  const std::size_t slot = (c.payload_head + c.payloads_used) % c.payloads.size();
+  ChannelStatus why = ChannelStatus::ok;
+  CanState::Payload* p = c.next_payload(m.stream(), counters_, why);
+  if (p == nullptr) return why;
   std::size_t written = 0;
-  if (protocols::encode_envelope(m, c.payloads[slot].bytes, written) !=
-      protocols::EncodeStatus::kOk) {
+  if (protocols::encode_envelope(m, p->bytes, written) != protocols::EncodeStatus::kOk) {
     ++counters_.encode_errors;
     return ChannelStatus::encode_error;
   }
-  c.payloads[slot].size = written;
-  ++c.payloads_used;
-  CanState::Item* item = c.push();
-  item->isotp = true;
-  item->stream = stream;
-  item->payload = slot;
+  c.queue_payload(stream, written);
   ++next_sequence_[stream];
   if (const auto* header = std::get_if<protocols::ScanHeader>(&m.body)) {
     c.tx_context = protocols::CompactScanContext::from(*header);

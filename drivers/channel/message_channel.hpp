@@ -136,6 +136,8 @@ class MessageChannel {
  private:
   struct CanState;
   [[nodiscard]] ChannelStatus send_can(const protocols::Message& m);
+  // Datagram and USB framings: one unit, one frame.
+  [[nodiscard]] ChannelStatus send_unit(std::span<const std::uint8_t> unit);
   [[nodiscard]] ChannelStatus receive_can(const ReceivedFrame& frame, protocols::Message& out);
   [[nodiscard]] ChannelStatus accept(protocols::Message& out);
 
