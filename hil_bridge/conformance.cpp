@@ -1,9 +1,9 @@
 #include "hil_bridge/conformance.hpp"
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cmath>
 #include <optional>
 #include <sstream>
 #include <thread>
@@ -14,9 +14,9 @@
 #include "protocols/body_codec.hpp"
 #include "protocols/can_link.hpp"
 #include "protocols/ccsds.hpp"
+#include "protocols/crc.hpp"
 #include "protocols/envelope.hpp"
 #include "protocols/isotp.hpp"
-#include "protocols/crc.hpp"
 #include "protocols/quantization.hpp"
 #include "protocols/status_codes.hpp"
 #include "protocols/usb_framing.hpp"
@@ -44,9 +44,15 @@ class Checker {
     std::vector<std::uint8_t> bytes(protocols::kIsoTpMaxPayload);
     std::size_t n = 0;
     switch (framing_) {
-      case drivers::Framing::ccsds_datagram: (void)protocols::encode_datagram(m, bytes, n); break;
-      case drivers::Framing::usb_bulk: (void)protocols::encode_usb_frame(m, bytes, n); break;
-      default: (void)protocols::encode_envelope(m, bytes, n); break;
+      case drivers::Framing::ccsds_datagram:
+        (void)protocols::encode_datagram(m, bytes, n);
+        break;
+      case drivers::Framing::usb_bulk:
+        (void)protocols::encode_usb_frame(m, bytes, n);
+        break;
+      default:
+        (void)protocols::encode_envelope(m, bytes, n);
+        break;
     }
     bytes.resize(n);
     return bytes;
@@ -113,7 +119,8 @@ class Checker {
 
   void note(const Message& m) {
     if (std::getenv("LIDAR_HIL_CONFORMANCE_TRACE") != nullptr) {
-      std::fprintf(stderr, "rx kind %d seq %u\n", static_cast<int>(protocols::kind_of(m.body)), m.sequence);
+      std::fprintf(stderr, "rx kind %d seq %u\n", static_cast<int>(protocols::kind_of(m.body)),
+                   m.sequence);
     }
     if (const auto* s = std::get_if<protocols::Status>(&m.body)) {
       last_rx_bad_ = s->rx_bad;
@@ -191,8 +198,7 @@ struct Bad {
 
 // A copy of `bytes` whose CRC-32C trailer (the last four bytes, big-endian) is made good again.
 std::vector<std::uint8_t> with_crc(std::vector<std::uint8_t> b) {
-  const std::uint32_t c =
-      protocols::crc32c(std::span<const std::uint8_t>(b.data(), b.size() - 4));
+  const std::uint32_t c = protocols::crc32c(std::span<const std::uint8_t>(b.data(), b.size() - 4));
   for (std::size_t i = 0; i < 4; ++i) {
     b[b.size() - 4 + i] = static_cast<std::uint8_t>(c >> (24 - 8 * i));
   }
@@ -292,8 +298,11 @@ std::vector<Bad> bad_inputs(const Checker& k) {
       auto o = good;
       o.push_back(0);
       add("oversized envelope (trailing byte)", o);
-      bad.push_back({"envelope on another stream's identifiers (a Heartbeat on NavState's)", good,
-                     nav, {}, 1});
+      bad.push_back({"envelope on another stream's identifiers (a Heartbeat on NavState's)",
+                     good,
+                     nav,
+                     {},
+                     1});
       // Raw frames.
       const bool fd = k.framing() == drivers::Framing::can_fd;
       const std::uint32_t data_id = protocols::isotp_ids(hb)->data;
@@ -303,8 +312,11 @@ std::vector<Bad> bad_inputs(const Checker& k) {
         f.resize(8, pad);
         return f;
       };
-      bad.push_back({"ISO-TP consecutive frame without a first frame", {}, hb,
-                     {{data_id, frame({0x21, 1, 2, 3, 4, 5, 6, 7})}}, 1});
+      bad.push_back({"ISO-TP consecutive frame without a first frame",
+                     {},
+                     hb,
+                     {{data_id, frame({0x21, 1, 2, 3, 4, 5, 6, 7})}},
+                     1});
       // A first frame announcing 100 bytes (FD: the escape-free FF carries 62 of them), then a
       // consecutive frame numbered 2 where 1 is due: the transfer is dropped.
       std::vector<std::uint8_t> ff(fd ? 64 : 8, 0);
@@ -312,16 +324,22 @@ std::vector<Bad> bad_inputs(const Checker& k) {
       ff[1] = 100;
       std::vector<std::uint8_t> cf = frame({0x22, 1, 2, 3, 4, 5, 6, 7});
       cf.resize(fd ? 64 : 8, pad);  // FD: a CF before the last fills TX_DL
-      bad.push_back({"ISO-TP consecutive frame out of sequence", {}, hb,
-                     {{data_id, ff}, {data_id, cf}}, 1});
+      bad.push_back(
+          {"ISO-TP consecutive frame out of sequence", {}, hb, {{data_id, ff}, {data_id, cf}}, 1});
       if (fd) {
-        bad.push_back({"sample frame with sample count 0", {}, hb,
-                       {{protocols::kSampleFrameId, std::vector<std::uint8_t>(8, 0)}}, 1});
+        bad.push_back({"sample frame with sample count 0",
+                       {},
+                       hb,
+                       {{protocols::kSampleFrameId, std::vector<std::uint8_t>(8, 0)}},
+                       1});
       } else {
         bad.push_back({"ISO-TP single frame of length 0", {}, hb, {{data_id, frame({0x00})}}, 1});
       }
-      bad.push_back({"frame on an identifier outside the plan (0x7F0)", {}, hb,
-                     {{0x7F0, frame({0x01, 0})}}, 1});
+      bad.push_back({"frame on an identifier outside the plan (0x7F0)",
+                     {},
+                     hb,
+                     {{0x7F0, frame({0x01, 0})}},
+                     1});
       break;
     }
   }
@@ -347,8 +365,7 @@ std::string ConformanceReport::text() const {
   for (const ConformanceCheck& c : checks) {
     o << (c.passed ? "  PASS  " : "  FAIL  ") << c.name << ": " << c.detail << "\n";
   }
-  o << checks.size() - static_cast<std::size_t>(failed()) << " passed, " << failed()
-    << " failed\n";
+  o << checks.size() - static_cast<std::size_t>(failed()) << " passed, " << failed() << " failed\n";
   return o.str();
 }
 
@@ -378,8 +395,9 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
 
   // 2. NavState answered by a ThrustCommand stamped with its time, within the deadline.
   const auto first = k.nav(t);
-  check("NavState answered", first.has_value(),
-        first ? "ThrustCommand for t = 0" : "no ThrustCommand within " + seconds(options.deadline_s));
+  check(
+      "NavState answered", first.has_value(),
+      first ? "ThrustCommand for t = 0" : "no ThrustCommand within " + seconds(options.deadline_s));
   if (!first) return report;
 
   // 3. The target asks for a scan (at the latest a few guidance cycles later).
@@ -431,9 +449,9 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     protocols::ScanCrc crc;
     protocols::SampleBlock b;
     b.scan_id = r.scan_id;
-    const int per_block = static_cast<int>(framing == drivers::Framing::usb_bulk
-                                               ? protocols::kUsbSamplesPerBlock
-                                               : protocols::kUdpSamplesPerBlock);
+    const int per_block =
+        static_cast<int>(framing == drivers::Framing::usb_bulk ? protocols::kUsbSamplesPerBlock
+                                                               : protocols::kUdpSamplesPerBlock);
     const int dropped_block = flaw == Flaw::block_missing ? 3 : -1;
     for (int first_k = 0, index = 0; first_k < n * m; first_k += per_block, ++index) {
       b.first_sample_index = static_cast<std::uint32_t>(first_k);
@@ -446,8 +464,9 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
         b.samples[static_cast<std::size_t>(i)] =
             protocols::sample_to_code(range, th, ph, 0.5, 0, h.quantization);
       }
-      drivers::add_carried_samples(crc, framing, h, b.first_sample_index,
-                                   std::span<const protocols::SampleCode>(b.samples.data(), b.count));
+      drivers::add_carried_samples(
+          crc, framing, h, b.first_sample_index,
+          std::span<const protocols::SampleCode>(b.samples.data(), b.count));
       if (index == dropped_block) {
         out.missing += b.count;  // lost on the way, as far as the target can tell
       } else {
@@ -466,8 +485,7 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     e.end_time_ns = protocols::time_to_ns(t);
     (void)k.send(e);
     out.report = k.await<protocols::SiteReport>(
-        [&](const protocols::SiteReport& s) { return s.scan_id == r.scan_id; },
-        options.deadline_s);
+        [&](const protocols::SiteReport& s) { return s.scan_id == r.scan_id; }, options.deadline_s);
     out.fault = k.scan_fault_;
     return out;
   };
@@ -533,7 +551,7 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     const bool counted = k.last_rx_bad_ == expected;
     const std::string what = b.rejections == 0 ? "not counted" : "counted once";
     check(std::string("bad input: ") + b.name, counted && alive,
-          std::string(!sent    ? "could not be sent"
+          std::string(!sent     ? "could not be sent"
                       : counted ? what
                                 : "not " + what + " (rx_bad " + std::to_string(before) + " -> " +
                                       std::to_string(k.last_rx_bad_) + ")") +
@@ -550,7 +568,8 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     ch.set_next_sequence(hb_stream, n + 1);
     (void)k.send(protocols::Heartbeat{});
     const auto loss = k.await<protocols::Status>(
-        [&](const protocols::Status& s) { return s.rx_lost == lost_before + 1; }, options.deadline_s);
+        [&](const protocols::Status& s) { return s.rx_lost == lost_before + 1; },
+        options.deadline_s);
     ch.set_next_sequence(hb_stream, n);
     (void)k.send(protocols::Heartbeat{});  // the late one: no longer lost
     ch.set_next_sequence(hb_stream, n + 2);

@@ -189,7 +189,8 @@ TEST(CompactSampleFrame, AsCarriedIsWhatTheReceiverExpands) {
     std::array<SampleCode, 2> s{};
     for (std::uint32_t i = 0; i < 2; ++i) {
       s[i] = SampleCode{range(rng), ctx.nominal_theta_code(k + i) + dev(rng),
-                        ctx.nominal_phi_code(k + i) + dev(rng), static_cast<std::uint8_t>(byte(rng) & 0x7FU),
+                        ctx.nominal_phi_code(k + i) + dev(rng),
+                        static_cast<std::uint8_t>(byte(rng) & 0x7FU),
                         static_cast<std::uint8_t>(byte(rng))};
     }
     CanFrame f;

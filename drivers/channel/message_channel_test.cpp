@@ -1,17 +1,17 @@
 #include "drivers/channel/message_channel.hpp"
 
-#include <gtest/gtest.h>
-
 #include <thread>
 #include <variant>
 #include <vector>
 
+#include <gtest/gtest.h>
+
 #include "drivers/link/loopback_link.hpp"
+#include "protocols/body_codec.hpp"
 #include "protocols/can_link.hpp"
 #include "protocols/ccsds.hpp"
-#include "protocols/body_codec.hpp"
-#include "protocols/usb_framing.hpp"
 #include "protocols/envelope.hpp"
+#include "protocols/usb_framing.hpp"
 
 namespace lidar_hil::drivers {
 namespace {
@@ -56,8 +56,10 @@ TEST_F(MessageChannelTest, EveryKindArrivesWithItsStreamsOwnSequence) {
   EXPECT_EQ(b.count, 3);
   EXPECT_EQ(b.samples[2].range, 12345U);
   EXPECT_EQ(target.receive(m), ChannelStatus::would_block);
-  EXPECT_EQ(target.counters().received[static_cast<std::size_t>(protocols::MessageKind::kNavState)], 2U);
-  EXPECT_EQ(emulator.counters().sent[static_cast<std::size_t>(protocols::MessageKind::kSampleBlock)], 1U);
+  EXPECT_EQ(target.counters().received[static_cast<std::size_t>(protocols::MessageKind::kNavState)],
+            2U);
+  EXPECT_EQ(
+      emulator.counters().sent[static_cast<std::size_t>(protocols::MessageKind::kSampleBlock)], 1U);
 
   // And back: the target's messages are numbered independently.
   ASSERT_EQ(target.send(protocols::ThrustCommand{}), ChannelStatus::ok);
@@ -74,7 +76,8 @@ TEST_F(MessageChannelTest, CorruptedForeignAndLostFramesAreCounted) {
                                        bytes, n),
             protocols::EncodeStatus::kOk);
   bytes[n - 5] ^= 0x10;
-  ASSERT_EQ(pair.a->send(Frame{0, 0, std::span<const std::uint8_t>(bytes.data(), n)}), LinkStatus::ok);
+  ASSERT_EQ(pair.a->send(Frame{0, 0, std::span<const std::uint8_t>(bytes.data(), n)}),
+            LinkStatus::ok);
   protocols::Message m;
   EXPECT_EQ(target.receive_blocking(m, milliseconds(100)), ChannelStatus::decode_error);
   EXPECT_EQ(target.counters().decode[protocols::DecodeStatus::kBadCrc], 1U);
@@ -83,13 +86,16 @@ TEST_F(MessageChannelTest, CorruptedForeignAndLostFramesAreCounted) {
   ASSERT_EQ(protocols::encode_datagram(protocols::Message{Node::kTarget, 0, protocols::Heartbeat{}},
                                        bytes, n),
             protocols::EncodeStatus::kOk);
-  ASSERT_EQ(pair.a->send(Frame{0, 0, std::span<const std::uint8_t>(bytes.data(), n)}), LinkStatus::ok);
+  ASSERT_EQ(pair.a->send(Frame{0, 0, std::span<const std::uint8_t>(bytes.data(), n)}),
+            LinkStatus::ok);
   EXPECT_EQ(target.receive_blocking(m, milliseconds(100)), ChannelStatus::wrong_source);
 
   // Sequence 0, 1, then 5: three lost on that stream, and the total says so.
   for (const int seq : {0, 1, 5}) {
-    ASSERT_EQ(protocols::encode_datagram(protocols::Message{Node::kEmulator, static_cast<std::uint16_t>(seq), protocols::Status{}},
-                                         bytes, n),
+    ASSERT_EQ(protocols::encode_datagram(
+                  protocols::Message{Node::kEmulator, static_cast<std::uint16_t>(seq),
+                                     protocols::Status{}},
+                  bytes, n),
               protocols::EncodeStatus::kOk);
     ASSERT_EQ(pair.a->send(Frame{0, 0, std::span<const std::uint8_t>(bytes.data(), n)}),
               LinkStatus::ok);
@@ -284,9 +290,15 @@ TEST_P(EveryFraming, SetCountsAndRawUnits) {
   std::vector<std::uint8_t> unit(protocols::kMaxDatagramBytes);
   std::size_t n = 0;
   switch (GetParam()) {
-    case Framing::ccsds_datagram: ASSERT_EQ(protocols::encode_datagram(hb, unit, n), protocols::EncodeStatus::kOk); break;
-    case Framing::usb_bulk: ASSERT_EQ(protocols::encode_usb_frame(hb, unit, n), protocols::EncodeStatus::kOk); break;
-    default: ASSERT_EQ(protocols::encode_envelope(hb, unit, n), protocols::EncodeStatus::kOk); break;
+    case Framing::ccsds_datagram:
+      ASSERT_EQ(protocols::encode_datagram(hb, unit, n), protocols::EncodeStatus::kOk);
+      break;
+    case Framing::usb_bulk:
+      ASSERT_EQ(protocols::encode_usb_frame(hb, unit, n), protocols::EncodeStatus::kOk);
+      break;
+    default:
+      ASSERT_EQ(protocols::encode_envelope(hb, unit, n), protocols::EncodeStatus::kOk);
+      break;
   }
   unit.resize(n);
   ASSERT_EQ(emulator.send_raw(hb_stream, unit), ChannelStatus::ok);
@@ -315,7 +327,7 @@ TEST_P(EveryFraming, SetCountsAndRawUnits) {
   }
   EXPECT_EQ(target.counters().decode.rejected(), 1U);
   EXPECT_EQ(target.counters().decode[can ? protocols::DecodeStatus::kBadVersion
-                                          : protocols::DecodeStatus::kBadCrc],
+                                         : protocols::DecodeStatus::kBadCrc],
             1U);
   // CAN: a stream without ISO-TP identifiers (SampleBlock has sample frames) has no unit.
   if (can) {

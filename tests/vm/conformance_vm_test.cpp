@@ -4,11 +4,11 @@
 // lidar's FunctionFS gadget, the target the libusb host, through dummy_hcd). Every check must pass
 // on every link, as it does over the loopback (tests/conformance).
 
-#include <gtest/gtest.h>
-
 #include <atomic>
 #include <iostream>
 #include <thread>
+
+#include <gtest/gtest.h>
 
 #include "drivers/channel/message_channel.hpp"
 #include "fsw_under_test/target/executive.hpp"
@@ -21,10 +21,14 @@ namespace {
 
 drivers::Framing framing_of(LinkKind link) {
   switch (link) {
-    case LinkKind::can: return drivers::Framing::can_classic;
-    case LinkKind::canfd: return drivers::Framing::can_fd;
-    case LinkKind::usb: return drivers::Framing::usb_bulk;
-    default: return drivers::Framing::ccsds_datagram;
+    case LinkKind::can:
+      return drivers::Framing::can_classic;
+    case LinkKind::canfd:
+      return drivers::Framing::can_fd;
+    case LinkKind::usb:
+      return drivers::Framing::usb_bulk;
+    default:
+      return drivers::Framing::ccsds_datagram;
   }
 }
 
