@@ -3,7 +3,7 @@
 //
 //   lidar-hil-conformance --link udp:9000:9001      a target listening on 127.0.0.1:9001
 //   lidar-hil-conformance --link canfd:can0         a target on a CAN FD bus (can:IFACE classic)
-//   lidar-hil-conformance --link usb-device         the checker as the lidar's USB gadget
+//   lidar-hil-conformance --link usb-gadget         the checker as the lidar's USB gadget
 //   lidar-hil-conformance --self [--framing F]      our own target, in-process, over loopback,
 //                                                   F one of ccsds (default), usb, canfd, can
 //
@@ -30,7 +30,7 @@ int main(int argc, char** argv) {
   std::string framing_name = "ccsds";
   app.add_option("--link", link_spec,
                  "udp:BIND_PORT:PEER_PORT[:ADDRESS], can[:IFACE], canfd[:IFACE], "
-                 "usb-device[:FFS_MOUNT] or usb-host[:VID:PID]");
+                 "usb-gadget[:UDC], usb-device[:FFS_MOUNT] or usb-host[:VID:PID]");
   app.add_flag("--self", self, "check our own target, in-process over the loopback");
   app.add_option("--framing", framing_name, "with --self: the loopback's framing")
       ->check(CLI::IsMember({"ccsds", "usb", "canfd", "can"}));

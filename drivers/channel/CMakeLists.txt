@@ -13,3 +13,7 @@ lidar_hil_library(NAME drivers_link_factory
 lidar_hil_test(NAME drivers_channel_test
   SOURCES message_channel_test.cpp
   LIBS drivers_channel)
+
+lidar_hil_test(NAME drivers_link_factory_test
+  SOURCES link_factory_test.cpp
+  LIBS drivers_link_factory)

@@ -1,12 +1,14 @@
 #include "drivers/channel/link_factory.hpp"
 
 #include <charconv>
+#include <chrono>
 #include <stdexcept>
 #include <vector>
 
 #include "drivers/socketcan/socketcan_link.hpp"
 #include "drivers/udp/udp_link.hpp"
 #include "drivers/usb/usb_device_link.hpp"
+#include "drivers/usb/usb_gadget.hpp"
 #include "drivers/usb/usb_host_link.hpp"
 
 namespace lidar_hil::drivers {
@@ -76,9 +78,25 @@ OpenedLink open_link(const std::string& spec) {
     if (p.size() > 1) c.ffs_mount = p[1];
     out.link = std::make_unique<UsbDeviceLink>(c);
     out.framing = Framing::usb_bulk;
+  } else if (kind == "usb-gadget") {
+    if (p.size() > 2) {
+      throw std::invalid_argument("link: expected usb-gadget[:UDC], got '" + spec + "'");
+    }
+    UsbGadgetConfig g;
+    if (p.size() == 2) g.udc = p[1];
+    out.gadget = std::make_shared<UsbGadget>(g);
+    UsbDeviceConfig c;
+    c.ffs_mount = out.gadget->ffs_mount();
+    auto device = std::make_unique<UsbDeviceLink>(c);
+    out.gadget->bind();
+    if (!device->wait_enabled(std::chrono::seconds(5))) {
+      throw std::runtime_error("link: usb-gadget: the host did not enable the gadget within 5 s");
+    }
+    out.link = std::move(device);
+    out.framing = Framing::usb_bulk;
   } else {
-    throw std::invalid_argument("link: '" + kind +
-                                "' is not one of udp, can, canfd, usb-host, usb-device");
+    throw std::invalid_argument(
+        "link: '" + kind + "' is not one of udp, can, canfd, usb-host, usb-device, usb-gadget");
   }
   return out;
 }

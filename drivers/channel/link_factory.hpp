@@ -5,7 +5,12 @@
 //   udp:BIND_PORT:PEER_PORT[:ADDRESS]   UDP on ADDRESS (default 127.0.0.1)
 //   can:IFACE  /  canfd:IFACE           SocketCAN raw socket, classic or CAN FD (vcan0 in the VM rig)
 //   usb-host[:VID:PID]                  libusb host side (the flight computer)
-//   usb-device[:FFS_MOUNT]              FunctionFS device side (the emulated lidar)
+//   usb-device[:FFS_MOUNT]              FunctionFS device side (the emulated lidar) on a gadget
+//                                       set up and bound by someone else
+//   usb-gadget[:UDC]                    the same on a gadget of its own: configfs and FunctionFS
+//                                       set up, bound to UDC (default the first in
+//                                       /sys/class/udc), enabled by the host within 5 s (needs
+//                                       root, configfs, libcomposite and usb_f_fs)
 //
 // Throws std::invalid_argument for a malformed specification (naming the part) and
 // std::system_error when the operating system refuses (no AF_CAN here, no such interface, no
@@ -19,7 +24,10 @@
 
 namespace lidar_hil::drivers {
 
+class UsbGadget;
+
 struct OpenedLink {
+  std::shared_ptr<UsbGadget> gadget;  // usb-gadget: outlives the link (members die in reverse)
   std::unique_ptr<Link> link;
   Framing framing = Framing::ccsds_datagram;
 };

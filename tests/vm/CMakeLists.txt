@@ -58,12 +58,19 @@ foreach(entry IN LISTS vm_suites)
   list(APPEND vm_programs "$<TARGET_FILE:${target}>")
   list(APPEND vm_suite_names ${name})
 endforeach()
-# The conformance program against the target program, each a process of its own on vcan0
-# (conformance_program.sh): CAN FD, then classic CAN.
+# The conformance program against the target program, each a process of its own
+# (conformance_program.sh): on vcan0 with CAN FD and classic frames, and over USB (the checker a
+# gadget of its own, the target the libusb host).
 foreach(kind canfd can)
-  list(APPEND guest_lines "run_suite conformance_program_${kind} /bin/conformance_program.sh ${kind}")
+  list(APPEND guest_lines
+    "run_suite conformance_program_${kind} /bin/conformance_program.sh ${kind}:vcan0 ${kind}:vcan0")
   list(APPEND vm_suite_names conformance_program_${kind})
 endforeach()
+if(TARGET drivers_usb_vm_test)
+  list(APPEND guest_lines
+    "run_suite conformance_program_usb /bin/conformance_program.sh usb-host usb-gadget")
+  list(APPEND vm_suite_names conformance_program_usb)
+endif()
 list(APPEND vm_programs "$<TARGET_FILE:lidar-hil-target>" "$<TARGET_FILE:lidar-hil-conformance>"
      "${CMAKE_CURRENT_SOURCE_DIR}/conformance_program.sh")
 # Last, USB again at full speed: dummy_hcd reloaded with is_high_speed=0 enumerates the gadget
