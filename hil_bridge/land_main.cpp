@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include "hil_bridge/landing.hpp"
 #include "hil_bridge/landing_config.hpp"
 #include "hil_bridge/report.hpp"
@@ -92,13 +94,21 @@ int main(int argc, char** argv) {
     lidar_hil::bridge::validate(config);
 
     const auto start = std::chrono::steady_clock::now();
+    // On a terminal one line rewritten every simulated second; in a log a line every 10 s.
+    const bool terminal = ::isatty(::fileno(stderr)) != 0;
+    double next_line_s = 0.0;
     auto progress = [&](double t, double altitude_m) {
       if (!config.progress) return;
-      std::fprintf(stderr, "\r  t = %6.1f s   altitude %7.1f m ", t, altitude_m);
+      if (terminal) {
+        std::fprintf(stderr, "\r  t = %6.1f s   altitude %7.1f m ", t, altitude_m);
+      } else if (t >= next_line_s) {
+        std::fprintf(stderr, "  t = %6.1f s   altitude %7.1f m\n", t, altitude_m);
+        next_line_s = t + 10.0;
+      }
       std::fflush(stderr);
     };
     const lidar_hil::bridge::LandingOutcome outcome = lidar_hil::bridge::run_landing(config, progress);
-    if (config.progress) std::fprintf(stderr, "\n");
+    if (config.progress && terminal) std::fprintf(stderr, "\n");
     const double wall_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     lidar_hil::bridge::write_report(config, outcome, wall_s);
