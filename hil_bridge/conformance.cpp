@@ -12,6 +12,7 @@
 
 #include "drivers/channel/message_channel.hpp"
 #include "protocols/body_codec.hpp"
+#include "protocols/byte_io.hpp"
 #include "protocols/can_link.hpp"
 #include "protocols/ccsds.hpp"
 #include "protocols/crc.hpp"
@@ -43,17 +44,7 @@ class Checker {
   [[nodiscard]] std::vector<std::uint8_t> unit(const Message& m) const {
     std::vector<std::uint8_t> bytes(protocols::kIsoTpMaxPayload);
     std::size_t n = 0;
-    switch (framing_) {
-      case drivers::Framing::ccsds_datagram:
-        (void)protocols::encode_datagram(m, bytes, n);
-        break;
-      case drivers::Framing::usb_bulk:
-        (void)protocols::encode_usb_frame(m, bytes, n);
-        break;
-      default:
-        (void)protocols::encode_envelope(m, bytes, n);
-        break;
-    }
+    (void)drivers::encode_unit(framing_, m, bytes, n);
     bytes.resize(n);
     return bytes;
   }
@@ -198,10 +189,8 @@ struct Bad {
 
 // A copy of `bytes` whose CRC-32C trailer (the last four bytes, big-endian) is made good again.
 std::vector<std::uint8_t> with_crc(std::vector<std::uint8_t> b) {
-  const std::uint32_t c = protocols::crc32c(std::span<const std::uint8_t>(b.data(), b.size() - 4));
-  for (std::size_t i = 0; i < 4; ++i) {
-    b[b.size() - 4 + i] = static_cast<std::uint8_t>(c >> (24 - 8 * i));
-  }
+  protocols::store_be32(b.data() + b.size() - 4,
+                        protocols::crc32c(std::span<const std::uint8_t>(b.data(), b.size() - 4)));
   return b;
 }
 
@@ -212,18 +201,25 @@ std::vector<Bad> bad_inputs(const Checker& k) {
   const protocols::StreamId hb{Node::kEmulator, protocols::MessageKind::kHeartbeat};
   const protocols::StreamId nav{Node::kEmulator, protocols::MessageKind::kNavState};
   const std::vector<std::uint8_t> good = k.next_unit(protocols::Heartbeat{});
-  // A ThrustCommand (target -> emulator) as the target would send it.
+  // A ThrustCommand (target -> emulator) as the target would send it, and the stream byte that
+  // claims the emulator sent it.
   const std::vector<std::uint8_t> thrust =
       k.unit(Message{Node::kTarget, 0, protocols::ThrustCommand{}});
+  const std::uint8_t thrust_from_emulator =
+      protocols::stream_byte({Node::kEmulator, protocols::MessageKind::kThrustCommand});
+  // `good` with the last bit of its CRC-32C trailer flipped.
+  const auto bad_crc = [&] {
+    auto b = good;
+    if (!b.empty()) b[b.size() - 1] ^= 0x01U;
+    return b;
+  };
   std::vector<Bad> bad;
   auto add = [&](std::string name, std::vector<std::uint8_t> unit, std::uint32_t rejections = 1) {
     bad.push_back({std::move(name), std::move(unit), hb, {}, rejections});
   };
   switch (k.framing()) {
     case drivers::Framing::ccsds_datagram: {
-      auto b = good;
-      if (!b.empty()) b[b.size() - 1] ^= 0x01U;
-      add("wrong CRC", b);
+      add("wrong CRC", bad_crc());
       add("truncated", std::vector<std::uint8_t>(good.begin(), good.begin() + 9));
       auto o = good;
       o.push_back(0);
@@ -247,15 +243,13 @@ std::vector<Bad> bad_inputs(const Checker& k) {
           protocols::apid_of({Node::kEmulator, protocols::MessageKind::kThrustCommand});
       wd[0] = static_cast<std::uint8_t>((wd[0] & 0xE8U) | ((apid >> 8U) & 0x7U));  // type bit 0
       wd[1] = static_cast<std::uint8_t>(apid & 0xFFU);
-      wd[7] = protocols::stream_byte({Node::kEmulator, protocols::MessageKind::kThrustCommand});
+      wd[7] = thrust_from_emulator;
       add("wrong direction (ThrustCommand from the emulator)", with_crc(wd));
       break;
     }
     case drivers::Framing::usb_bulk: {
       // Frame: sync (0-3), envelope length (4-5), envelope (6..), CRC-32C.
-      auto b = good;
-      if (!b.empty()) b[b.size() - 1] ^= 0x01U;
-      add("wrong CRC", b);
+      add("wrong CRC", bad_crc());
       // Completed by the next frame's first bytes, its CRC fails; the hunt finds that frame.
       add("truncated frame (last 2 bytes missing)",
           std::vector<std::uint8_t>(good.begin(), good.end() - 2));
@@ -274,7 +268,7 @@ std::vector<Bad> bad_inputs(const Checker& k) {
       uk[7] = static_cast<std::uint8_t>((uk[7] & 0x80U) | 0x7FU);  // kind 0x7F
       add("unknown kind", with_crc(uk));
       auto wd = thrust;
-      wd[7] = protocols::stream_byte({Node::kEmulator, protocols::MessageKind::kThrustCommand});
+      wd[7] = thrust_from_emulator;
       add("wrong direction (ThrustCommand from the emulator)", with_crc(wd));
       // No sync word in it: skipped while hunting, no message to count.
       add("garbage without a sync word (skipped, not counted)",
@@ -292,7 +286,7 @@ std::vector<Bad> bad_inputs(const Checker& k) {
       uk[1] = static_cast<std::uint8_t>((uk[1] & 0x80U) | 0x7FU);
       add("unknown kind", uk);
       auto wd = thrust;
-      wd[1] = protocols::stream_byte({Node::kEmulator, protocols::MessageKind::kThrustCommand});
+      wd[1] = thrust_from_emulator;
       add("wrong direction (ThrustCommand from the emulator)", wd);
       add("truncated envelope", std::vector<std::uint8_t>(good.begin(), good.end() - 1));
       auto o = good;

@@ -40,17 +40,6 @@ hazard::PlaneFitVariant variant_of(HazardVariant v) {
   return hazard::PlaneFitVariant::per_cell_robust;
 }
 
-drivers::Framing framing_of(LinkKind link) {
-  switch (link) {
-    case LinkKind::loopback:
-    case LinkKind::udp: return drivers::Framing::ccsds_datagram;
-    case LinkKind::can: return drivers::Framing::can_classic;
-    case LinkKind::canfd: return drivers::Framing::can_fd;
-    case LinkKind::usb: return drivers::Framing::usb_bulk;
-  }
-  return drivers::Framing::ccsds_datagram;
-}
-
 // A free UDP port on `host`, from the kernel (bound and released: the target binds it next).
 std::uint16_t free_udp_port(const std::string& host) {
   const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
@@ -147,6 +136,17 @@ class TargetProcess {
 };
 
 }  // namespace
+
+drivers::Framing framing_of(LinkKind link) {
+  switch (link) {
+    case LinkKind::loopback:
+    case LinkKind::udp: return drivers::Framing::ccsds_datagram;
+    case LinkKind::can: return drivers::Framing::can_classic;
+    case LinkKind::canfd: return drivers::Framing::can_fd;
+    case LinkKind::usb: return drivers::Framing::usb_bulk;
+  }
+  return drivers::Framing::ccsds_datagram;
+}
 
 LinkPair open_link_pair(const LandingConfig& c) {
   LinkPair p;

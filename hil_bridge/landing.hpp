@@ -24,6 +24,9 @@ class UsbGadget;
 
 namespace lidar_hil::bridge {
 
+// The message framing a link kind uses (the loopback and UDP: CCSDS datagrams).
+[[nodiscard]] drivers::Framing framing_of(LinkKind link);
+
 // Both ends of an in-process link of config.link, for a landing or a conformance run: the loopback,
 // UDP on config.udp_host, two SocketCAN sockets on config.can_interface, or USB with the emulator
 // the device (the lidar as a FunctionFS gadget) and the target the libusb host (needs configfs,

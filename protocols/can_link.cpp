@@ -30,18 +30,6 @@ constexpr std::array<IdEntry, 10> kIdPlan{{
 constexpr unsigned kCompactBits = 28;
 constexpr std::uint64_t kCompactMask = (1ULL << kCompactBits) - 1U;
 
-std::int32_t clamp_i(std::int32_t v, std::int32_t lo, std::int32_t hi, unsigned& clamped) {
-  if (v < lo) {
-    ++clamped;
-    return lo;
-  }
-  if (v > hi) {
-    ++clamped;
-    return hi;
-  }
-  return v;
-}
-
 std::int32_t nominal_code(double fov_rad, std::uint32_t i, std::uint32_t n, double lsb) {
   const double angle = fov_rad * (2.0 * i + 1.0 - n) / (2.0 * n);
   const double code = std::round(angle / lsb);
@@ -146,18 +134,15 @@ EncodeStatus encode_compact_sample_frame(const CompactScanContext& ctx, std::uin
   for (std::size_t i = 0; i < samples.size(); ++i) {
     const SampleCode& s = samples[i];
     const auto k = static_cast<std::uint32_t>(first + i);
-    std::uint32_t range = s.range;
-    if (range > kCompactRangeMax) {
-      range = kCompactRangeMax;
-      ++n_clamped;
-    }
-    const std::int32_t dt = clamp_i(s.theta - ctx.nominal_theta_code(k), kCompactDeviationMin,
-                                    kCompactDeviationMax, n_clamped);
-    const std::int32_t dp = clamp_i(s.phi - ctx.nominal_phi_code(k), kCompactDeviationMin,
-                                    kCompactDeviationMax, n_clamped);
-    const std::uint64_t c = (static_cast<std::uint64_t>(range) << 11U) |
+    // The fields as carried; each that differs from the code's saturated.
+    const SampleCode carried = compact_as_carried(ctx, k, s);
+    n_clamped += (carried.range != s.range ? 1U : 0U) + (carried.theta != s.theta ? 1U : 0U) +
+                 (carried.phi != s.phi ? 1U : 0U);
+    const std::int32_t dt = carried.theta - ctx.nominal_theta_code(k);
+    const std::int32_t dp = carried.phi - ctx.nominal_phi_code(k);
+    const std::uint64_t c = (static_cast<std::uint64_t>(carried.range) << 11U) |
                             ((static_cast<std::uint64_t>(dt) & 0xFU) << 7U) |
-                            ((static_cast<std::uint64_t>(dp) & 0xFU) << 3U) | (s.flags & kFlagMask);
+                            ((static_cast<std::uint64_t>(dp) & 0xFU) << 3U) | carried.flags;
     word |= (c & kCompactMask) << (i == 0 ? 28U : 0U);
   }
   out = CanFrame{};
@@ -174,15 +159,14 @@ EncodeStatus encode_compact_sample_frame(const CompactScanContext& ctx, std::uin
 
 SampleCode compact_as_carried(const CompactScanContext& ctx, std::uint32_t k,
                               const SampleCode& sample) {
-  unsigned clamped = 0;
   const std::int32_t nominal_theta = ctx.nominal_theta_code(k);
   const std::int32_t nominal_phi = ctx.nominal_phi_code(k);
   SampleCode c;
   c.range = std::min(sample.range, kCompactRangeMax);
-  c.theta = nominal_theta + clamp_i(sample.theta - nominal_theta, kCompactDeviationMin,
-                                    kCompactDeviationMax, clamped);
+  c.theta = nominal_theta +
+            std::clamp(sample.theta - nominal_theta, kCompactDeviationMin, kCompactDeviationMax);
   c.phi = nominal_phi +
-          clamp_i(sample.phi - nominal_phi, kCompactDeviationMin, kCompactDeviationMax, clamped);
+          std::clamp(sample.phi - nominal_phi, kCompactDeviationMin, kCompactDeviationMax);
   c.intensity = 0;
   c.flags = static_cast<std::uint8_t>(sample.flags & kFlagMask);
   return c;

@@ -165,6 +165,17 @@ unsigned sequence_bits(Framing framing, MessageKind kind) {
   return 16;
 }
 
+protocols::EncodeStatus encode_unit(Framing framing, const protocols::Message& m,
+                                    std::span<std::uint8_t> out, std::size_t& written) {
+  switch (framing) {
+    case Framing::ccsds_datagram: return protocols::encode_datagram(m, out, written);
+    case Framing::usb_bulk: return protocols::encode_usb_frame(m, out, written);
+    case Framing::can_fd:
+    case Framing::can_classic: return protocols::encode_envelope(m, out, written);
+  }
+  return protocols::EncodeStatus::kBadField;
+}
+
 void add_carried_samples(protocols::ScanCrc& crc, Framing framing,
                          const protocols::ScanHeader& header, std::uint32_t first,
                          std::span<const protocols::SampleCode> samples) {
@@ -223,9 +234,7 @@ ChannelStatus MessageChannel::send(const protocols::MessageBody& body) {
     return s;
   }
   std::size_t written = 0;
-  const protocols::EncodeStatus e = framing_ == Framing::usb_bulk
-                                        ? protocols::encode_usb_frame(m, tx_buffer_, written)
-                                        : protocols::encode_datagram(m, tx_buffer_, written);
+  const protocols::EncodeStatus e = encode_unit(framing_, m, tx_buffer_, written);
   if (e != protocols::EncodeStatus::kOk) {
     ++counters_.encode_errors;
     return ChannelStatus::encode_error;

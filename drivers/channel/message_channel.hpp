@@ -49,6 +49,12 @@ enum class Framing : std::uint8_t { ccsds_datagram, usb_bulk, can_fd, can_classi
 
 inline constexpr std::chrono::milliseconds kIsoTpFlowControlTimeout{1000};
 
+// The unit one message takes on `framing` (a datagram, a USB frame, or on CAN the envelope an
+// ISO-TP transfer carries; CAN FD sample frames are not units), written to `out`.
+[[nodiscard]] protocols::EncodeStatus encode_unit(Framing framing, const protocols::Message& m,
+                                                  std::span<std::uint8_t> out,
+                                                  std::size_t& written);
+
 // Adds samples [first, first + samples.size()) of the scan `header` announced to `crc` as
 // `framing` carries them (ScanEnd's CRC covers the samples "as the link carried them", ICD §4):
 // the codes themselves, except on classic CAN, whose compact frames carry less

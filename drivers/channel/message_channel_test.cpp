@@ -289,17 +289,7 @@ TEST_P(EveryFraming, SetCountsAndRawUnits) {
   const protocols::Message hb{Node::kEmulator, 7, protocols::Heartbeat{}};
   std::vector<std::uint8_t> unit(protocols::kMaxDatagramBytes);
   std::size_t n = 0;
-  switch (GetParam()) {
-    case Framing::ccsds_datagram:
-      ASSERT_EQ(protocols::encode_datagram(hb, unit, n), protocols::EncodeStatus::kOk);
-      break;
-    case Framing::usb_bulk:
-      ASSERT_EQ(protocols::encode_usb_frame(hb, unit, n), protocols::EncodeStatus::kOk);
-      break;
-    default:
-      ASSERT_EQ(protocols::encode_envelope(hb, unit, n), protocols::EncodeStatus::kOk);
-      break;
-  }
+  ASSERT_EQ(encode_unit(GetParam(), hb, unit, n), protocols::EncodeStatus::kOk);
   unit.resize(n);
   ASSERT_EQ(emulator.send_raw(hb_stream, unit), ChannelStatus::ok);
   EXPECT_EQ(emulator.next_sequence(hb_stream), 0U);  // no count taken

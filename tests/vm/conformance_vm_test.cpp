@@ -19,19 +19,6 @@
 namespace lidar_hil::bridge {
 namespace {
 
-drivers::Framing framing_of(LinkKind link) {
-  switch (link) {
-    case LinkKind::can:
-      return drivers::Framing::can_classic;
-    case LinkKind::canfd:
-      return drivers::Framing::can_fd;
-    case LinkKind::usb:
-      return drivers::Framing::usb_bulk;
-    default:
-      return drivers::Framing::ccsds_datagram;
-  }
-}
-
 class ConformanceVm : public ::testing::TestWithParam<LinkKind> {};
 
 TEST_P(ConformanceVm, EveryCheckPassesAgainstOurTarget) {
