@@ -181,7 +181,7 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
   s << "   link: " << o.session.frames_sent << " frames out, " << o.session.frames_received
     << " in; target reported " << o.session.target_scans_incomplete << " scans incomplete, "
     << o.session.target_scans_crc_mismatch << " with a CRC mismatch";
-  if (config.link != LinkKind::udp) {  // the in-process target's own counters
+  if (config.target == TargetMode::thread) {  // the in-process target's own counters
     s << " (" << o.target_assembly.samples_missing << " samples missing)";
   }
   s << "\n";
