@@ -139,6 +139,22 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
                  {"reported_rx_lost", o.session.target_rx_lost},
                  {"redesignations", o.target_counters.redesignations},
                  {"guidance_faults", o.target_counters.guidance_faults}};
+  {
+    const HeartbeatStats& h = o.session.heartbeats;
+    json hb = {{"sent", h.sent},
+               {"round_trips", h.round_trip_s.size()},
+               {"clock_unsynced_sent", h.clock_unsynced_sent},
+               {"peer_silent_sent", h.peer_silent_sent},
+               {"target_reported_peer_silent", h.target_peer_silent}};
+    if (const auto b = h.best()) {
+      hb["round_trip_min_us"] = 1e6 * percentile(h.round_trip_s, 0.0);
+      hb["round_trip_p50_us"] = 1e6 * percentile(h.round_trip_s, 0.5);
+      hb["round_trip_max_us"] = 1e6 * percentile(h.round_trip_s, 1.0);
+      hb["clock_offset_us"] = 1e6 * h.offset_s[*b];        // the target's clock ahead of ours
+      hb["clock_offset_bound_us"] = 0.5e6 * h.round_trip_s[*b];  // within this of the truth
+    }
+    j["heartbeats"] = hb;
+  }
   if (config.clock == ClockMode::real_time) {
     const std::vector<double>& late = o.session.pacing.step_lateness_s;
     const std::vector<double>& blocks = o.session.pacing.block_lateness_s;
@@ -185,6 +201,20 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
     s << " (" << o.target_assembly.samples_missing << " samples missing)";
   }
   s << "\n";
+  const HeartbeatStats& h = o.session.heartbeats;
+  if (const auto b = h.best()) {
+    s << std::setprecision(0) << "   heartbeats: " << h.round_trip_s.size()
+      << " round trips, " << 1e6 * percentile(h.round_trip_s, 0.0) << " / "
+      << 1e6 * percentile(h.round_trip_s, 0.5) << " / " << 1e6 * percentile(h.round_trip_s, 1.0)
+      << " us (min / median / max); target clock " << std::showpos << 1e6 * h.offset_s[*b]
+      << std::noshowpos << " +- " << 0.5e6 * h.round_trip_s[*b] << " us from ours"
+      << (h.clock_unsynced_sent ? " (reported unsynced)" : "") << std::setprecision(2);
+    if (h.peer_silent_sent + h.target_peer_silent > 0) {
+      s << "; the target fell silent " << h.peer_silent_sent << " times, and reported us silent "
+        << h.target_peer_silent << " times";
+    }
+    s << "\n";
+  }
   s << "   wall time " << wall_time_s << " s (session " << o.session.wall_time_s << " s); report in "
     << config.report_dir.string() << "\n";
   return s.str();

@@ -40,7 +40,17 @@ std::uint16_t samples_per_block(drivers::Framing f) {
   return protocols::kUdpSamplesPerBlock;
 }
 
+std::uint32_t clamp32(double v) {
+  return static_cast<std::uint32_t>(std::clamp(v, 0.0, 4294967295.0));
+}
+
 }  // namespace
+
+std::optional<std::size_t> HeartbeatStats::best() const {
+  if (round_trip_s.empty()) return std::nullopt;
+  return static_cast<std::size_t>(
+      std::min_element(round_trip_s.begin(), round_trip_s.end()) - round_trip_s.begin());
+}
 
 Session::Session(Simulator& simulator, drivers::MessageChannel& channel, SessionOptions options)
     : sim_(simulator), channel_(channel), options_(std::move(options)),
@@ -80,6 +90,70 @@ void Session::on_site_report(const protocols::SiteReport& report, SessionResult&
   }
 }
 
+protocols::Status Session::status(protocols::Severity severity, std::uint16_t code,
+                                  std::uint32_t detail) const {
+  protocols::Status st;
+  st.time_ns = protocols::time_to_ns(sim_.state().time_s);
+  st.severity = severity;
+  st.code = code;
+  st.detail = detail;
+  // Every Status carries the sender's receive counters (ICD "Status").
+  st.rx_bad = clamp32(static_cast<double>(channel_.counters().decode.rejected()));
+  st.rx_lost = clamp32(static_cast<double>(channel_.total_counts().lost));
+  return st;
+}
+
+bool Session::send_heartbeat(SessionResult& result) {
+  protocols::Heartbeat hb;
+  hb.transmit_time_ns = options_.wall_clock_ns();
+  hb.echo_origin_time_ns = target_heartbeat_.transmit_time_ns;
+  hb.echo_receive_time_ns = target_heartbeat_arrival_ns_;
+  hb.mode = options_.clock == ClockMode::lockstep ? 1 : 2;
+  heartbeat_sent_ns_[heartbeats_sent_++ % heartbeat_sent_ns_.size()] = hb.transmit_time_ns;
+  ++result.heartbeats.sent;
+  return send(hb, result, "Heartbeat");
+}
+
+bool Session::on_message(const protocols::Message& m, SessionResult& result, bool may_send) {
+  if (const auto* r = std::get_if<protocols::ScanRequest>(&m.body)) {
+    pending_request_ = *r;
+  } else if (const auto* sr = std::get_if<protocols::SiteReport>(&m.body)) {
+    on_site_report(*sr, result);
+  } else if (const auto* st = std::get_if<protocols::Status>(&m.body)) {
+    result.target_scans_incomplete += st->code == protocols::kStatusScanIncomplete ? 1 : 0;
+    result.target_scans_crc_mismatch += st->code == protocols::kStatusScanCrcMismatch ? 1 : 0;
+    result.heartbeats.target_peer_silent += st->code == protocols::kStatusPeerSilent ? 1 : 0;
+    result.target_rx_bad = st->rx_bad;
+    result.target_rx_lost = st->rx_lost;
+  } else if (const auto* hb = std::get_if<protocols::Heartbeat>(&m.body)) {
+    const std::uint64_t t4 = options_.wall_clock_ns();
+    target_heartbeat_ = *hb;
+    target_heartbeat_arrival_ns_ = t4;
+    const std::size_t known = std::min(heartbeats_sent_, heartbeat_sent_ns_.size());
+    const bool ours = hb->echo_origin_time_ns != 0 &&
+                      std::find(heartbeat_sent_ns_.begin(), heartbeat_sent_ns_.begin() + known,
+                                hb->echo_origin_time_ns) != heartbeat_sent_ns_.begin() + known;
+    const protocols::TimeTransfer tt = protocols::heartbeat_time_transfer(*hb, t4);
+    if (!ours || !tt.valid || tt.round_trip_ns < 0) return true;  // not an echo we can use
+    HeartbeatStats& h = result.heartbeats;
+    h.round_trip_s.push_back(static_cast<double>(tt.round_trip_ns) * 1e-9);
+    h.offset_s.push_back(static_cast<double>(tt.offset_ns) * 1e-9);
+    const std::size_t b = *h.best();
+    // The true offset is within half the round trip of the estimate, however the round trip
+    // splits between the two directions: report only an offset beyond the limit on every split.
+    const double certain_s = std::abs(h.offset_s[b]) - 0.5 * h.round_trip_s[b];
+    if (may_send && !h.clock_unsynced_sent && certain_s > options_.clock_offset_limit_s) {
+      h.clock_unsynced_sent = true;
+      if (!send(status(protocols::Severity::kWarning, protocols::kStatusClockUnsynced,
+                       clamp32(std::abs(h.offset_s[b]) * 1e6)),
+                result, "Status clock unsynced")) {
+        return false;
+      }
+    }
+  }
+  return true;
+}
+
 bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCommand& command,
                             SessionResult& result) {
   const std::uint64_t time_ns = nav.time_ns;
@@ -97,6 +171,17 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
       ++result.nav_retransmissions;
       retransmit_at = now + retransmit_every;
     }
+    if (options_.peer_timeout_s > 0.0 && !silence_reported_ &&
+        now - last_heard_ >= std::chrono::duration<double>(options_.peer_timeout_s)) {
+      silence_reported_ = true;
+      ++result.heartbeats.peer_silent_sent;
+      const double silent_ms = std::chrono::duration<double, std::milli>(now - last_heard_).count();
+      if (!send(status(protocols::Severity::kWarning, protocols::kStatusPeerSilent,
+                       clamp32(silent_ms)),
+                result, "Status peer silent")) {
+        return false;
+      }
+    }
     if (now >= deadline) {
       result.error = "the target did not answer NavState t = " +
                      std::to_string(protocols::ns_to_time(time_ns)) +
@@ -104,8 +189,14 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
                      std::to_string(options_.reply_timeout_s) + " s";
       return false;
     }
-    const drivers::ChannelStatus s =
-        channel_.receive_blocking(m, std::min(deadline, retransmit_at) - now);
+    auto wake = std::min(deadline, retransmit_at);
+    if (options_.peer_timeout_s > 0.0 && !silence_reported_) {
+      wake = std::min(wake, last_heard_ + std::chrono::duration_cast<Clock::duration>(
+                                              std::chrono::duration<double>(
+                                                  options_.peer_timeout_s)));
+    }
+    const drivers::ChannelStatus s = channel_.receive_blocking(m, std::max(wake - now,
+                                                                           Clock::duration{0}));
     if (s == drivers::ChannelStatus::timed_out) {
       continue;
     }
@@ -115,6 +206,8 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
                      std::string(drivers::to_string(channel_.last_link_status())) + ")";
       return false;
     }
+    last_heard_ = Clock::now();  // a frame the channel refused is still the target speaking
+    silence_reported_ = false;
     if (s != drivers::ChannelStatus::ok) {
       continue;  // counted by the channel
     }
@@ -123,15 +216,8 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
         command = *c;
         return true;
       }
-    } else if (const auto* r = std::get_if<protocols::ScanRequest>(&m.body)) {
-      pending_request_ = *r;
-    } else if (const auto* sr = std::get_if<protocols::SiteReport>(&m.body)) {
-      on_site_report(*sr, result);
-    } else if (const auto* st = std::get_if<protocols::Status>(&m.body)) {
-      result.target_scans_incomplete += st->code == protocols::kStatusScanIncomplete ? 1 : 0;
-      result.target_scans_crc_mismatch += st->code == protocols::kStatusScanCrcMismatch ? 1 : 0;
-      result.target_rx_bad = st->rx_bad;
-      result.target_rx_lost = st->rx_lost;
+    } else if (!on_message(m, result, true)) {
+      return false;
     }
   }
 }
@@ -246,12 +332,16 @@ bool Session::handshake(SessionResult& result) {
   hb.mode = options_.clock == ClockMode::lockstep ? 1 : 2;
   protocols::Message m;
   while (Clock::now() < deadline) {
+    hb.transmit_time_ns = options_.wall_clock_ns();
+    heartbeat_sent_ns_[heartbeats_sent_++ % heartbeat_sent_ns_.size()] = hb.transmit_time_ns;
+    ++result.heartbeats.sent;
     (void)channel_.send(hb);  // the target may not be listening yet: errors are retried
     const auto until = std::min(deadline, Clock::now() + std::chrono::milliseconds(100));
     while (Clock::now() < until) {
       const drivers::ChannelStatus s = channel_.receive_blocking(m, until - Clock::now());
       if (s == drivers::ChannelStatus::ok && std::holds_alternative<protocols::Heartbeat>(m.body)) {
-        return true;
+        last_heard_ = Clock::now();
+        return on_message(m, result, true);
       }
       if (s == drivers::ChannelStatus::link_error) {
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -273,6 +363,7 @@ SessionResult Session::run() {
   }
   const double dt = options_.step_s;
   double next_progress_s = 0.0;
+  int heartbeats_due = 1;  // the handshake's was the first
 
   for (int step = 0;; ++step) {
     const double t = step * dt;
@@ -290,6 +381,12 @@ SessionResult Session::run() {
       next_progress_s += 1.0;
     }
 
+    // Before the NavState, so that the echo comes back while the command is awaited (the round
+    // trip is then the link's and the target's, not our own work's).
+    if (options_.heartbeat_period_s > 0.0 && t >= heartbeats_due * options_.heartbeat_period_s) {
+      ++heartbeats_due;
+      if (!send_heartbeat(result)) break;
+    }
     protocols::NavState nav;
     nav.time_ns = protocols::time_to_ns(t);
     nav.position_mm = position_code(s.position_m);
@@ -345,11 +442,8 @@ SessionResult Session::run() {
     }
   }
   if (options_.before_close) options_.before_close();
-  protocols::Status end;
-  end.time_ns = protocols::time_to_ns(sim_.state().time_s);
-  end.code = protocols::kStatusSessionEnd;
-  end.detail = result.completed ? 1 : 0;
-  (void)channel_.send(end);
+  (void)channel_.send(
+      status(protocols::Severity::kInfo, protocols::kStatusSessionEnd, result.completed ? 1 : 0));
   // Reports that crossed the touchdown still count. On classic CAN the closing Status is a
   // multi-frame ISO-TP transfer: it is only out once the target's flow control has come in.
   protocols::Message m;
@@ -359,7 +453,7 @@ SessionResult Session::run() {
   for (;;) {
     const drivers::ChannelStatus s = channel_.receive(m);
     if (s == drivers::ChannelStatus::ok) {
-      if (const auto* sr = std::get_if<protocols::SiteReport>(&m.body)) on_site_report(*sr, result);
+      (void)on_message(m, result, false);
       continue;
     }
     if (s == drivers::ChannelStatus::link_error || channel_.flush() ||

@@ -22,11 +22,21 @@
 // Scans stream as they are flown: each step traces the pulses whose times it covered (the pose
 // of every pulse comes from the flown truth trajectory) and sends the full blocks among them.
 //
+// Heartbeats (docs/protocol.md, "Heartbeat"): after the handshake's, one every
+// heartbeat_period_s of simulated time (so that in lockstep a run's messages are the same on any
+// machine; in real time that is the wall clock's period), each stamped with the wall clock and
+// echoing the target's last one. The target's echoes give the link's round trip and the target
+// clock's offset (SessionResult::heartbeats); an offset beyond clock_offset_limit_s, allowing for
+// half the round trip, is reported to the target once (Status kStatusClockUnsynced), and a target
+// silent for peer_timeout_s while a command is awaited is told so once per silence (Status
+// kStatusPeerSilent).
+//
 // Real time: the same steps, each released at its wall-clock time (the emulator never runs
 // ahead of the wall clock), and each sample block released at the wall-clock time of its last
 // pulse (a block of 180 samples every 18 ms at 10 000 samples/s): the pacing error of every
 // release is measured, and any overrun.
 
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -63,6 +73,19 @@ struct PacingStats {
   int overruns = 0;                      // steps released more than one period late
 };
 
+// The heartbeats of a session and what their echoes measured.
+struct HeartbeatStats {
+  int sent = 0;
+  std::vector<double> round_trip_s;  // [s] each echo's (t4 - t1) - (t3 - t2)
+  std::vector<double> offset_s;      // [s] the target's clock ahead of ours, by that echo
+  bool clock_unsynced_sent = false;  // Status kStatusClockUnsynced went to the target
+  int peer_silent_sent = 0;          // Status kStatusPeerSilent sent to the target
+  int target_peer_silent = 0;        // the target's own kStatusPeerSilent reports
+  // The echo with the shortest round trip: its offset is the best estimate, within half of it
+  // (on any split of the round trip between the two directions). Empty: no echo measured.
+  [[nodiscard]] std::optional<std::size_t> best() const;
+};
+
 struct SessionResult {
   bool completed = false;       // touched down (or ran out of time with the engine cut)
   std::string error;            // why the run stopped early, naming what was awaited
@@ -84,6 +107,7 @@ struct SessionResult {
   std::uint64_t target_scans_crc_mismatch = 0;
   std::uint32_t target_rx_bad = 0;
   std::uint32_t target_rx_lost = 0;
+  HeartbeatStats heartbeats;
 };
 
 struct SessionOptions {
@@ -97,6 +121,10 @@ struct SessionOptions {
   double free_running_period_s = 0.0;  // [s]
   int free_running_samples = 100;      // samples per line and lines
   double free_running_fov_rad = 0.17453292519943295;  // [rad] 10 deg
+  double heartbeat_period_s = 1.0;     // [s] of simulated time; 0: only the handshake's
+  double clock_offset_limit_s = 1e-3;  // [s]
+  double peer_timeout_s = 3.0;         // [s] ICD "Status codes", 0x0302; 0: never reported
+  std::function<std::uint64_t()> wall_clock_ns = drivers::realtime_ns;  // stamps Heartbeats
   // Called once before the closing Status (fault injection is switched off there, so that the
   // end of the session and the accounting of what was lost are not themselves lost).
   std::function<void()> before_close;
@@ -127,6 +155,12 @@ class Session {
   [[nodiscard]] bool await_command(const protocols::NavState& nav,
                                    protocols::ThrustCommand& command, SessionResult& result);
   void on_site_report(const protocols::SiteReport& report, SessionResult& result);
+  // Anything from the target but the awaited ThrustCommand; may_send: false once closing.
+  [[nodiscard]] bool on_message(const protocols::Message& m, SessionResult& result,
+                                bool may_send);
+  [[nodiscard]] bool send_heartbeat(SessionResult& result);
+  [[nodiscard]] protocols::Status status(protocols::Severity severity, std::uint16_t code,
+                                         std::uint32_t detail) const;
   // Starts the requested scan at start_time_s: ScanHeader with the pose of the first pulse.
   [[nodiscard]] bool start_scan(const protocols::ScanRequest& request, double start_time_s,
                                 SessionResult& result);
@@ -144,6 +178,13 @@ class Session {
   double next_free_scan_s_ = 0.0;
   std::chrono::steady_clock::time_point wall_start_{};
   Vec3 current_site_m_ = Vec3::Zero();
+  // Transmit times of our latest Heartbeats (an echo of none of them is not measured).
+  std::array<std::uint64_t, 8> heartbeat_sent_ns_{};
+  std::size_t heartbeats_sent_ = 0;
+  protocols::Heartbeat target_heartbeat_{};   // the target's last, and when it arrived:
+  std::uint64_t target_heartbeat_arrival_ns_ = 0;  // echoed in our next
+  std::chrono::steady_clock::time_point last_heard_{};
+  bool silence_reported_ = false;
 };
 
 }  // namespace lidar_hil::bridge

@@ -49,6 +49,12 @@ CanFrame from_link_frame(const ReceivedFrame& r, std::span<const std::uint8_t> b
 
 }  // namespace
 
+std::uint64_t realtime_ns() {
+  return static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                        std::chrono::system_clock::now().time_since_epoch())
+                                        .count());
+}
+
 // CAN framing state: an order-keeping queue of ready frames and ISO-TP payloads, one ISO-TP
 // sender per outgoing stream, one receiver per incoming stream, and the classic-CAN scan context.
 struct MessageChannel::CanState {

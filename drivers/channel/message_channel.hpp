@@ -49,6 +49,11 @@ enum class Framing : std::uint8_t { ccsds_datagram, usb_bulk, can_fd, can_classi
 
 inline constexpr std::chrono::milliseconds kIsoTpFlowControlTimeout{1000};
 
+// Nanoseconds of CLOCK_REALTIME (std::chrono::system_clock), the clock Heartbeats are stamped
+// with (docs/protocol.md, "Heartbeat"): the one two machines keep in step (NTP, PTP), so the
+// offset a peer measures against it is the two clocks' disagreement.
+[[nodiscard]] std::uint64_t realtime_ns();
+
 // The unit one message takes on `framing` (a datagram, a USB frame, or on CAN the envelope an
 // ISO-TP transfer carries; CAN FD sample frames are not units), written to `out`.
 [[nodiscard]] protocols::EncodeStatus encode_unit(Framing framing, const protocols::Message& m,

@@ -27,6 +27,26 @@ std::uint32_t clamp32(std::uint64_t v) {
 
 }  // namespace
 
+drivers::ChannelStatus TargetLoop::send(const protocols::MessageBody& body) {
+  return channel_.send_blocking(body, options_.send_timeout);
+}
+
+void TargetLoop::report_silence(Clock::time_point now) {
+  if (!last_heard_ || silence_reported_ || options_.peer_timeout.count() <= 0 ||
+      now - *last_heard_ < options_.peer_timeout) {
+    return;
+  }
+  protocols::Status s;
+  s.severity = protocols::Severity::kWarning;
+  s.code = protocols::kStatusPeerSilent;
+  s.detail = clamp32(static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::milliseconds>(now - *last_heard_).count()));
+  s.rx_bad = clamp32(channel_.counters().decode.rejected());
+  s.rx_lost = clamp32(channel_.total_counts().lost);
+  silence_reported_ = true;  // once per silence, sent or not (a link that is down stays so)
+  if (send(s) == drivers::ChannelStatus::ok) ++counters_.peer_silences;
+}
+
 void TargetLoop::report_counters() {
   const std::uint64_t rejected = channel_.counters().decode.rejected();
   const std::uint64_t lost = channel_.total_counts().lost;
@@ -37,7 +57,7 @@ void TargetLoop::report_counters() {
   s.detail = clamp32(rejected != reported_rejected_ ? rejected - reported_rejected_ : lost);
   s.rx_bad = clamp32(rejected);
   s.rx_lost = clamp32(lost);
-  if (channel_.send_blocking(s, send_timeout_) == drivers::ChannelStatus::ok) {
+  if (send(s) == drivers::ChannelStatus::ok) {
     ++counters_.status_reports;
     reported_rejected_ = rejected;
     reported_lost_ = lost;
@@ -47,12 +67,17 @@ void TargetLoop::report_counters() {
 LoopExit TargetLoop::run(const std::atomic<bool>& stop, std::chrono::milliseconds poll) {
   while (!stop.load(std::memory_order_relaxed)) {
     const drivers::ChannelStatus s = channel_.receive_blocking(in_, poll);
+    const std::uint64_t received_ns = options_.wall_clock_ns();
+    const Clock::time_point now = Clock::now();
     if (s == drivers::ChannelStatus::timed_out) {
+      report_silence(now);
       continue;
     }
     if (s == drivers::ChannelStatus::link_error) {
       return LoopExit::link_closed;
     }
+    last_heard_ = now;  // anything from the peer, even a frame it got wrong, is not silence
+    silence_reported_ = false;
     if (s != drivers::ChannelStatus::ok) {
       ++counters_.rejected_in;  // counted by the channel too; the loop keeps working
       report_counters();
@@ -65,8 +90,11 @@ LoopExit TargetLoop::run(const std::atomic<bool>& stop, std::chrono::millisecond
         // Every Status carries the sender's receive counters (ICD "Status").
         status->rx_bad = clamp32(channel_.counters().decode.rejected());
         status->rx_lost = clamp32(channel_.total_counts().lost);
+      } else if (auto* echo = std::get_if<protocols::Heartbeat>(&outbox_[i].body)) {
+        echo->echo_receive_time_ns = received_ns;
+        echo->transmit_time_ns = options_.wall_clock_ns();
       }
-      const drivers::ChannelStatus o = channel_.send_blocking(outbox_[i].body, send_timeout_);
+      const drivers::ChannelStatus o = send(outbox_[i].body);
       if (o == drivers::ChannelStatus::ok) {
         ++counters_.messages_out;
       } else if (o == drivers::ChannelStatus::timed_out) {

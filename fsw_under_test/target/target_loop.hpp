@@ -6,10 +6,20 @@
 // carrying the totals in rx_bad and rx_lost, so that a conformance checker can see that every bad
 // input was counted exactly once. The same loop runs in the target executable
 // (target_main.cpp) and, for the in-process loopback, in a thread of the bridge's process.
+//
+// The loop owns the clock (the executive is a state machine of the messages alone):
+// - Heartbeat echoes (docs/protocol.md, "Heartbeat") carry the wall-clock time the peer's
+//   Heartbeat arrived and the time the echo leaves, so that the peer can measure the round trip
+//   and this machine's clock offset;
+// - a peer silent for peer_timeout while a session is open (from the first message received to
+//   the closing Status) is reported once per silence: Status kStatusPeerSilent, detail the
+//   silence in ms (ICD "Status codes"; 3 s by default, as the ICD says).
 
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <functional>
+#include <optional>
 
 #include "drivers/channel/message_channel.hpp"
 #include "fsw_under_test/target/executive.hpp"
@@ -25,13 +35,20 @@ struct LoopCounters {
   std::uint64_t rejected_in = 0;   // frames the channel could not decode
   std::uint64_t send_timeouts = 0;
   std::uint64_t status_reports = 0;
+  std::uint64_t peer_silences = 0;  // kStatusPeerSilent reports sent
+};
+
+struct TargetLoopOptions {
+  std::chrono::milliseconds send_timeout{2000};
+  std::chrono::milliseconds peer_timeout{3000};  // ICD "Status codes", 0x0302; 0: never reported
+  std::function<std::uint64_t()> wall_clock_ns = drivers::realtime_ns;  // stamps Heartbeat echoes [ns]
 };
 
 class TargetLoop {
  public:
   TargetLoop(drivers::MessageChannel& channel, Executive& executive,
-             std::chrono::milliseconds send_timeout = std::chrono::milliseconds(2000))
-      : channel_(channel), executive_(executive), send_timeout_(send_timeout) {}
+             TargetLoopOptions options = {})
+      : channel_(channel), executive_(executive), options_(std::move(options)) {}
 
   // Runs until the emulator ends the session, `stop` is set (checked at least every poll
   // period) or the link fails.
@@ -40,11 +57,16 @@ class TargetLoop {
   [[nodiscard]] const LoopCounters& counters() const { return counters_; }
 
  private:
+  using Clock = std::chrono::steady_clock;
   void report_counters();
+  void report_silence(Clock::time_point now);
+  [[nodiscard]] drivers::ChannelStatus send(const protocols::MessageBody& body);
 
   drivers::MessageChannel& channel_;
   Executive& executive_;
-  std::chrono::milliseconds send_timeout_;
+  TargetLoopOptions options_;
+  std::optional<Clock::time_point> last_heard_;  // the session is open once set
+  bool silence_reported_ = false;
   Outbox outbox_;
   protocols::Message in_{};
   LoopCounters counters_{};

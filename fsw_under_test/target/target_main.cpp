@@ -12,6 +12,8 @@
 #include <CLI/CLI.hpp>
 
 #include <atomic>
+#include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -59,6 +61,7 @@ int main(int argc, char** argv) {
   double max_range_m = 2000.0;
   std::uint64_t seed = 1;
   bool free_running = false;
+  double peer_timeout_s = 3.0;  // ICD "Status codes", 0x0302
   app.add_option("--link", link_spec, "udp:BIND:PEER[:ADDR] | can:IF | canfd:IF | usb-host")
       ->required();
   app.add_option("--site", site_text, "pre-planned landing site X,Y,Z [m, landing frame]")
@@ -75,6 +78,10 @@ int main(int argc, char** argv) {
   app.add_option("--max-range", max_range_m, "[m]");
   app.add_option("--seed", seed, "LMedSq sampling seed (the bridge passes its scene seed)");
   app.add_flag("--free-running", free_running, "process every scan, never request one");
+  app.add_option("--peer-timeout", peer_timeout_s,
+                 "seconds of silence from the emulator, during a session, reported as Status "
+                 "peer silent (ICD: 3; 0: never)")
+      ->check(CLI::Range(0.0, 600.0));
   CLI11_PARSE(app, argc, argv);
 
   lidar_hil::target::ExecutiveConfig config;
@@ -134,7 +141,9 @@ int main(int argc, char** argv) {
                                              lidar_hil::protocols::Node::kTarget);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
-  lidar_hil::target::TargetLoop loop(channel, executive);
+  lidar_hil::target::TargetLoopOptions loop_options;
+  loop_options.peer_timeout = std::chrono::milliseconds(std::llround(peer_timeout_s * 1e3));
+  lidar_hil::target::TargetLoop loop(channel, executive, loop_options);
   const lidar_hil::target::LoopExit exit = loop.run(g_stop);
   const auto& c = executive.counters();
   std::fprintf(stderr,
