@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iomanip>
 #include <optional>
 #include <sstream>
 #include <thread>
@@ -373,19 +374,40 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
   double t = 0.0;
   const double dt = 0.1;
 
-  // 1. Handshake and time transfer.
+  // 1. Handshake and time transfer: the echo names our Heartbeat (echo_origin_time_ns) and
+  //    carries the target's clock (not 0) when ours arrived and when the echo left, in that
+  //    order and no further apart than our own round trip (ICD "Heartbeat").
   protocols::Heartbeat hb;
-  hb.transmit_time_ns = 42'000;
   hb.mode = 1;
   std::optional<protocols::Heartbeat> echo;
+  std::uint64_t t4 = 0;
   for (int i = 0; i < 20 && !echo; ++i) {
+    hb.transmit_time_ns = drivers::realtime_ns();
     (void)k.send(hb);
-    echo = k.await<protocols::Heartbeat>(0.1);
+    echo = k.await<protocols::Heartbeat>(
+        [&](const protocols::Heartbeat& e) { return e.echo_origin_time_ns == hb.transmit_time_ns; },
+        0.1);
+    t4 = drivers::realtime_ns();
   }
-  check("heartbeat echoed", echo && echo->echo_origin_time_ns == hb.transmit_time_ns,
-        echo ? "echo_origin_time_ns = " + std::to_string(echo->echo_origin_time_ns)
-             : "no Heartbeat within 2 s");
-  if (!echo) return report;
+  if (!echo) {
+    check("heartbeat echoed", false, "no echo of our Heartbeat within 2 s");
+    return report;
+  }
+  {
+    const protocols::TimeTransfer tt = protocols::heartbeat_time_transfer(*echo, t4);
+    const std::int64_t held_ns =
+        static_cast<std::int64_t>(echo->transmit_time_ns - echo->echo_receive_time_ns);
+    const std::int64_t ours_ns = static_cast<std::int64_t>(t4 - hb.transmit_time_ns);
+    std::ostringstream d;
+    d << std::fixed << std::setprecision(1) << "round trip "
+      << static_cast<double>(tt.round_trip_ns) * 1e-3 << " us, target clock " << std::showpos
+      << static_cast<double>(tt.offset_ns) * 1e-3 << std::noshowpos << " +- "
+      << static_cast<double>(tt.round_trip_ns) * 0.5e-3 << " us from ours, held "
+      << static_cast<double>(held_ns) * 1e-3 << " us";
+    check("heartbeat echoed with the target's receive and transmit times",
+          echo->echo_receive_time_ns != 0 && held_ns >= 0 && held_ns <= ours_ns,
+          (echo->echo_receive_time_ns == 0 ? "no receive time (0), " : "") + d.str());
+  }
 
   // 2. NavState answered by a ThrustCommand stamped with its time, within the deadline.
   const auto first = k.nav(t);
@@ -592,7 +614,37 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
           std::to_string(answers) + " ThrustCommands for the same NavState");
   }
 
-  // 7. The session ends cleanly.
+  // 7. Peer silence (ICD "Status codes", 0x0302): once we have said nothing for the timeout, the
+  //    target says so, once, with the silence in ms, and it still answers afterwards.
+  if (options.peer_timeout_s > 0.0) {
+    const auto silent_from = Clock::now();  // the target hears the NavState after this
+    t += dt;
+    const bool answered = k.nav(t).has_value();
+    const auto silence = k.await<protocols::Status>(
+        [](const protocols::Status& s) { return s.code == protocols::kStatusPeerSilent; },
+        options.peer_timeout_s + options.deadline_s);
+    const double waited_ms =
+        std::chrono::duration<double, std::milli>(Clock::now() - silent_from).count();
+    const auto again = k.await<protocols::Status>(
+        [](const protocols::Status& s) { return s.code == protocols::kStatusPeerSilent; }, 0.2);
+    t += dt;
+    const bool alive = k.nav(t).has_value();
+    const double timeout_ms = options.peer_timeout_s * 1e3;
+    const bool in_time = silence && silence->detail + 1.0 >= timeout_ms &&
+                         silence->detail <= waited_ms + 1.0;
+    std::ostringstream d;
+    if (silence) {
+      d << "reported after " << std::lround(waited_ms) << " ms, detail " << silence->detail
+        << " ms";
+    } else {
+      d << "no Status peer silent within " << seconds(options.peer_timeout_s + options.deadline_s);
+    }
+    d << (again ? ", reported twice" : "") << (alive ? ", still answering" : ", then unanswered");
+    check("silence for " + seconds(options.peer_timeout_s) + " reported once",
+          answered && in_time && !again && alive, d.str());
+  }
+
+  // 8. The session ends cleanly.
   protocols::Status end;
   end.code = protocols::kStatusSessionEnd;
   (void)k.send(end);

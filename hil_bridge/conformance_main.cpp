@@ -6,6 +6,8 @@
 //   lidar-hil-conformance --link usb-gadget         the checker as the lidar's USB gadget
 //   lidar-hil-conformance --self [--framing F]      our own target, in-process, over loopback,
 //                                                   F one of ccsds (default), usb, canfd, can
+//   --peer-timeout S   the silence the target reports (ICD: 3 s; 0 skips that check); with
+//                      --self our target is given the same
 //
 // Exit status: 0 every check passed, 1 some failed, 2 bad arguments or no link.
 // LIDAR_HIL_CONFORMANCE_TRACE=1 prints the kind and count of every message received.
@@ -13,6 +15,8 @@
 #include <CLI/CLI.hpp>
 
 #include <atomic>
+#include <chrono>
+#include <cmath>
 #include <iostream>
 #include <thread>
 
@@ -36,6 +40,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"ccsds", "usb", "canfd", "can"}));
   app.add_option("--deadline", options.deadline_s, "seconds a required reply may take")
       ->check(CLI::Range(0.001, 3600.0));
+  app.add_option("--peer-timeout", options.peer_timeout_s,
+                 "seconds of silence after which the target must report it (ICD: 3; 0: not "
+                 "checked)")
+      ->check(CLI::Range(0.0, 600.0));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -62,7 +70,10 @@ int main(int argc, char** argv) {
                                                lidar_hil::protocols::Node::kTarget);
     lidar_hil::target::Executive executive;
     if (!executive.initialise(lidar_hil::target::ExecutiveConfig{}).ok()) return 2;
-    lidar_hil::target::TargetLoop loop(channel, executive);
+    lidar_hil::target::TargetLoopOptions loop_options;
+    loop_options.peer_timeout =
+        std::chrono::milliseconds(std::llround(options.peer_timeout_s * 1e3));
+    lidar_hil::target::TargetLoop loop(channel, executive, loop_options);
     std::atomic<bool> stop{false};
     std::thread t([&] { (void)loop.run(stop); });
     report = lidar_hil::bridge::run_conformance(*pair.a, framing, options);

@@ -5,7 +5,7 @@ lidar_hil_library(NAME fsw_target
   PUBLIC_LIBS protocols drivers_channel fsw_hazard fsw_guidance Eigen3::Eigen)
 
 lidar_hil_test(NAME fsw_target_test
-  SOURCES scan_assembler_test.cpp executive_test.cpp
+  SOURCES scan_assembler_test.cpp executive_test.cpp target_loop_test.cpp
   LIBS fsw_target test_allocation_counter)
 
 # The target as a program of its own, over any link (udp, can, canfd, usb-host).

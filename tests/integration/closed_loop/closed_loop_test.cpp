@@ -10,7 +10,9 @@
 #include <variant>
 
 #include "drivers/link/loopback_link.hpp"
+#include "fsw_under_test/target/target_loop.hpp"
 #include "hil_bridge/landing.hpp"
+#include "protocols/status_codes.hpp"
 
 namespace lidar_hil::bridge {
 namespace {
@@ -141,18 +143,24 @@ TEST(ClosedLoop, ATargetThatStopsAnsweringIsNamedWithWhatWasAwaited) {
   drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
   drivers::MessageChannel channel(*pair.a, drivers::Framing::ccsds_datagram,
                                   protocols::Node::kEmulator);
+  std::vector<protocols::Status> told;  // what the silent target is told meanwhile
   std::thread target([&] {
     drivers::MessageChannel t(*pair.b, drivers::Framing::ccsds_datagram, protocols::Node::kTarget);
     protocols::Message m;
+    bool answered = false;
     while (t.receive_blocking(m, std::chrono::seconds(2)) == drivers::ChannelStatus::ok) {
-      if (std::holds_alternative<protocols::Heartbeat>(m.body)) {
-        (void)t.send(protocols::Heartbeat{});
-        return;  // and never answer again
+      if (!answered && std::holds_alternative<protocols::Heartbeat>(m.body)) {
+        (void)t.send(protocols::Heartbeat{});  // and never answer again
+        answered = true;
+      } else if (const auto* s = std::get_if<protocols::Status>(&m.body)) {
+        told.push_back(*s);
+        if (s->code == protocols::kStatusSessionEnd) return;
       }
     }
   });
   SessionOptions options;
   options.reply_timeout_s = 0.3;
+  options.peer_timeout_s = 0.1;
   Session session(sim, channel, options);
   const SessionResult r = session.run();
   target.join();
@@ -160,6 +168,73 @@ TEST(ClosedLoop, ATargetThatStopsAnsweringIsNamedWithWhatWasAwaited) {
   EXPECT_EQ(r.error,
             "the target did not answer NavState t = 0.000000 s with a ThrustCommand within "
             "0.300000 s");
+  // Told once that it fell silent (after 0.1 s, before the run gave up at 0.3 s), then that the
+  // session is over; its echo echoed nothing of ours, so nothing was measured.
+  EXPECT_EQ(r.heartbeats.peer_silent_sent, 1);
+  ASSERT_EQ(told.size(), 2U);
+  EXPECT_EQ(told[0].code, protocols::kStatusPeerSilent);
+  EXPECT_GE(told[0].detail, 100U);
+  EXPECT_LT(told[0].detail, 300U);
+  EXPECT_EQ(told[1].code, protocols::kStatusSessionEnd);
+  EXPECT_TRUE(r.heartbeats.round_trip_s.empty());
+}
+
+struct ClockedRun {
+  SessionResult session;
+  target::ExecutiveCounters target;
+};
+
+// A landing against our target run as a thread whose wall clock is `ahead_ns` ahead of ours.
+ClockedRun land_with_target_clock_ahead(std::uint64_t ahead_ns) {
+  const LandingConfig c = quick_config(LinkKind::loopback);
+  Simulator sim(c);
+  drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
+  drivers::MessageChannel emulator(*pair.a, drivers::Framing::ccsds_datagram,
+                                   protocols::Node::kEmulator);
+  drivers::MessageChannel target_channel(*pair.b, drivers::Framing::ccsds_datagram,
+                                         protocols::Node::kTarget);
+  target::Executive executive;
+  EXPECT_TRUE(executive.initialise(executive_config(c, sim.planned_site_m())).ok());
+  target::TargetLoopOptions loop_options;
+  loop_options.wall_clock_ns = [ahead_ns] { return drivers::realtime_ns() + ahead_ns; };
+  target::TargetLoop loop(target_channel, executive, loop_options);
+  std::atomic<bool> stop{false};
+  std::thread thread([&] { (void)loop.run(stop); });  // ends on the closing Status
+  Session session(sim, emulator, SessionOptions{});
+  ClockedRun run{session.run(), {}};
+  thread.join();
+  run.target = executive.counters();
+  return run;
+}
+
+// Heartbeats (docs/protocol.md, "Heartbeat"): one a simulated second after the handshake's, each
+// echoed and measured; the target's clock offset is found to within half the round trip (the
+// bound holds on any split of the round trip between the directions), and an offset beyond the
+// 1 ms limit on every split is reported to the target once, as Status clock unsynced.
+TEST(ClosedLoop, HeartbeatsMeasureTheTargetClockAndReportAnOffsetBeyondTheLimit) {
+  for (const std::uint64_t ahead_ns : {std::uint64_t{0}, std::uint64_t{5'000'000}}) {
+    SCOPED_TRACE("target clock ahead by " + std::to_string(ahead_ns) + " ns");
+    const ClockedRun run = land_with_target_clock_ahead(ahead_ns);
+    const SessionResult& r = run.session;
+    ASSERT_TRUE(r.completed) << r.error;
+    const HeartbeatStats& h = r.heartbeats;
+    // After the handshake's (one, or a few if the target was slow to start), one at every whole
+    // simulated second a step began at.
+    const int periodic = static_cast<int>(std::floor((r.steps - 1) * 0.1 + 1e-9));
+    EXPECT_GE(h.sent, 1 + periodic);
+    EXPECT_LE(h.sent, 4 + periodic);
+    EXPECT_GT(periodic, 50);  // a 60 s descent
+    EXPECT_EQ(h.round_trip_s.size(), static_cast<std::size_t>(h.sent));  // a lossless link
+    for (const double rt : h.round_trip_s) EXPECT_GE(rt, 0.0);
+    const std::size_t b = h.best().value();
+    EXPECT_NEAR(h.offset_s[b], static_cast<double>(ahead_ns) * 1e-9,
+                0.5 * h.round_trip_s[b] + 1e-6);
+    EXPECT_EQ(h.clock_unsynced_sent, ahead_ns > 1'000'000);
+    // The target saw that Status, and the closing one.
+    EXPECT_EQ(run.target.status_received, ahead_ns > 1'000'000 ? 2U : 1U);
+    EXPECT_EQ(run.target.heartbeats, static_cast<std::uint64_t>(h.sent));
+    EXPECT_EQ(h.peer_silent_sent + h.target_peer_silent, 0);
+  }
 }
 
 }  // namespace

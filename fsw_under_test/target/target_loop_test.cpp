@@ -1,0 +1,142 @@
+// The target loop's clock duties (target_loop.hpp): Heartbeat echoes stamped with its wall clock,
+// and a peer silent for the timeout reported once per silence. A real thread runs the loop over
+// the in-process loopback; the test plays the emulator on the other channel.
+
+#include "fsw_under_test/target/target_loop.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <thread>
+#include <variant>
+#include <vector>
+
+#include "drivers/link/loopback_link.hpp"
+#include "protocols/status_codes.hpp"
+
+namespace lidar_hil::target {
+namespace {
+
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+
+class LoopRig {
+ public:
+  explicit LoopRig(TargetLoopOptions options)
+      : pair_(drivers::make_loopback_pair(drivers::LoopbackConfig{})),
+        emulator_(*pair_.a, drivers::Framing::ccsds_datagram, protocols::Node::kEmulator),
+        target_(*pair_.b, drivers::Framing::ccsds_datagram, protocols::Node::kTarget),
+        loop_(target_, executive_, std::move(options)),
+        thread_([this] { exit_ = loop_.run(stop_, 5ms); }) {}
+  ~LoopRig() {
+    stop_ = true;
+    thread_.join();
+  }
+  LoopRig(const LoopRig&) = delete;
+  LoopRig& operator=(const LoopRig&) = delete;
+
+  [[nodiscard]] bool initialised() const { return initialised_; }
+  drivers::MessageChannel& emulator() { return emulator_; }
+  const TargetLoop& loop() const { return loop_; }
+
+  // Everything the target sends within `for_how_long`.
+  std::vector<protocols::Message> collect(Clock::duration for_how_long) {
+    std::vector<protocols::Message> got;
+    const auto until = Clock::now() + for_how_long;
+    protocols::Message m;
+    while (Clock::now() < until) {
+      if (emulator_.receive_blocking(m, until - Clock::now()) == drivers::ChannelStatus::ok) {
+        got.push_back(m);
+      }
+    }
+    return got;
+  }
+
+ private:
+  drivers::LoopbackPair pair_;
+  drivers::MessageChannel emulator_;
+  drivers::MessageChannel target_;
+  Executive executive_;
+  bool initialised_ = executive_.initialise(ExecutiveConfig{}).ok();  // before the loop runs
+  TargetLoop loop_;
+  std::atomic<bool> stop_{false};
+  LoopExit exit_ = LoopExit::stopped;
+  std::thread thread_;
+};
+
+std::vector<protocols::Status> silences(const std::vector<protocols::Message>& ms) {
+  std::vector<protocols::Status> out;
+  for (const protocols::Message& m : ms) {
+    if (const auto* s = std::get_if<protocols::Status>(&m.body);
+        s != nullptr && s->code == protocols::kStatusPeerSilent) {
+      out.push_back(*s);
+    }
+  }
+  return out;
+}
+
+// The echo carries the target's clock: with that clock 5 ms ahead of ours, the time transfer of
+// docs/protocol.md measures +5 ms to within half the round trip (an independent bound: the true
+// offset lies within half the round trip of the estimate on any split of the delays), and the
+// target's receive time is not after its transmit time.
+TEST(TargetLoop, HeartbeatEchoesCarryTheLoopsWallClock) {
+  constexpr std::int64_t kAhead_ns = 5'000'000;
+  TargetLoopOptions options;
+  options.wall_clock_ns = [] { return drivers::realtime_ns() + kAhead_ns; };
+  LoopRig rig(std::move(options));
+  ASSERT_TRUE(rig.initialised());
+  for (int i = 0; i < 5; ++i) {
+    protocols::Heartbeat hb;
+    hb.transmit_time_ns = drivers::realtime_ns();
+    hb.mode = 1;
+    ASSERT_EQ(rig.emulator().send(hb), drivers::ChannelStatus::ok);
+    protocols::Message m;
+    ASSERT_EQ(rig.emulator().receive_blocking(m, 2s), drivers::ChannelStatus::ok);
+    const std::uint64_t t4 = drivers::realtime_ns();
+    const auto* echo = std::get_if<protocols::Heartbeat>(&m.body);
+    ASSERT_NE(echo, nullptr);
+    EXPECT_EQ(echo->echo_origin_time_ns, hb.transmit_time_ns);
+    EXPECT_LE(echo->echo_receive_time_ns, echo->transmit_time_ns);
+    const protocols::TimeTransfer tt = protocols::heartbeat_time_transfer(*echo, t4);
+    ASSERT_TRUE(tt.valid);
+    EXPECT_GE(tt.round_trip_ns, 0);
+    EXPECT_NEAR(static_cast<double>(tt.offset_ns), static_cast<double>(kAhead_ns),
+                0.5 * static_cast<double>(tt.round_trip_ns) + 1.0)
+        << "round trip " << tt.round_trip_ns << " ns";
+  }
+}
+
+// Silence before the first message is no silence (the emulator may not have started); after it,
+// one report per silence, its detail the silence in ms (at least the timeout, at most the timeout
+// and the loop's poll period late, with a margin for a loaded machine); a message ends the silence.
+TEST(TargetLoop, APeerSilentForTheTimeoutIsReportedOncePerSilence) {
+  TargetLoopOptions options;
+  options.peer_timeout = 150ms;
+  LoopRig rig(std::move(options));
+  ASSERT_TRUE(rig.initialised());
+  EXPECT_TRUE(silences(rig.collect(400ms)).empty());  // nothing heard yet
+
+  ASSERT_EQ(rig.emulator().send(protocols::Heartbeat{}), drivers::ChannelStatus::ok);
+  const auto first = silences(rig.collect(600ms));  // four timeouts long: still one report
+  ASSERT_EQ(first.size(), 1U);
+  EXPECT_GE(first[0].detail, 150U);
+  EXPECT_LE(first[0].detail, 400U);
+  EXPECT_EQ(first[0].severity, protocols::Severity::kWarning);
+  EXPECT_EQ(rig.loop().counters().peer_silences, 1U);
+
+  ASSERT_EQ(rig.emulator().send(protocols::Heartbeat{}), drivers::ChannelStatus::ok);
+  EXPECT_EQ(silences(rig.collect(400ms)).size(), 1U);  // the next silence
+  EXPECT_EQ(rig.loop().counters().peer_silences, 2U);
+}
+
+TEST(TargetLoop, APeerTimeoutOfZeroNeverReports) {
+  TargetLoopOptions options;
+  options.peer_timeout = 0ms;
+  LoopRig rig(std::move(options));
+  ASSERT_EQ(rig.emulator().send(protocols::Heartbeat{}), drivers::ChannelStatus::ok);
+  EXPECT_TRUE(silences(rig.collect(300ms)).empty());
+  EXPECT_EQ(rig.loop().counters().peer_silences, 0U);
+}
+
+}  // namespace
+}  // namespace lidar_hil::target
