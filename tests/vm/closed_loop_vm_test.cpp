@@ -6,7 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <vector>
 
 #include "hil_bridge/landing.hpp"
 
@@ -28,6 +30,14 @@ void print(const char* name, const LandingOutcome& o) {
               name, o.landed, o.judgement.truly_safe, o.touchdown.footpad_centroid_m.x(),
               o.touchdown.footpad_centroid_m.y(), o.touchdown.time_s, o.session.redesignations,
               static_cast<unsigned long long>(o.session.frames_sent), o.session.wall_time_s);
+  const HeartbeatStats& h = o.session.heartbeats;
+  std::vector<double> rt = h.round_trip_s;
+  std::sort(rt.begin(), rt.end());
+  if (!rt.empty()) {
+    std::printf("%s: heartbeats %zu of %d echoed, round trip min %.0f median %.0f max %.0f us\n",
+                name, rt.size(), h.sent, 1e6 * rt.front(), 1e6 * rt[rt.size() / 2],
+                1e6 * rt.back());
+  }
 }
 
 TEST(ClosedLoopVm, SameLandingOverLoopbackCanFdClassicCanAndUsb) {
