@@ -109,6 +109,8 @@ class Checker {
     return await<T>([](const T&) { return true; }, deadline_s);
   }
 
+  [[nodiscard]] const ConformanceOptions& options() const { return options_; }
+
   void note(const Message& m) {
     if (std::getenv("LIDAR_HIL_CONFORMANCE_TRACE") != nullptr) {
       std::fprintf(stderr, "rx kind %d seq %u\n", static_cast<int>(protocols::kind_of(m.body)),
@@ -145,6 +147,33 @@ class Checker {
   }
 
   drivers::MessageChannel& channel() { return ch_; }
+
+  // CAN: the next frame with identifier `id` straight off the bus, unseen by the channel, or
+  // nothing by `until` (frames with other identifiers are dropped).
+  struct RawFrame {
+    std::array<std::uint8_t, 64> data{};
+    std::size_t size = 0;
+    std::int64_t rx_time_ns = 0;  // CLOCK_REALTIME at reception (the kernel's on SocketCAN)
+  };
+  std::optional<RawFrame> raw_receive(std::uint32_t id, Clock::time_point until) {
+    RawFrame f;
+    drivers::ReceivedFrame r;
+    for (;;) {
+      if (link_.receive(f.data, r) == drivers::LinkStatus::ok) {
+        if (r.id != id) continue;
+        f.size = r.size;
+        f.rx_time_ns = r.rx_time_ns;
+        return f;
+      }
+      const auto now = Clock::now();
+      if (now >= until) return std::nullopt;
+      (void)link_.wait_readable(until - now);
+    }
+  }
+  // Takes in, for `seconds`, whatever the target still sends (so that the bus is quiet).
+  void drain(double seconds) {
+    (void)await<protocols::Status>([](const protocols::Status&) { return false; }, seconds);
+  }
   // Waits (up to the deadline) until everything queued has gone out: on CAN a multi-frame ISO-TP
   // transfer needs the target's flow control before its consecutive frames can follow.
   void finish() {
@@ -345,6 +374,138 @@ std::string seconds(double s) {
   std::ostringstream o;
   o << s << " s";
   return o.str();
+}
+
+std::string milliseconds(double ms) {
+  std::ostringstream o;
+  o << std::fixed << std::setprecision(1) << ms << " ms";
+  return o.str();
+}
+
+// ISO-TP flow control frames (ISO 15765-2; docs/protocol.md §9), padded as ours are.
+std::vector<std::uint8_t> flow_control(std::uint8_t flag, std::uint8_t block_size,
+                                       std::uint8_t st_min) {
+  std::vector<std::uint8_t> f(8, 0xCC);
+  f[0] = static_cast<std::uint8_t>(0x30U | flag);
+  f[1] = block_size;
+  f[2] = st_min;
+  return f;
+}
+
+template <class Check>
+void check_isotp_sender(Checker& k, Check& check, double& t, double dt) {
+  constexpr double kStMin_ms = 20.0;
+  constexpr double kQuiet_s = 0.15;  // no consecutive frame may come in this long
+  const protocols::StreamId ours{Node::kEmulator, protocols::MessageKind::kHeartbeat};
+  const protocols::IsoTpIds status_ids =
+      *protocols::isotp_ids({Node::kTarget, protocols::MessageKind::kStatus});
+  // A single frame the target refuses (an envelope of protocol version 0x7F, no body): it
+  // answers with Status rx rejected, a multi-frame transfer on classic CAN.
+  std::vector<std::uint8_t> refused(8, 0xCC);
+  refused[0] = 0x04;
+  refused[1] = 0x7F;
+  refused[2] = protocols::stream_byte(ours);
+  refused[3] = 0;
+  refused[4] = 0;
+  const auto after = [](double s) {
+    return Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                              std::chrono::duration<double>(s));
+  };
+  const double deadline_s = k.options().deadline_s;
+  // Sends the refused frame and returns the first frame of the target's answer.
+  const auto provoke = [&]() -> std::optional<Checker::RawFrame> {
+    k.finish();
+    k.drain(0.05);
+    if (!k.raw_frame(protocols::isotp_ids(ours)->data, refused)) return std::nullopt;
+    auto ff = k.raw_receive(status_ids.data, after(deadline_s));
+    if (ff && (ff->size < 8 || (ff->data[0] & 0xF0U) != 0x10U)) ff.reset();
+    return ff;
+  };
+
+  const auto ff = provoke();
+  if (!ff) {
+    check("ISO-TP sender: block size 1 honoured", false,
+          "no first frame of a Status within " + seconds(deadline_s) + " of a refused frame");
+    return;
+  }
+  const std::size_t length = ((ff->data[0] & 0x0FU) << 8U) | ff->data[1];
+  if (length < 8) {
+    check("ISO-TP sender: block size 1 honoured", false,
+          "a first frame announcing " + std::to_string(length) + " bytes (a single frame's)");
+    return;
+  }
+  std::vector<std::uint8_t> payload(ff->data.begin() + 2, ff->data.begin() + 8);
+  std::vector<Checker::RawFrame> cfs;
+  const auto take = [&](Clock::time_point until) {
+    auto cf = k.raw_receive(status_ids.data, until);
+    if (cf) {
+      cfs.push_back(*cf);
+      payload.insert(payload.end(), cf->data.begin() + 1, cf->data.begin() + 8);
+    }
+    return cf.has_value();
+  };
+  const std::size_t cf_count = (length - 6 + 6) / 7;  // the bytes after the first frame's six
+
+  // Block size 1: one consecutive frame, then nothing until the next flow control.
+  (void)k.raw_frame(status_ids.flow_control, flow_control(0, 1, 0));
+  const bool one = take(after(deadline_s));
+  const bool held = !take(after(kQuiet_s));
+  check("ISO-TP sender: block size 1 honoured", one && held,
+        std::string(one ? "one consecutive frame" : "no consecutive frame") +
+            (held ? ", then it waited" : ", then another without flow control"));
+
+  // FC(WAIT): still nothing; then clear to send, STmin 20 ms, no further flow control.
+  (void)k.raw_frame(status_ids.flow_control, flow_control(1, 0, 0));
+  const std::size_t before_wait = cfs.size();
+  (void)take(after(kQuiet_s));
+  const bool waited = cfs.size() == before_wait;
+  check("ISO-TP sender: FC(WAIT) honoured", waited,
+        waited ? "no consecutive frame while told to wait"
+               : "a consecutive frame after FC(WAIT)");
+  (void)k.raw_frame(status_ids.flow_control,
+                    flow_control(0, 0, static_cast<std::uint8_t>(kStMin_ms)));
+  const std::size_t gaps_from = cfs.size();
+  while (cfs.size() < cf_count && take(after(deadline_s + 0.1))) {
+  }
+  double min_gap_ms = 1e9;
+  for (std::size_t i = gaps_from; i < cfs.size(); ++i) {
+    const double gap_ms = static_cast<double>(cfs[i].rx_time_ns - cfs[i - 1].rx_time_ns) * 1e-6;
+    min_gap_ms = std::min(min_gap_ms, gap_ms);
+  }
+  bool in_sequence = true;
+  for (std::size_t i = 0; i < cfs.size(); ++i) {
+    in_sequence = in_sequence && cfs[i].data[0] == (0x20U | ((i + 1) & 0x0FU));
+  }
+  payload.resize(std::min(payload.size(), length));
+  Message m;
+  const bool decoded = cfs.size() == cf_count && payload.size() == length &&
+                       protocols::decode_envelope(payload, m) == protocols::DecodeStatus::kOk &&
+                       std::holds_alternative<protocols::Status>(m.body);
+  if (decoded) k.note(m);
+  // Measured where the frames arrive: a gap may come out shorter than the sender's by the
+  // jitter of the path, so 10 % of STmin is allowed.
+  const bool paced = cfs.size() - gaps_from >= 2 && min_gap_ms >= 0.9 * kStMin_ms;
+  check("ISO-TP sender: STmin " + milliseconds(kStMin_ms) + " honoured", paced && in_sequence &&
+                                                                              decoded,
+        "shortest gap " +
+            (cfs.size() - gaps_from >= 2 ? milliseconds(min_gap_ms) : std::string("not measured")) +
+            ", " + std::to_string(cfs.size()) + " of " + std::to_string(cf_count) +
+            " consecutive frames" + (in_sequence ? "" : " (out of sequence)") +
+            (decoded ? ", a Status when reassembled" : ", not a Status when reassembled"));
+
+  // No flow control at all: the sender gives the transfer up after N_Bs and goes on.
+  const auto ff2 = provoke();
+  std::this_thread::sleep_for(drivers::kIsoTpFlowControlTimeout);
+  t += dt;
+  const auto start = Clock::now();
+  const bool alive = ff2 && k.nav(t).has_value();
+  check("ISO-TP sender: gives up without flow control (N_Bs) and goes on", alive,
+        !ff2    ? "no first frame of a Status"
+        : alive ? "NavState answered " +
+                      milliseconds(std::chrono::duration<double, std::milli>(Clock::now() - start)
+                                       .count()) +
+                      " after N_Bs"
+                : "NavState unanswered after N_Bs");
 }
 
 }  // namespace
@@ -613,6 +774,13 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     check("duplicated NavState answered once", answers == 1,
           std::to_string(answers) + " ThrustCommands for the same NavState");
   }
+
+  // 6b. Classic CAN: the target's ISO-TP sender honours the flow control we send (ISO 15765-2):
+  //     a block size of 1 (one consecutive frame, then it waits), FC(WAIT) (it keeps waiting),
+  //     STmin (20 ms between consecutive frames), and without any flow control it gives up after
+  //     N_Bs (1 s) and keeps working. Its Status about a refused single frame is a 28-byte
+  //     transfer (a first frame and four consecutive frames), read here frame by frame.
+  if (framing == drivers::Framing::can_classic) check_isotp_sender(k, check, t, dt);
 
   // 7. Peer silence (ICD "Status codes", 0x0302): once we have said nothing for the timeout, the
   //    target says so, once, with the silence in ms, and it still answers afterwards.

@@ -12,7 +12,10 @@
 // input is the framing's own (ICD "Bad input"): damaged datagrams; damaged USB frames (CRC,
 // length, partial frames, bytes without a sync word, which are skipped and not counted); damaged
 // envelopes over ISO-TP, ISO-TP frames out of place or out of sequence, bad sample frames and
-// identifiers outside the plan on CAN.
+// identifiers outside the plan on CAN. Everywhere: the Heartbeat echo's clock stamps and the
+// report of a silent peer (ICD "Heartbeat rules", "Peer silence"); on classic CAN, where the
+// target's messages are multi-frame, its ISO-TP sender against block size, FC(WAIT), STmin and
+// N_Bs (ICD §9).
 
 #include <chrono>
 #include <cstdint>
