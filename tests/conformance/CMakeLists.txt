@@ -44,3 +44,10 @@ add_test(NAME conformance.target_process_udp
           $<TARGET_FILE:lidar-hil-target> $<TARGET_FILE:lidar-hil-conformance>)
 set_tests_properties(conformance.target_in_process conformance.target_process_udp PROPERTIES
   LABELS conformance TIMEOUT 120 PASS_REGULAR_EXPRESSION "[0-9]+ passed, 0 failed")
+
+# The checker itself: it passes our target and fails it, check by check, with a duty switched off.
+lidar_hil_test(NAME conformance_checker_test
+  SOURCES checker_test.cpp
+  LIBS hil_bridge
+  LABELS conformance
+  TIMEOUT 120)
