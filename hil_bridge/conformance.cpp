@@ -120,7 +120,7 @@ class Checker {
       last_rx_bad_ = s->rx_bad;
       last_rx_lost_ = s->rx_lost;
       if (s->code == protocols::kStatusScanIncomplete ||
-          s->code == protocols::kStatusScanCrcMismatch) {
+          s->code == protocols::kStatusScanCrcMismatch || s->code == protocols::kStatusHazardFault) {
         scan_fault_ = *s;
       }
     } else if (const auto* r = std::get_if<protocols::ScanRequest>(&m.body)) {
@@ -184,7 +184,7 @@ class Checker {
   std::uint32_t last_rx_bad_ = 0;
   std::uint32_t last_rx_lost_ = 0;
   std::optional<protocols::ScanRequest> request_;
-  std::optional<protocols::Status> scan_fault_;  // the last scan incomplete / CRC mismatch
+  std::optional<protocols::Status> scan_fault_;  // the last scan incomplete / CRC / hazard fault
 
  private:
   [[nodiscard]] Clock::duration deadline_duration() const {
@@ -596,7 +596,7 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
   //    with no scan fault reported; one whose ScanEnd CRC is wrong, and one with a SampleBlock
   //    missing, are reported (Status scan CRC mismatch with the scan id, scan incomplete with the
   //    samples missing).
-  enum class Flaw : std::uint8_t { none, wrong_crc, block_missing };
+  enum class Flaw : std::uint8_t { none, wrong_crc, block_missing, no_returns };
   struct ScanOutcome {
     std::uint32_t scan_id = 0;
     int missing = 0;  // samples not sent
@@ -639,7 +639,10 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
         const double ph = -f / 2 + (s / n + 0.5) * f / m;
         const double range = (options.altitude_m + 1.0) / (std::cos(th) * std::cos(ph));
         b.samples[static_cast<std::size_t>(i)] =
-            protocols::sample_to_code(range, th, ph, 0.5, 0, h.quantization);
+            flaw == Flaw::no_returns
+                ? protocols::sample_to_code(0.0, th, ph, 0.0, protocols::kFlagNoReturn,
+                                            h.quantization)
+                : protocols::sample_to_code(range, th, ph, 0.5, 0, h.quantization);
       }
       drivers::add_carried_samples(
           crc, framing, h, b.first_sample_index,
@@ -669,7 +672,8 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
   const auto fault_text = [](const std::optional<protocols::Status>& s) {
     if (!s) return std::string("no scan fault reported");
     return std::string(s->code == protocols::kStatusScanIncomplete ? "scan incomplete"
-                                                                   : "scan CRC mismatch") +
+                       : s->code == protocols::kStatusScanCrcMismatch ? "scan CRC mismatch"
+                                                                       : "hazard fault") +
            " reported (detail " + std::to_string(s->detail) + ")";
   };
   if (first_request) {
@@ -680,26 +684,41 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
                     : "no SiteReport within " + seconds(options.deadline_s) + " of ScanEnd") +
               ", " + fault_text(o.fault));
   }
-  for (const Flaw flaw : {Flaw::wrong_crc, Flaw::block_missing}) {
-    const std::string name = flaw == Flaw::wrong_crc
-                                 ? "scan with a wrong ScanEnd CRC: scan CRC mismatch reported"
-                                 : "scan with a SampleBlock missing: scan incomplete reported";
+  for (const Flaw flaw : {Flaw::wrong_crc, Flaw::block_missing, Flaw::no_returns}) {
+    const std::string name =
+        flaw == Flaw::wrong_crc       ? "scan with a wrong ScanEnd CRC: scan CRC mismatch reported"
+        : flaw == Flaw::block_missing ? "scan with a SampleBlock missing: scan incomplete reported"
+                                      : "scan without a return: hazard fault reported, not safe";
     const std::optional<protocols::ScanRequest> r = await_request();
     if (!r) {
       check(name, false, "no ScanRequest within 3 s of navigation");
       continue;
     }
     const ScanOutcome o = send_scan(*r, flaw);
-    const bool reported =
-        o.fault &&
-        (flaw == Flaw::wrong_crc
-             ? o.fault->code == protocols::kStatusScanCrcMismatch && o.fault->detail == o.scan_id
-             : o.fault->code == protocols::kStatusScanIncomplete &&
-                   o.fault->detail == static_cast<std::uint32_t>(o.missing));
-    check(name, reported,
-          fault_text(o.fault) + (flaw == Flaw::wrong_crc
-                                     ? " for scan " + std::to_string(o.scan_id)
-                                     : ", " + std::to_string(o.missing) + " samples not sent"));
+    bool reported = false;
+    std::string seen = fault_text(o.fault);
+    switch (flaw) {
+      case Flaw::wrong_crc:
+        reported = o.fault && o.fault->code == protocols::kStatusScanCrcMismatch &&
+                   o.fault->detail == o.scan_id;
+        seen += " for scan " + std::to_string(o.scan_id);
+        break;
+      case Flaw::block_missing:
+        reported = o.fault && o.fault->code == protocols::kStatusScanIncomplete &&
+                   o.fault->detail == static_cast<std::uint32_t>(o.missing);
+        seen += ", " + std::to_string(o.missing) + " samples not sent";
+        break;
+      case Flaw::no_returns:
+      case Flaw::none:
+        reported = o.fault && o.fault->code == protocols::kStatusHazardFault &&
+                   o.fault->detail == o.scan_id && o.report && !o.report->safe;
+        seen += " for scan " + std::to_string(o.scan_id) +
+                (!o.report      ? ", no SiteReport"
+                 : o.report->safe ? ", the site called safe"
+                                  : ", the site not called safe");
+        break;
+    }
+    check(name, reported, seen);
   }
 
   // 5. Bad input: each is counted as the ICD says (Status rx_bad up by one, or not at all for

@@ -135,6 +135,7 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
                  {"scans_crc_mismatch", a.scans_crc_mismatch},
                  {"reported_scans_incomplete", o.session.target_scans_incomplete},
                  {"reported_scans_crc_mismatch", o.session.target_scans_crc_mismatch},
+                 {"reported_hazard_faults", o.session.target_hazard_faults},
                  {"reported_rx_bad", o.session.target_rx_bad},
                  {"reported_rx_lost", o.session.target_rx_lost},
                  {"redesignations", o.target_counters.redesignations},
@@ -196,7 +197,8 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
     << " scans; propellant " << o.propellant_used_kg << " kg\n";
   s << "   link: " << o.session.frames_sent << " frames out, " << o.session.frames_received
     << " in; target reported " << o.session.target_scans_incomplete << " scans incomplete, "
-    << o.session.target_scans_crc_mismatch << " with a CRC mismatch";
+    << o.session.target_scans_crc_mismatch << " with a CRC mismatch, "
+    << o.session.target_hazard_faults << " it could not map";
   if (config.target == TargetMode::thread) {  // the in-process target's own counters
     s << " (" << o.target_assembly.samples_missing << " samples missing)";
   }

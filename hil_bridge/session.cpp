@@ -122,6 +122,7 @@ bool Session::on_message(const protocols::Message& m, SessionResult& result, boo
   } else if (const auto* st = std::get_if<protocols::Status>(&m.body)) {
     result.target_scans_incomplete += st->code == protocols::kStatusScanIncomplete ? 1 : 0;
     result.target_scans_crc_mismatch += st->code == protocols::kStatusScanCrcMismatch ? 1 : 0;
+    result.target_hazard_faults += st->code == protocols::kStatusHazardFault ? 1 : 0;
     result.heartbeats.target_peer_silent += st->code == protocols::kStatusPeerSilent ? 1 : 0;
     result.target_rx_bad = st->rx_bad;
     result.target_rx_lost = st->rx_lost;

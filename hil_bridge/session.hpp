@@ -105,6 +105,7 @@ struct SessionResult {
   // latest of its receive counters.
   std::uint64_t target_scans_incomplete = 0;
   std::uint64_t target_scans_crc_mismatch = 0;
+  std::uint64_t target_hazard_faults = 0;  // ICD 0x0402: scans it could not map
   std::uint32_t target_rx_bad = 0;
   std::uint32_t target_rx_lost = 0;
   HeartbeatStats heartbeats;

@@ -255,7 +255,8 @@ void Executive::on_scan_completed(Outbox& out) {
   // Was the site flown until now still safe? Hazard detection looks at it in the new map.
   const Eigen::Vector3d site_before_m = site_m_;
   const hazard::SiteXY previous{site_m_.x(), site_m_.y()};
-  (void)detector_.process_scan(scan.samples, scan_poses_, &previous, last_hazard_);
+  const hazard::ScanStatus mapped =
+      detector_.process_scan(scan.samples, scan_poses_, &previous, last_hazard_);
   ++counters_.scans_processed;
   if (!last_hazard_.any_safe) {
     ++counters_.scans_without_safe_site;
@@ -289,6 +290,22 @@ void Executive::on_scan_completed(Outbox& out) {
       s.severity = protocols::Severity::kWarning;
       s.code = missing > 0 ? protocols::kStatusScanIncomplete : protocols::kStatusScanCrcMismatch;
       s.detail = missing > 0 ? static_cast<std::uint32_t>(missing) : scan.scan_id;
+      m->body = s;
+    }
+  }
+
+  // Hazard detection could not map the scan (ICD "Status codes", 0x0402, detail the scan id): a
+  // fault when nothing was mapped (no valid sample, a cell size out of range), a warning when
+  // only the first max_samples were.
+  if (mapped != hazard::ScanStatus::ok) {
+    ++counters_.hazard_faults;
+    if (protocols::Message* m = slot(out)) {
+      protocols::Status s;
+      s.time_ns = protocols::time_to_ns(now_s_ < 0.0 ? scan.end_time_s : now_s_);
+      s.severity = mapped == hazard::ScanStatus::truncated ? protocols::Severity::kWarning
+                                                           : protocols::Severity::kFault;
+      s.code = protocols::kStatusHazardFault;
+      s.detail = scan.scan_id;
       m->body = s;
     }
   }

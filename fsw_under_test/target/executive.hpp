@@ -5,7 +5,7 @@
 //            └─▶ once per scan period, above the redesignation floor ──▶ ScanRequest
 //   ScanHeader / SampleBlock / ScanEnd ──▶ ScanAssembler ──▶ HazardDetector
 //            ──▶ keep the site if it is still safe, else the best safe site ──▶ retarget
-//            ──▶ SiteReport
+//            ──▶ SiteReport (after Status scan incomplete / CRC mismatch / hazard fault)
 //   Heartbeat ──▶ Heartbeat (time transfer echo)
 //
 // It knows nothing of the emulator but the protocol: messages in, messages out. The process
@@ -92,6 +92,7 @@ struct ExecutiveCounters {
   std::uint64_t scans_processed = 0;
   std::uint64_t scans_without_safe_site = 0;
   std::uint64_t scans_flawed = 0;  // reported as incomplete or with a CRC mismatch
+  std::uint64_t hazard_faults = 0;  // scans hazard detection could not map (fully)
   std::uint64_t redesignations = 0;
   std::uint64_t unreachable_sites = 0;  // guidance reported the site beyond the limits
   std::uint64_t heartbeats = 0;

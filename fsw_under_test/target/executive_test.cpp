@@ -27,6 +27,7 @@ struct Scene {
   double block_y_m = 0.0;
   double block_half_m = 0.0;  // 0: no block
   double block_height_m = 0.0;
+  bool no_returns = false;  // every pulse lost (flag no-return, no range)
 
   // Range along the unit direction d from p, to the block top if the top is hit, else the ground.
   [[nodiscard]] double range(const Eigen::Vector3d& p, const Eigen::Vector3d& d) const {
@@ -112,7 +113,9 @@ class ExecutiveTest : public ::testing::Test {
         const Eigen::Vector3d d(std::sin(theta), std::sin(phi) * std::cos(theta),
                                 -std::cos(phi) * std::cos(theta));
         const protocols::SampleCode c =
-            protocols::sample_to_code(scene.range(p, d), theta, phi, 0.5, 0, q);
+            scene.no_returns
+                ? protocols::sample_to_code(0.0, theta, phi, 0.0, protocols::kFlagNoReturn, q)
+                : protocols::sample_to_code(scene.range(p, d), theta, phi, 0.5, 0, q);
         block.samples[static_cast<std::size_t>(k - first)] = c;
         crc.add(std::span<const protocols::SampleCode>(&c, 1));
       }
@@ -234,6 +237,31 @@ TEST_F(ExecutiveTest, ScanFaultsAreReportedAndAGoodScanDrawsNone) {
   EXPECT_EQ(exec.assembly().scans_crc_mismatch, 1U);
   EXPECT_EQ(replies_of<protocols::SiteReport>().size(), 2U);  // still decided on
   EXPECT_EQ(exec.counters().scans_flawed, 1U);
+}
+
+// A scan without a single return cannot be mapped: Status hazard fault (a fault, the scan id as
+// detail) before the SiteReport, which keeps the site and does not call it safe.
+TEST_F(ExecutiveTest, AScanWithoutReturnsIsAHazardFault) {
+  feed(nav_at(0.0));
+  Scene dark;
+  dark.no_returns = true;
+  stream_scan(3, 0.05, dark);
+  const auto faults = replies_of<protocols::Status>();
+  ASSERT_EQ(faults.size(), 1U);
+  EXPECT_EQ(faults[0].code, protocols::kStatusHazardFault);
+  EXPECT_EQ(faults[0].detail, 3U);
+  EXPECT_EQ(faults[0].severity, protocols::Severity::kFault);
+  EXPECT_EQ(exec.counters().hazard_faults, 1U);
+  const auto reports = replies_of<protocols::SiteReport>();
+  ASSERT_EQ(reports.size(), 1U);
+  EXPECT_FALSE(reports[0].safe);
+  EXPECT_FALSE(reports[0].retarget);
+  EXPECT_EQ(reports[0].site_mm.x, 0);
+  EXPECT_EQ(reports[0].site_mm.y, 0);
+  EXPECT_EQ(exec.counters().hazard_faults, 1U);
+  stream_scan(4, 1.2, Scene{});  // the next, good, scan draws none
+  EXPECT_EQ(replies_of<protocols::Status>().size(), 1U);
+  EXPECT_EQ(exec.counters().hazard_faults, 1U);
 }
 
 // Flight-software discipline: after initialise(), a whole scan cycle (NavStates, guidance,

@@ -55,7 +55,7 @@ TEST(ConformanceChecker, PassesOurTarget) {
                                                loop_with_timeout(std::chrono::milliseconds(300)),
                                                quick());
   EXPECT_EQ(r.failed(), 0) << r.text();
-  EXPECT_EQ(r.checks.size(), 18U) << r.text();
+  EXPECT_EQ(r.checks.size(), 19U) << r.text();
 }
 
 TEST(ConformanceChecker, FailsATargetThatNeverReportsASilentPeer) {
