@@ -74,6 +74,13 @@ ExecutiveConfigError Executive::initialise(const ExecutiveConfig& config) {
     return {"initial_site_m", "a finite surface point"};
   }
   config_ = config;
+  // Eq. (1), s = 2 R tan(f / 2) / n, at the smallest cell the detector maps (none with a fixed
+  // cell, which check_config keeps at or above the smallest).
+  const hazard::HazardConfig& h = config.hazard;
+  lowest_mappable_range_m_ = h.fixed_cell_size_m > 0.0
+                                 ? 0.0
+                                 : h.min_cell_size_m * h.samples_across /
+                                       (2.0 * std::tan(0.5 * h.field_of_view_rad));
   assembler_.initialise(config.hazard.max_samples);
   scan_poses_ = hazard::PoseHistory(config.pose_capacity);
   pose_ring_.assign(static_cast<std::size_t>(config.pose_capacity), hazard::SensorPose{});
@@ -199,7 +206,19 @@ void Executive::on_nav_state(const protocols::NavState& nav, Outbox& out) {
 
   // Scan requests, once per period, while a redesignation can still be flown.
   footpad_height_m_ = r_m.z() - config_.guidance.reference_height_m - site_m_.z();
-  const bool high_enough = footpad_height_m_ > config_.min_redesignation_height_m;
+  // ... and while the scan can be mapped: hazard detection refuses a scan whose cell (Eq. 1)
+  // would be below its smallest, so none is asked for that would end below that range (the
+  // sensor's height above the site at the end of a scan period, descending as now).
+  const double sensor_height_m = pose_ring_[static_cast<std::size_t>(
+                                                (pose_head_ + static_cast<int>(pose_ring_.size()) -
+                                                 1) %
+                                                static_cast<int>(pose_ring_.size()))]
+                                     .position_m.z() -
+                                 site_m_.z();
+  const double height_at_end_m =
+      sensor_height_m - std::max(0.0, -v_mps.z()) * config_.scan_period_s;
+  const bool high_enough = footpad_height_m_ > config_.min_redesignation_height_m &&
+                           height_at_end_m >= lowest_mappable_range_m_;
   if (!config_.free_running_lidar && high_enough && !engine_cut_ && !scan_requested_ &&
       !assembler_.in_progress() && t_s >= next_scan_time_s_) {
     if (protocols::Message* m = slot(out)) {

@@ -141,6 +141,8 @@ class Executive {
 
   ExecutiveConfig config_{};
   bool initialised_ = false;
+  // [m] the range below which hazard detection refuses a scan (its smallest cell, Eq. 1).
+  double lowest_mappable_range_m_ = 0.0;
   hazard::HazardDetector detector_;
   guidance::LandingGuidance guidance_;
   ScanAssembler assembler_;

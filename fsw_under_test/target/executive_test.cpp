@@ -52,6 +52,14 @@ Message nav_at(double t_s) {
   return Message{protocols::Node::kEmulator, 0, nav};
 }
 
+Message nav_at_height(double t_s, double z_m, double vz_mps) {
+  Message m = nav_at(t_s);
+  auto& nav = std::get<protocols::NavState>(m.body);
+  nav.position_mm = protocols::vec3_to_code(0.0, 0.0, z_m, protocols::kPositionLsb_m);
+  nav.velocity_um_s = protocols::vec3_to_code(0.0, 0.0, vz_mps, protocols::kVelocityLsb_m_s);
+  return m;
+}
+
 class ExecutiveTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -262,6 +270,28 @@ TEST_F(ExecutiveTest, AScanWithoutReturnsIsAHazardFault) {
   stream_scan(4, 1.2, Scene{});  // the next, good, scan draws none
   EXPECT_EQ(replies_of<protocols::Status>().size(), 1U);
   EXPECT_EQ(exec.counters().hazard_faults, 1U);
+}
+
+// No scan is requested that hazard detection would refuse: with Table 1's 10 deg field of view,
+// 100 samples a line and the smallest cell of 0.05 m, Eq. (1) maps nothing below
+// R = 0.05 * 100 / (2 tan 5 deg) = 28.575 m (by hand), so a scan must not end below that height
+// over the site (the sensor's height less one scan period of descent).
+TEST_F(ExecutiveTest, NoScanIsRequestedThatCouldNotBeMapped) {
+  const auto requests_at = [&](double z_m, double vz_mps) {
+    Executive e;
+    EXPECT_TRUE(e.initialise(config).ok());
+    Outbox o;
+    e.handle(nav_at_height(0.0, z_m, vz_mps), o);
+    int n = 0;
+    for (int i = 0; i < o.size(); ++i) n += std::holds_alternative<protocols::ScanRequest>(o[i].body);
+    return n;
+  };
+  ASSERT_GT(28.0 - config.guidance.reference_height_m, config.min_redesignation_height_m);
+  EXPECT_EQ(requests_at(28.4, 0.0), 0);
+  EXPECT_EQ(requests_at(28.8, 0.0), 1);
+  EXPECT_EQ(requests_at(33.0, -5.0), 0);  // 28.0 m at the end of the scan
+  EXPECT_EQ(requests_at(33.0, -4.0), 1);  // 29.0 m
+  EXPECT_EQ(requests_at(33.0, +4.0), 1);  // climbing: 33 m
 }
 
 // Flight-software discipline: after initialise(), a whole scan cycle (NavStates, guidance,
