@@ -2,14 +2,15 @@
 // The flight software's executive: the target side of the paper's loop ("Simulation").
 //
 //   NavState ──▶ pose history, guidance cycle ──▶ ThrustCommand (every NavState)
-//            └─▶ once per scan period, above the redesignation floor ──▶ ScanRequest
+//            └─▶ once per scan period, above the redesignation floor and while the scan
+//                can be mapped (its cell, Eq. 1, not below the detector's smallest) ──▶ ScanRequest
 //   ScanHeader / SampleBlock / ScanEnd ──▶ ScanAssembler ──▶ HazardDetector
 //            ──▶ keep the site if it is still safe, else the best safe site ──▶ retarget
 //            ──▶ SiteReport (after Status scan incomplete / CRC mismatch / hazard fault)
-//   Heartbeat ──▶ Heartbeat (time transfer echo)
+//   Heartbeat ──▶ Heartbeat (time transfer echo; the loop stamps it with its wall clock)
 //
 // It knows nothing of the emulator but the protocol: messages in, messages out. The process
-// around it (main.cpp) owns the link and the clock.
+// around it (target_loop.hpp, target_main.cpp) owns the link and the clock.
 //
 // Flight-software discipline: initialise() is the only call that allocates; handle() never
 // allocates and never throws; every loop is bounded by a configured capacity; one thread.
