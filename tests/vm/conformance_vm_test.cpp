@@ -40,7 +40,8 @@ TEST_P(ConformanceVm, EveryCheckPassesAgainstOurTarget) {
   std::cout << to_string(c.link) << ":\n" << report.text();
   EXPECT_EQ(report.failed(), 0) << report.text();
   EXPECT_GE(report.checks.size(), 16U);
-  EXPECT_EQ(executive.assembly().scans_complete, 1U);  // the well-formed scan, CRC checked
+  // The well-formed scan and the one without a return (complete, its CRC checked; then unmapped).
+  EXPECT_EQ(executive.assembly().scans_complete, 2U);
 }
 
 INSTANTIATE_TEST_SUITE_P(Links, ConformanceVm,
