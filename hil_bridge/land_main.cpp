@@ -3,6 +3,11 @@
 //   lidar-hil-land [--config FILE.json] [--link loopback|udp|can|canfd|usb]
 //                  [--clock lockstep|real_time] [--seed N] [--rock-density K] [--altitude M]
 //                  [--report DIR] [--set field=value ...]
+//   lidar-hil-land --target-link SPEC ...   against an external target (a flight computer) at
+//                  the other end of SPEC: udp:BIND:PEER[:ADDR], can[:IF], canfd[:IF],
+//                  usb-gadget[:UDC], usb-device[:FFS]; start the target first
+//   lidar-hil-land --print-target-args ...  the lidar-hil-target arguments (all but --link) that
+//                  configure it for this landing, then exit
 //
 // Writes a report folder (report.hpp) and ends with a one-screen summary.
 
@@ -63,12 +68,20 @@ int main(int argc, char** argv) {
   std::optional<std::uint64_t> seed;
   std::optional<double> rock_density;
   std::optional<double> altitude;
+  std::string target_link;
+  bool print_target_args = false;
   bool quiet = false;
   bool no_images = false;
   app.add_option("--config", config_file, "JSON configuration file")->check(CLI::ExistingFile);
   app.add_option("--link", link, "loopback | udp | can | canfd | usb");
   app.add_option("--clock", clock, "lockstep | real_time");
-  app.add_option("--target", target, "thread | process (lidar-hil-target over UDP)");
+  app.add_option("--target", target,
+                 "thread | process (lidar-hil-target over UDP) | external (--target-link)");
+  app.add_option("--target-link", target_link,
+                 "the link to an external target: udp:BIND:PEER[:ADDR], can[:IF], canfd[:IF], "
+                 "usb-gadget[:UDC] or usb-device[:FFS_MOUNT] (implies --target external)");
+  app.add_flag("--print-target-args", print_target_args,
+               "print the lidar-hil-target arguments for this landing (all but --link), then exit");
   app.add_option("--seed", seed, "scene seed (terrain, lidar noise, LMedSq)");
   app.add_option("--rock-density", rock_density, "Golombek-Rapp k, [0, 0.5]");
   app.add_option("--altitude", altitude, "start altitude above the site [m]");
@@ -84,6 +97,10 @@ int main(int argc, char** argv) {
     for (const std::string& s : sets) lidar_hil::bridge::apply_json(override_of(s), config);
     if (!link.empty()) config.link = lidar_hil::bridge::parse_link(link, "--link");
     if (!clock.empty()) config.clock = lidar_hil::bridge::parse_clock(clock, "--clock");
+    if (!target_link.empty()) {
+      config.target_link = target_link;
+      config.target = lidar_hil::bridge::TargetMode::external;
+    }
     if (!target.empty()) config.target = lidar_hil::bridge::parse_target(target, "--target");
     if (seed) config.scene.seed = *seed;
     if (rock_density) config.scene.rock_density = *rock_density;
@@ -92,6 +109,20 @@ int main(int argc, char** argv) {
     if (quiet) config.progress = false;
     if (no_images) config.images = false;
     lidar_hil::bridge::validate(config);
+    if (print_target_args) {
+      const lidar_hil::bridge::Simulator sim(config);
+      const char* sep = "";
+      for (const std::string& a : lidar_hil::bridge::target_arguments(config, sim.planned_site_m())) {
+        std::cout << sep << a;
+        sep = " ";
+      }
+      std::cout << "\n";
+      return 0;
+    }
+    if (config.target == lidar_hil::bridge::TargetMode::external) {
+      std::cerr << "lidar-hil-land: landing against the target on " << config.target_link
+                << " (it must be running, configured as --print-target-args says)\n";
+    }
 
     const auto start = std::chrono::steady_clock::now();
     // On a terminal one line rewritten every simulated second; in a log a line every 10 s.

@@ -18,6 +18,7 @@
 #include <cstring>
 #include <sstream>
 
+#include "drivers/channel/link_factory.hpp"
 #include "drivers/link/loopback_link.hpp"
 #include "drivers/socketcan/socketcan_link.hpp"
 #include "drivers/udp/udp_link.hpp"
@@ -78,26 +79,11 @@ class TargetProcess {
  public:
   TargetProcess(const LandingConfig& c, const Vec3& site, std::uint16_t bind_port,
                 std::uint16_t peer_port) {
-    std::ostringstream site_text;
-    site_text.precision(17);
-    site_text << site.x() << "," << site.y() << "," << site.z();
     const std::string program = target_program(c).string();
-    std::vector<std::string> args = {
-        program,
-        "--link", "udp:" + std::to_string(bind_port) + ":" + std::to_string(peer_port) + ":" + c.udp_host,
-        "--site", site_text.str(),
-        "--resolution", std::to_string(c.lidar.resolution),
-        "--fov-deg", std::to_string(c.lidar.field_of_view_deg),
-        "--variant", to_string(c.fsw.hazard_variant),
-        "--scan-period", std::to_string(c.fsw.scan_period_s),
-        "--min-redesignation-height", std::to_string(c.fsw.min_redesignation_height_m),
-        "--max-roughness", std::to_string(c.fsw.max_roughness_m),
-        "--max-thrust", std::to_string(c.vehicle.max_thrust_n),
-        "--isp", std::to_string(c.vehicle.isp_s),
-        "--dry-mass", std::to_string(c.vehicle.dry_mass_kg),
-        "--max-range", std::to_string(c.lidar.max_range_m),
-        "--seed", std::to_string(c.scene.seed)};
-    if (c.fsw.free_running_lidar) args.emplace_back("--free-running");
+    std::vector<std::string> args = {program, "--link",
+                                     "udp:" + std::to_string(bind_port) + ":" +
+                                         std::to_string(peer_port) + ":" + c.udp_host};
+    for (std::string& a : target_arguments(c, site)) args.push_back(std::move(a));
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
@@ -202,6 +188,52 @@ LinkPair open_link_pair(const LandingConfig& c) {
 }
 
 
+namespace {
+
+// Wraps `link` in the configured fault injection, if any; the wrapper, or null.
+drivers::FaultLink* with_faults(const LandingConfig& config, std::unique_ptr<drivers::Link>& link) {
+  if (!config.faults.any()) return nullptr;
+  drivers::FaultConfig f;
+  f.seed = config.faults.seed;
+  f.drop_probability = config.faults.drop_probability;
+  f.drop_window_at_frame = config.faults.burst_at_frame;
+  f.drop_window_frames = config.faults.burst_length;
+  f.duplicate_probability = config.faults.duplicate_probability;
+  f.reorder_probability = config.faults.reorder_probability;
+  f.corrupt_probability = config.faults.corrupt_probability;
+  auto wrapped = std::make_unique<drivers::FaultLink>(std::move(link), f);
+  drivers::FaultLink* raw = wrapped.get();
+  link = std::move(wrapped);
+  return raw;
+}
+
+}  // namespace
+
+std::vector<std::string> target_arguments(const LandingConfig& c, const Vec3& site) {
+  // Doubles with every digit they have, so that the target's configuration is this one's.
+  const auto exact = [](double v) {
+    std::ostringstream o;
+    o.precision(17);
+    o << v;
+    return o.str();
+  };
+  std::vector<std::string> args = {
+      "--site", exact(site.x()) + "," + exact(site.y()) + "," + exact(site.z()),
+      "--resolution", std::to_string(c.lidar.resolution),
+      "--fov-deg", exact(c.lidar.field_of_view_deg),
+      "--variant", to_string(c.fsw.hazard_variant),
+      "--scan-period", exact(c.fsw.scan_period_s),
+      "--min-redesignation-height", exact(c.fsw.min_redesignation_height_m),
+      "--max-roughness", exact(c.fsw.max_roughness_m),
+      "--max-thrust", exact(c.vehicle.max_thrust_n),
+      "--isp", exact(c.vehicle.isp_s),
+      "--dry-mass", exact(c.vehicle.dry_mass_kg),
+      "--max-range", exact(c.lidar.max_range_m),
+      "--seed", std::to_string(c.scene.seed)};
+  if (c.fsw.free_running_lidar) args.emplace_back("--free-running");
+  return args;
+}
+
 target::ExecutiveConfig executive_config(const LandingConfig& c, const Vec3& planned_site_m) {
   target::ExecutiveConfig e;
   e.hazard.field_of_view_rad = c.lidar.field_of_view_deg * kDegree;
@@ -275,7 +307,20 @@ LandingOutcome run_landing(const LandingConfig& config,
   ScanPictures pictures;
   const drivers::Framing framing = framing_of(config.link);
 
-  if (config.target == TargetMode::process) {
+  if (config.target == TargetMode::external) {
+    // The link's framing is the spec's; the target is whatever answers at its other end.
+    drivers::OpenedLink opened = drivers::open_link(config.target_link);  // outlives `link`
+    std::unique_ptr<drivers::Link> link = std::move(opened.link);
+    drivers::FaultLink* fault_link = with_faults(config, link);
+    if (fault_link != nullptr) {
+      options.before_close = [fault_link] { fault_link->set_enabled(false); };
+    }
+    drivers::MessageChannel channel(*link, opened.framing, protocols::Node::kEmulator);
+    Session session(sim, channel, options);
+    out.session = session.run();
+    out.target_exit = "external, on " + config.target_link;
+    if (fault_link != nullptr) out.faults = fault_link->fault_stats();
+  } else if (config.target == TargetMode::process) {
     drivers::UdpLinkConfig e;
     e.bind_address = config.udp_host;
     e.peer_address = config.udp_host;
@@ -291,20 +336,7 @@ LandingOutcome run_landing(const LandingConfig& config,
     out.target_exit = "lidar-hil-target exit code " + std::to_string(code);
   } else {
     LinkPair links = open_link_pair(config);
-    drivers::FaultLink* fault_link = nullptr;
-    if (config.faults.any()) {
-      drivers::FaultConfig f;
-      f.seed = config.faults.seed;
-      f.drop_probability = config.faults.drop_probability;
-      f.drop_window_at_frame = config.faults.burst_at_frame;
-      f.drop_window_frames = config.faults.burst_length;
-      f.duplicate_probability = config.faults.duplicate_probability;
-      f.reorder_probability = config.faults.reorder_probability;
-      f.corrupt_probability = config.faults.corrupt_probability;
-      auto wrapped = std::make_unique<drivers::FaultLink>(std::move(links.emulator), f);
-      fault_link = wrapped.get();
-      links.emulator = std::move(wrapped);
-    }
+    drivers::FaultLink* fault_link = with_faults(config, links.emulator);
     drivers::MessageChannel emulator_channel(*links.emulator, framing, protocols::Node::kEmulator);
     drivers::MessageChannel target_channel(*links.target, framing, protocols::Node::kTarget);
     target::Executive executive;

@@ -74,6 +74,11 @@ struct LandingOutcome {
 [[nodiscard]] target::ExecutiveConfig executive_config(const LandingConfig& config,
                                                        const Vec3& planned_site_m);
 
+// The lidar-hil-target arguments (all but --link) that configure it as `executive_config` does
+// our in-process target: the planned site, the raster, hazard and guidance parameters, the seed.
+[[nodiscard]] std::vector<std::string> target_arguments(const LandingConfig& config,
+                                                        const Vec3& planned_site_m);
+
 // The touchdown judged against the truth; `search_radius_m` bounds the nearest-hazard search.
 [[nodiscard]] LandingJudgement judge(const Simulator& sim, const dynamics::TouchdownReport& td,
                                      const Vec3& final_site_m, double search_radius_m = 10.0);

@@ -174,6 +174,13 @@ void validate(const LandingConfig& config) {
     fail("can_interface", "= '" + config.can_interface + "' must be 1..15 characters");
   }
   if (config.report_dir.empty()) fail("report_dir", "must not be empty");
+  if (config.target == TargetMode::external && config.target_link.empty()) {
+    fail("target_link", "must name the link to the external target: udp:BIND:PEER[:ADDRESS], "
+                        "can[:IFACE], canfd[:IFACE], usb-gadget[:UDC] or usb-device[:FFS_MOUNT]");
+  }
+  if (config.target != TargetMode::external && !config.target_link.empty()) {
+    fail("target_link", "= '" + config.target_link + "' goes with target = external");
+  }
   if (config.target == TargetMode::process && config.link != LinkKind::udp) {
     fail("target", "= 'process' needs link = udp (in this process's host; CAN and USB run in the "
                    "VM rig)");
@@ -203,6 +210,7 @@ void apply_json(const json& root, LandingConfig& config) {
               [&](const std::string& s) { config.fsw.hazard_variant = parse_variant(s); });
   read_string("target", [&](const std::string& s) { config.target = parse_target(s); });
   read_string("target_program", [&](const std::string& s) { config.target_program = s; });
+  read_string("target_link", [&](const std::string& s) { config.target_link = s; });
   read_string("udp_host", [&](const std::string& s) { config.udp_host = s; });
   read_string("can_interface", [&](const std::string& s) { config.can_interface = s; });
   read_string("report_dir", [&](const std::string& s) { config.report_dir = s; });
@@ -243,6 +251,7 @@ json to_json(const LandingConfig& config) {
   j["fsw"]["hazard_variant"] = to_string(config.fsw.hazard_variant);
   j["target"] = to_string(config.target);
   j["target_program"] = config.target_program.string();
+  j["target_link"] = config.target_link;
   j["udp_host"] = config.udp_host;
   j["can_interface"] = config.can_interface;
   j["report_dir"] = config.report_dir.string();
@@ -273,12 +282,20 @@ std::string to_string(HazardVariant variant) {
   return "?";
 }
 
-std::string to_string(TargetMode mode) { return mode == TargetMode::thread ? "thread" : "process"; }
+std::string to_string(TargetMode mode) {
+  switch (mode) {
+    case TargetMode::thread: return "thread";
+    case TargetMode::process: return "process";
+    case TargetMode::external: return "external";
+  }
+  return "?";
+}
 
 TargetMode parse_target(const std::string& text, const std::string& field) {
   if (text == "thread") return TargetMode::thread;
   if (text == "process") return TargetMode::process;
-  fail(field, "= '" + text + "' is not one of thread, process");
+  if (text == "external") return TargetMode::external;
+  fail(field, "= '" + text + "' is not one of thread, process, external");
 }
 
 LinkKind parse_link(const std::string& text, const std::string& field) {

@@ -23,8 +23,10 @@ namespace lidar_hil::bridge {
 enum class LinkKind : std::uint8_t { loopback, udp, can, canfd, usb };
 enum class ClockMode : std::uint8_t { lockstep, real_time };
 enum class HazardVariant : std::uint8_t { paper_coarse_grid, per_cell_robust, least_squares };
-// Where the target runs: a thread of this process, or the lidar-hil-target program (UDP).
-enum class TargetMode : std::uint8_t { thread, process };
+// Where the target runs: a thread of this process, the lidar-hil-target program (UDP), or
+// anywhere at the other end of `target_link` (a flight computer, or lidar-hil-target started by
+// hand with the arguments `lidar-hil-land --print-target-args` gives).
+enum class TargetMode : std::uint8_t { thread, process, external };
 
 struct SceneConfig {
   std::uint64_t seed = 1;          // terrain, lidar noise and LMedSq sampling all derive from it
@@ -93,6 +95,10 @@ struct LandingConfig {
   ClockMode clock = ClockMode::lockstep;
   TargetMode target = TargetMode::thread;
   std::filesystem::path target_program;   // empty: lidar-hil-target beside this build's programs
+  // target = external: the emulator's end of the link to it, as lidar-hil-conformance --link
+  // takes it (udp:BIND:PEER[:ADDR], can[:IFACE], canfd[:IFACE], usb-gadget[:UDC],
+  // usb-device[:FFS_MOUNT]); its framing replaces `link`'s.
+  std::string target_link;
   std::string udp_host = "127.0.0.1";     // loopback only by default
   std::uint16_t udp_port = 0;             // 0: an ephemeral port
   std::string can_interface = "vcan0";

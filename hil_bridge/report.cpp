@@ -20,6 +20,11 @@ constexpr double kDegree = std::numbers::pi / 180.0;
 
 json vec(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
 
+// The link as the user named it: its kind, or an external target's link specification.
+std::string link_text(const LandingConfig& config) {
+  return config.target == TargetMode::external ? config.target_link : to_string(config.link);
+}
+
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -117,29 +122,35 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
     if (c.sent[k] != 0) sent[names[k]] = c.sent[k];
     if (c.received[k] != 0) received[names[k]] = c.received[k];
   }
-  j["link"] = {{"kind", to_string(config.link)},
+  j["link"] = {{"kind", link_text(config)},
                {"frames_sent", o.session.frames_sent},
                {"frames_received", o.session.frames_received},
                {"messages_sent", sent},
                {"messages_received", received},
                {"decode_rejected", c.decode.rejected()},
                {"lost_from_target", o.session.received_from_target.lost}};
-  const target::AssemblyCounters& a = o.target_assembly;
-  j["target"] = {{"exit", o.target_exit},
-                 {"scans_processed", o.target_counters.scans_processed},
-                 {"scans_complete", a.scans_complete},
-                 {"scans_partial", a.scans_partial},
-                 {"samples_received", a.samples_received},
-                 {"samples_missing", a.samples_missing},
-                 {"samples_duplicated", a.samples_duplicated},
-                 {"scans_crc_mismatch", a.scans_crc_mismatch},
+  // What the target said over the link, for any target; its own counters only when it ran as a
+  // thread of this process (a process or an external target keeps its own).
+  json target = {{"mode", to_string(config.target)},
+                 {"exit", o.target_exit},
                  {"reported_scans_incomplete", o.session.target_scans_incomplete},
                  {"reported_scans_crc_mismatch", o.session.target_scans_crc_mismatch},
                  {"reported_hazard_faults", o.session.target_hazard_faults},
                  {"reported_rx_bad", o.session.target_rx_bad},
-                 {"reported_rx_lost", o.session.target_rx_lost},
-                 {"redesignations", o.target_counters.redesignations},
-                 {"guidance_faults", o.target_counters.guidance_faults}};
+                 {"reported_rx_lost", o.session.target_rx_lost}};
+  if (config.target == TargetMode::thread) {
+    const target::AssemblyCounters& a = o.target_assembly;
+    target["scans_processed"] = o.target_counters.scans_processed;
+    target["scans_complete"] = a.scans_complete;
+    target["scans_partial"] = a.scans_partial;
+    target["samples_received"] = a.samples_received;
+    target["samples_missing"] = a.samples_missing;
+    target["samples_duplicated"] = a.samples_duplicated;
+    target["scans_crc_mismatch"] = a.scans_crc_mismatch;
+    target["redesignations"] = o.target_counters.redesignations;
+    target["guidance_faults"] = o.target_counters.guidance_faults;
+  }
+  j["target"] = target;
   {
     const HeartbeatStats& h = o.session.heartbeats;
     json hb = {{"sent", h.sent},
@@ -176,7 +187,7 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
   std::ostringstream s;
   s << std::fixed << std::setprecision(2);
   s << "\n== lidar-hil landing: seed " << config.scene.seed << ", rock density "
-    << config.scene.rock_density << ", link " << to_string(config.link) << ", "
+    << config.scene.rock_density << ", link " << link_text(config) << ", "
     << to_string(config.clock) << "\n";
   if (!o.session.error.empty()) s << "   ERROR: " << o.session.error << "\n";
   if (!o.landed) {

@@ -71,8 +71,17 @@ if(TARGET drivers_usb_vm_test)
     "run_suite conformance_program_usb /bin/conformance_program.sh usb-host usb-gadget")
   list(APPEND vm_suite_names conformance_program_usb)
 endif()
+# lidar-hil-land against lidar-hil-target started by hand (an external target, as a flight
+# computer would be), two processes on the kernel's CAN bus (tests/integration/closed_loop).
+foreach(kind canfd can)
+  list(APPEND guest_lines
+    "run_suite external_target_${kind} /bin/external_target.sh /bin/lidar-hil-land /bin/lidar-hil-target ${kind}:vcan0 ${kind}:vcan0")
+  list(APPEND vm_suite_names external_target_${kind})
+endforeach()
 list(APPEND vm_programs "$<TARGET_FILE:lidar-hil-target>" "$<TARGET_FILE:lidar-hil-conformance>"
-     "${CMAKE_CURRENT_SOURCE_DIR}/conformance_program.sh")
+     "$<TARGET_FILE:lidar-hil-land>"
+     "${CMAKE_CURRENT_SOURCE_DIR}/conformance_program.sh"
+     "${PROJECT_SOURCE_DIR}/tests/integration/closed_loop/external_target.sh")
 # Last, USB again at full speed: dummy_hcd reloaded with is_high_speed=0 enumerates the gadget
 # with its full-speed descriptors (64-byte bulk packets); the speed test, the link suite, the
 # unbind/rebind test and the full-receive-queue test run there too.

@@ -8,3 +8,13 @@ lidar_hil_test(NAME closed_loop_test
 target_compile_definitions(closed_loop_test PRIVATE
   LIDAR_HIL_TARGET_PROGRAM="$<TARGET_FILE:lidar-hil-target>")
 add_dependencies(closed_loop_test lidar-hil-target)
+
+# lidar-hil-land against an external target (lidar-hil-target started by hand, as a flight
+# computer would be) over UDP on 127.0.0.1; over vcan0 in the VM rig (tests/vm).
+add_test(NAME closed_loop.external_target_udp
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/external_target.sh
+          $<TARGET_FILE:lidar-hil-land> $<TARGET_FILE:lidar-hil-target> udp)
+set_tests_properties(closed_loop.external_target_udp PROPERTIES
+  LABELS integration TIMEOUT 120
+  PASS_REGULAR_EXPRESSION "the same landing as the in-process target's"
+  FAIL_REGULAR_EXPRESSION "external_target: (lidar-hil|the landing differs)")
