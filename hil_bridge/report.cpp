@@ -219,8 +219,9 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
     s << std::setprecision(0) << "   heartbeats: " << h.round_trip_s.size()
       << " round trips, " << 1e6 * percentile(h.round_trip_s, 0.0) << " / "
       << 1e6 * percentile(h.round_trip_s, 0.5) << " / " << 1e6 * percentile(h.round_trip_s, 1.0)
-      << " us (min / median / max); target clock " << std::showpos << 1e6 * h.offset_s[*b]
-      << std::noshowpos << " +- " << 0.5e6 * h.round_trip_s[*b] << " us from ours"
+      << " us (min / median / max); target clock " << std::setprecision(1) << std::showpos
+      << 1e6 * h.offset_s[*b] << std::noshowpos << " +- " << 0.5e6 * h.round_trip_s[*b]
+      << " us from ours"
       << (h.clock_unsynced_sent ? " (reported unsynced)" : "") << std::setprecision(2);
     if (h.peer_silent_sent + h.target_peer_silent > 0) {
       s << "; the target fell silent " << h.peer_silent_sent << " times, and reported us silent "
