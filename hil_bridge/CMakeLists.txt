@@ -5,7 +5,7 @@ lidar_hil_library(NAME hil_bridge
   SOURCES landing_config.cpp simulator.cpp session.cpp landing.cpp report.cpp scan_pictures.cpp
           conformance.cpp
   PUBLIC_LIBS nlohmann_json::nlohmann_json emulator_terrain emulator_lidar emulator_dynamics
-              drivers_channel drivers_link_factory drivers_udp drivers_socketcan drivers_usb drivers_faults fsw_target hil_bridge_hazard_eval imaging
+              drivers_channel drivers_link_factory drivers_recording drivers_udp drivers_socketcan drivers_usb drivers_faults fsw_target hil_bridge_hazard_eval imaging
               protocols Eigen3::Eigen)
 
 target_compile_definitions(hil_bridge PRIVATE LIDAR_HIL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -69,6 +69,7 @@ int main(int argc, char** argv) {
   std::optional<double> rock_density;
   std::optional<double> altitude;
   std::string target_link;
+  std::string record;
   bool print_target_args = false;
   bool quiet = false;
   bool no_images = false;
@@ -80,6 +81,9 @@ int main(int argc, char** argv) {
   app.add_option("--target-link", target_link,
                  "the link to an external target: udp:BIND:PEER[:ADDR], can[:IF], canfd[:IF], "
                  "usb-gadget[:UDC] or usb-device[:FFS_MOUNT] (implies --target external)");
+  app.add_option("--record", record,
+                 "record the link's traffic: FILE.pcap (UDP or CAN; Wireshark, tshark) or FILE.log "
+                 "(candump log, CAN only)");
   app.add_flag("--print-target-args", print_target_args,
                "print the lidar-hil-target arguments for this landing (all but --link), then exit");
   app.add_option("--seed", seed, "scene seed (terrain, lidar noise, LMedSq)");
@@ -102,6 +106,7 @@ int main(int argc, char** argv) {
       config.target = lidar_hil::bridge::TargetMode::external;
     }
     if (!target.empty()) config.target = lidar_hil::bridge::parse_target(target, "--target");
+    if (!record.empty()) config.record_path = record;
     if (seed) config.scene.seed = *seed;
     if (rock_density) config.scene.rock_density = *rock_density;
     if (altitude) config.vehicle.altitude_m = *altitude;

@@ -2,6 +2,10 @@
 
 #include <atomic>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <utility>
 #include <limits>
 #include <numbers>
 #include <stdexcept>
@@ -20,6 +24,7 @@
 
 #include "drivers/channel/link_factory.hpp"
 #include "drivers/link/loopback_link.hpp"
+#include "drivers/recording/capture.hpp"
 #include "drivers/socketcan/socketcan_link.hpp"
 #include "drivers/udp/udp_link.hpp"
 #include "drivers/usb/usb_device_link.hpp"
@@ -190,6 +195,85 @@ LinkPair open_link_pair(const LandingConfig& c) {
 
 namespace {
 
+// The recording of a landing's link (config.record_path) on the emulator's end, under the
+// injected faults: what reached the wire, both ways.
+class LinkRecorder {
+ public:
+  // Placeholder UDP ports for datagram links without ports of their own (the loopback).
+  static constexpr std::uint16_t kEmulatorPort = 50000;
+  static constexpr std::uint16_t kTargetPort = 50001;
+
+  LinkRecorder(const LandingConfig& c, drivers::Framing framing, std::uint16_t local_port,
+               std::uint16_t peer_port)
+      : path_(c.record_path) {
+    const bool can = framing == drivers::Framing::can_fd || framing == drivers::Framing::can_classic;
+    if (framing == drivers::Framing::usb_bulk) {
+      throw std::invalid_argument("record_path: cannot record a USB link (no capture format for "
+                                  "USB bulk here)");
+    }
+    sinks_.local_port = local_port;
+    sinks_.peer_port = peer_port;
+    sinks_.interface = c.can_interface;
+    if (path_.extension() == ".log") {
+      if (!can) throw std::invalid_argument("record_path: a candump log (.log) records CAN only");
+      candump_.open(path_);
+      if (!candump_) throw std::runtime_error("record_path: cannot write '" + path_.string() + "'");
+      sinks_.candump = &candump_;
+    } else {
+      pcap_.emplace(path_.string(), can ? drivers::kLinktypeCanSocketcan : drivers::kLinktypeRaw);
+      sinks_.pcap = &*pcap_;
+    }
+  }
+  // Puts the recording between `link` and its user.
+  void wrap(std::unique_ptr<drivers::Link>& link) {
+    inner_ = std::move(link);
+    auto recording = std::make_unique<drivers::RecordingLink>(*inner_, sinks_);
+    recording_ = recording.get();
+    link = std::move(recording);
+  }
+  // Writes out what is buffered; the frames recorded.
+  std::uint64_t finish() {
+    if (pcap_) pcap_->flush();
+    candump_.flush();
+    if (!candump_ && sinks_.candump != nullptr) {
+      throw std::runtime_error("record_path: writing '" + path_.string() + "' failed");
+    }
+    return recording_ != nullptr ? recording_->records() : 0;
+  }
+
+ private:
+  std::filesystem::path path_;
+  std::optional<drivers::PcapWriter> pcap_;
+  std::ofstream candump_;
+  drivers::RecordingLink::Sinks sinks_;
+  std::unique_ptr<drivers::Link> inner_;  // the link itself, under the recording
+  drivers::RecordingLink* recording_ = nullptr;
+};
+
+// The port a UDP link is bound to, or `otherwise` for a link of another kind.
+std::uint16_t udp_port_of(const drivers::Link& link, std::uint16_t otherwise) {
+  const auto* udp = dynamic_cast<const drivers::UdpLink*>(&link);
+  return udp != nullptr ? udp->local_port() : otherwise;
+}
+
+// The ports of a "udp:BIND:PEER[:ADDRESS]" link specification (the placeholders otherwise).
+std::pair<std::uint16_t, std::uint16_t> udp_ports_of(const std::string& spec) {
+  std::pair<std::uint16_t, std::uint16_t> ports{LinkRecorder::kEmulatorPort,
+                                                LinkRecorder::kTargetPort};
+  std::istringstream in(spec);
+  std::string kind, bind, peer;
+  if (std::getline(in, kind, ':') && kind == "udp" && std::getline(in, bind, ':') &&
+      std::getline(in, peer, ':')) {
+    try {
+      ports = {static_cast<std::uint16_t>(std::stoul(bind)),
+               static_cast<std::uint16_t>(std::stoul(peer))};
+    } catch (const std::exception&) {
+      // open_link has refused it already
+    }
+  }
+  return ports;
+}
+
 // Wraps `link` in the configured fault injection, if any; the wrapper, or null.
 drivers::FaultLink* with_faults(const LandingConfig& config, std::unique_ptr<drivers::Link>& link) {
   if (!config.faults.any()) return nullptr;
@@ -310,7 +394,13 @@ LandingOutcome run_landing(const LandingConfig& config,
   if (config.target == TargetMode::external) {
     // The link's framing is the spec's; the target is whatever answers at its other end.
     drivers::OpenedLink opened = drivers::open_link(config.target_link);  // outlives `link`
+    std::optional<LinkRecorder> recorder;                                 // and so does this
     std::unique_ptr<drivers::Link> link = std::move(opened.link);
+    if (!config.record_path.empty()) {
+      const auto [local, peer] = udp_ports_of(config.target_link);
+      recorder.emplace(config, opened.framing, local, peer);
+      recorder->wrap(link);
+    }
     drivers::FaultLink* fault_link = with_faults(config, link);
     if (fault_link != nullptr) {
       options.before_close = [fault_link] { fault_link->set_enabled(false); };
@@ -320,6 +410,7 @@ LandingOutcome run_landing(const LandingConfig& config,
     out.session = session.run();
     out.target_exit = "external, on " + config.target_link;
     if (fault_link != nullptr) out.faults = fault_link->fault_stats();
+    if (recorder) out.recorded_frames = recorder->finish();
   } else if (config.target == TargetMode::process) {
     drivers::UdpLinkConfig e;
     e.bind_address = config.udp_host;
@@ -327,15 +418,30 @@ LandingOutcome run_landing(const LandingConfig& config,
     e.bind_port = config.udp_port;
     e.peer_port = free_udp_port(config.udp_host);
     e.receive_buffer_bytes = 4 << 20;
-    drivers::UdpLink link(e);
-    TargetProcess process(config, sim.planned_site_m(), e.peer_port, link.local_port());
-    drivers::MessageChannel channel(link, framing, protocols::Node::kEmulator);
+    std::optional<LinkRecorder> recorder;  // outlives `link`
+    auto udp = std::make_unique<drivers::UdpLink>(e);
+    const std::uint16_t local_port = udp->local_port();
+    std::unique_ptr<drivers::Link> link = std::move(udp);
+    if (!config.record_path.empty()) {
+      recorder.emplace(config, framing, local_port, e.peer_port);
+      recorder->wrap(link);
+    }
+    TargetProcess process(config, sim.planned_site_m(), e.peer_port, local_port);
+    drivers::MessageChannel channel(*link, framing, protocols::Node::kEmulator);
     Session session(sim, channel, options);
     out.session = session.run();
     const int code = process.finish();
     out.target_exit = "lidar-hil-target exit code " + std::to_string(code);
+    if (recorder) out.recorded_frames = recorder->finish();
   } else {
+    std::optional<LinkRecorder> recorder;  // outlives `links`
     LinkPair links = open_link_pair(config);
+    if (!config.record_path.empty()) {
+      recorder.emplace(config, framing,
+                       udp_port_of(*links.emulator, LinkRecorder::kEmulatorPort),
+                       udp_port_of(*links.target, LinkRecorder::kTargetPort));
+      recorder->wrap(links.emulator);
+    }
     drivers::FaultLink* fault_link = with_faults(config, links.emulator);
     drivers::MessageChannel emulator_channel(*links.emulator, framing, protocols::Node::kEmulator);
     drivers::MessageChannel target_channel(*links.target, framing, protocols::Node::kTarget);
@@ -374,6 +480,7 @@ LandingOutcome run_landing(const LandingConfig& config,
     out.target_counters = executive.counters();
     out.target_assembly = executive.assembly();
     if (fault_link != nullptr) out.faults = fault_link->fault_stats();
+    if (recorder) out.recorded_frames = recorder->finish();
     out.target_received = target_channel.total_counts();
     for (std::size_t k = protocols::kMinKind; k <= protocols::kMaxKind; ++k) {
       const protocols::StreamId id{protocols::Node::kEmulator, static_cast<protocols::MessageKind>(k)};

@@ -58,6 +58,7 @@ struct LandingOutcome {
   target::ExecutiveCounters target_counters;
   target::AssemblyCounters target_assembly;
   std::string target_exit;
+  std::uint64_t recorded_frames = 0;  // written to config.record_path
   std::vector<TrajectoryPoint> trajectory;  // the truth, every integrator step
   // Fault injection (emulator -> target) and what the target's channel saw of it.
   drivers::FaultStats faults;

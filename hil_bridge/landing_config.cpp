@@ -174,6 +174,24 @@ void validate(const LandingConfig& config) {
     fail("can_interface", "= '" + config.can_interface + "' must be 1..15 characters");
   }
   if (config.report_dir.empty()) fail("report_dir", "must not be empty");
+  if (!config.record_path.empty()) {
+    const std::string ext = config.record_path.extension().string();
+    const bool can = config.link == LinkKind::can || config.link == LinkKind::canfd;
+    if (ext != ".pcap" && ext != ".log") {
+      fail("record_path", "= '" + config.record_path.string() +
+                              "' must end in .pcap (pcap) or .log (candump log, CAN only)");
+    }
+    if (config.target != TargetMode::external) {  // an external link's kind is known at open
+      if (ext == ".log" && !can) {
+        fail("record_path", "= '" + config.record_path.string() +
+                                "': a candump log records CAN; link = " + to_string(config.link) +
+                                " needs .pcap");
+      }
+      if (config.link == LinkKind::usb) {
+        fail("record_path", "cannot record link = usb (no capture format for USB bulk here)");
+      }
+    }
+  }
   if (config.target == TargetMode::external && config.target_link.empty()) {
     fail("target_link", "must name the link to the external target: udp:BIND:PEER[:ADDRESS], "
                         "can[:IFACE], canfd[:IFACE], usb-gadget[:UDC] or usb-device[:FFS_MOUNT]");
@@ -214,6 +232,7 @@ void apply_json(const json& root, LandingConfig& config) {
   read_string("udp_host", [&](const std::string& s) { config.udp_host = s; });
   read_string("can_interface", [&](const std::string& s) { config.can_interface = s; });
   read_string("report_dir", [&](const std::string& s) { config.report_dir = s; });
+  read_string("record_path", [&](const std::string& s) { config.record_path = s; });
   if (!present.empty()) {
     fail(*present.begin(), "is not a field of the landing configuration");
   }
@@ -255,6 +274,7 @@ json to_json(const LandingConfig& config) {
   j["udp_host"] = config.udp_host;
   j["can_interface"] = config.can_interface;
   j["report_dir"] = config.report_dir.string();
+  j["record_path"] = config.record_path.string();
   return j;
 }
 

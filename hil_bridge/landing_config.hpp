@@ -105,6 +105,11 @@ struct LandingConfig {
   double reply_timeout_s = 5.0;           // [s] a side that stops answering, in (0, 600]
   double max_flight_time_s = 400.0;       // [s] in (0, 3600]
   std::filesystem::path report_dir = "reports/landing";
+  // The link's traffic as the emulator sent and received it (what reached the wire: after the
+  // injected faults), empty for none: FILE.pcap (datagrams as IPv4/UDP, LINKTYPE_RAW, which
+  // `tshark -d udp.port==N,ccsds` decodes; CAN frames as LINKTYPE_CAN_SOCKETCAN) or FILE.log (a
+  // candump log, CAN only). Not for USB (bulk transfers have no capture format here).
+  std::filesystem::path record_path;
   bool images = true;                     // per-scan Fig. 10 images
   bool progress = true;
 };

@@ -151,6 +151,9 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
     target["guidance_faults"] = o.target_counters.guidance_faults;
   }
   j["target"] = target;
+  if (!config.record_path.empty()) {
+    j["recording"] = {{"path", config.record_path.string()}, {"frames", o.recorded_frames}};
+  }
   {
     const HeartbeatStats& h = o.session.heartbeats;
     json hb = {{"sent", h.sent},
@@ -228,6 +231,9 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
         << h.target_peer_silent << " times";
     }
     s << "\n";
+  }
+  if (!config.record_path.empty()) {
+    s << "   recorded " << o.recorded_frames << " frames to " << config.record_path.string() << "\n";
   }
   s << "   wall time " << wall_time_s << " s (session " << o.session.wall_time_s << " s); report in "
     << config.report_dir.string() << "\n";

@@ -319,6 +319,7 @@ std::vector<CapturedFrame> read_candump_log(const std::string& path) {
 void RecordingLink::record(const CapturedFrame& f) {
   if (sinks_.pcap != nullptr) sinks_.pcap->write(f);
   if (sinks_.candump != nullptr) *sinks_.candump << candump_line(f, sinks_.interface) << '\n';
+  ++records_;
 }
 
 LinkStatus RecordingLink::send(const Frame& frame) {

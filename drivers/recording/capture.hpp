@@ -98,11 +98,13 @@ class RecordingLink final : public Link {
     return inner_.max_payload_bytes();
   }
   void close() override { inner_.close(); }
+  [[nodiscard]] std::uint64_t records() const { return records_; }  // frames recorded
 
  private:
   void record(const CapturedFrame& f);
   Link& inner_;
   Sinks sinks_;
+  std::uint64_t records_ = 0;
 };
 
 // Sends recorded frames through `link`: with `keep_timing`, spaced as recorded (the first at

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <vector>
 
+#include "drivers/recording/capture.hpp"
 #include "hil_bridge/landing.hpp"
 
 namespace lidar_hil::bridge {
@@ -46,7 +47,11 @@ TEST(ClosedLoopVm, SameLandingOverLoopbackCanFdClassicCanAndUsb) {
   ASSERT_TRUE(loop.landed) << loop.session.error;
   EXPECT_TRUE(loop.judgement.truly_safe);
   for (const LinkKind link : {LinkKind::canfd, LinkKind::can, LinkKind::usb}) {
-    const LandingOutcome o = run_landing(config(link));
+    LandingConfig c = config(link);
+    // The CAN landings recorded (--record): CAN FD as a pcap, classic CAN as a candump log.
+    if (link == LinkKind::canfd) c.record_path = "/tmp/closed_loop_canfd.pcap";
+    if (link == LinkKind::can) c.record_path = "/tmp/closed_loop_can.log";
+    const LandingOutcome o = run_landing(c);
     print(to_string(link).c_str(), o);
     ASSERT_TRUE(o.landed) << to_string(link) << ": " << o.session.error;
     EXPECT_EQ(o.touchdown.footpad_centroid_m, loop.touchdown.footpad_centroid_m) << to_string(link);
@@ -56,6 +61,25 @@ TEST(ClosedLoopVm, SameLandingOverLoopbackCanFdClassicCanAndUsb) {
     EXPECT_EQ(o.target_assembly.samples_missing, 0U) << to_string(link);
     EXPECT_EQ(o.target_assembly.scans_crc_mismatch, 0U) << to_string(link);
     EXPECT_EQ(o.session.channel.decode.rejected(), 0U) << to_string(link);
+    if (c.record_path.empty()) continue;
+    // Every frame the emulator's socket sent and received, in the file, each of its kind.
+    std::vector<drivers::CapturedFrame> frames;
+    if (link == LinkKind::canfd) {
+      const drivers::PcapFile f = drivers::read_pcap(c.record_path.string());
+      EXPECT_EQ(f.linktype, drivers::kLinktypeCanSocketcan);
+      frames = f.frames;
+    } else {
+      frames = drivers::read_candump_log(c.record_path.string());
+    }
+    EXPECT_EQ(frames.size(), o.session.frames_sent + o.session.frames_received) << to_string(link);
+    EXPECT_EQ(o.recorded_frames, frames.size()) << to_string(link);
+    const auto fd = std::count_if(frames.begin(), frames.end(), [](const drivers::CapturedFrame& f) {
+      return (f.flags & drivers::kFrameCanFd) != 0;
+    });
+    EXPECT_EQ(static_cast<std::size_t>(fd), link == LinkKind::canfd ? frames.size() : 0U)
+        << to_string(link);
+    std::printf("%s: recorded %zu frames to %s\n", to_string(link).c_str(), frames.size(),
+                c.record_path.c_str());
   }
 }
 

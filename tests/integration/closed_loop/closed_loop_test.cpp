@@ -5,13 +5,19 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
+#include <filesystem>
+
+#include <unistd.h>
 #include <thread>
 #include <variant>
 
 #include "drivers/link/loopback_link.hpp"
+#include "drivers/recording/capture.hpp"
 #include "fsw_under_test/target/target_loop.hpp"
 #include "hil_bridge/landing.hpp"
+#include "protocols/ccsds.hpp"
 #include "protocols/status_codes.hpp"
 
 namespace lidar_hil::bridge {
@@ -177,6 +183,52 @@ TEST(ClosedLoop, ATargetThatStopsAnsweringIsNamedWithWhatWasAwaited) {
   EXPECT_LT(told[0].detail, 300U);
   EXPECT_EQ(told[1].code, protocols::kStatusSessionEnd);
   EXPECT_TRUE(r.heartbeats.round_trip_s.empty());
+}
+
+// `--record FILE.pcap`: every frame the emulator's link sent and received is in the file, in
+// order, the datagrams as IPv4/UDP between the loopback's placeholder ports (50000 the emulator,
+// 50001 the target); the first is the handshake's Heartbeat and the last one sent the closing
+// Status, each decoding as what it was.
+TEST(ClosedLoop, RecordsTheLinkTrafficAsPcap) {
+  LandingConfig c = quick_config(LinkKind::loopback);
+  c.record_path = std::filesystem::temp_directory_path() /
+                  ("lidar_hil_closed_loop_" + std::to_string(::getpid()) + ".pcap");
+  const LandingOutcome o = run_landing(c);
+  ASSERT_TRUE(o.landed) << o.session.error;
+  const drivers::PcapFile f = drivers::read_pcap(c.record_path.string());
+  std::filesystem::remove(c.record_path);
+  EXPECT_EQ(f.linktype, drivers::kLinktypeRaw);
+  ASSERT_EQ(f.frames.size(), o.session.frames_sent + o.session.frames_received);
+  EXPECT_EQ(o.recorded_frames, f.frames.size());
+  const auto from_emulator = [](const drivers::CapturedFrame& x) { return x.src_port == 50000; };
+  EXPECT_EQ(static_cast<std::uint64_t>(std::count_if(f.frames.begin(), f.frames.end(), from_emulator)),
+            o.session.frames_sent);
+  protocols::Message first;
+  ASSERT_EQ(protocols::decode_datagram(f.frames.front().payload, first), protocols::DecodeStatus::kOk);
+  EXPECT_TRUE(std::holds_alternative<protocols::Heartbeat>(first.body));
+  const auto last_sent = std::find_if(f.frames.rbegin(), f.frames.rend(), from_emulator);
+  protocols::Message last;
+  ASSERT_EQ(protocols::decode_datagram(last_sent->payload, last), protocols::DecodeStatus::kOk);
+  const auto* end = std::get_if<protocols::Status>(&last.body);
+  ASSERT_NE(end, nullptr);
+  EXPECT_EQ(end->code, protocols::kStatusSessionEnd);
+  for (const drivers::CapturedFrame& x : f.frames) {
+    EXPECT_TRUE(x.src_port == 50000 ? x.dst_port == 50001 : x.src_port == 50001 && x.dst_port == 50000);
+  }
+}
+
+TEST(ClosedLoop, ARecordingNeedsAFormatTheLinkHas) {
+  LandingConfig c = quick_config(LinkKind::loopback);
+  c.record_path = "x.log";  // a candump log on a datagram link
+  EXPECT_THROW(validate(c), std::invalid_argument);
+  c.record_path = "x.txt";
+  EXPECT_THROW(validate(c), std::invalid_argument);
+  c.link = LinkKind::usb;
+  c.record_path = "x.pcap";
+  EXPECT_THROW(validate(c), std::invalid_argument);
+  c.link = LinkKind::canfd;
+  c.record_path = "x.log";
+  EXPECT_NO_THROW(validate(c));
 }
 
 struct ClockedRun {
