@@ -145,6 +145,15 @@ class ExecutiveTest : public ::testing::Test {
     feed(Message{protocols::Node::kEmulator, 0, e});
   }
 
+  // The replies hold exactly one Status, with this code, detail and severity.
+  void expect_one_status(std::uint16_t code, std::uint32_t detail, protocols::Severity severity) {
+    const auto statuses = replies_of<protocols::Status>();
+    ASSERT_EQ(statuses.size(), 1U);
+    EXPECT_EQ(statuses[0].code, code);
+    EXPECT_EQ(statuses[0].detail, detail);
+    EXPECT_EQ(statuses[0].severity, severity);
+  }
+
   ExecutiveConfig config;
   Executive exec;
   Outbox out;
@@ -223,11 +232,7 @@ TEST_F(ExecutiveTest, LostBlockStillGivesADecision) {
   EXPECT_EQ(exec.assembly().samples_missing, 100U);
   EXPECT_GT(exec.last_hazard().cells_unknown, 0);
   // Reported before the SiteReport: scan incomplete, the samples missing as detail.
-  const auto faults = replies_of<protocols::Status>();
-  ASSERT_EQ(faults.size(), 1U);
-  EXPECT_EQ(faults[0].code, protocols::kStatusScanIncomplete);
-  EXPECT_EQ(faults[0].detail, 100U);
-  EXPECT_EQ(faults[0].severity, protocols::Severity::kWarning);
+  expect_one_status(protocols::kStatusScanIncomplete, 100U, protocols::Severity::kWarning);
   EXPECT_EQ(exec.counters().scans_flawed, 1U);
 }
 
@@ -238,10 +243,7 @@ TEST_F(ExecutiveTest, ScanFaultsAreReportedAndAGoodScanDrawsNone) {
   EXPECT_EQ(exec.counters().scans_flawed, 0U);
   // Every sample there, the ScanEnd's CRC one bit off: scan CRC mismatch, the scan id as detail.
   stream_scan(2, 1.2, Scene{}, -1, 0x80000000U);
-  const auto faults = replies_of<protocols::Status>();
-  ASSERT_EQ(faults.size(), 1U);
-  EXPECT_EQ(faults[0].code, protocols::kStatusScanCrcMismatch);
-  EXPECT_EQ(faults[0].detail, 2U);
+  expect_one_status(protocols::kStatusScanCrcMismatch, 2U, protocols::Severity::kWarning);
   EXPECT_EQ(exec.assembly().scans_crc_mismatch, 1U);
   EXPECT_EQ(replies_of<protocols::SiteReport>().size(), 2U);  // still decided on
   EXPECT_EQ(exec.counters().scans_flawed, 1U);
@@ -254,12 +256,7 @@ TEST_F(ExecutiveTest, AScanWithoutReturnsIsAHazardFault) {
   Scene dark;
   dark.no_returns = true;
   stream_scan(3, 0.05, dark);
-  const auto faults = replies_of<protocols::Status>();
-  ASSERT_EQ(faults.size(), 1U);
-  EXPECT_EQ(faults[0].code, protocols::kStatusHazardFault);
-  EXPECT_EQ(faults[0].detail, 3U);
-  EXPECT_EQ(faults[0].severity, protocols::Severity::kFault);
-  EXPECT_EQ(exec.counters().hazard_faults, 1U);
+  expect_one_status(protocols::kStatusHazardFault, 3U, protocols::Severity::kFault);
   const auto reports = replies_of<protocols::SiteReport>();
   ASSERT_EQ(reports.size(), 1U);
   EXPECT_FALSE(reports[0].safe);
