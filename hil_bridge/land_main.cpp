@@ -124,10 +124,6 @@ int main(int argc, char** argv) {
       std::cout << "\n";
       return 0;
     }
-    if (config.target == lidar_hil::bridge::TargetMode::external) {
-      std::cerr << "lidar-hil-land: landing against the target on " << config.target_link
-                << " (it must be running, configured as --print-target-args says)\n";
-    }
 
     const auto start = std::chrono::steady_clock::now();
     // On a terminal one line rewritten every simulated second; in a log a line every 10 s.
