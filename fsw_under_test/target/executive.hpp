@@ -133,6 +133,8 @@ class Executive {
   void set_observer(ScanObserver* observer) { observer_ = observer; }
   // The emulator sent Status kStatusSessionEnd: the run is over.
   [[nodiscard]] bool session_ended() const { return session_ended_; }
+  // [s] the time of the last NavState taken (0 before the first): what its reports are stamped.
+  [[nodiscard]] double time_s() const { return now_s_ < 0.0 ? 0.0 : now_s_; }
 
  private:
   void on_nav_state(const protocols::NavState& nav, Outbox& out);

@@ -4,6 +4,7 @@
 #include <limits>
 #include <variant>
 
+#include "protocols/quantization.hpp"
 #include "protocols/status_codes.hpp"
 
 namespace lidar_hil::target {
@@ -37,6 +38,7 @@ void TargetLoop::report_silence(Clock::time_point now) {
     return;
   }
   protocols::Status s;
+  s.time_ns = protocols::time_to_ns(executive_.time_s());
   s.severity = protocols::Severity::kWarning;
   s.code = protocols::kStatusPeerSilent;
   s.detail = clamp32(static_cast<std::uint64_t>(
@@ -52,6 +54,7 @@ void TargetLoop::report_counters() {
   const std::uint64_t lost = channel_.total_counts().lost;
   if (rejected == reported_rejected_ && lost == reported_lost_) return;
   protocols::Status s;
+  s.time_ns = protocols::time_to_ns(executive_.time_s());
   s.severity = protocols::Severity::kWarning;
   s.code = rejected != reported_rejected_ ? protocols::kStatusRxRejected : protocols::kStatusRxLoss;
   s.detail = clamp32(rejected != reported_rejected_ ? rejected - reported_rejected_ : lost);

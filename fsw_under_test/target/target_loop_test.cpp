@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "drivers/link/loopback_link.hpp"
+#include "protocols/quantization.hpp"
 #include "protocols/status_codes.hpp"
 
 namespace lidar_hil::target {
@@ -127,6 +128,16 @@ TEST(TargetLoop, APeerSilentForTheTimeoutIsReportedOncePerSilence) {
   ASSERT_EQ(rig.emulator().send(protocols::Heartbeat{}), drivers::ChannelStatus::ok);
   EXPECT_EQ(silences(rig.collect(400ms)).size(), 1U);  // the next silence
   EXPECT_EQ(rig.loop().counters().peer_silences, 2U);
+
+  // Stamped with the time of the last NavState the target took, as its other reports are.
+  protocols::NavState nav;
+  nav.time_ns = 1'500'000'000;
+  nav.attitude = protocols::quat_to_code(1.0, 0.0, 0.0, 0.0);
+  nav.mass_g = 1'000'000;
+  ASSERT_EQ(rig.emulator().send(nav), drivers::ChannelStatus::ok);
+  const auto third = silences(rig.collect(400ms));
+  ASSERT_EQ(third.size(), 1U);
+  EXPECT_EQ(third[0].time_ns, nav.time_ns);
 }
 
 TEST(TargetLoop, APeerTimeoutOfZeroNeverReports) {
