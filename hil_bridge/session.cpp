@@ -40,7 +40,8 @@ std::uint16_t samples_per_block(drivers::Framing f) {
   return protocols::kUdpSamplesPerBlock;
 }
 
-std::uint32_t clamp32(double v) {
+// A duration or an offset as a Status detail (whole units, saturating).
+std::uint32_t detail_of(double v) {
   return static_cast<std::uint32_t>(std::clamp(v, 0.0, 4294967295.0));
 }
 
@@ -97,13 +98,11 @@ protocols::Status Session::status(protocols::Severity severity, std::uint16_t co
   st.severity = severity;
   st.code = code;
   st.detail = detail;
-  // Every Status carries the sender's receive counters (ICD "Status").
-  st.rx_bad = clamp32(static_cast<double>(channel_.counters().decode.rejected()));
-  st.rx_lost = clamp32(static_cast<double>(channel_.total_counts().lost));
+  channel_.stamp_receive_counters(st);
   return st;
 }
 
-bool Session::send_heartbeat(SessionResult& result) {
+protocols::Heartbeat Session::next_heartbeat(SessionResult& result) {
   protocols::Heartbeat hb;
   hb.transmit_time_ns = options_.wall_clock_ns();
   hb.echo_origin_time_ns = target_heartbeat_.transmit_time_ns;
@@ -111,7 +110,7 @@ bool Session::send_heartbeat(SessionResult& result) {
   hb.mode = options_.clock == ClockMode::lockstep ? 1 : 2;
   heartbeat_sent_ns_[heartbeats_sent_++ % heartbeat_sent_ns_.size()] = hb.transmit_time_ns;
   ++result.heartbeats.sent;
-  return send(hb, result, "Heartbeat");
+  return hb;
 }
 
 bool Session::on_message(const protocols::Message& m, SessionResult& result, bool may_send) {
@@ -146,7 +145,7 @@ bool Session::on_message(const protocols::Message& m, SessionResult& result, boo
     if (may_send && !h.clock_unsynced_sent && certain_s > options_.clock_offset_limit_s) {
       h.clock_unsynced_sent = true;
       if (!send(status(protocols::Severity::kWarning, protocols::kStatusClockUnsynced,
-                       clamp32(std::abs(h.offset_s[b]) * 1e6)),
+                       detail_of(std::abs(h.offset_s[b]) * 1e6)),
                 result, "Status clock unsynced")) {
         return false;
       }
@@ -164,6 +163,8 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
   const auto retransmit_every = std::chrono::duration_cast<Clock::duration>(
       std::chrono::duration<double>(options_.nav_retransmit_s));
   auto retransmit_at = Clock::now() + retransmit_every;
+  const auto peer_timeout = std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(options_.peer_timeout_s));
   protocols::Message m;
   for (;;) {
     const auto now = Clock::now();
@@ -172,13 +173,12 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
       ++result.nav_retransmissions;
       retransmit_at = now + retransmit_every;
     }
-    if (options_.peer_timeout_s > 0.0 && !silence_reported_ &&
-        now - last_heard_ >= std::chrono::duration<double>(options_.peer_timeout_s)) {
+    if (options_.peer_timeout_s > 0.0 && !silence_reported_ && now - last_heard_ >= peer_timeout) {
       silence_reported_ = true;
       ++result.heartbeats.peer_silent_sent;
       const double silent_ms = std::chrono::duration<double, std::milli>(now - last_heard_).count();
       if (!send(status(protocols::Severity::kWarning, protocols::kStatusPeerSilent,
-                       clamp32(silent_ms)),
+                       detail_of(silent_ms)),
                 result, "Status peer silent")) {
         return false;
       }
@@ -192,9 +192,7 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
     }
     auto wake = std::min(deadline, retransmit_at);
     if (options_.peer_timeout_s > 0.0 && !silence_reported_) {
-      wake = std::min(wake, last_heard_ + std::chrono::duration_cast<Clock::duration>(
-                                              std::chrono::duration<double>(
-                                                  options_.peer_timeout_s)));
+      wake = std::min(wake, last_heard_ + peer_timeout);
     }
     const drivers::ChannelStatus s = channel_.receive_blocking(m, std::max(wake - now,
                                                                            Clock::duration{0}));
@@ -329,14 +327,10 @@ bool Session::handshake(SessionResult& result) {
   const auto deadline =
       Clock::now() + std::chrono::duration_cast<Clock::duration>(
                          std::chrono::duration<double>(options_.reply_timeout_s));
-  protocols::Heartbeat hb;
-  hb.mode = options_.clock == ClockMode::lockstep ? 1 : 2;
   protocols::Message m;
   while (Clock::now() < deadline) {
-    hb.transmit_time_ns = options_.wall_clock_ns();
-    heartbeat_sent_ns_[heartbeats_sent_++ % heartbeat_sent_ns_.size()] = hb.transmit_time_ns;
-    ++result.heartbeats.sent;
-    (void)channel_.send(hb);  // the target may not be listening yet: errors are retried
+    // The target may not be listening yet: errors are retried.
+    (void)channel_.send(next_heartbeat(result));
     const auto until = std::min(deadline, Clock::now() + std::chrono::milliseconds(100));
     while (Clock::now() < until) {
       const drivers::ChannelStatus s = channel_.receive_blocking(m, until - Clock::now());
@@ -386,7 +380,7 @@ SessionResult Session::run() {
     // trip is then the link's and the target's, not our own work's).
     if (options_.heartbeat_period_s > 0.0 && t >= heartbeats_due * options_.heartbeat_period_s) {
       ++heartbeats_due;
-      if (!send_heartbeat(result)) break;
+      if (!send(next_heartbeat(result), result, "Heartbeat")) break;
     }
     protocols::NavState nav;
     nav.time_ns = protocols::time_to_ns(t);

@@ -159,7 +159,9 @@ class Session {
   // Anything from the target but the awaited ThrustCommand; may_send: false once closing.
   [[nodiscard]] bool on_message(const protocols::Message& m, SessionResult& result,
                                 bool may_send);
-  [[nodiscard]] bool send_heartbeat(SessionResult& result);
+  // Our next Heartbeat, stamped now and echoing the target's last; its transmit time is kept
+  // to recognise the echo.
+  [[nodiscard]] protocols::Heartbeat next_heartbeat(SessionResult& result);
   [[nodiscard]] protocols::Status status(protocols::Severity severity, std::uint16_t code,
                                          std::uint32_t detail) const;
   // Starts the requested scan at start_time_s: ScanHeader with the pose of the first pulse.

@@ -49,6 +49,14 @@ CanFrame from_link_frame(const ReceivedFrame& r, std::span<const std::uint8_t> b
 
 }  // namespace
 
+void MessageChannel::stamp_receive_counters(protocols::Status& status) const {
+  const auto saturate = [](std::uint64_t v) {
+    return static_cast<std::uint32_t>(std::min<std::uint64_t>(v, 0xFFFFFFFFU));
+  };
+  status.rx_bad = saturate(counters().decode.rejected());
+  status.rx_lost = saturate(total_counts().lost);
+}
+
 std::uint64_t realtime_ns() {
   return static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                         std::chrono::system_clock::now().time_since_epoch())

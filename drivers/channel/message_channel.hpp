@@ -138,6 +138,9 @@ class MessageChannel {
   }
   // Sums of the per-stream counts over every stream received.
   [[nodiscard]] protocols::SequenceCounts total_counts() const;
+  // Puts this channel's receive counters on `status` (ICD "Status": every Status carries the
+  // sender's rx_bad and rx_lost), saturating at the fields' 32 bits.
+  void stamp_receive_counters(protocols::Status& status) const;
   [[nodiscard]] LinkStatus last_link_status() const { return last_link_status_; }
   [[nodiscard]] Framing framing() const { return framing_; }
   [[nodiscard]] Link& link() { return link_; }

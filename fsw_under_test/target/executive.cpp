@@ -161,8 +161,8 @@ void Executive::on_nav_state(const protocols::NavState& nav, Outbox& out) {
   ++counters_.nav_states;
 
   // Remember the sensor pose for georeferencing.
-  pose_ring_[static_cast<std::size_t>(pose_head_)] =
-      hazard::sensor_pose_from_body(t_s, r_m, q_lb, config_.mount);
+  const hazard::SensorPose sensor = hazard::sensor_pose_from_body(t_s, r_m, q_lb, config_.mount);
+  pose_ring_[static_cast<std::size_t>(pose_head_)] = sensor;
   pose_head_ = (pose_head_ + 1) % static_cast<int>(pose_ring_.size());
   if (pose_count_ < static_cast<int>(pose_ring_.size())) {
     ++pose_count_;
@@ -209,14 +209,8 @@ void Executive::on_nav_state(const protocols::NavState& nav, Outbox& out) {
   // ... and while the scan can be mapped: hazard detection refuses a scan whose cell (Eq. 1)
   // would be below its smallest, so none is asked for that would end below that range (the
   // sensor's height above the site at the end of a scan period, descending as now).
-  const double sensor_height_m = pose_ring_[static_cast<std::size_t>(
-                                                (pose_head_ + static_cast<int>(pose_ring_.size()) -
-                                                 1) %
-                                                static_cast<int>(pose_ring_.size()))]
-                                     .position_m.z() -
-                                 site_m_.z();
-  const double height_at_end_m =
-      sensor_height_m - std::max(0.0, -v_mps.z()) * config_.scan_period_s;
+  const double height_at_end_m = sensor.position_m.z() - site_m_.z() -
+                                 std::max(0.0, -v_mps.z()) * config_.scan_period_s;
   const bool high_enough = footpad_height_m_ > config_.min_redesignation_height_m &&
                            height_at_end_m >= lowest_mappable_range_m_;
   if (!config_.free_running_lidar && high_enough && !engine_cut_ && !scan_requested_ &&

@@ -43,8 +43,7 @@ void TargetLoop::report_silence(Clock::time_point now) {
   s.code = protocols::kStatusPeerSilent;
   s.detail = clamp32(static_cast<std::uint64_t>(
       std::chrono::duration_cast<std::chrono::milliseconds>(now - *last_heard_).count()));
-  s.rx_bad = clamp32(channel_.counters().decode.rejected());
-  s.rx_lost = clamp32(channel_.total_counts().lost);
+  channel_.stamp_receive_counters(s);
   silence_reported_ = true;  // once per silence, sent or not (a link that is down stays so)
   if (send(s) == drivers::ChannelStatus::ok) ++counters_.peer_silences;
 }
@@ -58,8 +57,7 @@ void TargetLoop::report_counters() {
   s.severity = protocols::Severity::kWarning;
   s.code = rejected != reported_rejected_ ? protocols::kStatusRxRejected : protocols::kStatusRxLoss;
   s.detail = clamp32(rejected != reported_rejected_ ? rejected - reported_rejected_ : lost);
-  s.rx_bad = clamp32(rejected);
-  s.rx_lost = clamp32(lost);
+  channel_.stamp_receive_counters(s);
   if (send(s) == drivers::ChannelStatus::ok) {
     ++counters_.status_reports;
     reported_rejected_ = rejected;
@@ -70,12 +68,12 @@ void TargetLoop::report_counters() {
 LoopExit TargetLoop::run(const std::atomic<bool>& stop, std::chrono::milliseconds poll) {
   while (!stop.load(std::memory_order_relaxed)) {
     const drivers::ChannelStatus s = channel_.receive_blocking(in_, poll);
-    const std::uint64_t received_ns = options_.wall_clock_ns();
     const Clock::time_point now = Clock::now();
     if (s == drivers::ChannelStatus::timed_out) {
       report_silence(now);
       continue;
     }
+    const std::uint64_t received_ns = options_.wall_clock_ns();
     if (s == drivers::ChannelStatus::link_error) {
       return LoopExit::link_closed;
     }
@@ -90,9 +88,7 @@ LoopExit TargetLoop::run(const std::atomic<bool>& stop, std::chrono::millisecond
     executive_.handle(in_, outbox_);
     for (int i = 0; i < outbox_.size(); ++i) {
       if (auto* status = std::get_if<protocols::Status>(&outbox_[i].body)) {
-        // Every Status carries the sender's receive counters (ICD "Status").
-        status->rx_bad = clamp32(channel_.counters().decode.rejected());
-        status->rx_lost = clamp32(channel_.total_counts().lost);
+        channel_.stamp_receive_counters(*status);
       } else if (auto* echo = std::get_if<protocols::Heartbeat>(&outbox_[i].body)) {
         echo->echo_receive_time_ns = received_ns;
         echo->transmit_time_ns = options_.wall_clock_ns();
