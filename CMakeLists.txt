@@ -48,9 +48,9 @@ find_package(Threads REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(PNG REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 if(NOT LIDAR_HIL_FUZZ_ONLY)
-  find_package(PkgConfig REQUIRED)
-  pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
   find_package(MPI COMPONENTS CXX)  # optional: lidar-hil-campaign-mpi (hil_bridge/campaign)
   if(LIDAR_HIL_BENCH)
     find_package(benchmark REQUIRED)
@@ -59,12 +59,13 @@ endif()
 
 add_subdirectory(protocols)
 # The fuzz build (LIDAR_HIL_FUZZ_ONLY) holds these too: the terrain and the lidar with its ray
-# tracer's vector kernels, whose unit tests CI runs there under ASan + UBSan (scripts/test.sh).
+# tracer's vector kernels, the links and the flight software (where the threads are), whose unit
+# tests CI runs there under ASan + UBSan (scripts/test.sh).
 add_subdirectory(imaging)
 add_subdirectory(emulator)
+add_subdirectory(drivers)
+add_subdirectory(fsw_under_test)
 if(NOT LIDAR_HIL_FUZZ_ONLY)
-  add_subdirectory(drivers)
-  add_subdirectory(fsw_under_test)
   add_subdirectory(hil_bridge)
   if(LIDAR_HIL_BENCH)
     add_subdirectory(bench)

@@ -6,8 +6,9 @@
 #   scripts/test.sh -L unit         # extra arguments go to the main ctest run
 #
 # Two builds: `release` (g++) runs every label but fuzz; `fuzz` (clang, libFuzzer, ASan+UBSan)
-# runs the fuzz targets for a bounded time, then the unit tests it holds (protocols', imaging's,
-# the terrain's and the lidar's with its ray tracer's vector kernels) once more under the
+# runs the fuzz targets for a bounded time, then the unit and integration tests it holds
+# (protocols', imaging's, the terrain's, the lidar's with its ray tracer's vector kernels, the
+# drivers' and the flight software's with its threaded target loop) once more under the
 # sanitizers. The last line sums every ctest run: "total: N passed, N failed".
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -43,9 +44,9 @@ if build main release; then
 fi
 if build fuzz fuzz; then
   check fuzz fuzz -L fuzz -V  # verbose: each target's executions and corpus size
-  # The same clang ASan + UBSan build holds the unit tests of protocols, imaging, the terrain
-  # and the lidar: those once more, under the sanitizers.
-  check fuzz-unit fuzz -L unit
+  # The same clang ASan + UBSan build holds the tests of protocols, imaging, the terrain, the
+  # lidar, the drivers and the flight software: those once more, under the sanitizers.
+  check fuzz-unit fuzz -L 'unit|integration'
 fi
 
 passed=0; failed=0

@@ -8,7 +8,10 @@ lidar_hil_test(NAME drivers_usb_test
   LIBS drivers_usb
   LABELS unit TIMEOUT 30)
 
-# Needs dummy_hcd, configfs and usb_f_fs: runs inside the VM rig (tests/vm).
-add_executable(drivers_usb_vm_test usb_link_test.cpp)
-target_link_libraries(drivers_usb_vm_test PRIVATE drivers_usb Threads::Threads GTest::gtest GTest::gtest_main)
-lidar_hil_target_defaults(drivers_usb_vm_test)
+# Needs dummy_hcd, configfs and usb_f_fs: runs inside the VM rig (tests/vm), which the main build
+# feeds (the fuzz build does not).
+if(NOT LIDAR_HIL_FUZZ_ONLY)
+  add_executable(drivers_usb_vm_test usb_link_test.cpp)
+  target_link_libraries(drivers_usb_vm_test PRIVATE drivers_usb Threads::Threads GTest::gtest GTest::gtest_main)
+  lidar_hil_target_defaults(drivers_usb_vm_test)
+endif()
