@@ -834,6 +834,7 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
   // 8. The session ends cleanly.
   protocols::Status end;
   end.code = protocols::kStatusSessionEnd;
+  k.channel().stamp_receive_counters(end);  // every Status carries them (ICD "Status")
   (void)k.send(end);
   k.finish();  // on classic CAN the Status is a multi-frame transfer: see it out
   return report;

@@ -46,6 +46,12 @@ hazard::PlaneFitVariant variant_of(HazardVariant v) {
   return hazard::PlaneFitVariant::per_cell_robust;
 }
 
+// The in-process target's peer timeout: the configuration's, rounded to milliseconds as
+// lidar-hil-target rounds its --peer-timeout.
+std::chrono::milliseconds peer_timeout_ms(const LandingConfig& c) {
+  return std::chrono::milliseconds(std::llround(c.peer_timeout_s * 1e3));
+}
+
 // A free UDP port on `host`, from the kernel (bound and released: the target binds it next).
 std::uint16_t free_udp_port(const std::string& host) {
   const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
@@ -313,7 +319,8 @@ std::vector<std::string> target_arguments(const LandingConfig& c, const Vec3& si
       "--isp", exact(c.vehicle.isp_s),
       "--dry-mass", exact(c.vehicle.dry_mass_kg),
       "--max-range", exact(c.lidar.max_range_m),
-      "--seed", std::to_string(c.scene.seed)};
+      "--seed", std::to_string(c.scene.seed),
+      "--peer-timeout", exact(c.peer_timeout_s)};
   if (c.fsw.free_running_lidar) args.emplace_back("--free-running");
   return args;
 }
@@ -377,6 +384,9 @@ LandingOutcome run_landing(const LandingConfig& config,
   options.step_s = 1.0 / config.fsw.guidance_rate_hz;
   options.clock = config.clock;
   options.reply_timeout_s = config.reply_timeout_s;
+  options.heartbeat_period_s = config.heartbeat_period_s;
+  options.clock_offset_limit_s = config.clock_offset_limit_s;
+  options.peer_timeout_s = config.peer_timeout_s;
   options.max_flight_time_s = config.max_flight_time_s;
   options.keep_scans = config.images;
   options.progress = progress;
@@ -453,7 +463,9 @@ LandingOutcome run_landing(const LandingConfig& config,
                                   " must be in " + std::string(err.allowed));
     }
     if (config.images) executive.set_observer(&pictures);
-    target::TargetLoop loop(target_channel, executive);
+    target::TargetLoopOptions loop_options;
+    loop_options.peer_timeout = peer_timeout_ms(config);
+    target::TargetLoop loop(target_channel, executive, loop_options);
     std::atomic<bool> stop{false};
     std::atomic<bool> exited{false};
     target::LoopExit exit = target::LoopExit::stopped;

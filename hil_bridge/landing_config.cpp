@@ -86,6 +86,9 @@ void for_each_field(Config& c, Visitor&& v) {
   v("faults.seed", c.faults.seed, closed(0, 1.8e19));
   v("udp_port", c.udp_port, closed(0, 65535));
   v("reply_timeout_s", c.reply_timeout_s, left_open(0.0, 600.0));
+  v("heartbeat_period_s", c.heartbeat_period_s, closed(0.0, 60.0));
+  v("clock_offset_limit_s", c.clock_offset_limit_s, left_open(0.0, 10.0));
+  v("peer_timeout_s", c.peer_timeout_s, closed(0.0, 600.0));
   v("max_flight_time_s", c.max_flight_time_s, left_open(0.0, 3600.0));
   v("images", c.images, closed(0, 1));
   v("progress", c.progress, closed(0, 1));

@@ -103,6 +103,14 @@ struct LandingConfig {
   std::uint16_t udp_port = 0;             // 0: an ephemeral port
   std::string can_interface = "vcan0";
   double reply_timeout_s = 5.0;           // [s] a side that stops answering, in (0, 600]
+  // Heartbeats (ICD "Heartbeat rules", "Peer silence"): one every heartbeat_period_s of simulated
+  // time, in [0, 60] (0: the handshake's only); Status clock unsynced (0x0301) when the target's
+  // clock is provably further than clock_offset_limit_s off, in (0, 10]; Status peer silent
+  // (0x0302) from either side after peer_timeout_s of silence, in [0, 600] (0: never). Raise the
+  // last two for a flight computer without a synchronised clock or with long computations.
+  double heartbeat_period_s = 1.0;
+  double clock_offset_limit_s = 1e-3;
+  double peer_timeout_s = 3.0;
   double max_flight_time_s = 400.0;       // [s] in (0, 3600]
   std::filesystem::path report_dir = "reports/landing";
   // The link's traffic as the emulator sent and received it (what reached the wire: after the

@@ -3,6 +3,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <string>
+#include <vector>
+
 #include <nlohmann/json.hpp>
 
 namespace lidar_hil::bridge {
@@ -62,6 +66,27 @@ TEST(LandingConfig, ErrorsNameTheFieldAndTheRange) {
                 .find("fsw.guidance_rate_hz = 0 is outside [1, 100]"),
             std::string::npos);
   EXPECT_NE(error_of(nlohmann::json::parse("[1, 2]")).find("JSON object"), std::string::npos);
+}
+
+// The heartbeat settings (ICD "Heartbeat rules", "Peer silence") are fields like any other, and
+// the peer timeout reaches an external target through its arguments.
+TEST(LandingConfig, HeartbeatSettingsAreCheckedAndTheTargetGetsThePeerTimeout) {
+  EXPECT_EQ(error_of(nlohmann::json::parse(R"({"heartbeat_period_s": 61})")),
+            "landing config: heartbeat_period_s = 61 is outside [0, 60]");
+  EXPECT_EQ(error_of(nlohmann::json::parse(R"({"clock_offset_limit_s": 0})")),
+            "landing config: clock_offset_limit_s = 0 is outside (0, 10]");
+  EXPECT_EQ(error_of(nlohmann::json::parse(R"({"peer_timeout_s": -1})")),
+            "landing config: peer_timeout_s = -1 is outside [0, 600]");
+  EXPECT_EQ(error_of(nlohmann::json::parse(
+                R"({"heartbeat_period_s": 0, "clock_offset_limit_s": 0.25, "peer_timeout_s": 0})")),
+            "");
+  LandingConfig c;
+  c.peer_timeout_s = 12.5;
+  const std::vector<std::string> args = target_arguments(c, Eigen::Vector3d(1.0, 2.0, 3.0));
+  const auto at = std::find(args.begin(), args.end(), "--peer-timeout");
+  ASSERT_NE(at, args.end());
+  ASSERT_NE(at + 1, args.end());
+  EXPECT_EQ(*(at + 1), "12.5");
 }
 
 TEST(LandingConfig, JsonRoundTrip) {

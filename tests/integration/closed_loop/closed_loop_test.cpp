@@ -289,5 +289,27 @@ TEST(ClosedLoop, HeartbeatsMeasureTheTargetClockAndReportAnOffsetBeyondTheLimit)
   }
 }
 
+// The landing configuration's heartbeat settings reach the session: a heartbeat every 10 s of
+// simulated time instead of every second, and a peer timeout of 1 ms, shorter than the target
+// takes to map a scan, so that the bridge reports the target's silence (Status 0x0302) while it
+// waits for a command. The landing is still a safe one: those reports change nothing. (The
+// in-process target looks for silence when its 20 ms poll runs out, and a lockstep landing never
+// pauses that long; its side of the setting is checked with the arguments, LandingConfig tests.)
+TEST(ClosedLoop, TheHeartbeatSettingsReachTheBridgeAndTheTarget) {
+  LandingConfig c = quick_config(LinkKind::loopback);
+  c.heartbeat_period_s = 10.0;
+  c.peer_timeout_s = 0.001;
+  const LandingOutcome o = run_landing(c);
+  ASSERT_TRUE(o.session.error.empty()) << o.session.error;
+  ASSERT_TRUE(o.landed);
+  EXPECT_TRUE(o.judgement.truly_safe);
+  const HeartbeatStats& h = o.session.heartbeats;
+  const int periodic = static_cast<int>(std::floor((o.session.steps - 1) * 0.1 / 10.0 + 1e-9));
+  EXPECT_GE(periodic, 5);  // a 60 s descent
+  EXPECT_GE(h.sent, 1 + periodic);
+  EXPECT_LE(h.sent, 4 + periodic);
+  EXPECT_GE(h.peer_silent_sent, 1);
+}
+
 }  // namespace
 }  // namespace lidar_hil::bridge
