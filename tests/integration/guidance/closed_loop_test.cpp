@@ -4,6 +4,8 @@
 // erect; retargets of 0, 20, 50 and 100 m at several altitudes; hard cases; no NaN ever.
 
 #include <cmath>
+#include <ostream>
+#include <string>
 #include <numbers>
 
 #include <gtest/gtest.h>
@@ -55,6 +57,11 @@ struct DivertCase {
   double divert_m;
   double at_height_m;
 };
+
+// ctest's test names end with this (gtest would print the struct's bytes).
+void PrintTo(const DivertCase& c, std::ostream* os) {
+  *os << c.divert_m << " m at " << c.at_height_m << " m";
+}
 
 class Diverts : public testing::TestWithParam<DivertCase> {};
 
@@ -133,6 +140,15 @@ struct FuelVariant {
   double approach_acceleration_mps2;
 };
 
+std::string name_of(const FuelVariant& v) {
+  return std::string(v.mode == guidance::TimeToGoMode::minimum_fuel ? "min_fuel" : "const_vjerk") +
+         "_az" + std::to_string(static_cast<int>(v.approach_acceleration_mps2));
+}
+
+// What --gtest_list_tests prints after the name, and so what ctest's test names end with
+// (without it, the struct's bytes, padding and all: names that changed from build to build).
+void PrintTo(const FuelVariant& v, std::ostream* os) { *os << name_of(v); }
+
 class FuelVariants : public testing::TestWithParam<FuelVariant> {};
 
 TEST_P(FuelVariants, LandWithinTheRequirementOnLessPropellant) {
@@ -164,11 +180,7 @@ INSTANTIATE_TEST_SUITE_P(
     testing::Values(FuelVariant{guidance::TimeToGoMode::minimum_fuel, 0.0},
                     FuelVariant{guidance::TimeToGoMode::minimum_fuel, 2.0},
                     FuelVariant{guidance::TimeToGoMode::constant_vertical_jerk, 2.0}),
-    [](const testing::TestParamInfo<FuelVariant>& i) {
-      return std::string(i.param.mode == guidance::TimeToGoMode::minimum_fuel ? "min_fuel"
-                                                                              : "const_vjerk") +
-             "_az" + std::to_string(static_cast<int>(i.param.approach_acceleration_mps2));
-    });
+    [](const testing::TestParamInfo<FuelVariant>& i) { return name_of(i.param); });
 
 TEST(ClosedLoopLanding, SiteOnATiltedPlaneAndNextToABump) {
   // A 5 degree slope rising to the north-east; the site's height comes from the terrain.
