@@ -18,3 +18,13 @@ set_tests_properties(closed_loop.external_target_udp PROPERTIES
   LABELS integration TIMEOUT 120
   PASS_REGULAR_EXPRESSION "the same landing as the in-process target's"
   FAIL_REGULAR_EXPRESSION "external_target: (lidar-hil|the landing differs)")
+
+# lidar-hil-replay: a recorded landing replayed over UDP to a lidar-hil-target process.
+add_test(NAME closed_loop.replay_udp
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/replay.sh
+          $<TARGET_FILE:lidar-hil-land> $<TARGET_FILE:lidar-hil-target>
+          $<TARGET_FILE:lidar-hil-replay>)
+set_tests_properties(closed_loop.replay_udp PROPERTIES
+  LABELS integration TIMEOUT 120
+  PASS_REGULAR_EXPRESSION "the landing's target answered as recorded, another scene's did not"
+  FAIL_REGULAR_EXPRESSION "replay: lidar-hil")

@@ -1,0 +1,355 @@
+#include "hil_bridge/replay.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cinttypes>
+#include <cstdio>
+#include <optional>
+#include <stdexcept>
+#include <thread>
+#include <type_traits>
+#include <variant>
+
+#include "protocols/can_link.hpp"
+#include "protocols/status_codes.hpp"
+
+namespace lidar_hil::bridge {
+namespace {
+
+using drivers::CapturedFrame;
+using drivers::ChannelStatus;
+using drivers::Framing;
+using drivers::LinkStatus;
+using protocols::Message;
+using protocols::Node;
+
+// A link that hands a decoder the recorded frames one at a time; what the decoder would send
+// (flow control on CAN) goes nowhere: the recording already holds the peer's.
+class ScriptLink final : public drivers::Link {
+ public:
+  explicit ScriptLink(std::size_t max_payload) : max_payload_(max_payload) {}
+  void put(const CapturedFrame& frame) { frame_ = &frame; }
+
+  [[nodiscard]] LinkStatus send(const drivers::Frame& /*frame*/) override {
+    ++counters_.sent;
+    return LinkStatus::ok;
+  }
+  [[nodiscard]] LinkStatus receive(std::span<std::uint8_t> buffer,
+                                   drivers::ReceivedFrame& out) override {
+    if (frame_ == nullptr) return LinkStatus::would_block;
+    const CapturedFrame& f = *frame_;
+    frame_ = nullptr;
+    if (f.payload.size() > buffer.size()) {
+      ++counters_.rejected;
+      return LinkStatus::oversized;
+    }
+    std::copy(f.payload.begin(), f.payload.end(), buffer.begin());
+    out = drivers::ReceivedFrame{};
+    out.id = f.id;
+    out.flags = f.flags;
+    out.size = f.payload.size();
+    out.rx_time_ns = f.time_ns;
+    ++counters_.received;
+    return LinkStatus::ok;
+  }
+  [[nodiscard]] bool wait_readable(std::chrono::nanoseconds /*timeout*/) override {
+    return frame_ != nullptr;
+  }
+  [[nodiscard]] drivers::LinkCounters counters() const override { return counters_; }
+  [[nodiscard]] std::size_t max_payload_bytes() const override { return max_payload_; }
+  void close() override {}
+
+ private:
+  const CapturedFrame* frame_ = nullptr;
+  std::size_t max_payload_;
+  drivers::LinkCounters counters_{};
+};
+
+bool is_can(Framing f) { return f == Framing::can_fd || f == Framing::can_classic; }
+
+// Who sent a CAN frame, from the identifier plan (protocols/can_link.hpp); flow_control is set
+// for an ISO-TP flow-control frame (the receiver of the stream sends it).
+std::optional<Node> can_sender(const CapturedFrame& f, bool& flow_control) {
+  flow_control = false;
+  if ((f.flags & drivers::kFrameExtendedId) != 0) return std::nullopt;
+  if ((f.id & protocols::kSampleFrameIdMask) == protocols::kSampleFrameId) return Node::kEmulator;
+  if (const auto s = protocols::stream_of_isotp_id(f.id)) return s->source;
+  if ((f.id & 1U) != 0) {
+    if (const auto s = protocols::stream_of_isotp_id(f.id - 1U)) {
+      flow_control = true;
+      return s->source == Node::kEmulator ? Node::kTarget : Node::kEmulator;
+    }
+  }
+  return std::nullopt;
+}
+
+bool is_heartbeat(const Message& m) { return std::holds_alternative<protocols::Heartbeat>(m.body); }
+
+// Status reports whose sending depends on the wall clock, not on the flight software's inputs.
+bool is_timing_status(const Message& m) {
+  const auto* s = std::get_if<protocols::Status>(&m.body);
+  return s != nullptr &&
+         (s->code == protocols::kStatusClockUnsynced || s->code == protocols::kStatusPeerSilent);
+}
+
+std::string seconds_text(std::uint64_t ns) {
+  char b[40];
+  std::snprintf(b, sizeof b, "%.9f s", static_cast<double>(ns) * 1e-9);
+  return b;
+}
+
+std::string vec_text(const protocols::Vec3Code& v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "(%d, %d, %d)", v.x, v.y, v.z);
+  return b;
+}
+
+std::chrono::nanoseconds to_duration(double s) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::duration<double>(s));
+}
+
+}  // namespace
+
+std::uint64_t Recording::count(Node source) const {
+  return static_cast<std::uint64_t>(std::count_if(
+      messages.begin(), messages.end(),
+      [source](const RecordedMessage& m) { return m.message.source == source; }));
+}
+
+Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing framing) {
+  if (framing == Framing::usb_bulk) {
+    throw std::invalid_argument("replay: USB bulk traffic has no capture format here");
+  }
+  Recording rec;
+  rec.framing = framing;
+  rec.frames = frames.size();
+  const std::size_t max_payload =
+      framing == Framing::can_classic ? 8 : framing == Framing::can_fd ? 64 : 65507;
+  // Each side's messages through the other side's decoder.
+  ScriptLink to_target(max_payload);
+  ScriptLink to_emulator(max_payload);
+  drivers::MessageChannel at_target(to_target, framing, Node::kTarget);
+  drivers::MessageChannel at_emulator(to_emulator, framing, Node::kEmulator);
+  Message m;
+  const auto take = [&](ScriptLink& link, drivers::MessageChannel& channel,
+                        const CapturedFrame& f) {
+    link.put(f);
+    const ChannelStatus s = channel.receive(m);
+    if (s == ChannelStatus::ok) rec.messages.push_back({f.time_ns, m});
+    return s;
+  };
+  for (const CapturedFrame& f : frames) {
+    if (is_can(framing)) {
+      bool flow_control = false;
+      const std::optional<Node> sender = can_sender(f, flow_control);
+      if (!sender) {
+        ++rec.undecodable_frames;
+        continue;
+      }
+      if (flow_control) {
+        ++rec.flow_control_frames;
+        continue;
+      }
+      const ChannelStatus s = *sender == Node::kEmulator ? take(to_target, at_target, f)
+                                                         : take(to_emulator, at_emulator, f);
+      // would_block: a frame of a transfer still being put together.
+      if (s != ChannelStatus::ok && s != ChannelStatus::would_block) ++rec.undecodable_frames;
+      continue;
+    }
+    if (take(to_target, at_target, f) == ChannelStatus::ok) continue;
+    if (take(to_emulator, at_emulator, f) != ChannelStatus::ok) ++rec.undecodable_frames;
+  }
+  return rec;
+}
+
+Recording read_recording(const std::string& path) {
+  std::vector<CapturedFrame> frames;
+  bool can = true;
+  const bool candump = path.size() >= 4 && path.compare(path.size() - 4, 4, ".log") == 0;
+  if (candump) {
+    frames = drivers::read_candump_log(path);
+  } else {
+    drivers::PcapFile file = drivers::read_pcap(path);
+    if (file.linktype != drivers::kLinktypeRaw && file.linktype != drivers::kLinktypeCanSocketcan) {
+      throw std::runtime_error("replay: " + path + ": pcap link type " +
+                               std::to_string(file.linktype) +
+                               " (raw IP datagrams, 101, and SocketCAN, 227, are replayed)");
+    }
+    can = file.linktype == drivers::kLinktypeCanSocketcan;
+    frames = std::move(file.frames);
+  }
+  const bool fd = std::any_of(frames.begin(), frames.end(), [](const CapturedFrame& f) {
+    return (f.flags & drivers::kFrameCanFd) != 0;
+  });
+  const Framing framing =
+      !can ? Framing::ccsds_datagram : fd ? Framing::can_fd : Framing::can_classic;
+  Recording rec = decode_recording(frames, framing);
+  if (rec.count(Node::kEmulator) == 0) {
+    throw std::runtime_error("replay: " + path + ": " + std::to_string(rec.frames) +
+                             " frames, none an emulator message of docs/protocol.md as " +
+                             std::string(drivers::to_string(framing)) + " carries it");
+  }
+  return rec;
+}
+
+ReplayReport replay_session(const Recording& recording, drivers::MessageChannel& channel,
+                            const ReplayOptions& options) {
+  if (channel.framing() != recording.framing) {
+    throw std::invalid_argument("replay: the recording is " +
+                                std::string(drivers::to_string(recording.framing)) +
+                                " traffic, the link carries " +
+                                std::string(drivers::to_string(channel.framing())));
+  }
+  using Clock = std::chrono::steady_clock;
+  const std::chrono::nanoseconds timeout = to_duration(options.reply_timeout_s);
+  ReplayReport r;
+  std::vector<const Message*> expected;  // the recorded target's messages to compare, in order
+  const auto difference = [&](std::size_t index, const std::string& recorded,
+                              const std::string& replayed) {
+    ++r.differing;
+    if (r.differences.size() < options.differences_kept) {
+      r.differences.push_back({index, recorded, replayed});
+    }
+  };
+  const auto take = [&](const Message& m) {
+    if (is_heartbeat(m)) {
+      ++r.heartbeats_replayed;
+    } else if (is_timing_status(m)) {
+      ++r.timing_status_replayed;
+    } else {
+      const std::size_t i = r.compared++;
+      if (i >= expected.size()) {
+        difference(i, "(none)", describe(m.body));
+      } else if (!(expected[i]->body == m.body)) {
+        difference(i, describe(expected[i]->body), describe(m.body));
+      }
+    }
+  };
+  // Receives until the target has sent `n` messages to compare; false (and r.error) when it
+  // stops short.
+  Message in;
+  const auto await = [&](std::size_t n) {
+    auto deadline = Clock::now() + timeout;
+    while (r.compared < n) {
+      const auto left = deadline - Clock::now();
+      const ChannelStatus s =
+          channel.receive_blocking(in, std::max(left, Clock::duration::zero()));
+      if (s == ChannelStatus::ok) {
+        take(in);
+        deadline = Clock::now() + timeout;  // the timeout is per message
+      } else if (s == ChannelStatus::timed_out) {
+        r.error = "the target sent " + std::to_string(r.compared) + " of the " +
+                  std::to_string(n) + " messages the recorded one had sent by then; " +
+                  std::to_string(options.reply_timeout_s) + " s without the next (recorded: " +
+                  describe(expected[r.compared]->body) + ")";
+        return false;
+      } else if (s == ChannelStatus::link_error) {
+        r.error = "the link failed: " + std::string(drivers::to_string(channel.last_link_status()));
+        return false;
+      }
+      // decode_error, wrong_source: counted by the channel; the replay goes on.
+    }
+    return true;
+  };
+
+  const Clock::time_point start = Clock::now();
+  const std::int64_t first_ns =
+      recording.messages.empty() ? 0 : recording.messages.front().time_ns;
+  bool stopped = false;
+  for (const RecordedMessage& rm : recording.messages) {
+    const Message& m = rm.message;
+    if (m.source == Node::kTarget) {
+      if (is_heartbeat(m)) {
+        ++r.heartbeats_recorded;
+      } else if (is_timing_status(m)) {
+        ++r.timing_status_recorded;
+      } else {
+        expected.push_back(&m);
+      }
+      continue;
+    }
+    if (!await(expected.size())) {
+      stopped = true;
+      break;
+    }
+    if (options.keep_timing) {
+      std::this_thread::sleep_until(start + std::chrono::nanoseconds(rm.time_ns - first_ns));
+    }
+    const ChannelStatus s = channel.send_blocking(m.body, timeout);
+    if (s != ChannelStatus::ok) {
+      r.error = "sending the emulator's message " + std::to_string(r.sent + 1) + " (" +
+                describe(m.body) + "): " + std::string(drivers::to_string(s));
+      if (s == ChannelStatus::link_error) {
+        r.error += " (" + std::string(drivers::to_string(channel.last_link_status())) + ")";
+      }
+      stopped = true;
+      break;
+    }
+    ++r.sent;
+  }
+  r.expected = expected.size();
+  if (!stopped && await(expected.size())) {
+    // Whatever else the target says shortly after its last recorded message is a difference too.
+    const auto quiet_until = Clock::now() + std::min(timeout, std::chrono::nanoseconds(200'000'000));
+    while (Clock::now() < quiet_until) {
+      const ChannelStatus s = channel.receive_blocking(in, quiet_until - Clock::now());
+      if (s == ChannelStatus::ok) take(in);
+      if (s == ChannelStatus::timed_out || s == ChannelStatus::link_error) break;
+    }
+  }
+  const auto flush_until = Clock::now() + timeout;
+  while (!channel.flush() && Clock::now() < flush_until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return r;
+}
+
+std::string describe(const protocols::MessageBody& body) {
+  return std::visit(
+      [](const auto& b) -> std::string {
+        using T = std::decay_t<decltype(b)>;
+        char s[256];
+        if constexpr (std::is_same_v<T, protocols::ScanRequest>) {
+          std::snprintf(s, sizeof s, "ScanRequest scan %" PRIu32 " at %s, %ux%u samples, %s",
+                        b.scan_id, seconds_text(b.request_time_ns).c_str(),
+                        unsigned{b.samples_per_line}, unsigned{b.lines},
+                        vec_text(b.landing_site_mm).c_str());
+          return std::string(s) + " mm site";
+        } else if constexpr (std::is_same_v<T, protocols::ScanHeader>) {
+          std::snprintf(s, sizeof s, "ScanHeader scan %" PRIu32, b.scan_id);
+        } else if constexpr (std::is_same_v<T, protocols::SampleBlock>) {
+          std::snprintf(s, sizeof s, "SampleBlock scan %" PRIu32 " from %" PRIu32 ", %zu samples",
+                        b.scan_id, b.first_sample_index, static_cast<std::size_t>(b.count));
+        } else if constexpr (std::is_same_v<T, protocols::ScanEnd>) {
+          std::snprintf(s, sizeof s, "ScanEnd scan %" PRIu32, b.scan_id);
+        } else if constexpr (std::is_same_v<T, protocols::NavState>) {
+          return "NavState at " + seconds_text(b.time_ns);
+        } else if constexpr (std::is_same_v<T, protocols::ThrustCommand>) {
+          return "ThrustCommand at " + seconds_text(b.time_ns) + ", " +
+                 vec_text(b.acceleration_um_s2) + " um/s^2, engine " +
+                 (b.engine_on ? "on" : "off");
+        } else if constexpr (std::is_same_v<T, protocols::SiteReport>) {
+          return "SiteReport at " + seconds_text(b.time_ns) + ", scan " +
+                 std::to_string(b.scan_id) + ", site " + vec_text(b.site_mm) + " mm, cost " +
+                 std::to_string(b.cost_micro) + "e-6, " + (b.safe ? "safe" : "not safe") +
+                 (b.retarget ? ", retarget" : "");
+        } else if constexpr (std::is_same_v<T, protocols::Heartbeat>) {
+          std::snprintf(s, sizeof s,
+                        "Heartbeat sent %" PRIu64 " ns, echoing %" PRIu64 " (got %" PRIu64
+                        "), mode %u",
+                        b.transmit_time_ns, b.echo_origin_time_ns, b.echo_receive_time_ns,
+                        unsigned{b.mode});
+        } else {
+          static_assert(std::is_same_v<T, protocols::Status>);
+          std::snprintf(s, sizeof s,
+                        "Status 0x%04x at %s, severity %u, detail %" PRIu32 ", rx_lost %" PRIu32
+                        ", rx_bad %" PRIu32,
+                        unsigned{b.code}, seconds_text(b.time_ns).c_str(),
+                        static_cast<unsigned>(b.severity), b.detail, b.rx_lost, b.rx_bad);
+        }
+        return s;
+      },
+      body);
+}
+
+}  // namespace lidar_hil::bridge

@@ -1,0 +1,112 @@
+// lidar-hil-replay: plays a recorded session's emulator side to a target and compares its answers
+// with the recorded target's (hil_bridge/replay.hpp): a regression check for flight software.
+//
+//   lidar-hil-replay landing.pcap --link udp:9000:9001   a target listening on 127.0.0.1:9001
+//   lidar-hil-replay landing.log --link can:can0         a candump log, on a classic CAN bus
+//   lidar-hil-replay landing.pcap --list                 the recording's messages, no target
+//   --keep-timing        the emulator's messages with their recorded spacing (real-time sessions)
+//   --reply-timeout S    the longest wait for the target's next message (default 5)
+//
+// Exit status: 0 the target answered as recorded, 1 it did not (or stopped answering), 2 bad
+// arguments, an unreadable recording or no link.
+
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <exception>
+#include <iostream>
+
+#include "drivers/channel/link_factory.hpp"
+#include "hil_bridge/replay.hpp"
+
+namespace {
+
+using lidar_hil::bridge::Recording;
+using lidar_hil::protocols::Node;
+
+void print_recording(const std::string& path, const Recording& r) {
+  std::cout << "recording: " << path << ": " << lidar_hil::drivers::to_string(r.framing) << ", "
+            << r.frames << " frames, " << r.messages.size() << " messages ("
+            << r.count(Node::kEmulator) << " from the emulator, " << r.count(Node::kTarget)
+            << " from the target)";
+  if (r.flow_control_frames > 0) std::cout << ", " << r.flow_control_frames << " flow control";
+  if (r.undecodable_frames > 0) std::cout << ", " << r.undecodable_frames << " undecodable frames";
+  std::cout << "\n";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"lidar-hil-replay: replays a recorded session to a target and compares its answers"};
+  std::string path;
+  std::string link_spec;
+  bool list = false;
+  lidar_hil::bridge::ReplayOptions options;
+  app.add_option("recording", path, "FILE.pcap (UDP or CAN) or FILE.log (candump)")->required();
+  app.add_option("--link", link_spec,
+                 "the emulator's end of the link to the target: udp:BIND_PORT:PEER_PORT[:ADDRESS], "
+                 "can[:IFACE] or canfd[:IFACE]");
+  app.add_flag("--list", list, "print the recording's messages, one a line, and exit");
+  app.add_flag("--keep-timing", options.keep_timing,
+               "send the emulator's messages with their recorded spacing");
+  app.add_option("--reply-timeout", options.reply_timeout_s,
+                 "seconds the target may take for its next message")
+      ->check(CLI::Range(0.001, 600.0));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  if (list == !link_spec.empty()) {
+    std::cerr << "lidar-hil-replay: give exactly one of --link and --list\n";
+    return 2;
+  }
+  Recording recording;
+  try {
+    recording = lidar_hil::bridge::read_recording(path);
+  } catch (const std::exception& e) {
+    std::cerr << "lidar-hil-replay: " << e.what() << "\n";
+    return 2;
+  }
+  print_recording(path, recording);
+  if (list) {
+    for (const auto& m : recording.messages) {
+      std::printf("%.6f %s %s\n", static_cast<double>(m.time_ns) * 1e-9,
+                  m.message.source == Node::kEmulator ? "E" : "T",
+                  lidar_hil::bridge::describe(m.message.body).c_str());
+    }
+    return 0;
+  }
+  lidar_hil::drivers::OpenedLink opened;
+  try {
+    opened = lidar_hil::drivers::open_link(link_spec);
+  } catch (const std::exception& e) {
+    std::cerr << "lidar-hil-replay: --link " << link_spec << ": " << e.what() << "\n";
+    return 2;
+  }
+  if (opened.framing != recording.framing) {
+    std::cerr << "lidar-hil-replay: the recording is "
+              << lidar_hil::drivers::to_string(recording.framing) << " traffic, --link "
+              << link_spec << " carries " << lidar_hil::drivers::to_string(opened.framing) << "\n";
+    return 2;
+  }
+  lidar_hil::drivers::MessageChannel channel(*opened.link, opened.framing, Node::kEmulator);
+  const lidar_hil::bridge::ReplayReport r =
+      lidar_hil::bridge::replay_session(recording, channel, options);
+  std::cout << "replayed: " << r.sent << " emulator messages sent; the target's: " << r.compared
+            << " compared with the recorded " << r.expected << ", " << r.differing
+            << " differing; heartbeats " << r.heartbeats_replayed << " (recorded "
+            << r.heartbeats_recorded << "), clock and silence Status " << r.timing_status_replayed
+            << " (recorded " << r.timing_status_recorded << "), not compared\n";
+  for (const auto& d : r.differences) {
+    std::cout << "  target message " << d.index + 1 << ":\n    recorded: " << d.recorded
+              << "\n    replayed: " << d.replayed << "\n";
+  }
+  if (r.differing > r.differences.size()) {
+    std::cout << "  (" << r.differing - r.differences.size() << " more)\n";
+  }
+  if (!r.error.empty()) std::cout << "stopped: " << r.error << "\n";
+  std::cout << (r.identical() ? "identical: the target answered as recorded\n"
+                              : "different: the target did not answer as recorded\n");
+  return r.identical() ? 0 : 1;
+}

@@ -1,0 +1,265 @@
+// Replay of recorded sessions (hil_bridge/replay.hpp). A recording must decode to the messages
+// each side's channel took during the session, and a replay must find a target that answers as
+// the recorded one did identical, and a differently configured one, or a silent one, not.
+
+#include "hil_bridge/replay.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <filesystem>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <unistd.h>
+
+#include "drivers/link/loopback_link.hpp"
+#include "fsw_under_test/target/executive.hpp"
+#include "fsw_under_test/target/target_loop.hpp"
+#include "hil_bridge/landing.hpp"
+#include "hil_bridge/simulator.hpp"
+#include "protocols/status_codes.hpp"
+
+namespace lidar_hil::bridge {
+namespace {
+
+using drivers::ChannelStatus;
+using drivers::Framing;
+using protocols::Message;
+using protocols::Node;
+
+std::filesystem::path temp_path(const std::string& name) {
+  return std::filesystem::temp_directory_path() /
+         ("lidar_hil_replay_" + std::to_string(::getpid()) + "_" + name);
+}
+
+// Moves frames both ways until `to` has received `n` messages (the CAN channels need both sides
+// polled for ISO-TP's flow control).
+std::vector<Message> pump(drivers::MessageChannel& from, drivers::MessageChannel& to,
+                          std::size_t n) {
+  std::vector<Message> got;
+  Message m;
+  for (int round = 0; round < 100000 && got.size() < n; ++round) {
+    (void)from.flush();
+    if (to.receive(m) == ChannelStatus::ok) got.push_back(m);
+    if (from.receive(m) == ChannelStatus::ok) ADD_FAILURE() << "unexpected message back";
+  }
+  return got;
+}
+
+protocols::ScanHeader scan_header() {
+  protocols::ScanHeader h;
+  h.scan_id = 3;
+  h.pulse_period_ns = 100'000;
+  h.samples_per_line = 4;
+  h.lines = 2;
+  h.fov_theta_nrad = 174'532'925;
+  h.fov_phi_nrad = 174'532'925;
+  return h;
+}
+
+class ReplayFramings : public testing::TestWithParam<Framing> {};
+
+// Every capture format the rig writes: both sides' messages come back out of the file, in the
+// order the emulator's end sent and received them, each as the other side's channel decoded it
+// (so classic CAN's compact sample frames come back as the target saw them, two samples each).
+TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
+  const Framing framing = GetParam();
+  const std::filesystem::path path = temp_path(std::string(drivers::to_string(framing)) + ".pcap");
+  std::vector<Message> at_target;
+  std::vector<Message> at_emulator;
+  {
+    drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
+    drivers::PcapWriter pcap(path.string(), framing == Framing::ccsds_datagram
+                                                ? drivers::kLinktypeRaw
+                                                : drivers::kLinktypeCanSocketcan);
+    drivers::RecordingLink recorded(*pair.a, {&pcap, nullptr, "vcan0", 50000, 50001});
+    drivers::MessageChannel emulator(recorded, framing, Node::kEmulator);
+    drivers::MessageChannel target(*pair.b, framing, Node::kTarget);
+
+    protocols::Heartbeat hb;
+    hb.transmit_time_ns = 1'700'000'000'000'000'000ULL;
+    hb.mode = 1;
+    protocols::SampleBlock block;
+    block.scan_id = 3;
+    block.count = 8;
+    for (std::uint16_t k = 0; k < 8; ++k) block.samples[k].range = 100'000U + k;
+    protocols::ScanEnd end;
+    end.scan_id = 3;
+    end.sample_count = 8;
+    protocols::NavState nav;
+    nav.time_ns = 2'500'000'000ULL;
+    for (const protocols::MessageBody& b :
+         {protocols::MessageBody{hb}, protocols::MessageBody{scan_header()},
+          protocols::MessageBody{block}, protocols::MessageBody{end},
+          protocols::MessageBody{nav}}) {
+      ASSERT_EQ(emulator.send(b), ChannelStatus::ok);
+    }
+    // Classic CAN: 4 compact sample frames (2 samples each); CAN FD: 2 (7 + 1); UDP: 1.
+    const std::size_t blocks = framing == Framing::can_classic ? 4 : framing == Framing::can_fd ? 2 : 1;
+    at_target = pump(emulator, target, 4 + blocks);
+    ASSERT_EQ(at_target.size(), 4 + blocks);
+
+    protocols::ScanRequest request;  // a multi-frame ISO-TP transfer on classic CAN
+    request.scan_id = 4;
+    request.samples_per_line = 100;
+    request.lines = 100;
+    protocols::ThrustCommand command;
+    command.time_ns = nav.time_ns;
+    command.acceleration_um_s2 = {1, -2, 3'700'000};
+    command.engine_on = true;
+    protocols::SiteReport site;
+    site.scan_id = 3;
+    site.site_mm = {250'000, 250'000, -1'424};
+    site.safe = true;
+    protocols::Status status;
+    status.code = protocols::kStatusHazardFault;
+    status.detail = 3;
+    for (const protocols::MessageBody& b :
+         {protocols::MessageBody{request}, protocols::MessageBody{command},
+          protocols::MessageBody{site}, protocols::MessageBody{status}}) {
+      ASSERT_EQ(target.send(b), ChannelStatus::ok);
+    }
+    at_emulator = pump(target, emulator, 4);
+    ASSERT_EQ(at_emulator.size(), 4U);
+    pcap.flush();
+  }
+  const Recording rec = read_recording(path.string());
+  std::filesystem::remove(path);
+  EXPECT_EQ(rec.framing, framing);
+  EXPECT_EQ(rec.undecodable_frames, 0U);
+  // The ScanHeader and ScanRequest envelopes take several frames on CAN, each with a flow
+  // control frame back; they are not messages.
+  EXPECT_EQ(rec.flow_control_frames > 0, framing != Framing::ccsds_datagram);
+  ASSERT_EQ(rec.messages.size(), at_target.size() + at_emulator.size());
+  for (std::size_t i = 0; i < rec.messages.size(); ++i) {
+    SCOPED_TRACE("message " + std::to_string(i));
+    const Message& got = rec.messages[i].message;
+    const Message& want =
+        i < at_target.size() ? at_target[i] : at_emulator[i - at_target.size()];
+    EXPECT_EQ(got.source, want.source);
+    EXPECT_EQ(got.sequence, want.sequence);
+    EXPECT_TRUE(got.body == want.body) << describe(got.body) << " / " << describe(want.body);
+    EXPECT_GT(rec.messages[i].time_ns, 0);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(CaptureFormats, ReplayFramings,
+                         testing::Values(Framing::ccsds_datagram, Framing::can_fd,
+                                         Framing::can_classic),
+                         [](const auto& p) { return std::string(drivers::to_string(p.param)); });
+
+// A file that is no recording of the protocol is refused with its name.
+TEST(Replay, AFileWithoutAnEmulatorMessageIsRefused) {
+  const std::filesystem::path path = temp_path("empty.pcap");
+  { drivers::PcapWriter pcap(path.string(), drivers::kLinktypeRaw); }
+  try {
+    (void)read_recording(path.string());
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(path.string()), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("none an emulator message"), std::string::npos);
+  }
+  std::filesystem::remove(path);
+}
+
+// Our target, in-process on the loopback, configured from the landing configuration (or with
+// `change` applied to it), answering a replay.
+struct InProcessTarget {
+  drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
+  drivers::MessageChannel emulator{*pair.a, Framing::ccsds_datagram, Node::kEmulator};
+  drivers::MessageChannel target{*pair.b, Framing::ccsds_datagram, Node::kTarget};
+  target::Executive executive;
+  std::atomic<bool> stop{false};
+  std::thread thread;
+  explicit InProcessTarget(const target::ExecutiveConfig& config) {
+    EXPECT_TRUE(executive.initialise(config).ok());
+    thread = std::thread([this] {
+      target::TargetLoop loop(target, executive);
+      (void)loop.run(stop);
+    });
+  }
+  ~InProcessTarget() {
+    stop = true;
+    thread.join();
+  }
+};
+
+// The landing of the default scene, recorded, replayed to the same target: identical; to a target
+// told another pre-planned site (1 m east): its commands differ from the first one on, and the
+// replay says so message by message; to nobody: the replay stops at the first answer it misses.
+TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
+  const std::filesystem::path path = temp_path("landing.pcap");
+  LandingConfig config;
+  config.images = false;
+  config.progress = false;
+  config.record_path = path;
+  const LandingOutcome landed = run_landing(config);
+  ASSERT_TRUE(landed.session.error.empty()) << landed.session.error;
+  const Recording rec = read_recording(path.string());
+  std::filesystem::remove(path);
+  EXPECT_EQ(rec.frames, landed.recorded_frames);
+  EXPECT_EQ(rec.count(Node::kEmulator) + rec.count(Node::kTarget), rec.frames);  // one a datagram
+  const target::ExecutiveConfig same = executive_config(config, landed.planned_site_m);
+
+  {
+    InProcessTarget t(same);
+    const ReplayReport r = replay_session(rec, t.emulator);
+    EXPECT_TRUE(r.identical()) << r.error << (r.differences.empty() ? "" : r.differences[0].replayed);
+    EXPECT_EQ(r.sent, rec.count(Node::kEmulator));
+    EXPECT_EQ(r.heartbeats_recorded, static_cast<std::uint64_t>(landed.session.heartbeats.sent));
+    EXPECT_EQ(r.expected + r.heartbeats_recorded + r.timing_status_recorded,
+              rec.count(Node::kTarget));
+    EXPECT_EQ(r.compared, r.expected);
+    EXPECT_GT(r.expected, 600U);  // a command a step over a 60 s descent, and the scans
+    EXPECT_EQ(r.differing, 0U);
+  }
+  {
+    target::ExecutiveConfig moved = same;
+    moved.initial_site_m.x() += 1.0;
+    InProcessTarget t(moved);
+    ReplayOptions options;
+    options.differences_kept = 3;
+    const ReplayReport r = replay_session(rec, t.emulator, options);
+    EXPECT_FALSE(r.identical());
+    EXPECT_GT(r.differing, 0U);
+    ASSERT_EQ(r.differences.size(), 3U);
+    // Its first answer is already another: guidance flies toward the other site.
+    EXPECT_EQ(r.differences[0].index, 0U);
+    EXPECT_NE(r.differences[0].recorded, r.differences[0].replayed);
+    EXPECT_NE(r.differences[0].recorded.find("ThrustCommand"), std::string::npos);
+  }
+  {
+    drivers::LoopbackPair nobody = drivers::make_loopback_pair(drivers::LoopbackConfig{});
+    drivers::MessageChannel emulator(*nobody.a, Framing::ccsds_datagram, Node::kEmulator);
+    ReplayOptions options;
+    options.reply_timeout_s = 0.2;
+    const ReplayReport r = replay_session(rec, emulator, options);
+    EXPECT_FALSE(r.identical());
+    EXPECT_EQ(r.compared, 0U);
+    EXPECT_NE(r.error.find("the target sent 0 of the 1 messages"), std::string::npos) << r.error;
+    EXPECT_NE(r.error.find("ThrustCommand"), std::string::npos) << r.error;
+  }
+  {
+    drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
+    drivers::MessageChannel can(*pair.a, Framing::can_fd, Node::kEmulator);
+    EXPECT_THROW((void)replay_session(rec, can), std::invalid_argument);
+  }
+}
+
+TEST(Replay, DescribeNamesTheKindAndTheFields) {
+  protocols::ThrustCommand c;
+  c.time_ns = 12'300'000'000ULL;
+  c.acceleration_um_s2 = {1, 2, 3};
+  c.engine_on = true;
+  EXPECT_EQ(describe(c), "ThrustCommand at 12.300000000 s, (1, 2, 3) um/s^2, engine on");
+  protocols::Status s;
+  s.code = protocols::kStatusPeerSilent;
+  s.detail = 3000;
+  EXPECT_EQ(describe(s),
+            "Status 0x0302 at 0.000000000 s, severity 0, detail 3000, rx_lost 0, rx_bad 0");
+}
+
+}  // namespace
+}  // namespace lidar_hil::bridge
