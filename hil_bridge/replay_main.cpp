@@ -6,6 +6,7 @@
 //   lidar-hil-replay landing.pcap --list                 the recording's messages, no target
 //   --keep-timing        the emulator's messages with their recorded spacing (real-time sessions)
 //   --reply-timeout S    the longest wait for the target's next message (default 5)
+//   --show N             the differences printed (default 10)
 //
 // Exit status: 0 the target answered as recorded, 1 it did not (or stopped answering), 2 bad
 // arguments, an unreadable recording or no link.
@@ -49,6 +50,8 @@ int main(int argc, char** argv) {
   app.add_flag("--list", list, "print the recording's messages, one a line, and exit");
   app.add_flag("--keep-timing", options.keep_timing,
                "send the emulator's messages with their recorded spacing");
+  app.add_option("--show", options.differences_kept, "differences printed (default 10)")
+      ->check(CLI::Range(0, 1000000));
   app.add_option("--reply-timeout", options.reply_timeout_s,
                  "seconds the target may take for its next message")
       ->check(CLI::Range(0.001, 600.0));

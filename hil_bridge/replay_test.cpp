@@ -7,6 +7,9 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
 #include <filesystem>
 #include <string>
 #include <thread>
@@ -67,6 +70,7 @@ class ReplayFramings : public testing::TestWithParam<Framing> {};
 TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
   const Framing framing = GetParam();
   const std::filesystem::path path = temp_path(std::string(drivers::to_string(framing)) + ".pcap");
+  const std::filesystem::path log_path = temp_path(std::string(drivers::to_string(framing)) + ".log");
   std::vector<Message> at_target;
   std::vector<Message> at_emulator;
   {
@@ -74,7 +78,11 @@ TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
     drivers::PcapWriter pcap(path.string(), framing == Framing::ccsds_datagram
                                                 ? drivers::kLinktypeRaw
                                                 : drivers::kLinktypeCanSocketcan);
-    drivers::RecordingLink recorded(*pair.a, {&pcap, nullptr, "vcan0", 50000, 50001});
+    // CAN: a candump log as well, which must give the same messages.
+    std::ofstream candump;
+    if (framing != Framing::ccsds_datagram) candump.open(log_path);
+    drivers::RecordingLink recorded(
+        *pair.a, {&pcap, candump.is_open() ? &candump : nullptr, "vcan0", 50000, 50001});
     drivers::MessageChannel emulator(recorded, framing, Node::kEmulator);
     drivers::MessageChannel target(*pair.b, framing, Node::kTarget);
 
@@ -142,6 +150,17 @@ TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
     EXPECT_EQ(got.sequence, want.sequence);
     EXPECT_TRUE(got.body == want.body) << describe(got.body) << " / " << describe(want.body);
     EXPECT_GT(rec.messages[i].time_ns, 0);
+  }
+  if (framing != Framing::ccsds_datagram) {
+    const Recording log = read_recording(log_path.string());
+    std::filesystem::remove(log_path);
+    EXPECT_EQ(log.framing, framing);
+    ASSERT_EQ(log.messages.size(), rec.messages.size());
+    for (std::size_t i = 0; i < log.messages.size(); ++i) {
+      EXPECT_TRUE(log.messages[i].message.body == rec.messages[i].message.body) << i;
+      // candump logs keep microseconds.
+      EXPECT_LT(std::llabs(log.messages[i].time_ns - rec.messages[i].time_ns), 1000) << i;
+    }
   }
 }
 
@@ -229,6 +248,19 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     EXPECT_EQ(r.differences[0].index, 0U);
     EXPECT_NE(r.differences[0].recorded, r.differences[0].replayed);
     EXPECT_NE(r.differences[0].recorded.find("ThrustCommand"), std::string::npos);
+  }
+  {
+    // With the recorded spacing, the replay takes as long as the recorded session did.
+    InProcessTarget t(same);
+    ReplayOptions options;
+    options.keep_timing = true;
+    const auto t0 = std::chrono::steady_clock::now();
+    const ReplayReport r = replay_session(rec, t.emulator, options);
+    const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_TRUE(r.identical()) << r.error;
+    const double span_s = static_cast<double>(rec.messages.back().time_ns - rec.messages.front().time_ns) * 1e-9;
+    EXPECT_GT(span_s, 0.1);
+    EXPECT_GE(took_s, 0.9 * span_s);  // the last messages are the target's
   }
   {
     drivers::LoopbackPair nobody = drivers::make_loopback_pair(drivers::LoopbackConfig{});
