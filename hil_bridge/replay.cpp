@@ -130,12 +130,31 @@ Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing fra
   ScriptLink to_emulator(max_payload);
   drivers::MessageChannel at_target(to_target, framing, Node::kTarget);
   drivers::MessageChannel at_emulator(to_emulator, framing, Node::kEmulator);
+  // CAN carries a SampleBlock as sample frames of `piece` samples (the last one shorter); a run of
+  // them is put back into one block while each but the last is full, which the channel splits
+  // into the same frames again (and a recording of a landing keeps ~2 000 blocks, not ~100 000).
+  const std::size_t piece = framing == Framing::can_classic ? protocols::kCompactSamplesPerFrame
+                                                            : protocols::kCanFdSamplesPerFrame;
+  const auto joined = [&](const Message& next) {
+    const auto* b = std::get_if<protocols::SampleBlock>(&next.body);
+    if (!is_can(framing) || b == nullptr || rec.messages.empty()) return false;
+    auto* a = std::get_if<protocols::SampleBlock>(&rec.messages.back().message.body);
+    if (a == nullptr || a->scan_id != b->scan_id || a->count % piece != 0 ||
+        a->first_sample_index + a->count != b->first_sample_index ||
+        std::size_t{a->count} + b->count > protocols::kMaxSamplesPerBlock) {
+      return false;
+    }
+    std::copy_n(b->samples.begin(), b->count, a->samples.begin() + a->count);
+    a->count = static_cast<std::uint16_t>(a->count + b->count);
+    return true;
+  };
   Message m;
   const auto take = [&](ScriptLink& link, drivers::MessageChannel& channel,
                         const CapturedFrame& f) {
     link.put(f);
     const ChannelStatus s = channel.receive(m);
-    if (s == ChannelStatus::ok) rec.messages.push_back({f.time_ns, m});
+    if (s == ChannelStatus::ok && !joined(m)) rec.messages.push_back({f.time_ns, m});
+    if (s == ChannelStatus::ok) rec.messages.back().time_ns = f.time_ns;
     return s;
   };
   for (const CapturedFrame& f : frames) {

@@ -6,6 +6,9 @@
 // the framing the frames show (datagrams: CCSDS; CAN: ISO-TP envelopes and sample frames, CAN FD
 // or classic), each side's with the other side's decoder, so the sender of every message is known
 // (a datagram from its CCSDS header; a CAN frame from its identifier, docs/protocol.md "CAN").
+// On CAN, runs of sample frames are joined back into SampleBlocks of up to kMaxSamplesPerBlock
+// samples wherever the channel splits such a block into the same frames (each frame but the last
+// full), so that replaying them puts the recorded frames on the bus.
 //
 // replay_session() then plays the emulator's side of it, message for message, to a target at the
 // other end of a link, and compares what the target answers with what the recorded one did:

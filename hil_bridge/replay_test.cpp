@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdlib>
@@ -66,7 +67,8 @@ class ReplayFramings : public testing::TestWithParam<Framing> {};
 
 // Every capture format the rig writes: both sides' messages come back out of the file, in the
 // order the emulator's end sent and received them, each as the other side's channel decoded it
-// (so classic CAN's compact sample frames come back as the target saw them, two samples each).
+// (so classic CAN's compact samples come back as the target saw them), a block's sample frames
+// joined into the block again.
 TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
   const Framing framing = GetParam();
   const std::filesystem::path path = temp_path(std::string(drivers::to_string(framing)) + ".pcap");
@@ -140,15 +142,29 @@ TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
   // The ScanHeader and ScanRequest envelopes take several frames on CAN, each with a flow
   // control frame back; they are not messages.
   EXPECT_EQ(rec.flow_control_frames > 0, framing != Framing::ccsds_datagram);
-  ASSERT_EQ(rec.messages.size(), at_target.size() + at_emulator.size());
+  // The messages as each side's channel took them, but the sample frames of one block joined
+  // again (CAN), as the emulator sent them: one SampleBlock of 8.
+  std::vector<Message> want;
+  for (const auto* side : {&at_target, &at_emulator}) {
+    for (const Message& m : *side) {
+      const auto* b = std::get_if<protocols::SampleBlock>(&m.body);
+      auto* last = want.empty() ? nullptr : std::get_if<protocols::SampleBlock>(&want.back().body);
+      if (b != nullptr && last != nullptr) {
+        std::copy_n(b->samples.begin(), b->count, last->samples.begin() + last->count);
+        last->count = static_cast<std::uint16_t>(last->count + b->count);
+      } else {
+        want.push_back(m);
+      }
+    }
+  }
+  ASSERT_EQ(want.size(), 9U);
+  ASSERT_EQ(rec.messages.size(), want.size());
   for (std::size_t i = 0; i < rec.messages.size(); ++i) {
     SCOPED_TRACE("message " + std::to_string(i));
     const Message& got = rec.messages[i].message;
-    const Message& want =
-        i < at_target.size() ? at_target[i] : at_emulator[i - at_target.size()];
-    EXPECT_EQ(got.source, want.source);
-    EXPECT_EQ(got.sequence, want.sequence);
-    EXPECT_TRUE(got.body == want.body) << describe(got.body) << " / " << describe(want.body);
+    EXPECT_EQ(got.source, want[i].source);
+    EXPECT_EQ(got.sequence, want[i].sequence);
+    EXPECT_TRUE(got.body == want[i].body) << describe(got.body) << " / " << describe(want[i].body);
     EXPECT_GT(rec.messages[i].time_ns, 0);
   }
   if (framing != Framing::ccsds_datagram) {

@@ -78,10 +78,19 @@ foreach(kind canfd can)
     "run_suite external_target_${kind} /bin/external_target.sh /bin/lidar-hil-land /bin/lidar-hil-target ${kind}:vcan0 ${kind}:vcan0")
   list(APPEND vm_suite_names external_target_${kind})
 endforeach()
+# lidar-hil-replay on the kernel's CAN bus: a landing over vcan0 recorded (CAN FD as pcap, classic
+# CAN as a candump log), then replayed to lidar-hil-target, which must answer as recorded
+# (tests/integration/closed_loop/replay.sh; the host runs it over UDP, with a changed target too).
+foreach(kind canfd can)
+  list(APPEND guest_lines
+    "run_suite replay_${kind} /bin/replay.sh /bin/lidar-hil-land /bin/lidar-hil-target /bin/lidar-hil-replay ${kind} same")
+  list(APPEND vm_suite_names replay_${kind})
+endforeach()
 list(APPEND vm_programs "$<TARGET_FILE:lidar-hil-target>" "$<TARGET_FILE:lidar-hil-conformance>"
-     "$<TARGET_FILE:lidar-hil-land>"
+     "$<TARGET_FILE:lidar-hil-land>" "$<TARGET_FILE:lidar-hil-replay>"
      "${CMAKE_CURRENT_SOURCE_DIR}/conformance_program.sh"
-     "${PROJECT_SOURCE_DIR}/tests/integration/closed_loop/external_target.sh")
+     "${PROJECT_SOURCE_DIR}/tests/integration/closed_loop/external_target.sh"
+     "${PROJECT_SOURCE_DIR}/tests/integration/closed_loop/replay.sh")
 # Last, USB again at full speed: dummy_hcd reloaded with is_high_speed=0 enumerates the gadget
 # with its full-speed descriptors (64-byte bulk packets); the speed test, the link suite, the
 # unbind/rebind test and the full-receive-queue test run there too.

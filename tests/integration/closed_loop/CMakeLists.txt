@@ -23,7 +23,7 @@ set_tests_properties(closed_loop.external_target_udp PROPERTIES
 add_test(NAME closed_loop.replay_udp
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/replay.sh
           $<TARGET_FILE:lidar-hil-land> $<TARGET_FILE:lidar-hil-target>
-          $<TARGET_FILE:lidar-hil-replay>)
+          $<TARGET_FILE:lidar-hil-replay> udp)
 set_tests_properties(closed_loop.replay_udp PROPERTIES
   LABELS integration TIMEOUT 120
   PASS_REGULAR_EXPRESSION "the landing's target answered as recorded, another scene's did not"

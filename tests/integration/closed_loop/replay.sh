@@ -1,37 +1,55 @@
 #!/bin/sh
 # lidar-hil-replay against a target process: a landing recorded with `lidar-hil-land --record`
-# (the in-process target, over the loopback) is replayed over UDP on 127.0.0.1 to lidar-hil-target
-# configured as the landing's (`--print-target-args`), which must answer as recorded, and to one
-# configured for another scene (scene seed 8: another pre-planned site), which must not.
-#   replay.sh LAND TARGET REPLAY
+# (the in-process target) is replayed to lidar-hil-target configured as the landing's
+# (`--print-target-args`), which must answer as recorded, and (unless `same`) to one configured
+# for another scene (scene seed 8: another pre-planned site), which must not. POSIX sh (it also
+# runs in the VM rig's busybox).
+#   replay.sh LAND TARGET REPLAY udp [same]     the loopback landing's pcap, over UDP on 127.0.0.1
+#   replay.sh LAND TARGET REPLAY canfd [same]   a CAN FD landing on vcan0 (pcap), over vcan0
+#   replay.sh LAND TARGET REPLAY can [same]     a classic CAN landing on vcan0 (candump log)
 set -u
 land=$1
 target=$2
 replay=$3
+kind=$4
+which=${5:-both}
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 rc=0
 
-"$land" --quiet --no-images --report "$out/report" --record "$out/landing.pcap" >"$out/land.txt" ||
-  { cat "$out/land.txt"; echo "replay: lidar-hil-land failed"; exit 1; }
+case "$kind" in
+  udp) link=loopback; record="$out/landing.pcap" ;;
+  canfd) link=canfd; record="$out/landing.pcap" ;;
+  can) link=can; record="$out/landing.log" ;;
+  *) echo "replay: lidar-hil-replay test: unknown kind $kind"; exit 2 ;;
+esac
+"$land" --link "$link" --quiet --no-images --report "$out/report" --record "$record" \
+  >"$out/land.txt" || { cat "$out/land.txt"; echo "replay: lidar-hil-land failed"; exit 1; }
+grep "recorded" "$out/land.txt"
 
 # replay_to NAME EXPECTED_EXIT [--set field=value ...]: a target configured by those settings.
 replay_to() {
   name=$1
   want=$2
   shift 2
-  ports=$(python3 -c 'import socket
+  if [ "$kind" = udp ]; then
+    ports=$(python3 -c 'import socket
 s=[socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
 for x in s: x.bind(("127.0.0.1", 0))
 print(*[x.getsockname()[1] for x in s])')
-  a=${ports% *}
-  b=${ports#* }
+    replay_link="udp:${ports% *}:${ports#* }"
+    target_link="udp:${ports#* }:${ports% *}"
+  else
+    replay_link="$kind:vcan0"
+    target_link="$kind:vcan0"
+  fi
   args=$("$land" --print-target-args "$@") || return 1
   # shellcheck disable=SC2086 # the arguments are words without spaces
-  "$target" --link "udp:$b:$a" $args >"$out/$name-target.txt" 2>&1 &
+  "$target" --link "$target_link" $args >"$out/$name-target.txt" 2>&1 &
   pid=$!
+  sleep 0.5  # the target's socket open before the first message (CAN has no connection)
   got=0
-  "$replay" "$out/landing.pcap" --link "udp:$a:$b" --reply-timeout 20 >"$out/$name.txt" || got=$?
+  "$replay" "$record" --link "$replay_link" --reply-timeout 20 >"$out/$name.txt" || got=$?
   sed "s/^/$name: /" "$out/$name.txt"
   if [ "$got" -ne "$want" ]; then
     echo "replay: lidar-hil-replay against the $name target exit $got, expected $want"
@@ -44,8 +62,10 @@ print(*[x.getsockname()[1] for x in s])')
 }
 
 replay_to same 0
-replay_to other_scene 1 --set scene.seed=8
-if [ "$rc" -eq 0 ]; then
-  echo "replay: the landing's target answered as recorded, another scene's did not"
+if [ "$which" = same ]; then
+  [ "$rc" -eq 0 ] && echo "replay: the landing's target answered as recorded"
+else
+  replay_to other_scene 1 --set scene.seed=8
+  [ "$rc" -eq 0 ] && echo "replay: the landing's target answered as recorded, another scene's did not"
 fi
 exit $rc
