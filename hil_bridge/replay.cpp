@@ -183,19 +183,16 @@ Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing fra
 
 Recording read_recording(const std::string& path) {
   std::vector<CapturedFrame> frames;
+  std::uint64_t other_records = 0;
   bool can = true;
   const bool candump = path.size() >= 4 && path.compare(path.size() - 4, 4, ".log") == 0;
   if (candump) {
     frames = drivers::read_candump_log(path);
   } else {
-    drivers::PcapFile file = drivers::read_pcap(path);
-    if (file.linktype != drivers::kLinktypeRaw && file.linktype != drivers::kLinktypeCanSocketcan) {
-      throw std::runtime_error("replay: " + path + ": pcap link type " +
-                               std::to_string(file.linktype) +
-                               " (raw IP datagrams, 101, and SocketCAN, 227, are replayed)");
-    }
+    drivers::PcapFile file = drivers::read_pcap(path);  // refuses link types it cannot read
     can = file.linktype == drivers::kLinktypeCanSocketcan;
     frames = std::move(file.frames);
+    other_records = file.skipped;
   }
   const bool fd = std::any_of(frames.begin(), frames.end(), [](const CapturedFrame& f) {
     return (f.flags & drivers::kFrameCanFd) != 0;
@@ -203,6 +200,7 @@ Recording read_recording(const std::string& path) {
   const Framing framing =
       !can ? Framing::ccsds_datagram : fd ? Framing::can_fd : Framing::can_classic;
   Recording rec = decode_recording(frames, framing);
+  rec.other_records = other_records;
   if (rec.count(Node::kEmulator) == 0) {
     throw std::runtime_error("replay: " + path + ": " + std::to_string(rec.frames) +
                              " frames, none an emulator message of docs/protocol.md as " +

@@ -47,6 +47,7 @@ struct Recording {
   std::uint64_t frames = 0;
   std::uint64_t flow_control_frames = 0;  // CAN: ISO-TP flow control (not messages)
   std::uint64_t undecodable_frames = 0;   // frames neither side's decoder took
+  std::uint64_t other_records = 0;        // pcap records that are no UDP datagram (ARP, TCP, ...)
   [[nodiscard]] std::uint64_t count(protocols::Node source) const;
 };
 
@@ -56,8 +57,9 @@ struct Recording {
 [[nodiscard]] Recording decode_recording(const std::vector<drivers::CapturedFrame>& frames,
                                          drivers::Framing framing);
 
-// Reads FILE.pcap (LINKTYPE_RAW: CCSDS datagrams; LINKTYPE_CAN_SOCKETCAN: CAN) or FILE.log (a
-// candump log), the framing from the frames (CAN FD when any frame is one), and decodes it.
+// Reads FILE.pcap (UDP: ours, or tcpdump's or dumpcap's of an interface, drivers::read_pcap; CAN:
+// LINKTYPE_CAN_SOCKETCAN) or FILE.log (a candump log), the framing from the frames (CAN FD when
+// any frame is one), and decodes it.
 // Throws std::runtime_error naming the file for an unreadable one or one without a message.
 [[nodiscard]] Recording read_recording(const std::string& path);
 

@@ -32,6 +32,7 @@ void print_recording(const std::string& path, const Recording& r) {
             << " from the target)";
   if (r.flow_control_frames > 0) std::cout << ", " << r.flow_control_frames << " flow control";
   if (r.undecodable_frames > 0) std::cout << ", " << r.undecodable_frames << " undecodable frames";
+  if (r.other_records > 0) std::cout << ", " << r.other_records << " other packets";
   std::cout << "\n";
 }
 

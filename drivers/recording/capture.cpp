@@ -25,6 +25,40 @@ constexpr std::size_t kIpv4HeaderBytes = 20;
 constexpr std::size_t kUdpHeaderBytes = 8;
 constexpr std::int64_t kNsPerS = 1'000'000'000;
 constexpr std::size_t kMaxCanFdData = 64;
+constexpr std::uint32_t kLinktypeEthernet = 1;
+constexpr std::uint32_t kLinktypeLinuxSll = 113;
+constexpr std::uint32_t kLinktypeLinuxSll2 = 276;
+constexpr std::uint16_t kEthertypeIpv4 = 0x0800;
+constexpr std::uint16_t kEthertypeVlan = 0x8100;
+
+bool carries_ip(std::uint32_t linktype) {
+  return linktype == kLinktypeRaw || linktype == kLinktypeEthernet ||
+         linktype == kLinktypeLinuxSll || linktype == kLinktypeLinuxSll2;
+}
+
+// Where the IPv4 packet starts in a record of `linktype` (Ethernet with an optional 802.1Q tag,
+// Linux cooked v1 and v2, raw IP); false when the record holds no IPv4 packet.
+bool ip_packet_at(std::uint32_t linktype, const std::uint8_t* r, std::size_t n, std::size_t& at) {
+  const auto be16 = [&](std::size_t i) { return static_cast<std::uint16_t>(r[i] << 8 | r[i + 1]); };
+  std::size_t type_at = 0;
+  switch (linktype) {
+    case kLinktypeRaw: at = 0; return true;
+    case kLinktypeEthernet:
+      if (n < 14) return false;
+      type_at = 12;
+      at = 14;
+      if (be16(12) == kEthertypeVlan) {
+        if (n < 18) return false;
+        type_at = 16;
+        at = 18;
+      }
+      break;
+    case kLinktypeLinuxSll: type_at = 14; at = 16; break;
+    case kLinktypeLinuxSll2: type_at = 0; at = 20; break;
+    default: return false;
+  }
+  return n >= at && be16(type_at) == kEthertypeIpv4;
+}
 
 void put32(std::vector<std::uint8_t>& v, std::uint32_t x) {  // little endian (our file order)
   for (int i = 0; i < 4; ++i) v.push_back(static_cast<std::uint8_t>(x >> (8 * i)));
@@ -150,8 +184,9 @@ PcapFile read_pcap(const std::string& path) {
   };
   PcapFile file;
   file.linktype = get32(20);
-  if (file.linktype != kLinktypeRaw && file.linktype != kLinktypeCanSocketcan) {
-    fail("link type " + std::to_string(file.linktype) + " (only 101 and 227 are read)");
+  if (file.linktype != kLinktypeCanSocketcan && !carries_ip(file.linktype)) {
+    fail("link type " + std::to_string(file.linktype) +
+         " (read: 1 Ethernet, 101 raw IP, 113 and 276 Linux cooked, 227 SocketCAN)");
   }
   std::size_t at = 24;
   std::size_t index = 0;
@@ -183,21 +218,32 @@ PcapFile read_pcap(const std::string& path) {
                 (fd && (r[5] & kCanFdBrs) != 0 ? kFrameBitRateSwitch : 0U);
       f.payload.assign(r + 8, r + 8 + len);
     } else {
-      if (incl < kIpv4HeaderBytes + kUdpHeaderBytes || (r[0] >> 4) != 4 || r[9] != 17) {
-        fail("record " + std::to_string(index) + ": not an IPv4 UDP datagram");
+      // Past the link layer to the IP packet; anything but an IPv4 UDP datagram (ARP, IPv6,
+      // TCP, ICMP in a capture of a whole interface) is skipped and counted.
+      std::size_t ip_at = 0;
+      const bool ipv4 = ip_packet_at(file.linktype, r, incl, ip_at);
+      const std::uint8_t* ip = r + ip_at;
+      const std::size_t n = incl - ip_at;
+      if (!ipv4 || n < kIpv4HeaderBytes + kUdpHeaderBytes || (ip[0] >> 4) != 4 || ip[9] != 17) {
+        ++file.skipped;
+        at += incl;
+        ++index;
+        continue;
       }
-      const std::size_t ihl = static_cast<std::size_t>(r[0] & 0xF) * 4;
-      if (ihl < kIpv4HeaderBytes || incl < ihl + kUdpHeaderBytes)
+      const std::size_t ihl = static_cast<std::size_t>(ip[0] & 0xF) * 4;
+      if (ihl < kIpv4HeaderBytes || n < ihl + kUdpHeaderBytes)
         fail("record " + std::to_string(index) + ": bad IPv4 header");
-      f.src_ip = static_cast<std::uint32_t>(r[12]) << 24 | static_cast<std::uint32_t>(r[13]) << 16 |
-                 static_cast<std::uint32_t>(r[14]) << 8 | r[15];
-      f.dst_ip = static_cast<std::uint32_t>(r[16]) << 24 | static_cast<std::uint32_t>(r[17]) << 16 |
-                 static_cast<std::uint32_t>(r[18]) << 8 | r[19];
-      const std::uint8_t* u = r + ihl;
+      f.src_ip = static_cast<std::uint32_t>(ip[12]) << 24 |
+                 static_cast<std::uint32_t>(ip[13]) << 16 |
+                 static_cast<std::uint32_t>(ip[14]) << 8 | ip[15];
+      f.dst_ip = static_cast<std::uint32_t>(ip[16]) << 24 |
+                 static_cast<std::uint32_t>(ip[17]) << 16 |
+                 static_cast<std::uint32_t>(ip[18]) << 8 | ip[19];
+      const std::uint8_t* u = ip + ihl;
       f.src_port = static_cast<std::uint16_t>(u[0] << 8 | u[1]);
       f.dst_port = static_cast<std::uint16_t>(u[2] << 8 | u[3]);
       const std::size_t udp_len = static_cast<std::size_t>(u[4] << 8 | u[5]);
-      if (udp_len < kUdpHeaderBytes || ihl + udp_len > incl)
+      if (udp_len < kUdpHeaderBytes || ihl + udp_len > n)
         fail("record " + std::to_string(index) + ": bad UDP length");
       f.payload.assign(u + kUdpHeaderBytes, u + udp_len);
     }

@@ -56,12 +56,16 @@ class PcapWriter {
   std::uint64_t records_ = 0;
 };
 
-// Reads a whole pcap file written by us, tcpdump, or Wireshark (classic format, either byte
-// order, micro- or nanosecond timestamps, link types 101 and 227). Throws std::runtime_error
-// naming the path and the problem.
+// Reads a whole pcap file written by us, tcpdump, dumpcap -P or Wireshark (classic format,
+// either byte order, micro- or nanosecond timestamps). Link types: 227 (SocketCAN), and for UDP
+// 101 (raw IP, ours), 1 (Ethernet, with or without an 802.1Q tag: a capture on `lo` or a NIC),
+// 113 and 276 (Linux cooked v1 and v2: a capture on `any`); records holding anything but an IPv4
+// UDP datagram are skipped and counted. Throws std::runtime_error naming the path and the
+// problem.
 struct PcapFile {
   std::uint32_t linktype = 0;
   std::vector<CapturedFrame> frames;
+  std::uint64_t skipped = 0;  // records that are no IPv4 UDP datagram (UDP link types)
 };
 [[nodiscard]] PcapFile read_pcap(const std::string& path);
 

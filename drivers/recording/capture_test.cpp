@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -126,6 +127,121 @@ TEST(Pcap, TsharkReadsOurCanCaptureClassicFdAndExtended) {
   EXPECT_EQ(file.frames[1].id, 0x1ABCDEFU);
   EXPECT_EQ(file.frames[1].flags, kFrameExtendedId | kFrameCanFd | kFrameBitRateSwitch);
   EXPECT_EQ(file.frames[1].payload, std::vector<std::uint8_t>(12, 0x55));
+  std::filesystem::remove(path);
+}
+
+// A classic pcap file (microsecond, little-endian) of `linktype` holding `records` as given.
+void write_raw_pcap(const std::string& path, std::uint32_t linktype,
+                    const std::vector<std::vector<std::uint8_t>>& records) {
+  std::vector<std::uint8_t> b;
+  const auto put32 = [&](std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) b.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+  };
+  const auto put16 = [&](std::uint16_t v) {
+    b.push_back(static_cast<std::uint8_t>(v));
+    b.push_back(static_cast<std::uint8_t>(v >> 8));
+  };
+  put32(0xA1B2C3D4);
+  put16(2);
+  put16(4);
+  put32(0);
+  put32(0);
+  put32(65535);
+  put32(linktype);
+  std::uint32_t t = 1;
+  for (const auto& r : records) {
+    put32(1'700'000'000);
+    put32(t++);
+    put32(static_cast<std::uint32_t>(r.size()));
+    put32(static_cast<std::uint32_t>(r.size()));
+    b.insert(b.end(), r.begin(), r.end());
+  }
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  ASSERT_NE(f, nullptr);
+  ASSERT_EQ(std::fwrite(b.data(), 1, b.size(), f), b.size());
+  std::fclose(f);
+}
+
+// An IPv4 packet 127.0.0.1 -> 127.0.0.1 of protocol `proto` (17: UDP from port 40000 to
+// `dst_port` with `payload`).
+std::vector<std::uint8_t> ipv4(std::uint8_t proto, std::uint16_t dst_port,
+                               const std::vector<std::uint8_t>& payload) {
+  const std::size_t udp_len = 8 + payload.size();
+  std::vector<std::uint8_t> p = {0x45, 0, static_cast<std::uint8_t>((20 + udp_len) >> 8),
+                                 static_cast<std::uint8_t>(20 + udp_len), 0, 0, 0x40, 0, 64,
+                                 proto, 0, 0, 127, 0, 0, 1, 127, 0, 0, 1};
+  const std::vector<std::uint8_t> udp = {0x9C, 0x40, static_cast<std::uint8_t>(dst_port >> 8),
+                                         static_cast<std::uint8_t>(dst_port),
+                                         static_cast<std::uint8_t>(udp_len >> 8),
+                                         static_cast<std::uint8_t>(udp_len), 0, 0};
+  p.insert(p.end(), udp.begin(), udp.end());
+  p.insert(p.end(), payload.begin(), payload.end());
+  return p;
+}
+
+std::vector<std::uint8_t> with_header(std::vector<std::uint8_t> header,
+                                      const std::vector<std::uint8_t>& packet) {
+  header.insert(header.end(), packet.begin(), packet.end());
+  return header;
+}
+
+// Captures of whole interfaces by other tools: Ethernet (what tcpdump and dumpcap write for `lo`
+// or a NIC, 802.1Q tags included) and Linux cooked v1 and v2 (`-i any`). The UDP datagrams are
+// read with their ports and payload; ARP, TCP and IPv6 records are skipped and counted.
+TEST(Pcap, ReadsUdpFromEthernetAndLinuxCookedCaptures) {
+  const std::vector<std::uint8_t> mac12(12, 0);
+  const auto eth = [&](std::uint16_t type, const std::vector<std::uint8_t>& packet) {
+    std::vector<std::uint8_t> h = mac12;
+    h.push_back(static_cast<std::uint8_t>(type >> 8));
+    h.push_back(static_cast<std::uint8_t>(type));
+    return with_header(h, packet);
+  };
+  std::vector<std::uint8_t> vlan_header = mac12;
+  for (const int x : {0x81, 0x00, 0x00, 0x05, 0x08, 0x00}) {
+    vlan_header.push_back(static_cast<std::uint8_t>(x));
+  }
+  const std::string path = temp_path("eth.pcap");
+  write_raw_pcap(path, 1,
+                 {eth(0x0806, std::vector<std::uint8_t>(28, 0)),  // ARP
+                  eth(0x0800, ipv4(17, 9001, {1, 2, 3})),
+                  eth(0x0800, ipv4(6, 9001, {4, 5})),  // TCP
+                  eth(0x86DD, std::vector<std::uint8_t>(48, 0)),  // IPv6
+                  with_header(vlan_header, ipv4(17, 9002, {7}))});
+  const PcapFile eth_file = read_pcap(path);
+  EXPECT_EQ(eth_file.linktype, 1U);
+  EXPECT_EQ(eth_file.skipped, 3U);
+  ASSERT_EQ(eth_file.frames.size(), 2U);
+  EXPECT_EQ(eth_file.frames[0].payload, (std::vector<std::uint8_t>{1, 2, 3}));
+  EXPECT_EQ(eth_file.frames[0].src_port, 40000);
+  EXPECT_EQ(eth_file.frames[0].dst_port, 9001);
+  EXPECT_EQ(eth_file.frames[0].time_ns, 1'700'000'000'000'002'000LL);  // the second record
+  EXPECT_EQ(eth_file.frames[1].payload, (std::vector<std::uint8_t>{7}));
+  EXPECT_EQ(eth_file.frames[1].dst_port, 9002);
+
+  // Linux cooked v1: packet type, ARPHRD, address length, 8 address bytes, protocol.
+  std::vector<std::uint8_t> sll = {0, 4, 0, 1, 0, 6, 0, 0, 0, 0, 0, 0, 0, 0, 0x08, 0x00};
+  write_raw_pcap(path, 113, {with_header(sll, ipv4(17, 9003, {9, 9}))});
+  const PcapFile sll_file = read_pcap(path);
+  ASSERT_EQ(sll_file.frames.size(), 1U);
+  EXPECT_EQ(sll_file.frames[0].dst_port, 9003);
+  EXPECT_EQ(sll_file.frames[0].payload, (std::vector<std::uint8_t>{9, 9}));
+  // Linux cooked v2: protocol, reserved, interface index, ARPHRD, packet type, address length,
+  // 8 address bytes.
+  std::vector<std::uint8_t> sll2 = {0x08, 0x00, 0, 0, 0, 0, 0, 1, 0, 1, 4, 6,
+                                    0,    0,    0, 0, 0, 0, 0, 0};
+  write_raw_pcap(path, 276, {with_header(sll2, ipv4(17, 9004, {8}))});
+  const PcapFile sll2_file = read_pcap(path);
+  ASSERT_EQ(sll2_file.frames.size(), 1U);
+  EXPECT_EQ(sll2_file.frames[0].dst_port, 9004);
+  EXPECT_EQ(sll2_file.frames[0].payload, (std::vector<std::uint8_t>{8}));
+
+  write_raw_pcap(path, 105, {});  // 802.11: not read
+  try {
+    static_cast<void>(read_pcap(path));
+    ADD_FAILURE() << "link type 105 read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("link type 105"), std::string::npos) << e.what();
+  }
   std::filesystem::remove(path);
 }
 

@@ -4,7 +4,9 @@
 # (`--print-target-args`), which must answer as recorded, and (unless `same`) to one configured
 # for another scene (scene seed 8: another pre-planned site), which must not. POSIX sh (it also
 # runs in the VM rig's busybox).
-#   replay.sh LAND TARGET REPLAY udp [same]     the loopback landing's pcap, over UDP on 127.0.0.1
+#   replay.sh LAND TARGET REPLAY udp [same]     the loopback landing's pcap, over UDP on 127.0.0.1;
+#                                               and (unless `same`) a capture by dumpcap on `lo`
+#                                               of a landing against a target process
 #   replay.sh LAND TARGET REPLAY canfd [same]   a CAN FD landing on vcan0 (pcap), over vcan0
 #   replay.sh LAND TARGET REPLAY can [same]     a classic CAN landing on vcan0 (candump log)
 set -u
@@ -27,16 +29,20 @@ esac
   >"$out/land.txt" || { cat "$out/land.txt"; echo "replay: lidar-hil-land failed"; exit 1; }
 grep "recorded" "$out/land.txt"
 
+free_ports() {
+  python3 -c 'import socket
+s=[socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
+for x in s: x.bind(("127.0.0.1", 0))
+print(*[x.getsockname()[1] for x in s])'
+}
+
 # replay_to NAME EXPECTED_EXIT [--set field=value ...]: a target configured by those settings.
 replay_to() {
   name=$1
   want=$2
   shift 2
   if [ "$kind" = udp ]; then
-    ports=$(python3 -c 'import socket
-s=[socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
-for x in s: x.bind(("127.0.0.1", 0))
-print(*[x.getsockname()[1] for x in s])')
+    ports=$(free_ports)
     replay_link="udp:${ports% *}:${ports#* }"
     target_link="udp:${ports#* }:${ports% *}"
   else
@@ -66,6 +72,38 @@ if [ "$which" = same ]; then
   [ "$rc" -eq 0 ] && echo "replay: the landing's target answered as recorded"
 else
   replay_to other_scene 1 --set scene.seed=8
+  if [ "$kind" = udp ]; then
+    # A recording made by another tool: dumpcap on `lo` (Ethernet link type, the wire's order)
+    # during a landing against a target process.
+    ports=$(free_ports)
+    a=${ports% *}
+    b=${ports#* }
+    dumpcap -i lo -P -q -f "udp port $a or udp port $b" -w "$out/captured.pcap" \
+      2>"$out/dumpcap.txt" &
+    dpid=$!
+    for _ in 1 2 3 4 5 6 7 8 9 10; do
+      grep -q "Capturing on" "$out/dumpcap.txt" && break
+      sleep 0.5
+    done
+    args=$("$land" --print-target-args) || exit 1
+    # shellcheck disable=SC2086 # the arguments are words without spaces
+    "$target" --link "udp:$b:$a" $args >"$out/captured-target.txt" 2>&1 &
+    tpid=$!
+    "$land" --target-link "udp:$a:$b" --quiet --no-images --report "$out/captured-report" \
+      >"$out/captured-land.txt" || { cat "$out/captured-land.txt"; rc=1; }
+    wait "$tpid"
+    sleep 0.5
+    kill -INT "$dpid" 2>/dev/null
+    wait "$dpid"
+    if ! grep -q "Capturing on" "$out/dumpcap.txt"; then
+      cat "$out/dumpcap.txt"
+      echo "replay: lidar-hil-replay test: dumpcap did not capture on lo (scripts/install-deps.sh; as root)"
+      rc=1
+    else
+      record="$out/captured.pcap"
+      replay_to dumpcap_capture 0
+    fi
+  fi
   [ "$rc" -eq 0 ] && echo "replay: the landing's target answered as recorded, another scene's did not"
 fi
 exit $rc
