@@ -321,6 +321,35 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
   return r;
 }
 
+nlohmann::json to_json(const std::string& path, const Recording& recording,
+                       const ReplayReport& report) {
+  nlohmann::json differences = nlohmann::json::array();
+  for (const ReplayDifference& d : report.differences) {
+    differences.push_back({{"index", d.index}, {"recorded", d.recorded}, {"replayed", d.replayed}});
+  }
+  return {{"recording",
+           {{"path", path},
+            {"framing", std::string(drivers::to_string(recording.framing))},
+            {"frames", recording.frames},
+            {"messages", recording.messages.size()},
+            {"from_emulator", recording.count(Node::kEmulator)},
+            {"from_target", recording.count(Node::kTarget)},
+            {"flow_control_frames", recording.flow_control_frames},
+            {"undecodable_frames", recording.undecodable_frames},
+            {"other_records", recording.other_records}}},
+          {"identical", report.identical()},
+          {"sent", report.sent},
+          {"expected", report.expected},
+          {"compared", report.compared},
+          {"differing", report.differing},
+          {"heartbeats_recorded", report.heartbeats_recorded},
+          {"heartbeats_replayed", report.heartbeats_replayed},
+          {"timing_status_recorded", report.timing_status_recorded},
+          {"timing_status_replayed", report.timing_status_replayed},
+          {"differences", differences},
+          {"error", report.error}};
+}
+
 std::string describe(const protocols::MessageBody& body) {
   return std::visit(
       [](const auto& b) -> std::string {

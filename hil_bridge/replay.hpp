@@ -30,6 +30,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "drivers/channel/message_channel.hpp"
 #include "drivers/recording/capture.hpp"
 #include "protocols/messages.hpp"
@@ -98,6 +100,14 @@ struct ReplayReport {
 [[nodiscard]] ReplayReport replay_session(const Recording& recording,
                                           drivers::MessageChannel& channel,
                                           const ReplayOptions& options = {});
+
+// The recording's counts and the report as one JSON object (lidar-hil-replay --json): "recording"
+// {path, framing, frames, messages, from_emulator, from_target, flow_control_frames,
+// undecodable_frames, other_records}, then identical, sent, expected, compared, differing,
+// heartbeats_recorded, heartbeats_replayed, timing_status_recorded, timing_status_replayed,
+// differences [{index, recorded, replayed}] and error.
+[[nodiscard]] nlohmann::json to_json(const std::string& path, const Recording& recording,
+                                     const ReplayReport& report);
 
 // One line of a message for a person: its kind and fields ("ThrustCommand t=12.300000000 s
 // a=(1,2,3) um/s2 on").

@@ -7,6 +7,7 @@
 //   --keep-timing        the emulator's messages with their recorded spacing (real-time sessions)
 //   --reply-timeout S    the longest wait for the target's next message (default 5)
 //   --show N             the differences printed (default 10)
+//   --json FILE          the result as JSON too (hil_bridge/replay.hpp, to_json)
 //
 // Exit status: 0 the target answered as recorded, 1 it did not (or stopped answering), 2 bad
 // arguments, an unreadable recording or no link.
@@ -15,6 +16,7 @@
 
 #include <cstdio>
 #include <exception>
+#include <fstream>
 #include <iostream>
 
 #include "drivers/channel/link_factory.hpp"
@@ -51,6 +53,8 @@ int main(int argc, char** argv) {
   app.add_flag("--list", list, "print the recording's messages, one a line, and exit");
   app.add_flag("--keep-timing", options.keep_timing,
                "send the emulator's messages with their recorded spacing");
+  std::string json_path;
+  app.add_option("--json", json_path, "also write the result to this file as JSON");
   app.add_option("--show", options.differences_kept, "differences printed (default 10)")
       ->check(CLI::Range(0, 1000000));
   app.add_option("--reply-timeout", options.reply_timeout_s,
@@ -110,6 +114,14 @@ int main(int argc, char** argv) {
     std::cout << "  (" << r.differing - r.differences.size() << " more)\n";
   }
   if (!r.error.empty()) std::cout << "stopped: " << r.error << "\n";
+  if (!json_path.empty()) {
+    std::ofstream out(json_path);
+    out << lidar_hil::bridge::to_json(path, recording, r).dump(2) << "\n";
+    if (!out) {
+      std::cerr << "lidar-hil-replay: cannot write " << json_path << "\n";
+      return 2;
+    }
+  }
   std::cout << (r.identical() ? "identical: the target answered as recorded\n"
                               : "different: the target did not answer as recorded\n");
   return r.identical() ? 0 : 1;

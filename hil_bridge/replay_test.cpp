@@ -264,6 +264,17 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     EXPECT_EQ(r.differences[0].index, 0U);
     EXPECT_NE(r.differences[0].recorded, r.differences[0].replayed);
     EXPECT_NE(r.differences[0].recorded.find("ThrustCommand"), std::string::npos);
+    // The same as JSON (lidar-hil-replay --json).
+    const nlohmann::json j = to_json("landing.pcap", rec, r);
+    EXPECT_EQ(j["recording"]["path"], "landing.pcap");
+    EXPECT_EQ(j["recording"]["framing"], "ccsds_datagram");
+    EXPECT_EQ(j["recording"]["from_emulator"], rec.count(Node::kEmulator));
+    EXPECT_EQ(j["identical"], false);
+    EXPECT_EQ(j["differing"], r.differing);
+    EXPECT_EQ(j["compared"], r.compared);
+    ASSERT_EQ(j["differences"].size(), 3U);
+    EXPECT_EQ(j["differences"][0]["recorded"], r.differences[0].recorded);
+    EXPECT_EQ(j["error"], "");
   }
   {
     // With the recorded spacing, the replay takes as long as the recorded session did.

@@ -55,10 +55,16 @@ replay_to() {
   pid=$!
   sleep 0.5  # the target's socket open before the first message (CAN has no connection)
   got=0
-  "$replay" "$record" --link "$replay_link" --reply-timeout 20 >"$out/$name.txt" || got=$?
+  "$replay" "$record" --link "$replay_link" --reply-timeout 20 --json "$out/$name.json" \
+    >"$out/$name.txt" || got=$?
   sed "s/^/$name: /" "$out/$name.txt"
   if [ "$got" -ne "$want" ]; then
     echo "replay: lidar-hil-replay against the $name target exit $got, expected $want"
+    rc=1
+  fi
+  if [ "$want" -eq 0 ]; then verdict=true; else verdict=false; fi
+  if ! grep -q "\"identical\": $verdict" "$out/$name.json"; then
+    echo "replay: lidar-hil-replay --json against the $name target does not say identical: $verdict"
     rc=1
   fi
   sleep 0.5
