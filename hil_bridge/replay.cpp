@@ -153,8 +153,12 @@ Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing fra
                         const CapturedFrame& f) {
     link.put(f);
     const ChannelStatus s = channel.receive(m);
-    if (s == ChannelStatus::ok && !joined(m)) rec.messages.push_back({f.time_ns, m});
-    if (s == ChannelStatus::ok) rec.messages.back().time_ns = f.time_ns;
+    if (s != ChannelStatus::ok) return s;
+    if (joined(m)) {
+      rec.messages.back().time_ns = f.time_ns;  // the block is complete at its last frame
+    } else {
+      rec.messages.push_back({f.time_ns, m});
+    }
     return s;
   };
   for (const CapturedFrame& f : frames) {
