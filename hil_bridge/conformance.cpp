@@ -1,5 +1,6 @@
 #include "hil_bridge/conformance.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -116,6 +117,9 @@ class Checker {
       std::fprintf(stderr, "rx kind %d seq %u\n", static_cast<int>(protocols::kind_of(m.body)),
                    m.sequence);
     }
+    if (const auto* c = std::get_if<protocols::ThrustCommand>(&m.body)) {
+      command_times_.push_back(c->time_ns);
+    }
     if (const auto* s = std::get_if<protocols::Status>(&m.body)) {
       last_rx_bad_ = s->rx_bad;
       last_rx_lost_ = s->rx_lost;
@@ -181,8 +185,15 @@ class Checker {
     while (!ch_.flush() && Clock::now() < deadline) pump();
   }
 
+  // ThrustCommands seen so far stamped time_ns.
+  [[nodiscard]] std::size_t commands_for(std::uint64_t time_ns) const {
+    return static_cast<std::size_t>(
+        std::count(command_times_.begin(), command_times_.end(), time_ns));
+  }
+
   std::uint32_t last_rx_bad_ = 0;
   std::uint32_t last_rx_lost_ = 0;
+  std::vector<std::uint64_t> command_times_;  // of every ThrustCommand seen
   std::optional<protocols::ScanRequest> request_;
   std::optional<protocols::Status> scan_fault_;  // the last scan incomplete / CRC / hazard fault
 
@@ -792,6 +803,59 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     }
     check("duplicated NavState answered once", answers == 1,
           std::to_string(answers) + " ThrustCommands for the same NavState");
+
+    // The emulator sending the last NavState again (a new count: its ThrustCommand may have been
+    // lost) gets the same command again (ICD "NavState rules").
+    t += dt;
+    const std::optional<protocols::ThrustCommand> original = k.nav(t);
+    const bool resent = k.send(k.nav_state(t));
+    const std::optional<protocols::ThrustCommand> again = k.await<protocols::ThrustCommand>(
+        [&](const protocols::ThrustCommand& c) { return c.time_ns == protocols::time_to_ns(t); },
+        options.deadline_s);
+    const bool same = original && again && again->acceleration_um_s2 == original->acceleration_um_s2 &&
+                      again->engine_on == original->engine_on;
+    check("NavState sent again answered again, with the same command", resent && same,
+          !original ? "the first NavState unanswered"
+          : !again  ? "no ThrustCommand for the NavState sent again"
+          : same    ? "the same ThrustCommand"
+                    : "a different ThrustCommand");
+
+    // NavStates the target cannot fly by (ICD "NavState rules"): one without mass, one older
+    // than the last answered. Each is refused with Status guidance fault stamped with its time
+    // and the reason, is not answered, and the next one is.
+    struct Refusal {
+      const char* name;
+      double time_s;
+      std::uint32_t mass_g;
+      std::uint32_t reason;
+    };
+    t += dt;
+    for (const Refusal& r : {Refusal{"NavState without mass", t, 0, protocols::kNavRefusedMass},
+                             Refusal{"NavState older than the last answered", t - 3 * dt,
+                                     1'000'000, protocols::kNavRefusedStale}}) {
+      protocols::NavState bad_nav = k.nav_state(r.time_s);
+      bad_nav.mass_g = r.mass_g;
+      const bool sent = k.send(bad_nav);
+      const std::size_t commands_before = k.commands_for(bad_nav.time_ns);
+      const std::optional<protocols::Status> refusal = k.await<protocols::Status>(
+          [&](const protocols::Status& st) {
+            return st.code == protocols::kStatusGuidanceFault && st.time_ns == bad_nav.time_ns;
+          },
+          options.deadline_s);
+      k.drain(0.2);  // a ThrustCommand after the refusal would be seen here
+      const bool unanswered = k.commands_for(bad_nav.time_ns) == commands_before;
+      t += dt;
+      const bool answering = k.nav(t).has_value();
+      const bool reason = refusal && refusal->detail == r.reason;
+      check(std::string(r.name) + " refused with its reason", sent && reason && unanswered && answering,
+            std::string(!refusal ? "no Status guidance fault stamped with its time"
+                        : reason ? "Status guidance fault, detail " + std::to_string(r.reason)
+                                 : "Status guidance fault with detail " +
+                                       std::to_string(refusal->detail) + ", expected " +
+                                       std::to_string(r.reason)) +
+                (unanswered ? "" : ", and answered by a ThrustCommand") +
+                (answering ? ", still answering" : ", then NavState unanswered"));
+    }
   }
 
   // 6b. Classic CAN: the target's ISO-TP sender honours the flow control we send (ISO 15765-2):

@@ -280,21 +280,38 @@ std::pair<std::uint16_t, std::uint16_t> udp_ports_of(const std::string& spec) {
   return ports;
 }
 
-// Wraps `link` in the configured fault injection, if any; the wrapper, or null.
-drivers::FaultLink* with_faults(const LandingConfig& config, std::unique_ptr<drivers::Link>& link) {
-  if (!config.faults.any()) return nullptr;
+// The configured faults for one direction: the target's side draws from a seed of its own.
+drivers::FaultConfig fault_config(const FaultSettings& faults, bool target_side) {
   drivers::FaultConfig f;
-  f.seed = config.faults.seed;
-  f.drop_probability = config.faults.drop_probability;
-  f.drop_window_at_frame = config.faults.burst_at_frame;
-  f.drop_window_frames = config.faults.burst_length;
-  f.duplicate_probability = config.faults.duplicate_probability;
-  f.reorder_probability = config.faults.reorder_probability;
-  f.corrupt_probability = config.faults.corrupt_probability;
-  auto wrapped = std::make_unique<drivers::FaultLink>(std::move(link), f);
+  f.seed = target_side ? faults.seed ^ 0x9e37'79b9'7f4a'7c15ULL : faults.seed;
+  f.drop_probability = faults.drop_probability;
+  f.drop_window_at_frame = faults.burst_at_frame;
+  f.drop_window_frames = faults.burst_length;
+  f.duplicate_probability = faults.duplicate_probability;
+  f.reorder_probability = faults.reorder_probability;
+  f.corrupt_probability = faults.corrupt_probability;
+  return f;
+}
+
+// Wraps `link` in the configured fault injection for one side (`target_side`: the frames the
+// target sends), if that way has any; the wrapper, or null.
+drivers::FaultLink* with_faults(const LandingConfig& config, std::unique_ptr<drivers::Link>& link,
+                                bool target_side = false) {
+  if (!(target_side ? config.faults.to_emulator() : config.faults.to_target())) return nullptr;
+  auto wrapped =
+      std::make_unique<drivers::FaultLink>(std::move(link), fault_config(config.faults, target_side));
   drivers::FaultLink* raw = wrapped.get();
   link = std::move(wrapped);
   return raw;
+}
+
+// Switches the faults of either side off (the session's closing messages get through).
+std::function<void()> faults_off(drivers::FaultLink* a, drivers::FaultLink* b) {
+  if (a == nullptr && b == nullptr) return {};
+  return [a, b] {
+    if (a != nullptr) a->set_enabled(false);
+    if (b != nullptr) b->set_enabled(false);
+  };
 }
 
 }  // namespace
@@ -322,6 +339,10 @@ std::vector<std::string> target_arguments(const LandingConfig& c, const Vec3& si
       "--seed", std::to_string(c.scene.seed),
       "--peer-timeout", exact(c.peer_timeout_s)};
   if (c.fsw.free_running_lidar) args.emplace_back("--free-running");
+  if (c.faults.to_emulator()) {
+    args.emplace_back("--faults");
+    args.push_back(drivers::fault_spec(fault_config(c.faults, true)));
+  }
   return args;
 }
 
@@ -412,9 +433,7 @@ LandingOutcome run_landing(const LandingConfig& config,
       recorder->wrap(link);
     }
     drivers::FaultLink* fault_link = with_faults(config, link);
-    if (fault_link != nullptr) {
-      options.before_close = [fault_link] { fault_link->set_enabled(false); };
-    }
+    options.before_close = faults_off(fault_link, nullptr);
     drivers::MessageChannel channel(*link, opened.framing, protocols::Node::kEmulator);
     Session session(sim, channel, options);
     out.session = session.run();
@@ -436,10 +455,14 @@ LandingOutcome run_landing(const LandingConfig& config,
       recorder.emplace(config, framing, local_port, e.peer_port);
       recorder->wrap(link);
     }
+    // The target process injects its side's faults itself (--faults, from target_arguments).
+    drivers::FaultLink* fault_link = with_faults(config, link);
+    options.before_close = faults_off(fault_link, nullptr);
     TargetProcess process(config, sim.planned_site_m(), e.peer_port, local_port);
     drivers::MessageChannel channel(*link, framing, protocols::Node::kEmulator);
     Session session(sim, channel, options);
     out.session = session.run();
+    if (fault_link != nullptr) out.faults = fault_link->fault_stats();
     const int code = process.finish();
     out.target_exit = "lidar-hil-target exit code " + std::to_string(code);
     if (recorder) out.recorded_frames = recorder->finish();
@@ -453,6 +476,7 @@ LandingOutcome run_landing(const LandingConfig& config,
       recorder->wrap(links.emulator);
     }
     drivers::FaultLink* fault_link = with_faults(config, links.emulator);
+    drivers::FaultLink* target_fault_link = with_faults(config, links.target, true);
     drivers::MessageChannel emulator_channel(*links.emulator, framing, protocols::Node::kEmulator);
     drivers::MessageChannel target_channel(*links.target, framing, protocols::Node::kTarget);
     target::Executive executive;
@@ -473,9 +497,7 @@ LandingOutcome run_landing(const LandingConfig& config,
       exit = loop.run(stop);
       exited = true;
     });
-    if (fault_link != nullptr) {
-      options.before_close = [fault_link] { fault_link->set_enabled(false); };
-    }
+    options.before_close = faults_off(fault_link, target_fault_link);
     Session session(sim, emulator_channel, options);
     out.session = session.run();
     // The target ends on the session's closing Status, after reading everything before it;
@@ -492,6 +514,7 @@ LandingOutcome run_landing(const LandingConfig& config,
     out.target_counters = executive.counters();
     out.target_assembly = executive.assembly();
     if (fault_link != nullptr) out.faults = fault_link->fault_stats();
+    if (target_fault_link != nullptr) out.target_faults = target_fault_link->fault_stats();
     if (recorder) out.recorded_frames = recorder->finish();
     out.target_received = target_channel.total_counts();
     for (std::size_t k = protocols::kMinKind; k <= protocols::kMaxKind; ++k) {

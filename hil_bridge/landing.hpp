@@ -60,8 +60,10 @@ struct LandingOutcome {
   std::string target_exit;
   std::uint64_t recorded_frames = 0;  // written to config.record_path
   std::vector<TrajectoryPoint> trajectory;  // the truth, every integrator step
-  // Fault injection (emulator -> target) and what the target's channel saw of it.
+  // Fault injection (emulator -> target) and what the target's channel saw of it; and on the
+  // way back (target -> emulator), for a target thread (a target process keeps its own).
   drivers::FaultStats faults;
+  drivers::FaultStats target_faults;
   protocols::SequenceCounts target_received;  // summed over the emulator's streams
   // Messages the emulator sent after the last one the target saw, summed over its streams: a
   // loss there has no later message to reveal it.

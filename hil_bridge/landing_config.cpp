@@ -195,6 +195,11 @@ void validate(const LandingConfig& config) {
       }
     }
   }
+  if (config.target == TargetMode::external && config.faults.to_emulator()) {
+    fail("faults.direction", "= '" + to_string(config.faults.direction) +
+                                 "' needs a target this run starts (thread or process): an "
+                                 "external target's frames are sent by its own link");
+  }
   if (config.target == TargetMode::external && config.target_link.empty()) {
     fail("target_link", "must name the link to the external target: udp:BIND:PEER[:ADDRESS], "
                         "can[:IFACE], canfd[:IFACE], usb-gadget[:UDC] or usb-device[:FFS_MOUNT]");
@@ -230,6 +235,8 @@ void apply_json(const json& root, LandingConfig& config) {
   read_string("fsw.hazard_variant",
               [&](const std::string& s) { config.fsw.hazard_variant = parse_variant(s); });
   read_string("target", [&](const std::string& s) { config.target = parse_target(s); });
+  read_string("faults.direction",
+              [&](const std::string& s) { config.faults.direction = parse_fault_direction(s); });
   read_string("target_program", [&](const std::string& s) { config.target_program = s; });
   read_string("target_link", [&](const std::string& s) { config.target_link = s; });
   read_string("udp_host", [&](const std::string& s) { config.udp_host = s; });
@@ -272,6 +279,7 @@ json to_json(const LandingConfig& config) {
   j["clock"] = to_string(config.clock);
   j["fsw"]["hazard_variant"] = to_string(config.fsw.hazard_variant);
   j["target"] = to_string(config.target);
+  j["faults"]["direction"] = to_string(config.faults.direction);
   j["target_program"] = config.target_program.string();
   j["target_link"] = config.target_link;
   j["udp_host"] = config.udp_host;
@@ -312,6 +320,23 @@ std::string to_string(TargetMode mode) {
     case TargetMode::external: return "external";
   }
   return "?";
+}
+
+std::string to_string(FaultDirection direction) {
+  switch (direction) {
+    case FaultDirection::to_target: return "to_target";
+    case FaultDirection::to_emulator: return "to_emulator";
+    case FaultDirection::both: return "both";
+  }
+  return "?";
+}
+
+FaultDirection parse_fault_direction(const std::string& text, const std::string& field) {
+  for (FaultDirection d :
+       {FaultDirection::to_target, FaultDirection::to_emulator, FaultDirection::both}) {
+    if (text == to_string(d)) return d;
+  }
+  fail(field, "= '" + text + "' is not one of to_target, to_emulator, both");
 }
 
 TargetMode parse_target(const std::string& text, const std::string& field) {

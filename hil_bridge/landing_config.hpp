@@ -71,7 +71,12 @@ struct FlightSoftwareSettings {
   bool free_running_lidar = false;
 };
 
-struct FaultSettings {               // injected on the emulator -> target direction, per frame
+// Which way the faults go: the frames the emulator sends (to_target), those the target sends
+// (to_emulator: its ThrustCommands, reports and echoes; the target's own end of the link, so only
+// a target this run starts, thread or process), or both, each way drawn on its own.
+enum class FaultDirection : std::uint8_t { to_target, to_emulator, both };
+
+struct FaultSettings {               // injected per frame, in `direction`
   double drop_probability = 0.0;       // [-] independent losses, in [0, 1]
   std::uint64_t burst_at_frame = 0;    // first frame of a burst of burst_length lost frames
   std::uint64_t burst_length = 0;      // frames, in [0, 1e6] (0: no burst)
@@ -79,6 +84,13 @@ struct FaultSettings {               // injected on the emulator -> target direc
   double reorder_probability = 0.0;    // [-] held and sent after the next frame, in [0, 1]
   double corrupt_probability = 0.0;    // [-] one bit flipped, in [0, 1]
   std::uint64_t seed = 7;
+  FaultDirection direction = FaultDirection::to_target;
+  [[nodiscard]] bool to_target() const {
+    return any() && direction != FaultDirection::to_emulator;
+  }
+  [[nodiscard]] bool to_emulator() const {
+    return any() && direction != FaultDirection::to_target;
+  }
   [[nodiscard]] bool any() const {
     return drop_probability > 0.0 || burst_length > 0 || duplicate_probability > 0.0 ||
            reorder_probability > 0.0 || corrupt_probability > 0.0;
@@ -135,6 +147,9 @@ void load_json_file(const std::filesystem::path& path, LandingConfig& config);
 [[nodiscard]] std::string to_string(ClockMode clock);
 [[nodiscard]] std::string to_string(HazardVariant variant);
 [[nodiscard]] std::string to_string(TargetMode mode);
+[[nodiscard]] std::string to_string(FaultDirection direction);
+[[nodiscard]] FaultDirection parse_fault_direction(const std::string& text,
+                                                   const std::string& field = "faults.direction");
 [[nodiscard]] TargetMode parse_target(const std::string& text, const std::string& field = "target");
 // Throw std::invalid_argument naming `field` and the allowed names.
 [[nodiscard]] LinkKind parse_link(const std::string& text, const std::string& field = "link");

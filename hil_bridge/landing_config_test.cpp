@@ -102,6 +102,38 @@ TEST(LandingConfig, JsonRoundTrip) {
   EXPECT_EQ(to_json(back), to_json(c));
 }
 
+// faults.direction: which way the faults go; the target's side reaches a target process as
+// --faults (drawn from a seed of its own), and needs a target this run starts.
+TEST(LandingConfig, FaultDirectionIsReadAndTheTargetSideReachesTheTargetProcess) {
+  LandingConfig c;
+  apply_json(nlohmann::json::parse(
+                 R"({"faults": {"drop_probability": 0.02, "direction": "to_emulator"}})"),
+             c);
+  EXPECT_EQ(c.faults.direction, FaultDirection::to_emulator);
+  EXPECT_TRUE(c.faults.to_emulator());
+  EXPECT_FALSE(c.faults.to_target());
+  const std::vector<std::string> args = target_arguments(c, Vec3::Zero());
+  const auto at = std::find(args.begin(), args.end(), "--faults");
+  ASSERT_NE(at, args.end());
+  ASSERT_NE(at + 1, args.end());
+  const drivers::FaultConfig f = drivers::parse_fault_spec(*(at + 1));
+  EXPECT_EQ(f.drop_probability, 0.02);
+  EXPECT_NE(f.seed, c.faults.seed);
+  // No faults, or only the emulator's: no --faults.
+  c.faults.direction = FaultDirection::to_target;
+  const std::vector<std::string> none = target_arguments(c, Vec3::Zero());
+  EXPECT_EQ(std::find(none.begin(), none.end(), "--faults"), none.end());
+  EXPECT_EQ(to_json(c)["faults"]["direction"], "to_target");
+  EXPECT_NE(error_of(nlohmann::json::parse(R"({"faults": {"direction": "up"}})"))
+                .find("faults.direction = 'up' is not one of to_target, to_emulator, both"),
+            std::string::npos);
+  EXPECT_NE(error_of(nlohmann::json::parse(
+                R"({"target": "external", "target_link": "udp:9000:9001",
+                    "faults": {"drop_probability": 0.1, "direction": "both"}})"))
+                .find("faults.direction = 'both' needs a target this run starts"),
+            std::string::npos);
+}
+
 // The flight software's roughness limit reaches its site selection; the truth keeps Table 1's.
 TEST(LandingConfig, TheFlightSoftwaresRoughnessLimitReachesSiteSelectionOnly) {
   LandingConfig c;

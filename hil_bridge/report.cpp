@@ -128,7 +128,22 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
                {"messages_sent", sent},
                {"messages_received", received},
                {"decode_rejected", c.decode.rejected()},
-               {"lost_from_target", o.session.received_from_target.lost}};
+               {"lost_from_target", o.session.received_from_target.lost},
+               {"nav_retransmissions", o.session.nav_retransmissions}};
+  if (config.faults.any()) {
+    const auto stats = [](const drivers::FaultStats& f) {
+      return json{{"frames", f.frames},           {"dropped", f.dropped},
+                  {"window_dropped", f.window_dropped}, {"duplicated", f.duplicated},
+                  {"reordered", f.reordered},     {"corrupted", f.corrupted}};
+    };
+    json faults = {{"direction", to_string(config.faults.direction)}};
+    if (config.faults.to_target()) faults["to_target"] = stats(o.faults);
+    // A target process draws its side's faults itself and keeps the figures.
+    if (config.faults.to_emulator() && config.target == TargetMode::thread) {
+      faults["to_emulator"] = stats(o.target_faults);
+    }
+    j["faults"] = faults;
+  }
   // What the target said over the link, for any target; its own counters only when it ran as a
   // thread of this process (a process or an external target keeps its own).
   json target = {{"mode", to_string(config.target)},
@@ -136,6 +151,7 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
                  {"reported_scans_incomplete", o.session.target_scans_incomplete},
                  {"reported_scans_crc_mismatch", o.session.target_scans_crc_mismatch},
                  {"reported_hazard_faults", o.session.target_hazard_faults},
+                 {"reported_nav_refused", o.session.target_nav_refused},
                  {"reported_rx_bad", o.session.target_rx_bad},
                  {"reported_rx_lost", o.session.target_rx_lost}};
   if (config.target == TargetMode::thread) {
@@ -149,6 +165,9 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
     target["scans_crc_mismatch"] = a.scans_crc_mismatch;
     target["redesignations"] = o.target_counters.redesignations;
     target["guidance_faults"] = o.target_counters.guidance_faults;
+    target["nav_refused"] = o.target_counters.nav_rejected;
+    target["nav_duplicates"] = o.target_counters.nav_duplicates;
+    target["nav_answered_again"] = o.target_counters.nav_answered_again;
   }
   j["target"] = target;
   if (!config.record_path.empty()) {
@@ -215,6 +234,13 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
     << o.session.target_hazard_faults << " it could not map";
   if (config.target == TargetMode::thread) {  // the in-process target's own counters
     s << " (" << o.target_assembly.samples_missing << " samples missing)";
+  }
+  if (o.session.nav_retransmissions != 0 || o.session.target_nav_refused != 0) {
+    s << "; NavState sent again " << o.session.nav_retransmissions << " times, refused "
+      << o.session.target_nav_refused;
+    if (config.target == TargetMode::thread) {
+      s << " (answered again " << o.target_counters.nav_answered_again << ")";
+    }
   }
   s << "\n";
   const HeartbeatStats& h = o.session.heartbeats;

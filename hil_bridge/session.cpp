@@ -122,6 +122,7 @@ bool Session::on_message(const protocols::Message& m, SessionResult& result, boo
     result.target_scans_incomplete += st->code == protocols::kStatusScanIncomplete ? 1 : 0;
     result.target_scans_crc_mismatch += st->code == protocols::kStatusScanCrcMismatch ? 1 : 0;
     result.target_hazard_faults += st->code == protocols::kStatusHazardFault ? 1 : 0;
+    result.target_nav_refused += st->code == protocols::kStatusGuidanceFault ? 1 : 0;
     result.heartbeats.target_peer_silent += st->code == protocols::kStatusPeerSilent ? 1 : 0;
     result.target_rx_bad = st->rx_bad;
     result.target_rx_lost = st->rx_lost;
@@ -215,7 +216,16 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
         command = *c;
         return true;
       }
-    } else if (!on_message(m, result, true)) {
+      continue;
+    }
+    if (!on_message(m, result, true)) {
+      return false;
+    }
+    if (const auto* st = std::get_if<protocols::Status>(&m.body);
+        st != nullptr && st->code == protocols::kStatusGuidanceFault && st->time_ns == time_ns) {
+      result.error = "the target refused NavState t = " +
+                     std::to_string(protocols::ns_to_time(time_ns)) + " s (Status guidance fault, " +
+                     protocols::nav_refusal_name(st->detail) + ")";
       return false;
     }
   }

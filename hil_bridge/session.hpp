@@ -10,9 +10,10 @@
 //   1. the bridge sends NavState(t) (the truth: the paper has no navigation errors);
 //   2. it waits for the target's ThrustCommand stamped t, taking in ScanRequests, SiteReports,
 //      Heartbeats and Status on the way; the NavState is sent again every
-//      nav_retransmit_s (a lost frame must not stall the loop; the target ignores a NavState
-//      whose time it has seen); a target that does not answer within reply_timeout_s ends the
-//      run with an error that says what was awaited;
+//      nav_retransmit_s (a lost frame must not stall the loop; the target answers a NavState
+//      it has answered again with the same command, in case that command was lost); a target
+//      that refuses it (Status kStatusGuidanceFault stamped t) or does not answer within
+//      reply_timeout_s ends the run with an error that says what was awaited;
 //   3. it integrates the truth dynamics to t + dt under that command;
 //   4. a scan whose last pulse time has been flown is traced along the flown trajectory and
 //      streamed (ScanHeader, SampleBlocks, ScanEnd); a requested scan starts at t + dt.
@@ -106,6 +107,7 @@ struct SessionResult {
   std::uint64_t target_scans_incomplete = 0;
   std::uint64_t target_scans_crc_mismatch = 0;
   std::uint64_t target_hazard_faults = 0;  // ICD 0x0402: scans it could not map
+  std::uint64_t target_nav_refused = 0;    // ICD 0x0401: NavStates it refused (any time)
   std::uint32_t target_rx_bad = 0;
   std::uint32_t target_rx_lost = 0;
   HeartbeatStats heartbeats;

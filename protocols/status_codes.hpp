@@ -31,8 +31,29 @@ inline constexpr std::uint16_t kStatusClockUnsynced = 0x0301;    // either: hear
 inline constexpr std::uint16_t kStatusPeerSilent = 0x0302;       // either: no heartbeat within the
                                                                  // timeout (detail: silence in ms)
 inline constexpr std::uint16_t kStatusGuidanceFault = 0x0401;    // target: no command produced
-                                                                 // (detail: reason)
+                                                                 // for a NavState (detail: one
+                                                                 // of the reasons below; time:
+                                                                 // the NavState's)
 inline constexpr std::uint16_t kStatusHazardFault = 0x0402;      // target: hazard detection failed
                                                                  // (detail: scan id)
+
+// Status kStatusGuidanceFault's detail: why a NavState was refused (docs/protocol.md, "NavState
+// rules").
+inline constexpr std::uint32_t kNavRefusedStale = 1;     // its time is before the last answered
+inline constexpr std::uint32_t kNavRefusedAttitude = 2;  // its quaternion's norm is below 0.5
+inline constexpr std::uint32_t kNavRefusedMass = 3;      // its mass is 0
+
+[[nodiscard]] constexpr const char* nav_refusal_name(std::uint32_t reason) {
+  switch (reason) {
+    case kNavRefusedStale:
+      return "its time is before the last one answered";
+    case kNavRefusedAttitude:
+      return "its attitude quaternion's norm is below 0.5";
+    case kNavRefusedMass:
+      return "its mass is 0";
+    default:
+      return "reason unknown";
+  }
+}
 
 }  // namespace lidar_hil::protocols

@@ -1,6 +1,8 @@
 #include "drivers/faults/fault_link.hpp"
 
 #include <algorithm>
+#include <charconv>
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -17,6 +19,59 @@ void check_probability(double p, const char* field) {
   }
 }
 }  // namespace
+
+std::string fault_spec(const FaultConfig& c) {
+  char text[256];
+  std::snprintf(text, sizeof text,
+                "drop=%.17g,burst=%llu:%llu,duplicate=%.17g,reorder=%.17g,corrupt=%.17g,seed=%llu",
+                c.drop_probability, static_cast<unsigned long long>(c.drop_window_at_frame),
+                static_cast<unsigned long long>(c.drop_window_frames), c.duplicate_probability,
+                c.reorder_probability, c.corrupt_probability,
+                static_cast<unsigned long long>(c.seed));
+  return text;
+}
+
+FaultConfig parse_fault_spec(std::string_view spec) {
+  FaultConfig c;
+  const auto bad = [](std::string_view item, const char* why) {
+    return std::invalid_argument("fault spec item '" + std::string(item) + "': " + why);
+  };
+  const auto whole = [](std::string_view text, auto& value) {
+    const char* end = text.data() + text.size();
+    const auto [ptr, ec] = std::from_chars(text.data(), end, value);
+    return !text.empty() && ec == std::errc{} && ptr == end;
+  };
+  while (!spec.empty()) {
+    const std::size_t comma = spec.find(',');
+    const std::string_view item = spec.substr(0, comma);
+    spec = comma == std::string_view::npos ? std::string_view{} : spec.substr(comma + 1);
+    const std::size_t eq = item.find('=');
+    if (eq == std::string_view::npos) throw bad(item, "expected NAME=VALUE");
+    const std::string_view name = item.substr(0, eq);
+    const std::string_view value = item.substr(eq + 1);
+    double* probability = name == "drop"        ? &c.drop_probability
+                          : name == "duplicate" ? &c.duplicate_probability
+                          : name == "reorder"   ? &c.reorder_probability
+                          : name == "corrupt"   ? &c.corrupt_probability
+                                                : nullptr;
+    if (probability != nullptr) {
+      if (!whole(value, *probability) || !(*probability >= 0.0 && *probability <= 1.0)) {
+        throw bad(item, "expected a probability in [0, 1]");
+      }
+    } else if (name == "burst") {
+      const std::size_t colon = value.find(':');
+      if (colon == std::string_view::npos || !whole(value.substr(0, colon), c.drop_window_at_frame) ||
+          !whole(value.substr(colon + 1), c.drop_window_frames)) {
+        throw bad(item, "expected AT:LENGTH, two frame counts");
+      }
+    } else if (name == "seed") {
+      if (!whole(value, c.seed)) throw bad(item, "expected an unsigned integer");
+    } else {
+      throw bad(item, "not one of drop, burst, duplicate, reorder, corrupt, seed");
+    }
+  }
+  return c;
+}
 
 FaultLink::FaultLink(std::unique_ptr<Link> inner, FaultConfig config)
     : inner_(std::move(inner)), config_(std::move(config)), rng_state_(config_.seed) {
@@ -82,7 +137,7 @@ LinkStatus FaultLink::send(const Frame& frame) {
     ++own_.errors;
     return check;
   }
-  if (!enabled_) {
+  if (!enabled_.load(std::memory_order_relaxed)) {
     const LinkStatus s = inner_->send(frame);
     if (s == LinkStatus::ok) ++own_.sent;
     if (s == LinkStatus::would_block || s == LinkStatus::queue_full) ++own_.backpressure;

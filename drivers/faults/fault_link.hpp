@@ -11,9 +11,12 @@
 // wait_readable() once due; at most `max_held` are held, beyond that a frame is sent at once.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "drivers/link/link.hpp"
@@ -51,6 +54,15 @@ struct FaultStats {
   std::uint64_t refused_disconnected = 0;
 };
 
+// A FaultConfig's frame faults as one argument, "drop=P,burst=AT:LEN,duplicate=P,reorder=P,
+// corrupt=P,seed=S" (each item optional, any order; `burst` is the drop window), for a program
+// that opens its own link (lidar-hil-target --faults); fault_spec() writes every item, so that
+// parse_fault_spec(fault_spec(c)) gives those fields of c back exactly. parse_fault_spec throws
+// std::invalid_argument naming the item it cannot take (unknown name, bad number, probability
+// outside [0, 1]).
+[[nodiscard]] std::string fault_spec(const FaultConfig& config);
+[[nodiscard]] FaultConfig parse_fault_spec(std::string_view spec);
+
 class FaultLink final : public Link {
  public:
   // Throws std::invalid_argument naming a probability outside [0, 1] or a negative time.
@@ -66,7 +78,8 @@ class FaultLink final : public Link {
 
   void set_disconnected(bool disconnected);
   // Off: frames pass through untouched and draw nothing (e.g. a session's closing messages).
-  void set_enabled(bool enabled) { enabled_ = enabled; }
+  // Safe to call from another thread than the one sending.
+  void set_enabled(bool enabled) { enabled_.store(enabled, std::memory_order_relaxed); }
   [[nodiscard]] FaultStats fault_stats() const;
   [[nodiscard]] std::size_t held() const;
   // Sends held frames that are due; returns how many went out.
@@ -88,7 +101,7 @@ class FaultLink final : public Link {
   FaultConfig config_;
   std::uint64_t rng_state_;
   bool in_burst_ = false;
-  bool enabled_ = true;
+  std::atomic<bool> enabled_{true};
   bool disconnected_ = false;
   std::uint64_t order_ = 0;
   std::vector<Held> held_;

@@ -222,5 +222,45 @@ TEST(FaultLinkWindow, DropWindowLosesExactlyThoseFramesAndDisablingPassesEveryth
   EXPECT_TRUE(run(*off, 5).empty());
 }
 
+TEST(FaultSpec, RoundTripsAndRefusesWhatItCannotTake) {
+  FaultConfig c;
+  c.drop_probability = 0.1 + 0.2;  // not a short decimal: the text must keep every bit
+  c.drop_window_at_frame = 1000;
+  c.drop_window_frames = 100;
+  c.duplicate_probability = 1e-3;
+  c.reorder_probability = 1.0;
+  c.corrupt_probability = 0.0;
+  c.seed = 18'446'744'073'709'551'615ULL;
+  EXPECT_EQ(fault_spec(c),
+            "drop=0.30000000000000004,burst=1000:100,duplicate=0.001,reorder=1,corrupt=0,"
+            "seed=18446744073709551615");
+  const FaultConfig back = parse_fault_spec(fault_spec(c));
+  EXPECT_EQ(back.drop_probability, c.drop_probability);
+  EXPECT_EQ(back.drop_window_at_frame, 1000U);
+  EXPECT_EQ(back.drop_window_frames, 100U);
+  EXPECT_EQ(back.duplicate_probability, 1e-3);
+  EXPECT_EQ(back.reorder_probability, 1.0);
+  EXPECT_EQ(back.seed, c.seed);
+  // Items are optional and in any order; the rest keep FaultConfig's defaults.
+  const FaultConfig some = parse_fault_spec("seed=3,drop=0.5");
+  EXPECT_EQ(some.drop_probability, 0.5);
+  EXPECT_EQ(some.seed, 3U);
+  EXPECT_EQ(some.duplicate_probability, 0.0);
+  EXPECT_EQ(parse_fault_spec("").drop_probability, 0.0);
+  for (const char* bad : {"drop", "drop=", "drop=1.5", "drop=-0.1", "drop=0.1x", "drop=nan",
+                          "burst=10", "burst=10:", "burst=a:3", "seed=-1", "delay=0.1",
+                          "drop=0.1,,seed=1"}) {
+    EXPECT_THROW((void)parse_fault_spec(bad), std::invalid_argument) << bad;
+  }
+  try {
+    (void)parse_fault_spec("drop=0.1,jitter=2");
+    ADD_FAILURE() << "accepted jitter";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "fault spec item 'jitter=2': not one of drop, burst, duplicate, reorder, corrupt, "
+              "seed");
+  }
+}
+
 }  // namespace
 }  // namespace lidar_hil::drivers

@@ -10,5 +10,5 @@ lidar_hil_test(NAME fsw_target_test
 
 # The target as a program of its own, over any link (udp, can, canfd, usb-host).
 add_executable(lidar-hil-target target_main.cpp)
-target_link_libraries(lidar-hil-target PRIVATE fsw_target drivers_link_factory)
+target_link_libraries(lidar-hil-target PRIVATE fsw_target drivers_link_factory drivers_faults)
 lidar_hil_target_defaults(lidar-hil-target)

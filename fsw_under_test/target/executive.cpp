@@ -17,8 +17,6 @@ Eigen::Vector3d vec_of(const protocols::Vec3Code& c, double lsb) {
   return {c.x * lsb, c.y * lsb, c.z * lsb};
 }
 
-bool finite(const Eigen::Vector3d& v) { return v.allFinite(); }
-
 }  // namespace
 
 protocols::Message* Outbox::push() {
@@ -89,6 +87,9 @@ ExecutiveConfigError Executive::initialise(const ExecutiveConfig& config) {
   site_m_ = config.initial_site_m;
   now_s_ = -1.0;
   last_nav_time_s_ = -1.0;
+  last_nav_sequence_ = 0;
+  last_answer_ = {};
+  answered_ = false;
   next_scan_time_s_ = 0.0;
   next_scan_id_ = 1;
   scan_requested_ = false;
@@ -117,7 +118,7 @@ void Executive::handle(const protocols::Message& message, Outbox& out) {
   }
   const protocols::MessageBody& body = message.body;
   if (const auto* nav = std::get_if<protocols::NavState>(&body)) {
-    on_nav_state(*nav, out);
+    on_nav_state(message, *nav, out);
   } else if (const auto* header = std::get_if<protocols::ScanHeader>(&body)) {
     (void)assembler_.on_header(*header);
     if (assembler_.take_completion_from_header()) {
@@ -142,21 +143,51 @@ void Executive::handle(const protocols::Message& message, Outbox& out) {
   }
 }
 
-void Executive::on_nav_state(const protocols::NavState& nav, Outbox& out) {
+void Executive::on_nav_state(const protocols::Message& message, const protocols::NavState& nav,
+                             Outbox& out) {
   const double t_s = protocols::ns_to_time(nav.time_ns);
+  // The NavState answered last, again: under the same count a duplicate on the link (answered
+  // once); under a new count the emulator's retransmission, whose ThrustCommand may have been
+  // lost, so it is answered again with the same command (guidance does not step twice).
+  if (answered_ && nav.time_ns == last_answer_.time_ns) {
+    if (message.sequence == last_nav_sequence_) {
+      ++counters_.nav_duplicates;
+      return;
+    }
+    last_nav_sequence_ = message.sequence;
+    if (protocols::Message* m = slot(out)) {
+      m->body = last_answer_;
+      ++counters_.nav_answered_again;
+    }
+    return;
+  }
   const Eigen::Vector3d r_m = vec_of(nav.position_mm, kPositionLsb_m);
   const Eigen::Vector3d v_mps = vec_of(nav.velocity_um_s, kVelocityLsb_m_s);
   Eigen::Quaterniond q_lb(nav.attitude.w * kQuaternionLsb, nav.attitude.x * kQuaternionLsb,
                           nav.attitude.y * kQuaternionLsb, nav.attitude.z * kQuaternionLsb);
   const double q_norm = q_lb.norm();
   const double mass_kg = nav.mass_g * protocols::kMassLsb_kg;
-  if (!(t_s > last_nav_time_s_) || !finite(r_m) || !finite(v_mps) || !(q_norm > 0.5) ||
-      !(mass_kg > 0.0)) {
+  const std::uint32_t refused = !(t_s > last_nav_time_s_) ? protocols::kNavRefusedStale
+                                : !(q_norm > 0.5)         ? protocols::kNavRefusedAttitude
+                                : !(mass_kg > 0.0)        ? protocols::kNavRefusedMass
+                                                          : 0U;
+  if (refused != 0) {
+    // No command: said so, stamped with the NavState's time, so that the emulator waiting for
+    // that command knows why none comes.
     ++counters_.nav_rejected;
+    if (protocols::Message* m = slot(out)) {
+      protocols::Status s;
+      s.time_ns = nav.time_ns;
+      s.severity = protocols::Severity::kWarning;
+      s.code = protocols::kStatusGuidanceFault;
+      s.detail = refused;
+      m->body = s;
+    }
     return;
   }
   q_lb.coeffs() /= q_norm;
   last_nav_time_s_ = t_s;
+  last_nav_sequence_ = message.sequence;
   now_s_ = t_s;
   ++counters_.nav_states;
 
@@ -190,6 +221,8 @@ void Executive::on_nav_state(const protocols::NavState& nav, Outbox& out) {
         protocols::kAccelerationLsb_m_s2);
     cmd.engine_on = command_.engine_on;
     m->body = cmd;
+    last_answer_ = cmd;
+    answered_ = true;
   }
 
   // A scan whose end was lost is processed after the grace period.

@@ -1,7 +1,9 @@
 #pragma once
 // The flight software's executive: the target side of the paper's loop ("Simulation").
 //
-//   NavState ──▶ pose history, guidance cycle ──▶ ThrustCommand (every NavState)
+//   NavState ──▶ pose history, guidance cycle ──▶ ThrustCommand (every NavState; the last one
+//            │   again, under a new count, gets the same command again; one refused gets Status
+//            │   guidance fault with the reason)
 //            └─▶ once per scan period, above the redesignation floor and while the scan
 //                can be mapped (its cell, Eq. 1, not below the detector's smallest) ──▶ ScanRequest
 //   ScanHeader / SampleBlock / ScanEnd ──▶ ScanAssembler ──▶ HazardDetector
@@ -85,7 +87,9 @@ class Outbox {
 
 struct ExecutiveCounters {
   std::uint64_t nav_states = 0;
-  std::uint64_t nav_rejected = 0;       // non-finite or out-of-order NavStates
+  std::uint64_t nav_rejected = 0;       // refused (Status kStatusGuidanceFault, a reason)
+  std::uint64_t nav_duplicates = 0;     // the last answered again under its count: ignored
+  std::uint64_t nav_answered_again = 0;  // ... under a new count: its ThrustCommand sent again
   std::uint64_t guidance_cycles = 0;
   std::uint64_t guidance_faults = 0;    // step() returned anything but ok
   std::uint64_t scan_requests = 0;
@@ -137,7 +141,8 @@ class Executive {
   [[nodiscard]] double time_s() const { return now_s_ < 0.0 ? 0.0 : now_s_; }
 
  private:
-  void on_nav_state(const protocols::NavState& nav, Outbox& out);
+  void on_nav_state(const protocols::Message& message, const protocols::NavState& nav,
+                    Outbox& out);
   void on_scan_completed(Outbox& out);
   void send_heartbeat_echo(const protocols::Heartbeat& hb, Outbox& out);
   [[nodiscard]] protocols::Message* slot(Outbox& out);
@@ -159,6 +164,9 @@ class Executive {
   Eigen::Vector3d site_m_ = Eigen::Vector3d::Zero();
   double now_s_ = -1.0;
   double last_nav_time_s_ = -1.0;
+  std::uint16_t last_nav_sequence_ = 0;  // the count of the NavState answered last
+  protocols::ThrustCommand last_answer_{};  // and its ThrustCommand (answered_: there is one)
+  bool answered_ = false;
   double next_scan_time_s_ = 0.0;
   double footpad_height_m_ = 0.0;   // [m] above the current site
   std::uint32_t next_scan_id_ = 1;

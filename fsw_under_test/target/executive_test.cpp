@@ -187,11 +187,90 @@ TEST_F(ExecutiveTest, EveryNavStateGetsAThrustCommandAndScansAreRequestedOncePer
   EXPECT_EQ(requests[0].samples_per_line, 100);
   EXPECT_EQ(requests[0].landing_site_mm, (protocols::Vec3Code{0, 0, 0}));
   EXPECT_TRUE(replies_of<protocols::ThrustCommand>().front().engine_on);
-  // A NavState going back in time is rejected and answered with nothing.
+  // A NavState going back in time is refused: no command, a Status that says why.
   const std::size_t before = replies.size();
   feed(nav_at(0.1));
-  EXPECT_EQ(replies.size(), before);
+  ASSERT_EQ(replies.size(), before + 1);
+  const auto* s = std::get_if<protocols::Status>(&replies.back().body);
+  ASSERT_NE(s, nullptr);
+  EXPECT_EQ(s->code, protocols::kStatusGuidanceFault);
+  EXPECT_EQ(s->detail, protocols::kNavRefusedStale);
+  EXPECT_EQ(s->time_ns, protocols::time_to_ns(0.1));
   EXPECT_EQ(exec.counters().nav_rejected, 1U);
+}
+
+TEST_F(ExecutiveTest, TheLastNavStateSentAgainIsAnsweredAgainUnlessItIsADuplicate) {
+  Message first = nav_at(0.0);
+  first.sequence = 7;
+  feed(first);
+  Message next = nav_at(0.05);
+  next.sequence = 8;
+  feed(next);
+  ASSERT_EQ(replies_of<protocols::ThrustCommand>().size(), 2U);
+  const protocols::ThrustCommand answer = replies_of<protocols::ThrustCommand>().back();
+  const std::uint64_t cycles = exec.counters().guidance_cycles;
+  // The same frame twice on the link (its count again): answered once.
+  replies.clear();
+  feed(next);
+  EXPECT_TRUE(replies.empty());
+  EXPECT_EQ(exec.counters().nav_duplicates, 1U);
+  // The emulator sending it again (a new count; our answer may have been lost): the same
+  // command again, without a second guidance cycle; and again for a second retransmission.
+  for (const std::uint16_t count : {std::uint16_t{9}, std::uint16_t{10}}) {
+    Message again = next;
+    again.sequence = count;
+    replies.clear();
+    feed(again);
+    ASSERT_EQ(replies.size(), 1U);
+    const auto* c = std::get_if<protocols::ThrustCommand>(&replies[0].body);
+    ASSERT_NE(c, nullptr);
+    EXPECT_EQ(c->time_ns, answer.time_ns);
+    EXPECT_EQ(c->acceleration_um_s2, answer.acceleration_um_s2);
+    EXPECT_EQ(c->engine_on, answer.engine_on);
+  }
+  EXPECT_EQ(exec.counters().nav_answered_again, 2U);
+  EXPECT_EQ(exec.counters().guidance_cycles, cycles);
+  EXPECT_EQ(exec.counters().nav_rejected, 0U);
+  // An older one is refused, and the stream goes on.
+  Message old = first;
+  old.sequence = 11;
+  replies.clear();
+  feed(old);
+  ASSERT_EQ(replies.size(), 1U);
+  ASSERT_NE(std::get_if<protocols::Status>(&replies[0].body), nullptr);
+  EXPECT_EQ(std::get<protocols::Status>(replies[0].body).detail, protocols::kNavRefusedStale);
+  Message later = nav_at(0.1);
+  later.sequence = 12;
+  replies.clear();
+  feed(later);
+  EXPECT_EQ(replies_of<protocols::ThrustCommand>().size(), 1U);
+  EXPECT_EQ(exec.counters().guidance_cycles, cycles + 1);
+}
+
+TEST_F(ExecutiveTest, ANavStateWithoutAttitudeOrMassIsRefusedWithItsReason) {
+  feed(nav_at(0.0));
+  Message no_attitude = nav_at(0.05);
+  std::get<protocols::NavState>(no_attitude.body).attitude = protocols::quat_to_code(0.4, 0, 0, 0);
+  Message no_mass = nav_at(0.1);
+  std::get<protocols::NavState>(no_mass.body).mass_g = 0;
+  for (const auto& [m, reason] :
+       {std::pair{no_attitude, protocols::kNavRefusedAttitude},
+        std::pair{no_mass, protocols::kNavRefusedMass}}) {
+    replies.clear();
+    feed(m);
+    ASSERT_EQ(replies.size(), 1U);
+    const auto* s = std::get_if<protocols::Status>(&replies[0].body);
+    ASSERT_NE(s, nullptr);
+    EXPECT_EQ(s->code, protocols::kStatusGuidanceFault);
+    EXPECT_EQ(s->severity, protocols::Severity::kWarning);
+    EXPECT_EQ(s->detail, reason);
+    EXPECT_EQ(s->time_ns, std::get<protocols::NavState>(m.body).time_ns);
+  }
+  EXPECT_EQ(exec.counters().nav_rejected, 2U);
+  // Neither moved the clock: the next NavState, even at 0.05 s, is answered.
+  replies.clear();
+  feed(nav_at(0.05));
+  EXPECT_EQ(replies_of<protocols::ThrustCommand>().size(), 1U);
 }
 
 TEST_F(ExecutiveTest, SafeSiteOnFlatGroundIsKept) {

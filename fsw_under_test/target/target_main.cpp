@@ -23,6 +23,7 @@
 #include <thread>
 
 #include "drivers/channel/link_factory.hpp"
+#include "drivers/faults/fault_link.hpp"
 #include "fsw_under_test/target/executive.hpp"
 #include "fsw_under_test/target/target_loop.hpp"
 
@@ -62,6 +63,7 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   bool free_running = false;
   double peer_timeout_s = 3.0;  // ICD "Status codes", 0x0302
+  std::string faults_text;
   app.add_option("--link", link_spec, "udp:BIND:PEER[:ADDR] | can:IF | canfd:IF | usb-host")
       ->required();
   app.add_option("--site", site_text, "pre-planned landing site X,Y,Z [m, landing frame]")
@@ -82,6 +84,9 @@ int main(int argc, char** argv) {
                  "seconds of silence from the emulator, during a session, reported as Status "
                  "peer silent (ICD: 3; 0: never)")
       ->check(CLI::Range(0.0, 600.0));
+  app.add_option("--faults", faults_text,
+                 "faults injected into what this target sends, for tests: "
+                 "drop=P,burst=AT:LENGTH,duplicate=P,reorder=P,corrupt=P,seed=S");
   CLI11_PARSE(app, argc, argv);
 
   lidar_hil::target::ExecutiveConfig config;
@@ -136,6 +141,15 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     std::cerr << "lidar-hil-target: cannot open --link " << link_spec << ": " << e.what() << "\n";
     return 2;
+  }
+  if (!faults_text.empty()) {
+    try {
+      opened.link = std::make_unique<lidar_hil::drivers::FaultLink>(
+          std::move(opened.link), lidar_hil::drivers::parse_fault_spec(faults_text));
+    } catch (const std::exception& e) {
+      std::cerr << "lidar-hil-target: --faults: " << e.what() << "\n";
+      return 1;
+    }
   }
   lidar_hil::drivers::MessageChannel channel(*opened.link, opened.framing,
                                              lidar_hil::protocols::Node::kTarget);

@@ -5,20 +5,57 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <functional>
+#include <set>
 #include <thread>
 
 #include "drivers/link/loopback_link.hpp"
 #include "fsw_under_test/target/executive.hpp"
 #include "fsw_under_test/target/target_loop.hpp"
 #include "hil_bridge/conformance.hpp"
+#include "protocols/ccsds.hpp"
+#include "protocols/status_codes.hpp"
 
 namespace lidar_hil::bridge {
 namespace {
 
+// The target's end of a CCSDS link that leaves out the messages `drop` picks: a duty switched
+// off on the way out.
+class DroppingLink final : public drivers::Link {
+ public:
+  DroppingLink(drivers::Link& inner, std::function<bool(const protocols::Message&)> drop)
+      : inner_(inner), drop_(std::move(drop)) {}
+  [[nodiscard]] drivers::LinkStatus send(const drivers::Frame& frame) override {
+    protocols::Message m;
+    if (protocols::decode_datagram(frame.payload, m) == protocols::DecodeStatus::kOk && drop_(m)) {
+      return drivers::LinkStatus::ok;
+    }
+    return inner_.send(frame);
+  }
+  [[nodiscard]] drivers::LinkStatus receive(std::span<std::uint8_t> buffer,
+                                            drivers::ReceivedFrame& out) override {
+    return inner_.receive(buffer, out);
+  }
+  [[nodiscard]] bool wait_readable(std::chrono::nanoseconds timeout) override {
+    return inner_.wait_readable(timeout);
+  }
+  [[nodiscard]] drivers::LinkCounters counters() const override { return inner_.counters(); }
+  [[nodiscard]] std::size_t max_payload_bytes() const override {
+    return inner_.max_payload_bytes();
+  }
+  void close() override { inner_.close(); }
+
+ private:
+  drivers::Link& inner_;
+  std::function<bool(const protocols::Message&)> drop_;
+};
+
 ConformanceReport check_our_target(drivers::Framing framing, target::TargetLoopOptions loop,
-                                   const ConformanceOptions& options) {
+                                   const ConformanceOptions& options,
+                                   std::function<bool(const protocols::Message&)> drop = {}) {
   drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
-  drivers::MessageChannel channel(*pair.b, framing, protocols::Node::kTarget);
+  DroppingLink out(*pair.b, drop ? std::move(drop) : [](const protocols::Message&) { return false; });
+  drivers::MessageChannel channel(out, framing, protocols::Node::kTarget);
   target::Executive executive;
   EXPECT_TRUE(executive.initialise(target::ExecutiveConfig{}).ok());
   target::TargetLoop target_loop(channel, executive, std::move(loop));
@@ -55,7 +92,36 @@ TEST(ConformanceChecker, PassesOurTarget) {
                                                loop_with_timeout(std::chrono::milliseconds(300)),
                                                quick());
   EXPECT_EQ(r.failed(), 0) << r.text();
-  EXPECT_EQ(r.checks.size(), 19U) << r.text();
+  EXPECT_EQ(r.checks.size(), 22U) << r.text();
+}
+
+// A target that answers each NavState time once only (as ours did before the ICD said to answer
+// a retransmission).
+TEST(ConformanceChecker, FailsATargetThatDoesNotAnswerANavStateSentAgain) {
+  std::set<std::uint64_t> answered;
+  const ConformanceReport r = check_our_target(
+      drivers::Framing::ccsds_datagram, loop_with_timeout(std::chrono::milliseconds(300)), quick(),
+      [&](const protocols::Message& m) {
+        const auto* c = std::get_if<protocols::ThrustCommand>(&m.body);
+        return c != nullptr && !answered.insert(c->time_ns).second;
+      });
+  EXPECT_EQ(failed(r),
+            std::vector<std::string>{"NavState sent again answered again, with the same command"})
+      << r.text();
+}
+
+// A target that refuses NavStates without saying so.
+TEST(ConformanceChecker, FailsATargetThatRefusesANavStateSilently) {
+  const ConformanceReport r = check_our_target(
+      drivers::Framing::ccsds_datagram, loop_with_timeout(std::chrono::milliseconds(300)), quick(),
+      [](const protocols::Message& m) {
+        const auto* st = std::get_if<protocols::Status>(&m.body);
+        return st != nullptr && st->code == protocols::kStatusGuidanceFault;
+      });
+  EXPECT_EQ(failed(r), (std::vector<std::string>{
+                           "NavState without mass refused with its reason",
+                           "NavState older than the last answered refused with its reason"}))
+      << r.text();
 }
 
 TEST(ConformanceChecker, FailsATargetThatNeverReportsASilentPeer) {

@@ -142,6 +142,92 @@ TEST(ClosedLoop, LandsSafelyThroughInjectedFaultsAndCountsThemExactly) {
   EXPECT_EQ(o.target_assembly.samples_duplicated % 2, 0U);  // whole blocks of an even size
 }
 
+// Faults on the way back: 2 % of the target's frames lost (ThrustCommands, ScanRequests,
+// SiteReports and echoes among them). A NavState whose command was lost is sent again, and the
+// target answers it again with the same command (ICD "NavState rules"), without a second
+// guidance cycle: one cycle per step, as without faults. (The landing itself differs from the
+// run without faults: a lost ScanRequest is made again only after its timeout.)
+TEST(ClosedLoop, LandsThroughLostRepliesByAnsweringANavStateSentAgain) {
+  const LandingOutcome clean = run_landing(quick_config(LinkKind::loopback));
+  LandingConfig c = quick_config(LinkKind::loopback);
+  c.faults.drop_probability = 0.02;
+  c.faults.direction = FaultDirection::to_emulator;
+  c.reply_timeout_s = 30.0;  // a loaded machine: retransmissions every 20 ms of wall time
+  const LandingOutcome o = run_landing(c);
+  ASSERT_TRUE(o.session.error.empty()) << o.session.error;
+  ASSERT_TRUE(clean.landed && o.landed);
+  EXPECT_EQ(o.faults.frames, 0U);  // nothing drawn on the emulator's side
+  EXPECT_GT(o.target_faults.dropped, 5U);  // ~2 % of ~800 frames
+  EXPECT_GT(o.session.received_from_target.lost, 0U);
+  EXPECT_GT(o.target_counters.nav_answered_again, 0U);
+  EXPECT_GE(o.session.nav_retransmissions, o.target_counters.nav_answered_again);
+  EXPECT_EQ(o.target_counters.nav_rejected, 0U);
+  EXPECT_EQ(o.session.target_nav_refused, 0U);
+  EXPECT_TRUE(o.judgement.truly_safe);
+  EXPECT_EQ(clean.target_counters.guidance_cycles, static_cast<std::uint64_t>(clean.session.steps));
+  EXPECT_EQ(o.target_counters.guidance_cycles, static_cast<std::uint64_t>(o.session.steps));
+}
+
+// The same through the lidar-hil-target program, which injects its side's faults itself
+// (--faults from the landing's configuration), both ways at once.
+TEST(ClosedLoop, ATargetProcessInjectsItsSidesFaults) {
+  LandingConfig c = quick_config(LinkKind::udp);
+  c.target = TargetMode::process;
+  c.target_program = LIDAR_HIL_TARGET_PROGRAM;
+  c.faults.drop_probability = 0.02;
+  c.faults.direction = FaultDirection::both;
+  c.reply_timeout_s = 30.0;
+  const LandingOutcome o = run_landing(c);
+  ASSERT_TRUE(o.session.error.empty()) << o.session.error;
+  ASSERT_TRUE(o.landed);
+  EXPECT_TRUE(o.judgement.truly_safe);
+  EXPECT_GT(o.faults.dropped, 10U);                      // ours, to the target
+  EXPECT_GT(o.session.received_from_target.lost, 0U);  // its, to us
+  EXPECT_EQ(o.target_exit, "lidar-hil-target exit code 0");
+}
+
+// A target that refuses a NavState says why (Status guidance fault stamped with its time): the
+// session ends at once with that reason instead of waiting out the reply timeout.
+TEST(ClosedLoop, ARefusedNavStateEndsTheRunWithTheTargetsReason) {
+  LandingConfig c = quick_config(LinkKind::loopback);
+  Simulator sim(c);
+  drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
+  drivers::MessageChannel channel(*pair.a, drivers::Framing::ccsds_datagram,
+                                  protocols::Node::kEmulator);
+  std::thread target([&] {
+    drivers::MessageChannel t(*pair.b, drivers::Framing::ccsds_datagram, protocols::Node::kTarget);
+    protocols::Message m;
+    while (t.receive_blocking(m, std::chrono::seconds(2)) == drivers::ChannelStatus::ok) {
+      if (std::holds_alternative<protocols::Heartbeat>(m.body)) {
+        (void)t.send(protocols::Heartbeat{});
+      } else if (const auto* n = std::get_if<protocols::NavState>(&m.body)) {
+        protocols::Status s;
+        s.time_ns = n->time_ns + 1;  // another NavState's refusal: not this one's
+        s.severity = protocols::Severity::kWarning;
+        s.code = protocols::kStatusGuidanceFault;
+        s.detail = protocols::kNavRefusedStale;
+        (void)t.send(s);
+        s.time_ns = n->time_ns;
+        s.detail = protocols::kNavRefusedMass;
+        (void)t.send(s);
+      } else if (const auto* s = std::get_if<protocols::Status>(&m.body);
+                 s != nullptr && s->code == protocols::kStatusSessionEnd) {
+        return;
+      }
+    }
+  });
+  SessionOptions options;
+  options.reply_timeout_s = 60.0;
+  Session session(sim, channel, options);
+  const SessionResult r = session.run();
+  target.join();
+  EXPECT_FALSE(r.completed);
+  EXPECT_EQ(r.error,
+            "the target refused NavState t = 0.000000 s (Status guidance fault, its mass is 0)");
+  EXPECT_EQ(r.target_nav_refused, 2U);
+  EXPECT_LT(r.wall_time_s, 30.0);  // not the reply timeout
+}
+
 // A target that answers the handshake and then goes silent: the session names what it waited for.
 TEST(ClosedLoop, ATargetThatStopsAnsweringIsNamedWithWhatWasAwaited) {
   LandingConfig c = quick_config(LinkKind::loopback);
