@@ -1716,24 +1716,81 @@ void HeightfieldTracer::trace_rays_bounded(const Eigen::Vector3d* origins,
   detail::PieceLanes lanes{};  // zeros in the lanes a last, partial call leaves idle
   std::array<std::size_t, detail::kMaxLanes> lane_ray{};
   std::array<const PreparedTile*, detail::kMaxLanes> lane_tile{};
+  // Lanes whose piece left its tile go on in the next tile, through the kernel again (`next`,
+  // in calls of their own); what that does not settle either takes the scalar path.
+  detail::PieceLanes next{};
+  std::array<std::size_t, detail::kMaxLanes> next_ray{};
+  std::array<const PreparedTile*, detail::kMaxLanes> next_tile{};
   const detail::WalkFrame frame = kernel_frame();
-  const auto flush = [&] {
+  const double tile_m = cell_m_ * tile_cells_;
+  // One kernel call on `batch`: the hits it settles; on_unresolved(lane, t) for the others, which
+  // meet nothing before t.
+  const auto walk_batch = [&](detail::PieceLanes& batch,
+                              const std::array<std::size_t, detail::kMaxLanes>& rays,
+                              auto&& on_unresolved) {
     detail::PieceHits got;  // NOLINT(cppcoreguidelines-pro-type-member-init): the kernel fills it
-    run_cell_walk(vector_kernel_, vector_lanes_, frame, lanes, got);
-    for (int l = 0; l < lanes.count; ++l) {
+    run_cell_walk(vector_kernel_, vector_lanes_, frame, batch, got);
+    for (int l = 0; l < batch.count; ++l) {
       const auto li = static_cast<std::size_t>(l);
-      const std::size_t k = lane_ray[li];
-      RayHit& hit = hits[k];
       if ((got.resolved >> static_cast<unsigned>(l) & 1U) != 0) {
-        hit = kernel_hit(got, l);
+        hits[rays[li]] = kernel_hit(got, l);
       } else {
-        ray.origin_m = origins[k * origin_stride];
-        ray.direction = directions[k];
-        hit = trace_piece(ray, bounds[k / rays_per_bound], lane_tile[li],
-                          std::max(lanes.t0[li], got.t_resume[li]), lanes.t1[li]);
+        on_unresolved(li, std::max(batch.t0[li], got.t_resume[li]));
       }
     }
-    lanes.count = 0;
+    batch.count = 0;
+  };
+  const auto scalar = [&](std::size_t k, const PreparedTile* tile, double t0, double t1) {
+    ray.origin_m = origins[k * origin_stride];
+    ray.direction = directions[k];
+    hits[k] = trace_piece(ray, bounds[k / rays_per_bound], tile, t0, t1);
+  };
+  const auto flush_next = [&] {
+    walk_batch(next, next_ray, [&](std::size_t li, double t) {
+      scalar(next_ray[li], next_tile[li], t, next.t1[li]);
+    });
+  };
+  const auto flush = [&] {
+    walk_batch(lanes, lane_ray, [&](std::size_t li, double t_resume) {
+      const std::size_t k = lane_ray[li];
+      const PreparedTile* tile = lane_tile[li];
+      if (t_resume > lanes.t0[li] && t_resume < lanes.t1[li]) {
+        // Just past where the kernel stopped (by more than the rounding of a position in cells,
+        // so that the kernel finds the entry cell there; a hit in the gap would be at most that
+        // far off): in another tile, the piece goes on there.
+        const double t_past = t_resume + 1e-9 * (1.0 + t_resume);
+        const int tx = floor_index((lanes.ax[li] + lanes.bx[li] * t_past) * inv_tile_m_);
+        const int ty = floor_index((lanes.ay[li] + lanes.by[li] * t_past) * inv_tile_m_);
+        if ((tx * tile_m != tile->x0_m || ty * tile_m != tile->y0_m) && tx >= tile_min_.x &&
+            tx <= tile_max_.x && ty >= tile_min_.y && ty <= tile_max_.y) {
+          if (next.count == vector_lanes_) {
+            flush_next();
+          }
+          const PreparedTile& t = prepared(tx, ty);
+          const auto ni = static_cast<std::size_t>(next.count++);
+          next.h[ni] = t.h;
+          next.block_max[ni] = t.block_max();
+          next.x0_m[ni] = t.x0_m;
+          next.y0_m[ni] = t.y0_m;
+          next.ax[ni] = lanes.ax[li];
+          next.ay[ni] = lanes.ay[li];
+          next.az[ni] = lanes.az[li];
+          next.bx[ni] = lanes.bx[li];
+          next.by[ni] = lanes.by[li];
+          next.bz[ni] = lanes.bz[li];
+          next.t0[ni] = t_past;
+          next.t1[ni] = lanes.t1[li];
+          next_ray[ni] = k;
+          next_tile[ni] = &t;
+          return;
+        }
+      }
+      scalar(k, tile, t_resume, lanes.t1[li]);
+    });
+    // A call's worth of lanes gone on at once; the rest at the end.
+    if (next.count >= vector_lanes_ / 2) {
+      flush_next();
+    }
   };
   std::size_t bound_index = bounds.size();  // none looked at yet
   const PreparedTile* local = nullptr;
@@ -1791,7 +1848,6 @@ void HeightfieldTracer::trace_rays_bounded(const Eigen::Vector3d* origins,
         hits[k] = trace_piece(ray, bound, nullptr, t_start, t1);
         continue;
       }
-      const double tile_m = cell_m_ * tile_cells_;
       tile =
           last_tile != nullptr && last_tile->x0_m == tx * tile_m && last_tile->y0_m == ty * tile_m
               ? last_tile
@@ -1819,6 +1875,9 @@ void HeightfieldTracer::trace_rays_bounded(const Eigen::Vector3d* origins,
   }
   if (lanes.count > 0) {
     flush();
+  }
+  if (next.count > 0) {
+    flush_next();
   }
 }
 
