@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
   std::string link_spec;
   bool list = false;
   lidar_hil::bridge::ReplayOptions options;
-  app.add_option("recording", path, "FILE.pcap (UDP or CAN) or FILE.log (candump)")->required();
+  app.add_option("recording", path, "FILE.pcap or FILE.pcapng (UDP or CAN) or FILE.log (candump)")->required();
   app.add_option("--link", link_spec,
                  "the emulator's end of the link to the target: udp:BIND_PORT:PEER_PORT[:ADDRESS], "
                  "can[:IFACE] or canfd[:IFACE]");

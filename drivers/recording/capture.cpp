@@ -4,7 +4,9 @@
 #include <array>
 #include <chrono>
 #include <cstdio>
+#include <cmath>
 #include <cstring>
+#include <functional>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -156,63 +158,41 @@ void PcapWriter::write(const CapturedFrame& f) {
 
 void PcapWriter::flush() { out_.flush(); }
 
-PcapFile read_pcap(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error("read_pcap: cannot open " + path);
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
-                                  std::istreambuf_iterator<char>());
-  auto fail = [&](const std::string& why) {
-    throw std::runtime_error("read_pcap: " + path + ": " + why);
-  };
-  if (bytes.size() < 24) fail("shorter than the 24-byte file header");
-  std::uint32_t magic = 0;
-  std::memcpy(&magic, bytes.data(), 4);
-  bool swap = false;
-  bool nanos = false;
-  if (magic == kMagicNs || magic == kMagicUs) {
-    nanos = magic == kMagicNs;
-  } else if (magic == __builtin_bswap32(kMagicNs) || magic == __builtin_bswap32(kMagicUs)) {
-    swap = true;
-    nanos = magic == __builtin_bswap32(kMagicNs);
-  } else {
-    fail("not a pcap file (magic " + std::to_string(magic) + ")");
-  }
-  auto get32 = [&](std::size_t at) {
-    std::uint32_t v = 0;
-    std::memcpy(&v, bytes.data() + at, 4);
-    return swap ? __builtin_bswap32(v) : v;
-  };
-  PcapFile file;
-  file.linktype = get32(20);
-  if (file.linktype != kLinktypeCanSocketcan && !carries_ip(file.linktype)) {
-    fail("link type " + std::to_string(file.linktype) +
-         " (read: 1 Ethernet, 101 raw IP, 113 and 276 Linux cooked, 227 SocketCAN)");
-  }
-  std::size_t at = 24;
-  std::size_t index = 0;
-  while (at < bytes.size()) {
-    if (bytes.size() - at < 16) fail("record " + std::to_string(index) + ": truncated header");
-    const std::uint32_t sec = get32(at);
-    const std::uint32_t frac = get32(at + 4);
-    const std::uint32_t incl = get32(at + 8);
-    at += 16;
-    if (incl > kSnapLen || bytes.size() - at < incl)
-      fail("record " + std::to_string(index) + ": truncated data");
-    const std::uint8_t* r = bytes.data() + at;
+namespace {
+
+constexpr std::uint32_t kPcapngSectionHeader = 0x0A0D0D0A;
+constexpr std::uint32_t kPcapngByteOrder = 0x1A2B3C4D;
+constexpr std::uint32_t kPcapngInterface = 1;
+constexpr std::uint32_t kPcapngObsoletePacket = 2;
+constexpr std::uint32_t kPcapngSimplePacket = 3;
+constexpr std::uint32_t kPcapngEnhancedPacket = 6;
+constexpr std::uint16_t kPcapngOptionEnd = 0;
+constexpr std::uint16_t kPcapngOptionTsresol = 9;
+
+const char* const kLinktypesRead = "1 Ethernet, 101 raw IP, 113 and 276 Linux cooked, 227 SocketCAN";
+
+// One record's bytes as a frame (its time set by the caller), or skipped and counted: the part
+// of read_pcap the classic and the pcapng formats share.
+class RecordDecoder {
+ public:
+  RecordDecoder(PcapFile& file, const std::function<void(const std::string&)>& fail)
+      : file_(file), fail_(fail) {}
+
+  void add(std::uint32_t linktype, std::int64_t time_ns, const std::uint8_t* r, std::size_t incl,
+           std::size_t index) {
+    const auto bad = [&](const std::string& why) {
+      fail_("record " + std::to_string(index) + ": " + why);
+    };
     CapturedFrame f;
-    f.time_ns = static_cast<std::int64_t>(sec) * kNsPerS +
-                (nanos ? frac : static_cast<std::int64_t>(frac) * 1000);
-    if (file.linktype == kLinktypeCanSocketcan) {
-      if (incl < 8)
-        fail("record " + std::to_string(index) + ": CAN record of " + std::to_string(incl) +
-             " bytes");
+    f.time_ns = time_ns;
+    if (linktype == kLinktypeCanSocketcan) {
+      if (incl < 8) bad("CAN record of " + std::to_string(incl) + " bytes");
       const std::uint32_t id = static_cast<std::uint32_t>(r[0]) << 24 |
                                static_cast<std::uint32_t>(r[1]) << 16 |
                                static_cast<std::uint32_t>(r[2]) << 8 | r[3];
       const std::size_t len = r[4];
       const bool fd = (r[5] & kCanFdFdf) != 0 || incl == kCanFdRecordBytes;
-      if (len > (fd ? kMaxCanFdData : 8U) || 8 + len > incl)
-        fail("record " + std::to_string(index) + ": bad length");
+      if (len > (fd ? kMaxCanFdData : 8U) || 8 + len > incl) bad("bad length");
       f.id = id & ((id & kCanEffFlag) != 0 ? 0x1FFFFFFFU : 0x7FFU);
       f.flags = ((id & kCanEffFlag) != 0 ? kFrameExtendedId : 0U) | (fd ? kFrameCanFd : 0U) |
                 (fd && (r[5] & kCanFdBrs) != 0 ? kFrameBitRateSwitch : 0U);
@@ -221,18 +201,15 @@ PcapFile read_pcap(const std::string& path) {
       // Past the link layer to the IP packet; anything but an IPv4 UDP datagram (ARP, IPv6,
       // TCP, ICMP in a capture of a whole interface) is skipped and counted.
       std::size_t ip_at = 0;
-      const bool ipv4 = ip_packet_at(file.linktype, r, incl, ip_at);
+      const bool ipv4 = ip_packet_at(linktype, r, incl, ip_at);
       const std::uint8_t* ip = r + ip_at;
       const std::size_t n = incl - ip_at;
       if (!ipv4 || n < kIpv4HeaderBytes + kUdpHeaderBytes || (ip[0] >> 4) != 4 || ip[9] != 17) {
-        ++file.skipped;
-        at += incl;
-        ++index;
-        continue;
+        ++file_.skipped;
+        return;
       }
       const std::size_t ihl = static_cast<std::size_t>(ip[0] & 0xF) * 4;
-      if (ihl < kIpv4HeaderBytes || n < ihl + kUdpHeaderBytes)
-        fail("record " + std::to_string(index) + ": bad IPv4 header");
+      if (ihl < kIpv4HeaderBytes || n < ihl + kUdpHeaderBytes) bad("bad IPv4 header");
       f.src_ip = static_cast<std::uint32_t>(ip[12]) << 24 |
                  static_cast<std::uint32_t>(ip[13]) << 16 |
                  static_cast<std::uint32_t>(ip[14]) << 8 | ip[15];
@@ -243,11 +220,223 @@ PcapFile read_pcap(const std::string& path) {
       f.src_port = static_cast<std::uint16_t>(u[0] << 8 | u[1]);
       f.dst_port = static_cast<std::uint16_t>(u[2] << 8 | u[3]);
       const std::size_t udp_len = static_cast<std::size_t>(u[4] << 8 | u[5]);
-      if (udp_len < kUdpHeaderBytes || ihl + udp_len > n)
-        fail("record " + std::to_string(index) + ": bad UDP length");
+      if (udp_len < kUdpHeaderBytes || ihl + udp_len > n) bad("bad UDP length");
       f.payload.assign(u + kUdpHeaderBytes, u + udp_len);
     }
-    file.frames.push_back(std::move(f));
+    file_.frames.push_back(std::move(f));
+  }
+
+ private:
+  PcapFile& file_;
+  const std::function<void(const std::string&)>& fail_;
+};
+
+bool readable_linktype(std::uint32_t linktype) {
+  return linktype == kLinktypeCanSocketcan || carries_ip(linktype);
+}
+
+// A pcapng file (the format dumpcap and Wireshark write by default): its sections (either byte
+// order each), their interfaces (link type, timestamp resolution) and packets (enhanced, simple
+// and the obsolete packet block); other blocks are passed over. Every interface a packet is on
+// must be of a readable link type, and all of them CAN or all IP.
+void read_pcapng(const std::vector<std::uint8_t>& bytes, PcapFile& file,
+                 const std::function<void(const std::string&)>& fail) {
+  struct Interface {
+    std::uint32_t linktype = 0;
+    std::uint32_t snaplen = 0;
+    bool decimal = true;  // ticks of 10^-exponent s, else of 2^-exponent s
+    int exponent = 6;
+  };
+  std::vector<Interface> interfaces;
+  RecordDecoder decode(file, fail);
+  bool swap = false;
+  bool have_linktype = false;
+  std::size_t at = 0;
+  std::size_t block = 0;
+  std::size_t index = 0;  // packets
+  const auto get32 = [&](std::size_t i) {
+    std::uint32_t v = 0;
+    std::memcpy(&v, bytes.data() + i, 4);
+    return swap ? __builtin_bswap32(v) : v;
+  };
+  const auto get16 = [&](std::size_t i) {
+    std::uint16_t v = 0;
+    std::memcpy(&v, bytes.data() + i, 2);
+    return swap ? __builtin_bswap16(v) : v;
+  };
+  const auto where = [&] { return "pcapng block " + std::to_string(block) + ": "; };
+  const auto to_ns = [&](const Interface& in, std::uint64_t ticks) -> std::int64_t {
+    if (in.decimal) {
+      if (in.exponent <= 9) {
+        std::int64_t scale = 1;
+        for (int e = in.exponent; e < 9; ++e) scale *= 10;
+        return static_cast<std::int64_t>(ticks) * scale;
+      }
+      std::uint64_t div = 1;
+      for (int e = 9; e < in.exponent; ++e) div *= 10;
+      return static_cast<std::int64_t>(ticks / div);
+    }
+    // 2^-exponent s ticks: whole seconds exactly, the fraction to the nearest ns.
+    const std::uint64_t whole = ticks >> in.exponent;
+    const std::uint64_t frac = ticks - (whole << in.exponent);
+    return static_cast<std::int64_t>(whole) * kNsPerS +
+           static_cast<std::int64_t>(
+               std::llround(std::ldexp(static_cast<long double>(frac) * 1e9L, -in.exponent)));
+  };
+  const auto packet = [&](std::uint32_t interface_id, std::int64_t time_ns, std::size_t data_at,
+                          std::size_t captured, std::size_t body_end) {
+    if (interface_id >= interfaces.size()) {
+      fail(where() + "a packet on interface " + std::to_string(interface_id) + " of " +
+           std::to_string(interfaces.size()) + " described");
+    }
+    if (data_at + captured > body_end) fail(where() + "packet data past the block's end");
+    const std::uint32_t linktype = interfaces[interface_id].linktype;
+    if (!readable_linktype(linktype)) {
+      fail(where() + "link type " + std::to_string(linktype) + " (read: " + kLinktypesRead + ")");
+    }
+    if (!have_linktype) {
+      file.linktype = linktype;
+      have_linktype = true;
+    } else if ((linktype == kLinktypeCanSocketcan) != (file.linktype == kLinktypeCanSocketcan)) {
+      fail(where() + "CAN and IP interfaces in one file");
+    }
+    decode.add(linktype, time_ns, bytes.data() + data_at, captured, index++);
+  };
+  while (at < bytes.size()) {
+    if (bytes.size() - at < 12) fail(where() + "truncated block header");
+    std::uint32_t type = 0;
+    std::memcpy(&type, bytes.data() + at, 4);
+    if (type == kPcapngSectionHeader) {  // the same in either byte order
+      std::uint32_t order = 0;
+      std::memcpy(&order, bytes.data() + at + 8, 4);
+      if (order == kPcapngByteOrder) {
+        swap = false;
+      } else if (order == __builtin_bswap32(kPcapngByteOrder)) {
+        swap = true;
+      } else {
+        fail(where() + "section header with byte-order magic " + std::to_string(order));
+      }
+      interfaces.clear();  // a section's interfaces are its own
+    } else {
+      type = get32(at);
+    }
+    const std::uint32_t length = get32(at + 4);
+    if (length < 12 || length % 4 != 0 || length > bytes.size() - at) {
+      fail(where() + "block length " + std::to_string(length) + " with " +
+           std::to_string(bytes.size() - at) + " bytes left");
+    }
+    if (get32(at + length - 4) != length) fail(where() + "trailing block length differs");
+    const std::size_t body = at + 8;
+    const std::size_t body_end = at + length - 4;
+    const std::size_t body_size = body_end - body;
+    if (type == kPcapngInterface) {
+      if (body_size < 8) fail(where() + "interface block of " + std::to_string(length) + " bytes");
+      Interface in;
+      in.linktype = get16(body);
+      in.snaplen = get32(body + 4);
+      for (std::size_t o = body + 8; o + 4 <= body_end;) {
+        const std::uint16_t code = get16(o);
+        const std::uint16_t len = get16(o + 2);
+        if (code == kPcapngOptionEnd) break;
+        if (o + 4 + len > body_end) fail(where() + "option past the block's end");
+        if (code == kPcapngOptionTsresol && len >= 1) {
+          const std::uint8_t v = bytes[o + 4];
+          in.decimal = (v & 0x80) == 0;
+          in.exponent = v & 0x7F;
+          if ((in.decimal && in.exponent > 18) || (!in.decimal && in.exponent > 63)) {
+            fail(where() + "timestamp resolution " + std::to_string(v));
+          }
+        }
+        o += 4 + ((len + 3U) & ~3U);
+      }
+      interfaces.push_back(in);
+    } else if (type == kPcapngEnhancedPacket) {
+      if (body_size < 20) fail(where() + "packet block of " + std::to_string(length) + " bytes");
+      const std::uint32_t id = get32(body);
+      const std::uint64_t ticks = static_cast<std::uint64_t>(get32(body + 4)) << 32 | get32(body + 8);
+      const std::size_t captured = get32(body + 12);
+      packet(id, id < interfaces.size() ? to_ns(interfaces[id], ticks) : 0, body + 20, captured,
+             body_end);
+    } else if (type == kPcapngObsoletePacket) {
+      if (body_size < 20) fail(where() + "packet block of " + std::to_string(length) + " bytes");
+      const std::uint32_t id = get16(body);
+      const std::uint64_t ticks = static_cast<std::uint64_t>(get32(body + 4)) << 32 | get32(body + 8);
+      packet(id, id < interfaces.size() ? to_ns(interfaces[id], ticks) : 0, body + 20,
+             get32(body + 12), body_end);
+    } else if (type == kPcapngSimplePacket) {
+      // No time and no captured length: the original length, cut at interface 0's snap length.
+      if (body_size < 4) fail(where() + "simple packet block of " + std::to_string(length) + " bytes");
+      std::size_t captured = get32(body);
+      if (!interfaces.empty() && interfaces[0].snaplen != 0) {
+        captured = std::min<std::size_t>(captured, interfaces[0].snaplen);
+      }
+      packet(0, 0, body + 4, captured, body_end);
+    }
+    at += length;
+    ++block;
+  }
+  if (!have_linktype) {
+    // No packet: the first interface's type, if it is one we read.
+    for (const Interface& in : interfaces) {
+      if (readable_linktype(in.linktype)) {
+        file.linktype = in.linktype;
+        break;
+      }
+    }
+  }
+}
+
+}  // namespace
+
+PcapFile read_pcap(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("read_pcap: cannot open " + path);
+  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                                  std::istreambuf_iterator<char>());
+  const std::function<void(const std::string&)> fail = [&](const std::string& why) {
+    throw std::runtime_error("read_pcap: " + path + ": " + why);
+  };
+  PcapFile file;
+  std::uint32_t magic = 0;
+  if (bytes.size() >= 4) std::memcpy(&magic, bytes.data(), 4);
+  if (magic == kPcapngSectionHeader) {
+    read_pcapng(bytes, file, fail);
+    return file;
+  }
+  if (bytes.size() < 24) fail("shorter than the 24-byte file header");
+  bool swap = false;
+  bool nanos = false;
+  if (magic == kMagicNs || magic == kMagicUs) {
+    nanos = magic == kMagicNs;
+  } else if (magic == __builtin_bswap32(kMagicNs) || magic == __builtin_bswap32(kMagicUs)) {
+    swap = true;
+    nanos = magic == __builtin_bswap32(kMagicNs);
+  } else {
+    fail("not a pcap or pcapng file (magic " + std::to_string(magic) + ")");
+  }
+  auto get32 = [&](std::size_t at) {
+    std::uint32_t v = 0;
+    std::memcpy(&v, bytes.data() + at, 4);
+    return swap ? __builtin_bswap32(v) : v;
+  };
+  file.linktype = get32(20);
+  if (!readable_linktype(file.linktype)) {
+    fail("link type " + std::to_string(file.linktype) + " (read: " + kLinktypesRead + ")");
+  }
+  RecordDecoder decode(file, fail);
+  std::size_t at = 24;
+  std::size_t index = 0;
+  while (at < bytes.size()) {
+    if (bytes.size() - at < 16) fail("record " + std::to_string(index) + ": truncated header");
+    const std::uint32_t sec = get32(at);
+    const std::uint32_t frac = get32(at + 4);
+    const std::uint32_t incl = get32(at + 8);
+    at += 16;
+    if (incl > kSnapLen || bytes.size() - at < incl)
+      fail("record " + std::to_string(index) + ": truncated data");
+    decode.add(file.linktype, static_cast<std::int64_t>(sec) * kNsPerS +
+                                  (nanos ? frac : static_cast<std::int64_t>(frac) * 1000),
+               bytes.data() + at, incl, index);
     at += incl;
     ++index;
   }

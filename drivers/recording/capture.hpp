@@ -56,8 +56,11 @@ class PcapWriter {
   std::uint64_t records_ = 0;
 };
 
-// Reads a whole pcap file written by us, tcpdump, dumpcap -P or Wireshark (classic format,
-// either byte order, micro- or nanosecond timestamps). Link types: 227 (SocketCAN), and for UDP
+// Reads a whole capture file written by us, tcpdump, dumpcap or Wireshark: classic pcap (either
+// byte order, micro- or nanosecond timestamps) or pcapng (dumpcap's and Wireshark's default: every
+// section in its byte order, each interface's link type and timestamp resolution, enhanced,
+// simple and obsolete packet blocks; other blocks passed over; the interfaces packets are on all
+// CAN or all IP, `linktype` the first one's). Link types: 227 (SocketCAN), and for UDP
 // 101 (raw IP, ours), 1 (Ethernet, with or without an 802.1Q tag: a capture on `lo` or a NIC),
 // 113 and 276 (Linux cooked v1 and v2: a capture on `any`); records holding anything but an IPv4
 // UDP datagram are skipped and counted. Throws std::runtime_error naming the path and the

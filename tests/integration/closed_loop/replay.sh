@@ -5,7 +5,7 @@
 # for another scene (scene seed 8: another pre-planned site), which must not. POSIX sh (it also
 # runs in the VM rig's busybox).
 #   replay.sh LAND TARGET REPLAY udp [same]     the loopback landing's pcap, over UDP on 127.0.0.1;
-#                                               and (unless `same`) a capture by dumpcap on `lo`
+#                                               and (unless `same`) captures by dumpcap on `lo`
 #                                               of a landing against a target process
 #   replay.sh LAND TARGET REPLAY canfd [same]   a CAN FD landing on vcan0 (pcap), over vcan0
 #   replay.sh LAND TARGET REPLAY can [same]     a classic CAN landing on vcan0 (candump log)
@@ -79,16 +79,21 @@ if [ "$which" = same ]; then
 else
   replay_to other_scene 1 --set scene.seed=8
   if [ "$kind" = udp ]; then
-    # A recording made by another tool: dumpcap on `lo` (Ethernet link type, the wire's order)
-    # during a landing against a target process.
+    # Recordings made by another tool: dumpcap on `lo` (Ethernet link type, the wire's order)
+    # during a landing against a target process, as classic pcap (-P) and as pcapng (dumpcap's
+    # and Wireshark's default), both at once.
     ports=$(free_ports)
     a=${ports% *}
     b=${ports#* }
     dumpcap -i lo -P -q -f "udp port $a or udp port $b" -w "$out/captured.pcap" \
       2>"$out/dumpcap.txt" &
     dpid=$!
+    dumpcap -i lo -q -f "udp port $a or udp port $b" -w "$out/captured.pcapng" \
+      2>"$out/dumpcap-ng.txt" &
+    npid=$!
     for _ in 1 2 3 4 5 6 7 8 9 10; do
-      grep -q "Capturing on" "$out/dumpcap.txt" && break
+      grep -q "Capturing on" "$out/dumpcap.txt" && grep -q "Capturing on" "$out/dumpcap-ng.txt" &&
+        break
       sleep 0.5
     done
     args=$("$land" --print-target-args) || exit 1
@@ -99,15 +104,17 @@ else
       >"$out/captured-land.txt" || { cat "$out/captured-land.txt"; rc=1; }
     wait "$tpid"
     sleep 0.5
-    kill -INT "$dpid" 2>/dev/null
-    wait "$dpid"
-    if ! grep -q "Capturing on" "$out/dumpcap.txt"; then
-      cat "$out/dumpcap.txt"
+    kill -INT "$dpid" "$npid" 2>/dev/null
+    wait "$dpid" "$npid"
+    if ! grep -q "Capturing on" "$out/dumpcap.txt" || ! grep -q "Capturing on" "$out/dumpcap-ng.txt"; then
+      cat "$out/dumpcap.txt" "$out/dumpcap-ng.txt"
       echo "replay: lidar-hil-replay test: dumpcap did not capture on lo (scripts/install-deps.sh; as root)"
       rc=1
     else
       record="$out/captured.pcap"
       replay_to dumpcap_capture 0
+      record="$out/captured.pcapng"
+      replay_to dumpcap_pcapng_capture 0
     fi
   fi
   [ "$rc" -eq 0 ] && echo "replay: the landing's target answered as recorded, another scene's did not"
