@@ -1,6 +1,10 @@
 lidar_hil_library(NAME drivers_recording
   SOURCES capture.cpp
   PUBLIC_LIBS drivers_link)
+if(LIDAR_HIL_FUZZ)
+  # Coverage feedback for libFuzzer inside the capture reader (tests/fuzz/fuzz_capture.cpp).
+  target_compile_options(drivers_recording PRIVATE -fsanitize=fuzzer-no-link)
+endif()
 
 # Checks our files with tshark and can-utils' log2long (CI dependencies, scripts/install-deps.sh).
 lidar_hil_test(NAME drivers_recording_test

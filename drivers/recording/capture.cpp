@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -239,7 +240,7 @@ bool readable_linktype(std::uint32_t linktype) {
 // order each), their interfaces (link type, timestamp resolution) and packets (enhanced, simple
 // and the obsolete packet block); other blocks are passed over. Every interface a packet is on
 // must be of a readable link type, and all of them CAN or all IP.
-void read_pcapng(const std::vector<std::uint8_t>& bytes, PcapFile& file,
+void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file,
                  const std::function<void(const std::string&)>& fail) {
   struct Interface {
     std::uint32_t linktype = 0;
@@ -265,20 +266,25 @@ void read_pcapng(const std::vector<std::uint8_t>& bytes, PcapFile& file,
     return swap ? __builtin_bswap16(v) : v;
   };
   const auto where = [&] { return "pcapng block " + std::to_string(block) + ": "; };
+  // A packet's time in ns since 1970; past the int64 ns range (the year 2262) the file is bad.
   const auto to_ns = [&](const Interface& in, std::uint64_t ticks) -> std::int64_t {
+    constexpr auto kMax = static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max());
+    const auto too_late = [&] { fail(where() + "a timestamp past the year 2262"); };
     if (in.decimal) {
       if (in.exponent <= 9) {
-        std::int64_t scale = 1;
+        std::uint64_t scale = 1;
         for (int e = in.exponent; e < 9; ++e) scale *= 10;
-        return static_cast<std::int64_t>(ticks) * scale;
+        if (ticks > kMax / scale) too_late();
+        return static_cast<std::int64_t>(ticks * scale);
       }
       std::uint64_t div = 1;
       for (int e = 9; e < in.exponent; ++e) div *= 10;
-      return static_cast<std::int64_t>(ticks / div);
+      return static_cast<std::int64_t>(ticks / div);  // below 2^64 / 10
     }
     // 2^-exponent s ticks: whole seconds exactly, the fraction to the nearest ns.
     const std::uint64_t whole = ticks >> in.exponent;
     const std::uint64_t frac = ticks - (whole << in.exponent);
+    if (whole > kMax / kNsPerS - 1) too_late();
     return static_cast<std::int64_t>(whole) * kNsPerS +
            static_cast<std::int64_t>(
                std::llround(std::ldexp(static_cast<long double>(frac) * 1e9L, -in.exponent)));
@@ -391,10 +397,14 @@ void read_pcapng(const std::vector<std::uint8_t>& bytes, PcapFile& file,
 PcapFile read_pcap(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error("read_pcap: cannot open " + path);
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
-                                  std::istreambuf_iterator<char>());
+  const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                                        std::istreambuf_iterator<char>());
+  return parse_pcap(bytes, path);
+}
+
+PcapFile parse_pcap(std::span<const std::uint8_t> bytes, const std::string& name) {
   const std::function<void(const std::string&)> fail = [&](const std::string& why) {
-    throw std::runtime_error("read_pcap: " + path + ": " + why);
+    throw std::runtime_error("read_pcap: " + name + ": " + why);
   };
   PcapFile file;
   std::uint32_t magic = 0;

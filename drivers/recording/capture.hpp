@@ -18,6 +18,7 @@
 #include <fstream>
 #include <optional>
 #include <string>
+#include <span>
 #include <vector>
 
 #include "drivers/link/link.hpp"
@@ -71,6 +72,9 @@ struct PcapFile {
   std::uint64_t skipped = 0;  // records that are no IPv4 UDP datagram (UDP link types)
 };
 [[nodiscard]] PcapFile read_pcap(const std::string& path);
+// The same on a file's bytes (`name` for the messages): any bytes give a PcapFile or a
+// std::runtime_error, nothing else (fuzzed: tests/fuzz/fuzz_capture.cpp).
+[[nodiscard]] PcapFile parse_pcap(std::span<const std::uint8_t> bytes, const std::string& name);
 
 // One candump log line for `frame` on `interface` (no newline).
 [[nodiscard]] std::string candump_line(const CapturedFrame& frame, const std::string& interface);

@@ -453,6 +453,18 @@ TEST(Pcap, ReaderNamesTheProblemInABadPcapng) {
   cut.enhanced(0, 0, ipv4(17, 9001, {1, 2, 3, 4, 5}));
   cut.bytes.resize(cut.bytes.size() - 6);
   EXPECT_TRUE(has(error_of(cut), "block 2: block length")) << error_of(cut);
+  // Found by fuzz_capture: seconds as ticks (if_tsresol 0), far in the future.
+  PcapngBuilder late(false);
+  late.section();
+  late.interface(101, 0);
+  late.enhanced(0, std::uint64_t{1} << 62, ipv4(17, 9001, {1}));
+  EXPECT_TRUE(has(error_of(late), "block 2: a timestamp past the year 2262")) << error_of(late);
+  PcapngBuilder late_binary(false);
+  late_binary.section();
+  late_binary.interface(101, 0x80 | 1);  // half seconds
+  late_binary.enhanced(0, ~std::uint64_t{0}, ipv4(17, 9001, {1}));
+  EXPECT_TRUE(has(error_of(late_binary), "block 2: a timestamp past the year 2262"))
+      << error_of(late_binary);
   PcapngBuilder trailer(false);
   trailer.section();
   trailer.interface(101, 9);

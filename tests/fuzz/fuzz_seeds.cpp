@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "drivers/recording/capture.hpp"
 #include "tests/conformance/golden_vectors.hpp"
 #include "tests/fuzz/fuzz_frames.hpp"
 
@@ -24,6 +25,91 @@ void write(const std::filesystem::path& dir, const std::string& target, int n,
 }
 
 }  // namespace
+
+// The capture reader's seeds: a classic pcap of UDP datagrams (raw IP, ours), one of CAN frames,
+// and a pcapng by hand (section, an Ethernet interface with nanosecond stamps, an enhanced
+// packet of one datagram, a simple packet).
+void write_capture_seeds(const std::filesystem::path& dir) {
+  namespace drv = lidar_hil::drivers;
+  std::filesystem::create_directories(dir);
+  const std::vector<std::uint8_t> datagram = {0x0D, 0x01, 0xC0, 0x00, 0x00, 0x03, 1, 1, 0, 0};
+  {
+    drv::PcapWriter w((dir / "0").string(), drv::kLinktypeRaw);
+    drv::CapturedFrame f;
+    f.payload = datagram;
+    f.src_port = 50000;
+    f.dst_port = 50001;
+    w.write(f);
+    f.time_ns = 1000;
+    w.write(f);
+  }
+  {
+    drv::PcapWriter w((dir / "1").string(), drv::kLinktypeCanSocketcan);
+    drv::CapturedFrame f;
+    f.id = 0x105;
+    f.payload = {1, 2, 3, 4};
+    w.write(f);
+    f.flags = drv::kFrameCanFd | drv::kFrameBitRateSwitch;
+    f.payload.assign(20, 7);
+    w.write(f);
+  }
+  std::vector<std::uint8_t> ng;
+  const auto u16 = [&](std::uint16_t v) {
+    ng.push_back(static_cast<std::uint8_t>(v));
+    ng.push_back(static_cast<std::uint8_t>(v >> 8));
+  };
+  const auto u32 = [&](std::uint32_t v) {
+    u16(static_cast<std::uint16_t>(v));
+    u16(static_cast<std::uint16_t>(v >> 16));
+  };
+  u32(0x0A0D0D0A);  // section header
+  u32(28);
+  u32(0x1A2B3C4D);
+  u16(1);
+  u16(0);
+  u32(0xFFFFFFFF);
+  u32(0xFFFFFFFF);
+  u32(28);
+  u32(1);  // interface: Ethernet, if_tsresol 9
+  u32(32);
+  u16(1);
+  u16(0);
+  u32(0);
+  u16(9);
+  u16(1);
+  u32(9);
+  u32(0);  // end of options
+  u32(32);
+  std::vector<std::uint8_t> packet(12, 0);
+  packet.push_back(0x08);
+  packet.push_back(0x00);
+  const std::size_t udp_len = 8 + datagram.size();
+  const std::vector<std::uint8_t> ip = {0x45, 0, 0, static_cast<std::uint8_t>(20 + udp_len), 0, 0,
+                                        0x40, 0, 64, 17, 0, 0, 127, 0, 0, 1, 127, 0, 0, 1,
+                                        0xC3, 0x50, 0xC3, 0x51, 0, static_cast<std::uint8_t>(udp_len),
+                                        0, 0};
+  packet.insert(packet.end(), ip.begin(), ip.end());
+  packet.insert(packet.end(), datagram.begin(), datagram.end());
+  packet.resize((packet.size() + 3) & ~std::size_t{3}, 0);
+  const auto epb_len = static_cast<std::uint32_t>(32 + packet.size());
+  u32(6);  // enhanced packet
+  u32(epb_len);
+  u32(0);
+  u32(0);
+  u32(12345);
+  u32(static_cast<std::uint32_t>(14 + ip.size() + datagram.size()));
+  u32(static_cast<std::uint32_t>(14 + ip.size() + datagram.size()));
+  ng.insert(ng.end(), packet.begin(), packet.end());
+  u32(epb_len);
+  const auto spb_len = static_cast<std::uint32_t>(16 + packet.size());
+  u32(3);  // simple packet
+  u32(spb_len);
+  u32(static_cast<std::uint32_t>(14 + ip.size() + datagram.size()));
+  ng.insert(ng.end(), packet.begin(), packet.end());
+  u32(spb_len);
+  std::ofstream out(dir / "2", std::ios::binary);
+  out.write(reinterpret_cast<const char*>(ng.data()), static_cast<std::streamsize>(ng.size()));
+}
 
 int main(int argc, char** argv) {
   if (argc != 2) {
@@ -82,5 +168,6 @@ int main(int argc, char** argv) {
   }
   write(dir, "usb", 0, usb_stream);
   write(dir, "can_classic", 0, can_classic_samples);
+  write_capture_seeds(dir / "capture");
   return 0;
 }
