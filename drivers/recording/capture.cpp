@@ -8,6 +8,7 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -39,10 +40,14 @@ bool carries_ip(std::uint32_t linktype) {
          linktype == kLinktypeLinuxSll || linktype == kLinktypeLinuxSll2;
 }
 
+std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>(p[0] << 8 | p[1]); }
+std::uint32_t be32(const std::uint8_t* p) {
+  return static_cast<std::uint32_t>(be16(p)) << 16 | be16(p + 2);
+}
+
 // Where the IPv4 packet starts in a record of `linktype` (Ethernet with an optional 802.1Q tag,
 // Linux cooked v1 and v2, raw IP); false when the record holds no IPv4 packet.
 bool ip_packet_at(std::uint32_t linktype, const std::uint8_t* r, std::size_t n, std::size_t& at) {
-  const auto be16 = [&](std::size_t i) { return static_cast<std::uint16_t>(r[i] << 8 | r[i + 1]); };
   std::size_t type_at = 0;
   switch (linktype) {
     case kLinktypeRaw: at = 0; return true;
@@ -50,7 +55,7 @@ bool ip_packet_at(std::uint32_t linktype, const std::uint8_t* r, std::size_t n, 
       if (n < 14) return false;
       type_at = 12;
       at = 14;
-      if (be16(12) == kEthertypeVlan) {
+      if (be16(r + 12) == kEthertypeVlan) {
         if (n < 18) return false;
         type_at = 16;
         at = 18;
@@ -60,7 +65,7 @@ bool ip_packet_at(std::uint32_t linktype, const std::uint8_t* r, std::size_t n, 
     case kLinktypeLinuxSll2: type_at = 0; at = 20; break;
     default: return false;
   }
-  return n >= at && be16(type_at) == kEthertypeIpv4;
+  return n >= at && be16(r + type_at) == kEthertypeIpv4;
 }
 
 void put32(std::vector<std::uint8_t>& v, std::uint32_t x) {  // little endian (our file order)
@@ -172,65 +177,67 @@ constexpr std::uint16_t kPcapngOptionTsresol = 9;
 
 const char* const kLinktypesRead = "1 Ethernet, 101 raw IP, 113 and 276 Linux cooked, 227 SocketCAN";
 
-// One record's bytes as a frame (its time set by the caller), or skipped and counted: the part
-// of read_pcap the classic and the pcapng formats share.
-class RecordDecoder {
- public:
-  RecordDecoder(PcapFile& file, const std::function<void(const std::string&)>& fail)
-      : file_(file), fail_(fail) {}
+using Fail = std::function<void(const std::string&)>;
 
-  void add(std::uint32_t linktype, std::int64_t time_ns, const std::uint8_t* r, std::size_t incl,
-           std::size_t index) {
-    const auto bad = [&](const std::string& why) {
-      fail_("record " + std::to_string(index) + ": " + why);
-    };
-    CapturedFrame f;
-    f.time_ns = time_ns;
-    if (linktype == kLinktypeCanSocketcan) {
-      if (incl < 8) bad("CAN record of " + std::to_string(incl) + " bytes");
-      const std::uint32_t id = static_cast<std::uint32_t>(r[0]) << 24 |
-                               static_cast<std::uint32_t>(r[1]) << 16 |
-                               static_cast<std::uint32_t>(r[2]) << 8 | r[3];
-      const std::size_t len = r[4];
-      const bool fd = (r[5] & kCanFdFdf) != 0 || incl == kCanFdRecordBytes;
-      if (len > (fd ? kMaxCanFdData : 8U) || 8 + len > incl) bad("bad length");
-      f.id = id & ((id & kCanEffFlag) != 0 ? 0x1FFFFFFFU : 0x7FFU);
-      f.flags = ((id & kCanEffFlag) != 0 ? kFrameExtendedId : 0U) | (fd ? kFrameCanFd : 0U) |
-                (fd && (r[5] & kCanFdBrs) != 0 ? kFrameBitRateSwitch : 0U);
-      f.payload.assign(r + 8, r + 8 + len);
-    } else {
-      // Past the link layer to the IP packet; anything but an IPv4 UDP datagram (ARP, IPv6,
-      // TCP, ICMP in a capture of a whole interface) is skipped and counted.
-      std::size_t ip_at = 0;
-      const bool ipv4 = ip_packet_at(linktype, r, incl, ip_at);
-      const std::uint8_t* ip = r + ip_at;
-      const std::size_t n = incl - ip_at;
-      if (!ipv4 || n < kIpv4HeaderBytes + kUdpHeaderBytes || (ip[0] >> 4) != 4 || ip[9] != 17) {
-        ++file_.skipped;
-        return;
-      }
-      const std::size_t ihl = static_cast<std::size_t>(ip[0] & 0xF) * 4;
-      if (ihl < kIpv4HeaderBytes || n < ihl + kUdpHeaderBytes) bad("bad IPv4 header");
-      f.src_ip = static_cast<std::uint32_t>(ip[12]) << 24 |
-                 static_cast<std::uint32_t>(ip[13]) << 16 |
-                 static_cast<std::uint32_t>(ip[14]) << 8 | ip[15];
-      f.dst_ip = static_cast<std::uint32_t>(ip[16]) << 24 |
-                 static_cast<std::uint32_t>(ip[17]) << 16 |
-                 static_cast<std::uint32_t>(ip[18]) << 8 | ip[19];
-      const std::uint8_t* u = ip + ihl;
-      f.src_port = static_cast<std::uint16_t>(u[0] << 8 | u[1]);
-      f.dst_port = static_cast<std::uint16_t>(u[2] << 8 | u[3]);
-      const std::size_t udp_len = static_cast<std::size_t>(u[4] << 8 | u[5]);
-      if (udp_len < kUdpHeaderBytes || ihl + udp_len > n) bad("bad UDP length");
-      f.payload.assign(u + kUdpHeaderBytes, u + udp_len);
-    }
-    file_.frames.push_back(std::move(f));
+// A file's fields in its byte order.
+struct FileBytes {
+  std::span<const std::uint8_t> bytes;
+  bool swap = false;
+  [[nodiscard]] std::uint32_t u32(std::size_t at) const {
+    std::uint32_t v = 0;
+    std::memcpy(&v, bytes.data() + at, 4);
+    return swap ? __builtin_bswap32(v) : v;
   }
-
- private:
-  PcapFile& file_;
-  const std::function<void(const std::string&)>& fail_;
+  [[nodiscard]] std::uint16_t u16(std::size_t at) const {
+    std::uint16_t v = 0;
+    std::memcpy(&v, bytes.data() + at, 2);
+    return swap ? __builtin_bswap16(v) : v;
+  }
 };
+
+// Record `index`'s bytes as a frame stamped time_ns, or skipped and counted: the part of
+// read_pcap the classic and the pcapng formats share.
+void add_record(PcapFile& file, const Fail& fail, std::uint32_t linktype, std::int64_t time_ns,
+                const std::uint8_t* r, std::size_t incl, std::size_t index) {
+  const auto bad = [&](const std::string& why) {
+    fail("record " + std::to_string(index) + ": " + why);
+  };
+  CapturedFrame f;
+  f.time_ns = time_ns;
+  if (linktype == kLinktypeCanSocketcan) {
+    if (incl < 8) bad("CAN record of " + std::to_string(incl) + " bytes");
+    const std::uint32_t id = be32(r);
+    const std::size_t len = r[4];
+    const bool fd = (r[5] & kCanFdFdf) != 0 || incl == kCanFdRecordBytes;
+    if (len > (fd ? kMaxCanFdData : 8U) || 8 + len > incl) bad("bad length");
+    f.id = id & ((id & kCanEffFlag) != 0 ? 0x1FFFFFFFU : 0x7FFU);
+    f.flags = ((id & kCanEffFlag) != 0 ? kFrameExtendedId : 0U) | (fd ? kFrameCanFd : 0U) |
+              (fd && (r[5] & kCanFdBrs) != 0 ? kFrameBitRateSwitch : 0U);
+    f.payload.assign(r + 8, r + 8 + len);
+  } else {
+    // Past the link layer to the IP packet; anything but an IPv4 UDP datagram (ARP, IPv6,
+    // TCP, ICMP in a capture of a whole interface) is skipped and counted.
+    std::size_t ip_at = 0;
+    const bool ipv4 = ip_packet_at(linktype, r, incl, ip_at);
+    const std::uint8_t* ip = r + ip_at;
+    const std::size_t n = incl - ip_at;
+    if (!ipv4 || n < kIpv4HeaderBytes + kUdpHeaderBytes || (ip[0] >> 4) != 4 || ip[9] != 17) {
+      ++file.skipped;
+      return;
+    }
+    const std::size_t ihl = static_cast<std::size_t>(ip[0] & 0xF) * 4;
+    if (ihl < kIpv4HeaderBytes || n < ihl + kUdpHeaderBytes) bad("bad IPv4 header");
+    f.src_ip = be32(ip + 12);
+    f.dst_ip = be32(ip + 16);
+    const std::uint8_t* u = ip + ihl;
+    f.src_port = be16(u);
+    f.dst_port = be16(u + 2);
+    const std::size_t udp_len = be16(u + 4);
+    if (udp_len < kUdpHeaderBytes || ihl + udp_len > n) bad("bad UDP length");
+    f.payload.assign(u + kUdpHeaderBytes, u + udp_len);
+  }
+  file.frames.push_back(std::move(f));
+}
 
 bool readable_linktype(std::uint32_t linktype) {
   return linktype == kLinktypeCanSocketcan || carries_ip(linktype);
@@ -240,8 +247,7 @@ bool readable_linktype(std::uint32_t linktype) {
 // order each), their interfaces (link type, timestamp resolution) and packets (enhanced, simple
 // and the obsolete packet block); other blocks are passed over. Every interface a packet is on
 // must be of a readable link type, and all of them CAN or all IP.
-void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file,
-                 const std::function<void(const std::string&)>& fail) {
+void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file, const Fail& fail) {
   struct Interface {
     std::uint32_t linktype = 0;
     std::uint32_t snaplen = 0;
@@ -249,22 +255,11 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file,
     int exponent = 6;
   };
   std::vector<Interface> interfaces;
-  RecordDecoder decode(file, fail);
-  bool swap = false;
+  FileBytes fields{bytes};
   bool have_linktype = false;
   std::size_t at = 0;
   std::size_t block = 0;
   std::size_t index = 0;  // packets
-  const auto get32 = [&](std::size_t i) {
-    std::uint32_t v = 0;
-    std::memcpy(&v, bytes.data() + i, 4);
-    return swap ? __builtin_bswap32(v) : v;
-  };
-  const auto get16 = [&](std::size_t i) {
-    std::uint16_t v = 0;
-    std::memcpy(&v, bytes.data() + i, 2);
-    return swap ? __builtin_bswap16(v) : v;
-  };
   const auto where = [&] { return "pcapng block " + std::to_string(block) + ": "; };
   // A packet's time in ns since 1970; past the int64 ns range (the year 2262) the file is bad.
   const auto to_ns = [&](const Interface& in, std::uint64_t ticks) -> std::int64_t {
@@ -289,24 +284,26 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file,
            static_cast<std::int64_t>(
                std::llround(std::ldexp(static_cast<long double>(frac) * 1e9L, -in.exponent)));
   };
-  const auto packet = [&](std::uint32_t interface_id, std::int64_t time_ns, std::size_t data_at,
-                          std::size_t captured, std::size_t body_end) {
+  // A packet on interface interface_id, stamped `ticks` of its resolution (none: time 0).
+  const auto packet = [&](std::uint32_t interface_id, std::optional<std::uint64_t> ticks,
+                          std::size_t data_at, std::size_t captured, std::size_t body_end) {
     if (interface_id >= interfaces.size()) {
       fail(where() + "a packet on interface " + std::to_string(interface_id) + " of " +
            std::to_string(interfaces.size()) + " described");
     }
     if (data_at + captured > body_end) fail(where() + "packet data past the block's end");
-    const std::uint32_t linktype = interfaces[interface_id].linktype;
-    if (!readable_linktype(linktype)) {
-      fail(where() + "link type " + std::to_string(linktype) + " (read: " + kLinktypesRead + ")");
+    const Interface& on = interfaces[interface_id];
+    if (!readable_linktype(on.linktype)) {
+      fail(where() + "link type " + std::to_string(on.linktype) + " (read: " + kLinktypesRead + ")");
     }
     if (!have_linktype) {
-      file.linktype = linktype;
+      file.linktype = on.linktype;
       have_linktype = true;
-    } else if ((linktype == kLinktypeCanSocketcan) != (file.linktype == kLinktypeCanSocketcan)) {
+    } else if ((on.linktype == kLinktypeCanSocketcan) != (file.linktype == kLinktypeCanSocketcan)) {
       fail(where() + "CAN and IP interfaces in one file");
     }
-    decode.add(linktype, time_ns, bytes.data() + data_at, captured, index++);
+    add_record(file, fail, on.linktype, ticks ? to_ns(on, *ticks) : 0, bytes.data() + data_at,
+               captured, index++);
   };
   while (at < bytes.size()) {
     if (bytes.size() - at < 12) fail(where() + "truncated block header");
@@ -316,33 +313,33 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file,
       std::uint32_t order = 0;
       std::memcpy(&order, bytes.data() + at + 8, 4);
       if (order == kPcapngByteOrder) {
-        swap = false;
+        fields.swap = false;
       } else if (order == __builtin_bswap32(kPcapngByteOrder)) {
-        swap = true;
+        fields.swap = true;
       } else {
         fail(where() + "section header with byte-order magic " + std::to_string(order));
       }
       interfaces.clear();  // a section's interfaces are its own
     } else {
-      type = get32(at);
+      type = fields.u32(at);
     }
-    const std::uint32_t length = get32(at + 4);
+    const std::uint32_t length = fields.u32(at + 4);
     if (length < 12 || length % 4 != 0 || length > bytes.size() - at) {
       fail(where() + "block length " + std::to_string(length) + " with " +
            std::to_string(bytes.size() - at) + " bytes left");
     }
-    if (get32(at + length - 4) != length) fail(where() + "trailing block length differs");
+    if (fields.u32(at + length - 4) != length) fail(where() + "trailing block length differs");
     const std::size_t body = at + 8;
     const std::size_t body_end = at + length - 4;
     const std::size_t body_size = body_end - body;
     if (type == kPcapngInterface) {
       if (body_size < 8) fail(where() + "interface block of " + std::to_string(length) + " bytes");
       Interface in;
-      in.linktype = get16(body);
-      in.snaplen = get32(body + 4);
+      in.linktype = fields.u16(body);
+      in.snaplen = fields.u32(body + 4);
       for (std::size_t o = body + 8; o + 4 <= body_end;) {
-        const std::uint16_t code = get16(o);
-        const std::uint16_t len = get16(o + 2);
+        const std::uint16_t code = fields.u16(o);
+        const std::uint16_t len = fields.u16(o + 2);
         if (code == kPcapngOptionEnd) break;
         if (o + 4 + len > body_end) fail(where() + "option past the block's end");
         if (code == kPcapngOptionTsresol && len >= 1) {
@@ -358,25 +355,23 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file,
       interfaces.push_back(in);
     } else if (type == kPcapngEnhancedPacket) {
       if (body_size < 20) fail(where() + "packet block of " + std::to_string(length) + " bytes");
-      const std::uint32_t id = get32(body);
-      const std::uint64_t ticks = static_cast<std::uint64_t>(get32(body + 4)) << 32 | get32(body + 8);
-      const std::size_t captured = get32(body + 12);
-      packet(id, id < interfaces.size() ? to_ns(interfaces[id], ticks) : 0, body + 20, captured,
-             body_end);
+      const std::uint32_t id = fields.u32(body);
+      const std::uint64_t ticks = static_cast<std::uint64_t>(fields.u32(body + 4)) << 32 | fields.u32(body + 8);
+      const std::size_t captured = fields.u32(body + 12);
+      packet(id, ticks, body + 20, captured, body_end);
     } else if (type == kPcapngObsoletePacket) {
       if (body_size < 20) fail(where() + "packet block of " + std::to_string(length) + " bytes");
-      const std::uint32_t id = get16(body);
-      const std::uint64_t ticks = static_cast<std::uint64_t>(get32(body + 4)) << 32 | get32(body + 8);
-      packet(id, id < interfaces.size() ? to_ns(interfaces[id], ticks) : 0, body + 20,
-             get32(body + 12), body_end);
+      const std::uint32_t id = fields.u16(body);
+      const std::uint64_t ticks = static_cast<std::uint64_t>(fields.u32(body + 4)) << 32 | fields.u32(body + 8);
+      packet(id, ticks, body + 20, fields.u32(body + 12), body_end);
     } else if (type == kPcapngSimplePacket) {
       // No time and no captured length: the original length, cut at interface 0's snap length.
       if (body_size < 4) fail(where() + "simple packet block of " + std::to_string(length) + " bytes");
-      std::size_t captured = get32(body);
+      std::size_t captured = fields.u32(body);
       if (!interfaces.empty() && interfaces[0].snaplen != 0) {
         captured = std::min<std::size_t>(captured, interfaces[0].snaplen);
       }
-      packet(0, 0, body + 4, captured, body_end);
+      packet(0, std::nullopt, body + 4, captured, body_end);
     }
     at += length;
     ++block;
@@ -403,7 +398,7 @@ PcapFile read_pcap(const std::string& path) {
 }
 
 PcapFile parse_pcap(std::span<const std::uint8_t> bytes, const std::string& name) {
-  const std::function<void(const std::string&)> fail = [&](const std::string& why) {
+  const Fail fail = [&](const std::string& why) {
     throw std::runtime_error("read_pcap: " + name + ": " + why);
   };
   PcapFile file;
@@ -414,38 +409,33 @@ PcapFile parse_pcap(std::span<const std::uint8_t> bytes, const std::string& name
     return file;
   }
   if (bytes.size() < 24) fail("shorter than the 24-byte file header");
-  bool swap = false;
+  FileBytes fields{bytes};
   bool nanos = false;
   if (magic == kMagicNs || magic == kMagicUs) {
     nanos = magic == kMagicNs;
   } else if (magic == __builtin_bswap32(kMagicNs) || magic == __builtin_bswap32(kMagicUs)) {
-    swap = true;
+    fields.swap = true;
     nanos = magic == __builtin_bswap32(kMagicNs);
   } else {
     fail("not a pcap or pcapng file (magic " + std::to_string(magic) + ")");
   }
-  auto get32 = [&](std::size_t at) {
-    std::uint32_t v = 0;
-    std::memcpy(&v, bytes.data() + at, 4);
-    return swap ? __builtin_bswap32(v) : v;
-  };
-  file.linktype = get32(20);
+  file.linktype = fields.u32(20);
   if (!readable_linktype(file.linktype)) {
     fail("link type " + std::to_string(file.linktype) + " (read: " + kLinktypesRead + ")");
   }
-  RecordDecoder decode(file, fail);
   std::size_t at = 24;
   std::size_t index = 0;
   while (at < bytes.size()) {
     if (bytes.size() - at < 16) fail("record " + std::to_string(index) + ": truncated header");
-    const std::uint32_t sec = get32(at);
-    const std::uint32_t frac = get32(at + 4);
-    const std::uint32_t incl = get32(at + 8);
+    const std::uint32_t sec = fields.u32(at);
+    const std::uint32_t frac = fields.u32(at + 4);
+    const std::uint32_t incl = fields.u32(at + 8);
     at += 16;
     if (incl > kSnapLen || bytes.size() - at < incl)
       fail("record " + std::to_string(index) + ": truncated data");
-    decode.add(file.linktype, static_cast<std::int64_t>(sec) * kNsPerS +
-                                  (nanos ? frac : static_cast<std::int64_t>(frac) * 1000),
+    add_record(file, fail, file.linktype,
+               static_cast<std::int64_t>(sec) * kNsPerS +
+                   (nanos ? frac : static_cast<std::int64_t>(frac) * 1000),
                bytes.data() + at, incl, index);
     at += incl;
     ++index;

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "drivers/link/loopback_link.hpp"
+#include "tests/support/pcapng_builder.hpp"
 
 namespace lidar_hil::drivers {
 namespace {
@@ -245,86 +246,6 @@ TEST(Pcap, ReadsUdpFromEthernetAndLinuxCookedCaptures) {
   std::filesystem::remove(path);
 }
 
-// pcapng blocks by hand (the format dumpcap and Wireshark write by default), in either byte
-// order: section header, interface description (link type, options), enhanced / simple /
-// obsolete packet, and a block of another type.
-class PcapngBuilder {
- public:
-  explicit PcapngBuilder(bool big_endian) : big_(big_endian) {}
-  void u16(std::vector<std::uint8_t>& b, std::uint16_t v) const {
-    for (int i = 0; i < 2; ++i) {
-      b.push_back(static_cast<std::uint8_t>(v >> (big_ ? 8 * (1 - i) : 8 * i)));
-    }
-  }
-  void u32(std::vector<std::uint8_t>& b, std::uint32_t v) const {
-    for (int i = 0; i < 4; ++i) {
-      b.push_back(static_cast<std::uint8_t>(v >> (big_ ? 8 * (3 - i) : 8 * i)));
-    }
-  }
-  void block(std::uint32_t type, std::vector<std::uint8_t> body) {
-    body.resize((body.size() + 3) & ~std::size_t{3}, 0);
-    const auto length = static_cast<std::uint32_t>(body.size() + 12);
-    u32(bytes, type);
-    u32(bytes, length);
-    bytes.insert(bytes.end(), body.begin(), body.end());
-    u32(bytes, length);
-  }
-  void section() {
-    std::vector<std::uint8_t> b;
-    u32(b, 0x1A2B3C4D);
-    u16(b, 1);
-    u16(b, 0);
-    u32(b, 0xFFFFFFFF);  // section length unknown
-    u32(b, 0xFFFFFFFF);
-    block(0x0A0D0D0A, b);
-  }
-  // tsresol: the if_tsresol option's byte, or -1 for none (microseconds).
-  void interface(std::uint16_t linktype, int tsresol, std::uint32_t snaplen = 0) {
-    std::vector<std::uint8_t> b;
-    u16(b, linktype);
-    u16(b, 0);
-    u32(b, snaplen);
-    u16(b, 2);  // if_name "lo" (passed over)
-    u16(b, 2);
-    b.insert(b.end(), {'l', 'o', 0, 0});
-    if (tsresol >= 0) {
-      u16(b, 9);
-      u16(b, 1);
-      b.insert(b.end(), {static_cast<std::uint8_t>(tsresol), 0, 0, 0});
-    }
-    u16(b, 0);  // opt_endofopt
-    u16(b, 0);
-    block(1, b);
-  }
-  void enhanced(std::uint32_t interface_id, std::uint64_t ticks,
-                const std::vector<std::uint8_t>& data) {
-    std::vector<std::uint8_t> b;
-    u32(b, interface_id);
-    u32(b, static_cast<std::uint32_t>(ticks >> 32));
-    u32(b, static_cast<std::uint32_t>(ticks));
-    u32(b, static_cast<std::uint32_t>(data.size()));
-    u32(b, static_cast<std::uint32_t>(data.size()));
-    b.insert(b.end(), data.begin(), data.end());
-    block(6, b);
-  }
-  void simple(const std::vector<std::uint8_t>& data) {
-    std::vector<std::uint8_t> b;
-    u32(b, static_cast<std::uint32_t>(data.size()));
-    b.insert(b.end(), data.begin(), data.end());
-    block(3, b);
-  }
-  void write(const std::string& path) const {
-    std::FILE* f = std::fopen(path.c_str(), "wb");
-    ASSERT_NE(f, nullptr);
-    ASSERT_EQ(std::fwrite(bytes.data(), 1, bytes.size(), f), bytes.size());
-    std::fclose(f);
-  }
-  std::vector<std::uint8_t> bytes;
-
- private:
-  bool big_;
-};
-
 // pcapng as dumpcap and Wireshark write it: two interfaces (Ethernet with nanosecond stamps,
 // Linux cooked with the default microseconds), packets on both, a name resolution block passed
 // over, an ARP packet skipped; in a second section of the other byte order, raw IP with
@@ -335,7 +256,7 @@ TEST(Pcap, ReadsPcapngSectionsInterfacesAndPacketBlocks) {
   const std::vector<std::uint8_t> sll = {0, 4, 0, 1, 0, 6, 0, 0, 0, 0, 0, 0, 0, 0, 0x08, 0x00};
   const std::string path = temp_path("capture.pcapng");
   for (const bool big : {false, true}) {
-    PcapngBuilder b(big);
+    test::PcapngBuilder b(big);
     b.section();
     b.interface(1, 9);  // Ethernet, 10^-9 s
     b.interface(113, -1);  // Linux cooked, 10^-6 s (no option)
@@ -343,13 +264,13 @@ TEST(Pcap, ReadsPcapngSectionsInterfacesAndPacketBlocks) {
     b.block(4, std::vector<std::uint8_t>(8, 0));  // name resolution: passed over
     b.enhanced(0, 1'700'000'000'200'000'000ULL, with_header(eth_arp, std::vector<std::uint8_t>(28, 0)));
     b.enhanced(1, 1'700'000'001'000'001ULL, with_header(sll, ipv4(17, 9002, {4})));
-    PcapngBuilder other(!big);  // a second section, in the other byte order
+    test::PcapngBuilder other(!big);  // a second section, in the other byte order
     other.section();
     other.interface(101, 0x80 | 20, 64);  // raw IP, 2^-20 s, snap length 64
     other.enhanced(0, (std::uint64_t{1'700'000'002} << 20) | (1U << 19), ipv4(17, 9003, {5, 6}));
     other.simple(ipv4(17, 9004, {7}));
     b.bytes.insert(b.bytes.end(), other.bytes.begin(), other.bytes.end());
-    b.write(path);
+    ASSERT_TRUE(b.write(path));
     const PcapFile f = read_pcap(path);
     EXPECT_EQ(f.linktype, 1U) << big;  // the first interface a packet is on
     EXPECT_EQ(f.skipped, 1U);
@@ -416,8 +337,8 @@ TEST(Pcap, ReadsEditcapsPcapngOfOurCapturesAsTheOriginals) {
 
 TEST(Pcap, ReaderNamesTheProblemInABadPcapng) {
   const std::string path = temp_path("bad.pcapng");
-  const auto error_of = [&](const PcapngBuilder& b) -> std::string {
-    b.write(path);
+  const auto error_of = [&](const test::PcapngBuilder& b) -> std::string {
+    if (!b.write(path)) return "not written";
     try {
       static_cast<void>(read_pcap(path));
     } catch (const std::runtime_error& e) {
@@ -428,13 +349,13 @@ TEST(Pcap, ReaderNamesTheProblemInABadPcapng) {
   const auto has = [](const std::string& what, const std::string& part) {
     return what.find(part) != std::string::npos;
   };
-  PcapngBuilder unknown_interface(false);
+  test::PcapngBuilder unknown_interface(false);
   unknown_interface.section();
   unknown_interface.interface(1, 9);
   unknown_interface.enhanced(1, 0, ipv4(17, 9001, {1}));
   EXPECT_TRUE(has(error_of(unknown_interface), "block 2: a packet on interface 1 of 1 described"))
       << error_of(unknown_interface);
-  PcapngBuilder mixed(false);
+  test::PcapngBuilder mixed(false);
   mixed.section();
   mixed.interface(101, 9);
   mixed.interface(227, 9);
@@ -442,30 +363,30 @@ TEST(Pcap, ReaderNamesTheProblemInABadPcapng) {
   mixed.enhanced(1, 0, std::vector<std::uint8_t>(16, 0));
   EXPECT_TRUE(has(error_of(mixed), "block 4: CAN and IP interfaces in one file"))
       << error_of(mixed);
-  PcapngBuilder wifi(false);
+  test::PcapngBuilder wifi(false);
   wifi.section();
   wifi.interface(105, 9);
   wifi.enhanced(0, 0, std::vector<std::uint8_t>(30, 0));
   EXPECT_TRUE(has(error_of(wifi), "link type 105")) << error_of(wifi);
-  PcapngBuilder cut(false);
+  test::PcapngBuilder cut(false);
   cut.section();
   cut.interface(101, 9);
   cut.enhanced(0, 0, ipv4(17, 9001, {1, 2, 3, 4, 5}));
   cut.bytes.resize(cut.bytes.size() - 6);
   EXPECT_TRUE(has(error_of(cut), "block 2: block length")) << error_of(cut);
   // Found by fuzz_capture: seconds as ticks (if_tsresol 0), far in the future.
-  PcapngBuilder late(false);
+  test::PcapngBuilder late(false);
   late.section();
   late.interface(101, 0);
   late.enhanced(0, std::uint64_t{1} << 62, ipv4(17, 9001, {1}));
   EXPECT_TRUE(has(error_of(late), "block 2: a timestamp past the year 2262")) << error_of(late);
-  PcapngBuilder late_binary(false);
+  test::PcapngBuilder late_binary(false);
   late_binary.section();
   late_binary.interface(101, 0x80 | 1);  // half seconds
   late_binary.enhanced(0, ~std::uint64_t{0}, ipv4(17, 9001, {1}));
   EXPECT_TRUE(has(error_of(late_binary), "block 2: a timestamp past the year 2262"))
       << error_of(late_binary);
-  PcapngBuilder trailer(false);
+  test::PcapngBuilder trailer(false);
   trailer.section();
   trailer.interface(101, 9);
   trailer.bytes.back() ^= 0x01;  // the interface block's trailing length, its high byte

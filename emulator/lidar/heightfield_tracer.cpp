@@ -1713,32 +1713,51 @@ void HeightfieldTracer::trace_rays_bounded(const Eigen::Vector3d* origins,
   RayHit below;
   bool origin_below = origin_below_surface(ray, below);
   Eigen::Vector3d below_checked = origins[0];  // runs of rays share an origin: looked at once
-  detail::PieceLanes lanes{};  // zeros in the lanes a last, partial call leaves idle
-  std::array<std::size_t, detail::kMaxLanes> lane_ray{};
-  std::array<const PreparedTile*, detail::kMaxLanes> lane_tile{};
-  // Lanes whose piece left its tile go on in the next tile, through the kernel again (`next`,
-  // in calls of their own); what that does not settle either takes the scalar path.
-  detail::PieceLanes next{};
-  std::array<std::size_t, detail::kMaxLanes> next_ray{};
-  std::array<const PreparedTile*, detail::kMaxLanes> next_tile{};
+  // One kernel call's lanes, each with its ray's index and its tile.
+  struct Batch {
+    detail::PieceLanes in{};  // zeros in the lanes a last, partial call leaves idle
+    std::array<std::size_t, detail::kMaxLanes> ray{};
+    std::array<const PreparedTile*, detail::kMaxLanes> tile{};
+    // Ray k from `a` along `b`, its piece [t0, t1] walked in `t`.
+    void add(std::size_t k, const PreparedTile& t, const double* a, const double* b, double t0,
+             double t1) {
+      const auto l = static_cast<std::size_t>(in.count++);
+      in.h[l] = t.h;
+      in.block_max[l] = t.block_max();
+      in.x0_m[l] = t.x0_m;
+      in.y0_m[l] = t.y0_m;
+      in.ax[l] = a[0];
+      in.ay[l] = a[1];
+      in.az[l] = a[2];
+      in.bx[l] = b[0];
+      in.by[l] = b[1];
+      in.bz[l] = b[2];
+      in.t0[l] = t0;
+      in.t1[l] = t1;
+      ray[l] = k;
+      tile[l] = &t;
+    }
+  };
+  Batch lanes;
+  // Lanes whose piece left its tile go on in the next tile, through the kernel again (in calls
+  // of their own); what that does not settle either takes the scalar path.
+  Batch next;
   const detail::WalkFrame frame = kernel_frame();
   const double tile_m = cell_m_ * tile_cells_;
   // One kernel call on `batch`: the hits it settles; on_unresolved(lane, t) for the others, which
   // meet nothing before t.
-  const auto walk_batch = [&](detail::PieceLanes& batch,
-                              const std::array<std::size_t, detail::kMaxLanes>& rays,
-                              auto&& on_unresolved) {
+  const auto walk_batch = [&](Batch& batch, auto&& on_unresolved) {
     detail::PieceHits got;  // NOLINT(cppcoreguidelines-pro-type-member-init): the kernel fills it
-    run_cell_walk(vector_kernel_, vector_lanes_, frame, batch, got);
-    for (int l = 0; l < batch.count; ++l) {
+    run_cell_walk(vector_kernel_, vector_lanes_, frame, batch.in, got);
+    for (int l = 0; l < batch.in.count; ++l) {
       const auto li = static_cast<std::size_t>(l);
       if ((got.resolved >> static_cast<unsigned>(l) & 1U) != 0) {
-        hits[rays[li]] = kernel_hit(got, l);
+        hits[batch.ray[li]] = kernel_hit(got, l);
       } else {
-        on_unresolved(li, std::max(batch.t0[li], got.t_resume[li]));
+        on_unresolved(li, std::max(batch.in.t0[li], got.t_resume[li]));
       }
     }
-    batch.count = 0;
+    batch.in.count = 0;
   };
   const auto scalar = [&](std::size_t k, const PreparedTile* tile, double t0, double t1) {
     ray.origin_m = origins[k * origin_stride];
@@ -1746,49 +1765,37 @@ void HeightfieldTracer::trace_rays_bounded(const Eigen::Vector3d* origins,
     hits[k] = trace_piece(ray, bounds[k / rays_per_bound], tile, t0, t1);
   };
   const auto flush_next = [&] {
-    walk_batch(next, next_ray, [&](std::size_t li, double t) {
-      scalar(next_ray[li], next_tile[li], t, next.t1[li]);
+    walk_batch(next, [&](std::size_t li, double t) {
+      scalar(next.ray[li], next.tile[li], t, next.in.t1[li]);
     });
   };
   const auto flush = [&] {
-    walk_batch(lanes, lane_ray, [&](std::size_t li, double t_resume) {
-      const std::size_t k = lane_ray[li];
-      const PreparedTile* tile = lane_tile[li];
-      if (t_resume > lanes.t0[li] && t_resume < lanes.t1[li]) {
+    const detail::PieceLanes& in = lanes.in;
+    walk_batch(lanes, [&](std::size_t li, double t_resume) {
+      const std::size_t k = lanes.ray[li];
+      const PreparedTile* tile = lanes.tile[li];
+      if (t_resume > in.t0[li] && t_resume < in.t1[li]) {
         // Just past where the kernel stopped (by more than the rounding of a position in cells,
         // so that the kernel finds the entry cell there; a hit in the gap would be at most that
         // far off): in another tile, the piece goes on there.
         const double t_past = t_resume + 1e-9 * (1.0 + t_resume);
-        const int tx = floor_index((lanes.ax[li] + lanes.bx[li] * t_past) * inv_tile_m_);
-        const int ty = floor_index((lanes.ay[li] + lanes.by[li] * t_past) * inv_tile_m_);
+        const int tx = floor_index((in.ax[li] + in.bx[li] * t_past) * inv_tile_m_);
+        const int ty = floor_index((in.ay[li] + in.by[li] * t_past) * inv_tile_m_);
         if ((tx * tile_m != tile->x0_m || ty * tile_m != tile->y0_m) && tx >= tile_min_.x &&
             tx <= tile_max_.x && ty >= tile_min_.y && ty <= tile_max_.y) {
-          if (next.count == vector_lanes_) {
+          if (next.in.count == vector_lanes_) {
             flush_next();
           }
-          const PreparedTile& t = prepared(tx, ty);
-          const auto ni = static_cast<std::size_t>(next.count++);
-          next.h[ni] = t.h;
-          next.block_max[ni] = t.block_max();
-          next.x0_m[ni] = t.x0_m;
-          next.y0_m[ni] = t.y0_m;
-          next.ax[ni] = lanes.ax[li];
-          next.ay[ni] = lanes.ay[li];
-          next.az[ni] = lanes.az[li];
-          next.bx[ni] = lanes.bx[li];
-          next.by[ni] = lanes.by[li];
-          next.bz[ni] = lanes.bz[li];
-          next.t0[ni] = t_past;
-          next.t1[ni] = lanes.t1[li];
-          next_ray[ni] = k;
-          next_tile[ni] = &t;
+          const std::array<double, 3> a{in.ax[li], in.ay[li], in.az[li]};
+          const std::array<double, 3> b{in.bx[li], in.by[li], in.bz[li]};
+          next.add(k, prepared(tx, ty), a.data(), b.data(), t_past, in.t1[li]);
           return;
         }
       }
-      scalar(k, tile, t_resume, lanes.t1[li]);
+      scalar(k, tile, t_resume, in.t1[li]);
     });
     // A call's worth of lanes gone on at once; the rest at the end.
-    if (next.count >= vector_lanes_ / 2) {
+    if (next.in.count >= vector_lanes_ / 2) {
       flush_next();
     }
   };
@@ -1854,29 +1861,15 @@ void HeightfieldTracer::trace_rays_bounded(const Eigen::Vector3d* origins,
               : &prepared(tx, ty);
       last_tile = tile;
     }
-    const auto li = static_cast<std::size_t>(lanes.count);
-    lanes.h[li] = tile->h;
-    lanes.block_max[li] = tile->block_max();
-    lanes.x0_m[li] = tile->x0_m;
-    lanes.y0_m[li] = tile->y0_m;
-    lane_tile[li] = tile;
-    lanes.ax[li] = a.x();
-    lanes.ay[li] = a.y();
-    lanes.az[li] = a.z();
-    lanes.bx[li] = ray.direction.x();
-    lanes.by[li] = ray.direction.y();
-    lanes.bz[li] = bz;
-    lanes.t0[li] = t_start;
-    lanes.t1[li] = t1;
-    lane_ray[li] = k;
-    if (++lanes.count == vector_lanes_) {
+    lanes.add(k, *tile, a.data(), ray.direction.data(), t_start, t1);
+    if (lanes.in.count == vector_lanes_) {
       flush();
     }
   }
-  if (lanes.count > 0) {
+  if (lanes.in.count > 0) {
     flush();
   }
-  if (next.count > 0) {
+  if (next.in.count > 0) {
     flush_next();
   }
 }

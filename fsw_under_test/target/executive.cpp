@@ -118,7 +118,7 @@ void Executive::handle(const protocols::Message& message, Outbox& out) {
   }
   const protocols::MessageBody& body = message.body;
   if (const auto* nav = std::get_if<protocols::NavState>(&body)) {
-    on_nav_state(message, *nav, out);
+    on_nav_state(*nav, message.sequence, out);
   } else if (const auto* header = std::get_if<protocols::ScanHeader>(&body)) {
     (void)assembler_.on_header(*header);
     if (assembler_.take_completion_from_header()) {
@@ -143,18 +143,18 @@ void Executive::handle(const protocols::Message& message, Outbox& out) {
   }
 }
 
-void Executive::on_nav_state(const protocols::Message& message, const protocols::NavState& nav,
+void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t sequence,
                              Outbox& out) {
   const double t_s = protocols::ns_to_time(nav.time_ns);
   // The NavState answered last, again: under the same count a duplicate on the link (answered
   // once); under a new count the emulator's retransmission, whose ThrustCommand may have been
   // lost, so it is answered again with the same command (guidance does not step twice).
   if (answered_ && nav.time_ns == last_answer_.time_ns) {
-    if (message.sequence == last_nav_sequence_) {
+    if (sequence == last_nav_sequence_) {
       ++counters_.nav_duplicates;
       return;
     }
-    last_nav_sequence_ = message.sequence;
+    last_nav_sequence_ = sequence;
     if (protocols::Message* m = slot(out)) {
       m->body = last_answer_;
       ++counters_.nav_answered_again;
@@ -187,7 +187,7 @@ void Executive::on_nav_state(const protocols::Message& message, const protocols:
   }
   q_lb.coeffs() /= q_norm;
   last_nav_time_s_ = t_s;
-  last_nav_sequence_ = message.sequence;
+  last_nav_sequence_ = sequence;
   now_s_ = t_s;
   ++counters_.nav_states;
 

@@ -141,8 +141,7 @@ class Executive {
   [[nodiscard]] double time_s() const { return now_s_ < 0.0 ? 0.0 : now_s_; }
 
  private:
-  void on_nav_state(const protocols::Message& message, const protocols::NavState& nav,
-                    Outbox& out);
+  void on_nav_state(const protocols::NavState& nav, std::uint16_t sequence, Outbox& out);
   void on_scan_completed(Outbox& out);
   void send_heartbeat_echo(const protocols::Heartbeat& hb, Outbox& out);
   [[nodiscard]] protocols::Message* slot(Outbox& out);

@@ -9,6 +9,7 @@
 
 #include "drivers/recording/capture.hpp"
 #include "tests/conformance/golden_vectors.hpp"
+#include "tests/support/pcapng_builder.hpp"
 #include "tests/fuzz/fuzz_frames.hpp"
 
 namespace {
@@ -27,8 +28,8 @@ void write(const std::filesystem::path& dir, const std::string& target, int n,
 }  // namespace
 
 // The capture reader's seeds: a classic pcap of UDP datagrams (raw IP, ours), one of CAN frames,
-// and a pcapng by hand (section, an Ethernet interface with nanosecond stamps, an enhanced
-// packet of one datagram, a simple packet).
+// and a pcapng (section, an Ethernet interface with nanosecond stamps, an enhanced packet of one
+// datagram, a simple packet).
 void write_capture_seeds(const std::filesystem::path& dir) {
   namespace drv = lidar_hil::drivers;
   std::filesystem::create_directories(dir);
@@ -53,34 +54,10 @@ void write_capture_seeds(const std::filesystem::path& dir) {
     f.payload.assign(20, 7);
     w.write(f);
   }
-  std::vector<std::uint8_t> ng;
-  const auto u16 = [&](std::uint16_t v) {
-    ng.push_back(static_cast<std::uint8_t>(v));
-    ng.push_back(static_cast<std::uint8_t>(v >> 8));
-  };
-  const auto u32 = [&](std::uint32_t v) {
-    u16(static_cast<std::uint16_t>(v));
-    u16(static_cast<std::uint16_t>(v >> 16));
-  };
-  u32(0x0A0D0D0A);  // section header
-  u32(28);
-  u32(0x1A2B3C4D);
-  u16(1);
-  u16(0);
-  u32(0xFFFFFFFF);
-  u32(0xFFFFFFFF);
-  u32(28);
-  u32(1);  // interface: Ethernet, if_tsresol 9
-  u32(32);
-  u16(1);
-  u16(0);
-  u32(0);
-  u16(9);
-  u16(1);
-  u32(9);
-  u32(0);  // end of options
-  u32(32);
-  std::vector<std::uint8_t> packet(12, 0);
+  lidar_hil::test::PcapngBuilder ng(false);
+  ng.section();
+  ng.interface(1, 9);
+  std::vector<std::uint8_t> packet(12, 0);  // Ethernet: addresses, then IPv4
   packet.push_back(0x08);
   packet.push_back(0x00);
   const std::size_t udp_len = 8 + datagram.size();
@@ -90,25 +67,9 @@ void write_capture_seeds(const std::filesystem::path& dir) {
                                         0, 0};
   packet.insert(packet.end(), ip.begin(), ip.end());
   packet.insert(packet.end(), datagram.begin(), datagram.end());
-  packet.resize((packet.size() + 3) & ~std::size_t{3}, 0);
-  const auto epb_len = static_cast<std::uint32_t>(32 + packet.size());
-  u32(6);  // enhanced packet
-  u32(epb_len);
-  u32(0);
-  u32(0);
-  u32(12345);
-  u32(static_cast<std::uint32_t>(14 + ip.size() + datagram.size()));
-  u32(static_cast<std::uint32_t>(14 + ip.size() + datagram.size()));
-  ng.insert(ng.end(), packet.begin(), packet.end());
-  u32(epb_len);
-  const auto spb_len = static_cast<std::uint32_t>(16 + packet.size());
-  u32(3);  // simple packet
-  u32(spb_len);
-  u32(static_cast<std::uint32_t>(14 + ip.size() + datagram.size()));
-  ng.insert(ng.end(), packet.begin(), packet.end());
-  u32(spb_len);
-  std::ofstream out(dir / "2", std::ios::binary);
-  out.write(reinterpret_cast<const char*>(ng.data()), static_cast<std::streamsize>(ng.size()));
+  ng.enhanced(0, 12345, packet);
+  ng.simple(packet);
+  if (!ng.write((dir / "2").string())) std::cerr << "fuzz_seeds: cannot write " << dir / "2" << "\n";
 }
 
 int main(int argc, char** argv) {

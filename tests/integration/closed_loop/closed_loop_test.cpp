@@ -31,6 +31,16 @@ LandingConfig quick_config(LinkKind link) {
   return c;
 }
 
+// The emulator's side of a session over the in-process loopback, for the tests that play the
+// target by hand on pair.b.
+struct EmulatorRig {
+  explicit EmulatorRig(const LandingConfig& c) : sim(c) {}
+  Simulator sim;
+  drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
+  drivers::MessageChannel channel{*pair.a, drivers::Framing::ccsds_datagram,
+                                  protocols::Node::kEmulator};
+};
+
 TEST(ClosedLoop, LandsSafelyOnTheDefaultSceneOverLoopback) {
   const LandingOutcome o = run_landing(quick_config(LinkKind::loopback));
   ASSERT_TRUE(o.session.error.empty()) << o.session.error;
@@ -91,13 +101,10 @@ TEST(ClosedLoop, SameSeedGivesTheSameLandingOnLoopbackUdpAndATargetProcess) {
 TEST(ClosedLoop, ASilentTargetIsAReportedErrorNotAHang) {
   LandingConfig c = quick_config(LinkKind::loopback);
   c.reply_timeout_s = 0.3;
-  Simulator sim(c);
-  drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
-  drivers::MessageChannel channel(*pair.a, drivers::Framing::ccsds_datagram,
-                                  protocols::Node::kEmulator);
+  EmulatorRig rig(c);
   SessionOptions options;
   options.reply_timeout_s = c.reply_timeout_s;
-  Session session(sim, channel, options);  // nobody reads pair.b
+  Session session(rig.sim, rig.channel, options);  // nobody reads rig.pair.b
   const SessionResult r = session.run();
   EXPECT_FALSE(r.completed);
   EXPECT_EQ(r.error,
@@ -190,12 +197,10 @@ TEST(ClosedLoop, ATargetProcessInjectsItsSidesFaults) {
 // session ends at once with that reason instead of waiting out the reply timeout.
 TEST(ClosedLoop, ARefusedNavStateEndsTheRunWithTheTargetsReason) {
   LandingConfig c = quick_config(LinkKind::loopback);
-  Simulator sim(c);
-  drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
-  drivers::MessageChannel channel(*pair.a, drivers::Framing::ccsds_datagram,
-                                  protocols::Node::kEmulator);
+  EmulatorRig rig(c);
   std::thread target([&] {
-    drivers::MessageChannel t(*pair.b, drivers::Framing::ccsds_datagram, protocols::Node::kTarget);
+    drivers::MessageChannel t(*rig.pair.b, drivers::Framing::ccsds_datagram,
+                              protocols::Node::kTarget);
     protocols::Message m;
     while (t.receive_blocking(m, std::chrono::seconds(2)) == drivers::ChannelStatus::ok) {
       if (std::holds_alternative<protocols::Heartbeat>(m.body)) {
@@ -218,7 +223,7 @@ TEST(ClosedLoop, ARefusedNavStateEndsTheRunWithTheTargetsReason) {
   });
   SessionOptions options;
   options.reply_timeout_s = 60.0;
-  Session session(sim, channel, options);
+  Session session(rig.sim, rig.channel, options);
   const SessionResult r = session.run();
   target.join();
   EXPECT_FALSE(r.completed);
@@ -231,13 +236,11 @@ TEST(ClosedLoop, ARefusedNavStateEndsTheRunWithTheTargetsReason) {
 // A target that answers the handshake and then goes silent: the session names what it waited for.
 TEST(ClosedLoop, ATargetThatStopsAnsweringIsNamedWithWhatWasAwaited) {
   LandingConfig c = quick_config(LinkKind::loopback);
-  Simulator sim(c);
-  drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
-  drivers::MessageChannel channel(*pair.a, drivers::Framing::ccsds_datagram,
-                                  protocols::Node::kEmulator);
+  EmulatorRig rig(c);
   std::vector<protocols::Status> told;  // what the silent target is told meanwhile
   std::thread target([&] {
-    drivers::MessageChannel t(*pair.b, drivers::Framing::ccsds_datagram, protocols::Node::kTarget);
+    drivers::MessageChannel t(*rig.pair.b, drivers::Framing::ccsds_datagram,
+                              protocols::Node::kTarget);
     protocols::Message m;
     bool answered = false;
     while (t.receive_blocking(m, std::chrono::seconds(2)) == drivers::ChannelStatus::ok) {
@@ -253,7 +256,7 @@ TEST(ClosedLoop, ATargetThatStopsAnsweringIsNamedWithWhatWasAwaited) {
   SessionOptions options;
   options.reply_timeout_s = 0.3;
   options.peer_timeout_s = 0.1;
-  Session session(sim, channel, options);
+  Session session(rig.sim, rig.channel, options);
   const SessionResult r = session.run();
   target.join();
   EXPECT_FALSE(r.completed);
