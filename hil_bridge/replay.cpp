@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <thread>
 #include <type_traits>
+#include <utility>
 #include <variant>
 
 #include "protocols/can_link.hpp"
@@ -213,6 +214,41 @@ Recording read_recording(const std::string& path) {
   return rec;
 }
 
+const char* to_string(DifferenceKind k) {
+  switch (k) {
+    case DifferenceKind::kChanged: return "changed";
+    case DifferenceKind::kMissing: return "missing";
+    case DifferenceKind::kExtra: return "extra";
+  }
+  return "?";
+}
+
+namespace {
+
+// What pairs a replayed target message with its recorded counterpart: its kind and, for the
+// kinds a session has many of, what it answers (a ThrustCommand the NavState of its time, a
+// SiteReport and a ScanRequest their scan, a Status its code).
+std::pair<std::size_t, std::uint64_t> counterpart_key(const protocols::MessageBody& body) {
+  const std::uint64_t key = std::visit(
+      [](const auto& b) -> std::uint64_t {
+        using T = std::decay_t<decltype(b)>;
+        if constexpr (std::is_same_v<T, protocols::ThrustCommand>) {
+          return b.time_ns;
+        } else if constexpr (std::is_same_v<T, protocols::SiteReport> ||
+                             std::is_same_v<T, protocols::ScanRequest>) {
+          return b.scan_id;
+        } else if constexpr (std::is_same_v<T, protocols::Status>) {
+          return b.code;
+        } else {
+          return 0;
+        }
+      },
+      body);
+  return {body.index(), key};
+}
+
+}  // namespace
+
 ReplayReport replay_session(const Recording& recording, drivers::MessageChannel& channel,
                             const ReplayOptions& options) {
   if (channel.framing() != recording.framing) {
@@ -223,47 +259,95 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
   }
   using Clock = std::chrono::steady_clock;
   const std::chrono::nanoseconds timeout = to_duration(options.reply_timeout_s);
+  const std::chrono::nanoseconds settle = std::min(timeout, to_duration(options.settle_s));
   ReplayReport r;
   std::vector<const Message*> expected;  // the recorded target's messages to compare, in order
-  const auto difference = [&](std::size_t index, const std::string& recorded,
-                              const std::string& replayed) {
+  // Of those, the ones not answered yet, in order; overtaken: a later one was answered first.
+  struct Outstanding {
+    std::size_t index;
+    bool overtaken;
+  };
+  std::vector<Outstanding> outstanding;
+  const auto difference = [&](DifferenceKind kind, std::int64_t recorded_index,
+                              std::int64_t replayed_index, const protocols::MessageBody* replayed) {
     ++r.differing;
+    ++(kind == DifferenceKind::kChanged ? r.changed
+       : kind == DifferenceKind::kMissing ? r.missing
+                                          : r.extra);
     if (r.differences.size() < options.differences_kept) {
-      r.differences.push_back({index, recorded, replayed});
+      r.differences.push_back(
+          {kind, recorded_index, replayed_index,
+           recorded_index < 0 ? "(none)"
+                              : describe(expected[static_cast<std::size_t>(recorded_index)]->body),
+           replayed == nullptr ? "(none)" : describe(*replayed)});
     }
   };
+  // A target message: paired with an equal outstanding one, else with its counterpart (changed),
+  // else extra. True when it is one to compare (not a Heartbeat or timing Status).
   const auto take = [&](const Message& m) {
     if (is_heartbeat(m)) {
       ++r.heartbeats_replayed;
-    } else if (is_timing_status(m)) {
-      ++r.timing_status_replayed;
-    } else {
-      const std::size_t i = r.compared++;
-      if (i >= expected.size()) {
-        difference(i, "(none)", describe(m.body));
-      } else if (!(expected[i]->body == m.body)) {
-        difference(i, describe(expected[i]->body), describe(m.body));
-      }
+      return false;
     }
+    if (is_timing_status(m)) {
+      ++r.timing_status_replayed;
+      return false;
+    }
+    const auto index = static_cast<std::int64_t>(r.compared++);
+    const auto equal =
+        std::find_if(outstanding.begin(), outstanding.end(),
+                     [&](const Outstanding& e) { return expected[e.index]->body == m.body; });
+    if (equal != outstanding.end()) {
+      ++r.matched;
+      if (equal->overtaken) ++r.reordered;
+      for (auto e = outstanding.begin(); e != equal; ++e) e->overtaken = true;
+      outstanding.erase(equal);
+      return true;
+    }
+    const auto key = counterpart_key(m.body);
+    const auto same =
+        std::find_if(outstanding.begin(), outstanding.end(), [&](const Outstanding& e) {
+          return counterpart_key(expected[e.index]->body) == key;
+        });
+    if (same != outstanding.end()) {
+      difference(DifferenceKind::kChanged, static_cast<std::int64_t>(same->index), index, &m.body);
+      outstanding.erase(same);
+    } else {
+      difference(DifferenceKind::kExtra, -1, index, &m.body);
+    }
+    return true;
   };
-  // Receives until the target has sent `n` messages to compare; false (and r.error) when it
-  // stops short.
+  // Receives until every outstanding recorded message is answered. What is still outstanding when
+  // the target has said nothing for reply_timeout_s (nothing since the emulator's last message)
+  // or for settle_s (it has said something) is missing. False (and r.error) after kSilentWaits
+  // silent waits in a row, or when the link fails.
   Message in;
-  const auto await = [&](std::size_t n) {
-    auto deadline = Clock::now() + timeout;
-    while (r.compared < n) {
-      const auto left = deadline - Clock::now();
-      const ChannelStatus s =
-          channel.receive_blocking(in, std::max(left, Clock::duration::zero()));
+  int silent_waits = 0;
+  bool answered = false;  // a message to compare since the emulator's last one
+  const auto await = [&] {
+    auto deadline = Clock::now() + (answered ? settle : timeout);
+    while (!outstanding.empty()) {
+      const auto left = std::max(deadline - Clock::now(), Clock::duration::zero());
+      const ChannelStatus s = channel.receive_blocking(in, left);
       if (s == ChannelStatus::ok) {
-        take(in);
-        deadline = Clock::now() + timeout;  // the timeout is per message
+        if (take(in)) {
+          answered = true;
+          silent_waits = 0;
+          deadline = Clock::now() + settle;
+        }
       } else if (s == ChannelStatus::timed_out) {
-        r.error = "the target sent " + std::to_string(r.compared) + " of the " +
-                  std::to_string(n) + " messages the recorded one had sent by then; " +
-                  std::to_string(options.reply_timeout_s) + " s without the next (recorded: " +
-                  describe(expected[r.compared]->body) + ")";
-        return false;
+        const std::size_t first = outstanding.front().index;
+        for (const Outstanding& e : outstanding) {
+          difference(DifferenceKind::kMissing, static_cast<std::int64_t>(e.index), -1, nullptr);
+        }
+        outstanding.clear();
+        if (!answered && ++silent_waits >= kSilentWaits) {
+          r.error = "the target said nothing in " + std::to_string(kSilentWaits) + " waits of " +
+                    std::to_string(options.reply_timeout_s) +
+                    " s in a row (the last recorded answer it did not send: " +
+                    describe(expected[first]->body) + ")";
+          return false;
+        }
       } else if (s == ChannelStatus::link_error) {
         r.error = "the link failed: " + std::string(drivers::to_string(channel.last_link_status()));
         return false;
@@ -285,11 +369,12 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
       } else if (is_timing_status(m)) {
         ++r.timing_status_recorded;
       } else {
+        outstanding.push_back({expected.size(), false});
         expected.push_back(&m);
       }
       continue;
     }
-    if (!await(expected.size())) {
+    if (!await()) {
       stopped = true;
       break;
     }
@@ -307,14 +392,15 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
       break;
     }
     ++r.sent;
+    answered = false;
   }
   r.expected = expected.size();
-  if (!stopped && await(expected.size())) {
-    // Whatever else the target says shortly after its last recorded message is a difference too.
+  if (!stopped && await()) {
+    // Whatever else the target says shortly after its last recorded message is extra.
     const auto quiet_until = Clock::now() + std::min(timeout, std::chrono::nanoseconds(200'000'000));
     while (Clock::now() < quiet_until) {
       const ChannelStatus s = channel.receive_blocking(in, quiet_until - Clock::now());
-      if (s == ChannelStatus::ok) take(in);
+      if (s == ChannelStatus::ok) (void)take(in);
       if (s == ChannelStatus::timed_out || s == ChannelStatus::link_error) break;
     }
   }
@@ -328,8 +414,13 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
 nlohmann::json to_json(const std::string& path, const Recording& recording,
                        const ReplayReport& report) {
   nlohmann::json differences = nlohmann::json::array();
+  const auto index = [](std::int64_t i) { return i < 0 ? nlohmann::json() : nlohmann::json(i); };
   for (const ReplayDifference& d : report.differences) {
-    differences.push_back({{"index", d.index}, {"recorded", d.recorded}, {"replayed", d.replayed}});
+    differences.push_back({{"kind", to_string(d.kind)},
+                           {"recorded_index", index(d.recorded_index)},
+                           {"replayed_index", index(d.replayed_index)},
+                           {"recorded", d.recorded},
+                           {"replayed", d.replayed}});
   }
   return {{"recording",
            {{"path", path},
@@ -345,6 +436,11 @@ nlohmann::json to_json(const std::string& path, const Recording& recording,
           {"sent", report.sent},
           {"expected", report.expected},
           {"compared", report.compared},
+          {"matched", report.matched},
+          {"reordered", report.reordered},
+          {"changed", report.changed},
+          {"missing", report.missing},
+          {"extra", report.extra},
           {"differing", report.differing},
           {"heartbeats_recorded", report.heartbeats_recorded},
           {"heartbeats_replayed", report.heartbeats_replayed},

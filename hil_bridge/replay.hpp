@@ -12,18 +12,24 @@
 //
 // replay_session() then plays the emulator's side of it, message for message, to a target at the
 // other end of a link, and compares what the target answers with what the recorded one did:
-//   - in order, before sending each emulator message it waits (up to reply_timeout_s) until the
-//     target has sent as many messages as the recorded one had by then, so the target sees its
-//     inputs in the recorded order relative to its own outputs, as in the recorded session;
-//   - every target message is compared field by field with the recorded one in the same place,
-//     except the ones whose content or number is the wall clock's, not the flight software's:
-//     Heartbeat echoes (their times; the emulator's handshake may also have sent more of them
+//   - lockstep: before sending each emulator message it waits until every target message the
+//     recorded session had by then has come back (up to reply_timeout_s while the target says
+//     nothing, settle_s once it has answered something since the emulator's last message), so
+//     the target sees its inputs in the recorded order relative to its own outputs;
+//   - each target message is paired with a recorded one not yet answered: an equal one (in any
+//     order within what is outstanding), else its counterpart (the same kind and key: a
+//     ThrustCommand's time, a SiteReport's or ScanRequest's scan, a Status's code), which it then
+//     differs from ("changed"); with neither it is "extra". A recorded message still unanswered
+//     when the wait ends is "missing". So one message more or fewer is one difference, not a shift
+//     of every later one;
+//   - Heartbeat echoes (their times; the emulator's handshake may also have sent more of them
 //     before the recorded target was up) and Status clock unsynced (0x0301) and peer silent
-//     (0x0302); those are counted, not compared;
+//     (0x0302) are the wall clock's, not the flight software's: counted, not compared;
 //   - with keep_timing, the emulator's messages also keep their recorded spacing (a real-time
 //     session); otherwise they go as fast as the target's answers allow (a lockstep session).
-// The emulator's messages are sent as recorded, retransmissions and all (new sequence counts:
-// the channel's own, from 0, as the recorded session's were).
+// The replay stops (error) when the target says nothing for kSilentWaits waits in a row. The
+// emulator's messages are sent as recorded, retransmissions and all (new sequence counts: the
+// channel's own, from 0, as the recorded session's were).
 
 #include <cstddef>
 #include <cstdint>
@@ -68,13 +74,30 @@ struct Recording {
 
 struct ReplayOptions {
   double reply_timeout_s = 5.0;  // [s] the longest wait for the target's next message
+  // [s] the longest wait for the rest of the target's answers once it has sent one since the
+  // emulator's last message (what is still outstanding then is missing)
+  double settle_s = 1.0;
   bool keep_timing = false;      // send the emulator's messages with their recorded spacing
   std::size_t differences_kept = 10;
 };
 
+// The target's silent waits in a row (each reply_timeout_s) after which a replay stops.
+constexpr int kSilentWaits = 3;
+
+enum class DifferenceKind : std::uint8_t {
+  kChanged,  // the replayed message differs from its recorded counterpart
+  kMissing,  // a recorded message the replayed target did not send
+  kExtra,    // a replayed message with no recorded counterpart
+};
+[[nodiscard]] const char* to_string(DifferenceKind k);
+
 struct ReplayDifference {
-  std::size_t index = 0;  // among the compared target messages, from 0
-  std::string recorded;   // describe() of each; "(none)" where one side has no message there
+  DifferenceKind kind = DifferenceKind::kChanged;
+  // From 0, among the recorded target messages compared and among the replayed target's
+  // messages compared; -1 where that side has no message (missing: replayed; extra: recorded).
+  std::int64_t recorded_index = -1;
+  std::int64_t replayed_index = -1;
+  std::string recorded;  // describe() of each; "(none)" where that side has no message
   std::string replayed;
 };
 
@@ -82,7 +105,12 @@ struct ReplayReport {
   std::uint64_t sent = 0;             // emulator messages sent
   std::uint64_t expected = 0;         // recorded target messages to compare
   std::uint64_t compared = 0;         // target messages received and compared
-  std::uint64_t differing = 0;        // of those, not equal to the recorded one (or extra)
+  std::uint64_t matched = 0;          // of those, equal to a recorded one
+  std::uint64_t reordered = 0;        // of those, answered after a later one (no difference)
+  std::uint64_t changed = 0;
+  std::uint64_t missing = 0;
+  std::uint64_t extra = 0;
+  std::uint64_t differing = 0;        // changed + missing + extra
   std::uint64_t heartbeats_recorded = 0;
   std::uint64_t heartbeats_replayed = 0;
   std::uint64_t timing_status_recorded = 0;  // Status 0x0301, 0x0302: not compared
@@ -91,7 +119,7 @@ struct ReplayReport {
   std::string error;  // the target stopped answering, or the link failed; empty otherwise
   // Every recorded target message came back, equal, and nothing else.
   [[nodiscard]] bool identical() const {
-    return error.empty() && differing == 0 && compared == expected;
+    return error.empty() && differing == 0 && matched == expected;
   }
 };
 
@@ -104,9 +132,10 @@ struct ReplayReport {
 
 // The recording's counts and the report as one JSON object (lidar-hil-replay --json): "recording"
 // {path, framing, frames, messages, from_emulator, from_target, flow_control_frames,
-// undecodable_frames, other_records}, then identical, sent, expected, compared, differing,
-// heartbeats_recorded, heartbeats_replayed, timing_status_recorded, timing_status_replayed,
-// differences [{index, recorded, replayed}] and error.
+// undecodable_frames, other_records}, then identical, sent, expected, compared, matched,
+// reordered, changed, missing, extra, differing, heartbeats_recorded, heartbeats_replayed,
+// timing_status_recorded, timing_status_replayed, differences [{kind, recorded_index,
+// replayed_index (null where none), recorded, replayed}] and error.
 [[nodiscard]] nlohmann::json to_json(const std::string& path, const Recording& recording,
                                      const ReplayReport& report);
 

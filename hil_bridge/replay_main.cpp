@@ -6,9 +6,12 @@
 //   lidar-hil-replay landing.pcap --list                 the recording's messages, no target
 //   --keep-timing        the emulator's messages with their recorded spacing (real-time sessions)
 //   --reply-timeout S    the longest wait for the target's next message (default 5)
+//   --settle S           once it has answered, the longest wait for the rest (default 1)
 //   --show N             the differences printed (default 10)
 //   --json FILE          the result as JSON too (hil_bridge/replay.hpp, to_json)
 //
+// Each target message is paired with a recorded one (equal, else changed), or is extra; a recorded
+// one it did not send is missing.
 // Exit status: 0 the target answered as recorded, 1 it did not (or stopped answering), 2 bad
 // arguments, an unreadable recording or no link.
 
@@ -60,6 +63,9 @@ int main(int argc, char** argv) {
   app.add_option("--reply-timeout", options.reply_timeout_s,
                  "seconds the target may take for its next message")
       ->check(CLI::Range(0.001, 600.0));
+  app.add_option("--settle", options.settle_s,
+                 "seconds the target may take for the rest of its answers once it has sent one")
+      ->check(CLI::Range(0.001, 600.0));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -102,13 +108,17 @@ int main(int argc, char** argv) {
   const lidar_hil::bridge::ReplayReport r =
       lidar_hil::bridge::replay_session(recording, channel, options);
   std::cout << "replayed: " << r.sent << " emulator messages sent; the target's: " << r.compared
-            << " compared with the recorded " << r.expected << ", " << r.differing
-            << " differing; heartbeats " << r.heartbeats_replayed << " (recorded "
+            << " compared with the recorded " << r.expected << ": " << r.matched << " as recorded"
+            << (r.reordered > 0 ? " (" + std::to_string(r.reordered) + " in another order)" : "")
+            << ", " << r.changed << " changed, " << r.missing << " missing, " << r.extra
+            << " extra; heartbeats " << r.heartbeats_replayed << " (recorded "
             << r.heartbeats_recorded << "), clock and silence Status " << r.timing_status_replayed
             << " (recorded " << r.timing_status_recorded << "), not compared\n";
   for (const auto& d : r.differences) {
-    std::cout << "  target message " << d.index + 1 << ":\n    recorded: " << d.recorded
-              << "\n    replayed: " << d.replayed << "\n";
+    std::cout << "  " << lidar_hil::bridge::to_string(d.kind);
+    if (d.recorded_index >= 0) std::cout << ", recorded target message " << d.recorded_index + 1;
+    if (d.replayed_index >= 0) std::cout << ", replayed target message " << d.replayed_index + 1;
+    std::cout << ":\n    recorded: " << d.recorded << "\n    replayed: " << d.replayed << "\n";
   }
   if (r.differing > r.differences.size()) {
     std::cout << "  (" << r.differing - r.differences.size() << " more)\n";

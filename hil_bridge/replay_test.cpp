@@ -247,8 +247,10 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     EXPECT_EQ(r.expected + r.heartbeats_recorded + r.timing_status_recorded,
               rec.count(Node::kTarget));
     EXPECT_EQ(r.compared, r.expected);
+    EXPECT_EQ(r.matched, r.expected);
     EXPECT_GT(r.expected, 600U);  // a command a step over a 60 s descent, and the scans
     EXPECT_EQ(r.differing, 0U);
+    EXPECT_EQ(r.reordered, 0U);
   }
   {
     target::ExecutiveConfig moved = same;
@@ -260,10 +262,16 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     EXPECT_FALSE(r.identical());
     EXPECT_GT(r.differing, 0U);
     ASSERT_EQ(r.differences.size(), 3U);
-    // Its first answer is already another: guidance flies toward the other site.
-    EXPECT_EQ(r.differences[0].index, 0U);
+    // Its first answer is already another: guidance flies toward the other site. Each of its
+    // commands answers the NavState the recorded one did, so each is changed, none missing or
+    // extra.
+    EXPECT_EQ(r.differences[0].kind, DifferenceKind::kChanged);
+    EXPECT_EQ(r.differences[0].recorded_index, 0);
+    EXPECT_EQ(r.differences[0].replayed_index, 0);
     EXPECT_NE(r.differences[0].recorded, r.differences[0].replayed);
     EXPECT_NE(r.differences[0].recorded.find("ThrustCommand"), std::string::npos);
+    EXPECT_EQ(r.changed, r.differing);
+    EXPECT_EQ(r.missing + r.extra, 0U);
     // The same as JSON (lidar-hil-replay --json).
     const nlohmann::json j = to_json("landing.pcap", rec, r);
     EXPECT_EQ(j["recording"]["path"], "landing.pcap");
@@ -271,8 +279,11 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     EXPECT_EQ(j["recording"]["from_emulator"], rec.count(Node::kEmulator));
     EXPECT_EQ(j["identical"], false);
     EXPECT_EQ(j["differing"], r.differing);
+    EXPECT_EQ(j["changed"], r.changed);
     EXPECT_EQ(j["compared"], r.compared);
     ASSERT_EQ(j["differences"].size(), 3U);
+    EXPECT_EQ(j["differences"][0]["kind"], "changed");
+    EXPECT_EQ(j["differences"][0]["recorded_index"], 0);
     EXPECT_EQ(j["differences"][0]["recorded"], r.differences[0].recorded);
     EXPECT_EQ(j["error"], "");
   }
@@ -294,16 +305,191 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     drivers::MessageChannel emulator(*nobody.a, Framing::ccsds_datagram, Node::kEmulator);
     ReplayOptions options;
     options.reply_timeout_s = 0.2;
+    const auto t0 = std::chrono::steady_clock::now();
     const ReplayReport r = replay_session(rec, emulator, options);
+    const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     EXPECT_FALSE(r.identical());
     EXPECT_EQ(r.compared, 0U);
-    EXPECT_NE(r.error.find("the target sent 0 of the 1 messages"), std::string::npos) << r.error;
+    // Three waits in vain (each for one answer or more), then it stops.
+    EXPECT_GE(r.missing, 3U);
+    EXPECT_LT(r.sent, 20U);
+    EXPECT_GE(took_s, 3 * 0.2);
+    EXPECT_NE(r.error.find("the target said nothing in 3 waits"), std::string::npos) << r.error;
     EXPECT_NE(r.error.find("ThrustCommand"), std::string::npos) << r.error;
   }
   {
     drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
     drivers::MessageChannel can(*pair.a, Framing::can_fd, Node::kEmulator);
     EXPECT_THROW((void)replay_session(rec, can), std::invalid_argument);
+  }
+}
+
+// A target played from a script: it answers each emulator message with the target messages the
+// script has after it, as soon as it has received it.
+struct ScriptedTarget {
+  drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
+  drivers::MessageChannel emulator{*pair.a, Framing::ccsds_datagram, Node::kEmulator};
+  drivers::MessageChannel target{*pair.b, Framing::ccsds_datagram, Node::kTarget};
+  std::thread thread;
+  explicit ScriptedTarget(std::vector<RecordedMessage> script) {
+    thread = std::thread([this, script = std::move(script)] {
+      Message in;
+      for (const RecordedMessage& m : script) {
+        if (m.message.source == Node::kEmulator) {
+          if (target.receive_blocking(in, std::chrono::seconds(5)) != ChannelStatus::ok) return;
+        } else if (target.send(m.message.body) != ChannelStatus::ok) {
+          ADD_FAILURE() << "the scripted target could not send";
+          return;
+        }
+      }
+      // What the replay still says (nothing expected) until it closes.
+      while (target.receive_blocking(in, std::chrono::milliseconds(400)) == ChannelStatus::ok) {
+      }
+    });
+  }
+  ~ScriptedTarget() { thread.join(); }
+};
+
+RecordedMessage emulator_says(protocols::MessageBody body) {
+  return {0, Message{Node::kEmulator, 0, std::move(body)}};
+}
+RecordedMessage target_says(protocols::MessageBody body) {
+  return {0, Message{Node::kTarget, 0, std::move(body)}};
+}
+
+// A short session: eight NavStates, each answered by a ThrustCommand, a scan's end answered by a
+// SiteReport, a guidance warning after the fifth command.
+Recording short_session() {
+  Recording rec;
+  for (std::uint64_t k = 1; k <= 8; ++k) {
+    protocols::NavState nav;
+    nav.time_ns = k * 100'000'000ULL;
+    rec.messages.push_back(emulator_says(nav));
+    protocols::ThrustCommand c;
+    c.time_ns = nav.time_ns;
+    c.acceleration_um_s2 = {static_cast<std::int32_t>(k), 0, 3'700'000};
+    c.engine_on = true;
+    rec.messages.push_back(target_says(c));
+    if (k == 5) {
+      protocols::Status s;
+      s.code = protocols::kStatusGuidanceFault;
+      s.time_ns = nav.time_ns;
+      rec.messages.push_back(target_says(s));
+    }
+    if (k == 3) {
+      protocols::ScanEnd end;
+      end.scan_id = 1;
+      rec.messages.push_back(emulator_says(end));
+      protocols::SiteReport site;
+      site.scan_id = 1;
+      site.safe = true;
+      rec.messages.push_back(target_says(site));
+    }
+  }
+  return rec;
+}
+
+// One message more, fewer, changed or out of order is one finding, and the rest of the session
+// is still compared message by message: each answer is paired with the recorded one it answers,
+// not with the one in its place.
+TEST(Replay, OneMessageMoreOrFewerIsOneDifferenceNotAShiftOfTheRest) {
+  const Recording rec = short_session();
+  ReplayOptions options;
+  options.reply_timeout_s = 0.3;
+  options.settle_s = 0.1;
+  const auto replay = [&](std::vector<RecordedMessage> script) {
+    ScriptedTarget t(std::move(script));
+    return replay_session(rec, t.emulator, options);
+  };
+  const auto at = [&](const char* kind, int nth) {  // the index of the nth message of a kind
+    int seen = 0;
+    for (std::size_t i = 0; i < rec.messages.size(); ++i) {
+      if (describe(rec.messages[i].message.body).rfind(kind, 0) == 0 && ++seen == nth) return i;
+    }
+    return rec.messages.size();
+  };
+  {
+    const ReplayReport r = replay(rec.messages);
+    EXPECT_TRUE(r.identical()) << r.error;
+    EXPECT_EQ(r.expected, 10U);
+    EXPECT_EQ(r.matched, 10U);
+  }
+  {
+    // The SiteReport left out: it is missing; the commands after it still match.
+    std::vector<RecordedMessage> script = rec.messages;
+    script.erase(script.begin() + static_cast<std::ptrdiff_t>(at("SiteReport", 1)));
+    const ReplayReport r = replay(script);
+    EXPECT_FALSE(r.identical());
+    EXPECT_TRUE(r.error.empty()) << r.error;
+    EXPECT_EQ(r.missing, 1U);
+    EXPECT_EQ(r.differing, 1U);
+    EXPECT_EQ(r.matched, 9U);
+    ASSERT_EQ(r.differences.size(), 1U);
+    EXPECT_EQ(r.differences[0].kind, DifferenceKind::kMissing);
+    EXPECT_EQ(r.differences[0].recorded_index, 3);  // after the first three commands
+    EXPECT_EQ(r.differences[0].replayed, "(none)");
+    EXPECT_NE(r.differences[0].recorded.find("SiteReport"), std::string::npos);
+  }
+  {
+    // A Status more after the second command: extra, the rest matched.
+    std::vector<RecordedMessage> script = rec.messages;
+    protocols::Status s;
+    s.code = protocols::kStatusHazardFault;
+    script.insert(script.begin() + static_cast<std::ptrdiff_t>(at("ThrustCommand", 2)) + 1,
+                  target_says(s));
+    const ReplayReport r = replay(script);
+    EXPECT_EQ(r.extra, 1U);
+    EXPECT_EQ(r.differing, 1U);
+    EXPECT_EQ(r.matched, 10U);
+    EXPECT_EQ(r.compared, 11U);
+    ASSERT_EQ(r.differences.size(), 1U);
+    EXPECT_EQ(r.differences[0].recorded_index, -1);
+    EXPECT_EQ(r.differences[0].replayed_index, 2);
+    EXPECT_EQ(r.differences[0].recorded, "(none)");
+  }
+  {
+    // The fourth command another: changed, paired with the recorded command for its NavState.
+    std::vector<RecordedMessage> script = rec.messages;
+    std::get<protocols::ThrustCommand>(script[at("ThrustCommand", 4)].message.body)
+        .acceleration_um_s2.y = 7;
+    const ReplayReport r = replay(script);
+    EXPECT_EQ(r.changed, 1U);
+    EXPECT_EQ(r.differing, 1U);
+    EXPECT_EQ(r.matched, 9U);
+    ASSERT_EQ(r.differences.size(), 1U);
+    EXPECT_EQ(r.differences[0].kind, DifferenceKind::kChanged);
+    EXPECT_NE(r.differences[0].replayed.find("(4, 7, 3700000)"), std::string::npos)
+        << r.differences[0].replayed;
+  }
+  {
+    // The fifth command and its warning in the other order: no difference, counted.
+    std::vector<RecordedMessage> script = rec.messages;
+    const std::size_t c5 = at("ThrustCommand", 5);
+    std::swap(script[c5], script[c5 + 1]);
+    const ReplayReport r = replay(script);
+    EXPECT_TRUE(r.identical()) << r.error;
+    EXPECT_EQ(r.reordered, 1U);
+  }
+  {
+    // The fifth command lost, its warning sent: the command missing, the warning not reordered.
+    std::vector<RecordedMessage> script = rec.messages;
+    script.erase(script.begin() + static_cast<std::ptrdiff_t>(at("ThrustCommand", 5)));
+    const ReplayReport r = replay(script);
+    EXPECT_EQ(r.missing, 1U);
+    EXPECT_EQ(r.differing, 1U);
+    EXPECT_EQ(r.reordered, 0U);
+    EXPECT_EQ(r.matched, 9U);
+  }
+  {
+    // Every command after the sixth NavState left out: missing, and the target silent three
+    // times in a row ends the replay.
+    std::vector<RecordedMessage> script(rec.messages.begin(),
+                                        rec.messages.begin() +
+                                            static_cast<std::ptrdiff_t>(at("ThrustCommand", 6)));
+    const ReplayReport r = replay(script);
+    EXPECT_EQ(r.missing, 3U);
+    EXPECT_EQ(r.matched, 7U);
+    EXPECT_NE(r.error.find("said nothing in 3 waits"), std::string::npos) << r.error;
   }
 }
 

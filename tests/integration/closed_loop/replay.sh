@@ -36,7 +36,10 @@ for x in s: x.bind(("127.0.0.1", 0))
 print(*[x.getsockname()[1] for x in s])'
 }
 
-# replay_to NAME EXPECTED_EXIT [--set field=value ...]: a target configured by those settings.
+# replay_to NAME EXPECTED_EXIT [--set field=value ...]: a target configured by those settings
+# (and given $target_extra, its own options), the replay waiting up to $reply_timeout s.
+target_extra=""
+reply_timeout=20
 replay_to() {
   name=$1
   want=$2
@@ -51,11 +54,11 @@ replay_to() {
   fi
   args=$("$land" --print-target-args "$@") || return 1
   # shellcheck disable=SC2086 # the arguments are words without spaces
-  "$target" --link "$target_link" $args >"$out/$name-target.txt" 2>&1 &
+  "$target" --link "$target_link" $args $target_extra >"$out/$name-target.txt" 2>&1 &
   pid=$!
   sleep 0.5  # the target's socket open before the first message (CAN has no connection)
   got=0
-  "$replay" "$record" --link "$replay_link" --reply-timeout 20 --json "$out/$name.json" \
+  "$replay" "$record" --link "$replay_link" --reply-timeout "$reply_timeout" --json "$out/$name.json" \
     >"$out/$name.txt" || got=$?
   sed "s/^/$name: /" "$out/$name.txt"
   if [ "$got" -ne "$want" ]; then
@@ -78,6 +81,19 @@ if [ "$which" = same ]; then
   [ "$rc" -eq 0 ] && echo "replay: the landing's target answered as recorded"
 else
   replay_to other_scene 1 --set scene.seed=8
+  # Its changed commands are each paired with the recorded one for the same NavState.
+  grep -q '"missing": 0' "$out/other_scene.json" && grep -q '"extra": 0' "$out/other_scene.json" ||
+    { echo "replay: the other scene's target: answers missing or extra"; rc=1; }
+  # A target losing one of its frames (its 300th, a ThrustCommand): that command is missing, every
+  # other answer as recorded (the rest is not shifted).
+  target_extra="--faults burst=300:1"
+  reply_timeout=4
+  replay_to lost_frame 1
+  target_extra=""
+  reply_timeout=20
+  grep -q '"missing": 1' "$out/lost_frame.json" && grep -q '"changed": 0' "$out/lost_frame.json" &&
+    grep -q '"extra": 0' "$out/lost_frame.json" ||
+    { echo "replay: the target losing a frame: not exactly one answer missing"; rc=1; }
   if [ "$kind" = udp ]; then
     # Recordings made by another tool: dumpcap on `lo` (Ethernet link type, the wire's order)
     # during a landing against a target process, as classic pcap (-P) and as pcapng (dumpcap's
