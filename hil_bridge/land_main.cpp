@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
                  "the link to an external target: udp:BIND:PEER[:ADDR], can[:IF], canfd[:IF], "
                  "usb-gadget[:UDC] or usb-device[:FFS_MOUNT] (implies --target external)");
   app.add_option("--record", record,
-                 "record the link's traffic: FILE.pcap (UDP or CAN; Wireshark, tshark) or FILE.log "
+                 "record the link's traffic: FILE.pcap (UDP, CAN or USB; Wireshark, tshark) or FILE.log "
                  "(candump log, CAN only)");
   app.add_flag("--print-target-args", print_target_args,
                "print the lidar-hil-target arguments for this landing (all but --link), then exit");

@@ -213,10 +213,8 @@ class LinkRecorder {
                std::uint16_t peer_port)
       : path_(c.record_path) {
     const bool can = framing == drivers::Framing::can_fd || framing == drivers::Framing::can_classic;
-    if (framing == drivers::Framing::usb_bulk) {
-      throw std::invalid_argument("record_path: cannot record a USB link (no capture format for "
-                                  "USB bulk here)");
-    }
+    const bool usb = framing == drivers::Framing::usb_bulk;
+    sinks_.usb = usb;  // the emulator is the device
     sinks_.local_port = local_port;
     sinks_.peer_port = peer_port;
     sinks_.interface = c.can_interface;
@@ -226,7 +224,9 @@ class LinkRecorder {
       if (!candump_) throw std::runtime_error("record_path: cannot write '" + path_.string() + "'");
       sinks_.candump = &candump_;
     } else {
-      pcap_.emplace(path_.string(), can ? drivers::kLinktypeCanSocketcan : drivers::kLinktypeRaw);
+      pcap_.emplace(path_.string(), can   ? drivers::kLinktypeCanSocketcan
+                                    : usb ? drivers::kLinktypeUsbLinuxMmapped
+                                          : drivers::kLinktypeRaw);
       sinks_.pcap = &*pcap_;
     }
   }

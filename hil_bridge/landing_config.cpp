@@ -190,9 +190,6 @@ void validate(const LandingConfig& config) {
                                 "': a candump log records CAN; link = " + to_string(config.link) +
                                 " needs .pcap");
       }
-      if (config.link == LinkKind::usb) {
-        fail("record_path", "cannot record link = usb (no capture format for USB bulk here)");
-      }
     }
   }
   if (config.target == TargetMode::external && config.faults.to_emulator()) {

@@ -127,8 +127,8 @@ struct LandingConfig {
   std::filesystem::path report_dir = "reports/landing";
   // The link's traffic as the emulator sent and received it (what reached the wire: after the
   // injected faults), empty for none: FILE.pcap (datagrams as IPv4/UDP, LINKTYPE_RAW, which
-  // `tshark -d udp.port==N,ccsds` decodes; CAN frames as LINKTYPE_CAN_SOCKETCAN) or FILE.log (a
-  // candump log, CAN only). Not for USB (bulk transfers have no capture format here).
+  // `tshark -d udp.port==N,ccsds` decodes; CAN frames as LINKTYPE_CAN_SOCKETCAN; USB bulk
+  // transfers as usbmon records, LINKTYPE_USB_LINUX_MMAPPED) or FILE.log (a candump log, CAN only).
   std::filesystem::path record_path;
   bool images = true;                     // per-scan Fig. 10 images
   bool progress = true;

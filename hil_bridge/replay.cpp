@@ -11,6 +11,7 @@
 #include <utility>
 #include <variant>
 
+#include "drivers/usb/usb_framing.hpp"
 #include "protocols/can_link.hpp"
 #include "protocols/status_codes.hpp"
 
@@ -118,14 +119,13 @@ std::uint64_t Recording::count(Node source) const {
 }
 
 Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing framing) {
-  if (framing == Framing::usb_bulk) {
-    throw std::invalid_argument("replay: USB bulk traffic has no capture format here");
-  }
   Recording rec;
   rec.framing = framing;
   rec.frames = frames.size();
-  const std::size_t max_payload =
-      framing == Framing::can_classic ? 8 : framing == Framing::can_fd ? 64 : 65507;
+  const std::size_t max_payload = framing == Framing::can_classic ? 8
+                                  : framing == Framing::can_fd    ? 64
+                                  : framing == Framing::usb_bulk  ? drivers::kUsbMaxPayloadBytes
+                                                                  : 65507;
   // Each side's messages through the other side's decoder.
   ScriptLink to_target(max_payload);
   ScriptLink to_emulator(max_payload);
@@ -180,6 +180,13 @@ Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing fra
       if (s != ChannelStatus::ok && s != ChannelStatus::would_block) ++rec.undecodable_frames;
       continue;
     }
+    if (framing == Framing::usb_bulk) {
+      // The emulator is the device: what goes IN to the host is its.
+      const ChannelStatus s = drivers::usb_capture_in(f.id) ? take(to_target, at_target, f)
+                                                             : take(to_emulator, at_emulator, f);
+      if (s != ChannelStatus::ok) ++rec.undecodable_frames;
+      continue;
+    }
     if (take(to_target, at_target, f) == ChannelStatus::ok) continue;
     if (take(to_emulator, at_emulator, f) != ChannelStatus::ok) ++rec.undecodable_frames;
   }
@@ -190,20 +197,25 @@ Recording read_recording(const std::string& path) {
   std::vector<CapturedFrame> frames;
   std::uint64_t other_records = 0;
   bool can = true;
+  bool usb = false;
   const bool candump = path.size() >= 4 && path.compare(path.size() - 4, 4, ".log") == 0;
   if (candump) {
     frames = drivers::read_candump_log(path);
   } else {
     drivers::PcapFile file = drivers::read_pcap(path);  // refuses link types it cannot read
     can = file.linktype == drivers::kLinktypeCanSocketcan;
+    usb = file.linktype == drivers::kLinktypeUsbLinuxMmapped ||
+          file.linktype == drivers::kLinktypeUsbLinux;
     frames = std::move(file.frames);
     other_records = file.skipped;
   }
   const bool fd = std::any_of(frames.begin(), frames.end(), [](const CapturedFrame& f) {
     return (f.flags & drivers::kFrameCanFd) != 0;
   });
-  const Framing framing =
-      !can ? Framing::ccsds_datagram : fd ? Framing::can_fd : Framing::can_classic;
+  const Framing framing = usb  ? Framing::usb_bulk
+                          : !can ? Framing::ccsds_datagram
+                          : fd   ? Framing::can_fd
+                                 : Framing::can_classic;
   Recording rec = decode_recording(frames, framing);
   rec.other_records = other_records;
   if (rec.count(Node::kEmulator) == 0) {

@@ -1,8 +1,8 @@
 #pragma once
 // Replay of a recorded session against a target: a regression check for flight software.
 //
-// A recording (`lidar-hil-land --record`, or any pcap or pcapng of the UDP or CAN traffic, or a
-// candump log) holds both sides of a session. read_recording() turns its frames back into messages with
+// A recording (`lidar-hil-land --record`, or any pcap or pcapng of the UDP, CAN or USB traffic,
+// or a candump log) holds both sides of a session. read_recording() turns its frames back into messages with
 // the framing the frames show (datagrams: CCSDS; CAN: ISO-TP envelopes and sample frames, CAN FD
 // or classic), each side's with the other side's decoder, so the sender of every message is known
 // (a datagram from its CCSDS header; a CAN frame from its identifier, docs/protocol.md "CAN").
@@ -59,16 +59,16 @@ struct Recording {
   [[nodiscard]] std::uint64_t count(protocols::Node source) const;
 };
 
-// The messages in `frames` as `framing` carries them. CAN frames outside the identifier plan, and
-// datagrams neither side's decoder accepts, are counted in undecodable_frames. Throws
-// std::invalid_argument for a framing without a capture format (usb_bulk).
+// The messages in `frames` as `framing` carries them (USB: a transfer IN to the host is the
+// emulator's, the device's). CAN frames outside the identifier plan, and datagrams or transfers
+// their side's decoder does not accept, are counted in undecodable_frames.
 [[nodiscard]] Recording decode_recording(const std::vector<drivers::CapturedFrame>& frames,
                                          drivers::Framing framing);
 
 // Reads FILE.pcap or .pcapng (UDP: ours, or tcpdump's or dumpcap's of an interface,
-// drivers::read_pcap; CAN:
-// LINKTYPE_CAN_SOCKETCAN) or FILE.log (a candump log), the framing from the frames (CAN FD when
-// any frame is one), and decodes it.
+// drivers::read_pcap; CAN: LINKTYPE_CAN_SOCKETCAN; USB: usbmon's, ours or one on a host's
+// usbmonN) or FILE.log (a candump log), the framing from the frames (CAN FD when any frame is
+// one), and decodes it.
 // Throws std::runtime_error naming the file for an unreadable one or one without a message.
 [[nodiscard]] Recording read_recording(const std::string& path);
 

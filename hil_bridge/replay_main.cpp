@@ -3,6 +3,7 @@
 //
 //   lidar-hil-replay landing.pcap --link udp:9000:9001   a target listening on 127.0.0.1:9001
 //   lidar-hil-replay landing.log --link can:can0         a candump log, on a classic CAN bus
+//   lidar-hil-replay landing.pcap --link usb-gadget      the lidar's USB gadget, the target its host
 //   lidar-hil-replay landing.pcap --list                 the recording's messages, no target
 //   --keep-timing        the emulator's messages with their recorded spacing (real-time sessions)
 //   --reply-timeout S    the longest wait for the target's next message (default 5)
@@ -49,10 +50,13 @@ int main(int argc, char** argv) {
   std::string link_spec;
   bool list = false;
   lidar_hil::bridge::ReplayOptions options;
-  app.add_option("recording", path, "FILE.pcap or FILE.pcapng (UDP or CAN) or FILE.log (candump)")->required();
+  app.add_option("recording", path,
+                 "FILE.pcap or FILE.pcapng (UDP, CAN or USB) or FILE.log (candump)")
+      ->required();
   app.add_option("--link", link_spec,
                  "the emulator's end of the link to the target: udp:BIND_PORT:PEER_PORT[:ADDRESS], "
-                 "can[:IFACE] or canfd[:IFACE]");
+                 "can[:IFACE], canfd[:IFACE], usb-gadget[:UDC] or usb-device[:FFS_MOUNT] (start "
+                 "the target first)");
   app.add_flag("--list", list, "print the recording's messages, one a line, and exit");
   app.add_flag("--keep-timing", options.keep_timing,
                "send the emulator's messages with their recorded spacing");

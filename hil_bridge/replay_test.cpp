@@ -71,20 +71,22 @@ class ReplayFramings : public testing::TestWithParam<Framing> {};
 // joined into the block again.
 TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
   const Framing framing = GetParam();
+  const bool can = framing == Framing::can_fd || framing == Framing::can_classic;
   const std::filesystem::path path = temp_path(std::string(drivers::to_string(framing)) + ".pcap");
   const std::filesystem::path log_path = temp_path(std::string(drivers::to_string(framing)) + ".log");
   std::vector<Message> at_target;
   std::vector<Message> at_emulator;
   {
     drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
-    drivers::PcapWriter pcap(path.string(), framing == Framing::ccsds_datagram
-                                                ? drivers::kLinktypeRaw
-                                                : drivers::kLinktypeCanSocketcan);
+    const bool usb = framing == Framing::usb_bulk;
+    drivers::PcapWriter pcap(path.string(), can   ? drivers::kLinktypeCanSocketcan
+                                            : usb ? drivers::kLinktypeUsbLinuxMmapped
+                                                  : drivers::kLinktypeRaw);
     // CAN: a candump log as well, which must give the same messages.
     std::ofstream candump;
-    if (framing != Framing::ccsds_datagram) candump.open(log_path);
+    if (can) candump.open(log_path);
     drivers::RecordingLink recorded(
-        *pair.a, {&pcap, candump.is_open() ? &candump : nullptr, "vcan0", 50000, 50001});
+        *pair.a, {&pcap, candump.is_open() ? &candump : nullptr, "vcan0", 50000, 50001, usb});
     drivers::MessageChannel emulator(recorded, framing, Node::kEmulator);
     drivers::MessageChannel target(*pair.b, framing, Node::kTarget);
 
@@ -106,7 +108,7 @@ TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
           protocols::MessageBody{nav}}) {
       ASSERT_EQ(emulator.send(b), ChannelStatus::ok);
     }
-    // Classic CAN: 4 compact sample frames (2 samples each); CAN FD: 2 (7 + 1); UDP: 1.
+    // Classic CAN: 4 compact sample frames (2 samples each); CAN FD: 2 (7 + 1); UDP and USB: 1.
     const std::size_t blocks = framing == Framing::can_classic ? 4 : framing == Framing::can_fd ? 2 : 1;
     at_target = pump(emulator, target, 4 + blocks);
     ASSERT_EQ(at_target.size(), 4 + blocks);
@@ -141,7 +143,7 @@ TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
   EXPECT_EQ(rec.undecodable_frames, 0U);
   // The ScanHeader and ScanRequest envelopes take several frames on CAN, each with a flow
   // control frame back; they are not messages.
-  EXPECT_EQ(rec.flow_control_frames > 0, framing != Framing::ccsds_datagram);
+  EXPECT_EQ(rec.flow_control_frames > 0, can);
   // The messages as each side's channel took them, but the sample frames of one block joined
   // again (CAN), as the emulator sent them: one SampleBlock of 8.
   std::vector<Message> want;
@@ -167,7 +169,7 @@ TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
     EXPECT_TRUE(got.body == want[i].body) << describe(got.body) << " / " << describe(want[i].body);
     EXPECT_GT(rec.messages[i].time_ns, 0);
   }
-  if (framing != Framing::ccsds_datagram) {
+  if (can) {
     const Recording log = read_recording(log_path.string());
     std::filesystem::remove(log_path);
     EXPECT_EQ(log.framing, framing);
@@ -182,7 +184,7 @@ TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
 
 INSTANTIATE_TEST_SUITE_P(CaptureFormats, ReplayFramings,
                          testing::Values(Framing::ccsds_datagram, Framing::can_fd,
-                                         Framing::can_classic),
+                                         Framing::can_classic, Framing::usb_bulk),
                          [](const auto& p) { return std::string(drivers::to_string(p.param)); });
 
 // A file that is no recording of the protocol is refused with its name.

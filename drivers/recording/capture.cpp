@@ -13,13 +13,16 @@
 #include <stdexcept>
 #include <thread>
 
+#include "drivers/usb/usb_framing.hpp"
+
 namespace lidar_hil::drivers {
 
 namespace {
 
 constexpr std::uint32_t kMagicNs = 0xA1B23C4D;
 constexpr std::uint32_t kMagicUs = 0xA1B2C3D4;
-constexpr std::uint32_t kSnapLen = 65535;
+constexpr std::uint32_t kSnapLen = 262144;  // tcpdump's default: a USB transfer of 64 KiB fits
+constexpr std::size_t kMaxIpv4Bytes = 65535;
 constexpr std::uint32_t kCanEffFlag = 0x80000000U;
 constexpr std::uint8_t kCanFdBrs = 0x01;
 constexpr std::uint8_t kCanFdFdf = 0x04;
@@ -39,6 +42,19 @@ bool carries_ip(std::uint32_t linktype) {
   return linktype == kLinktypeRaw || linktype == kLinktypeEthernet ||
          linktype == kLinktypeLinuxSll || linktype == kLinktypeLinuxSll2;
 }
+bool carries_usb(std::uint32_t linktype) {
+  return linktype == kLinktypeUsbLinux || linktype == kLinktypeUsbLinuxMmapped;
+}
+
+// usbmon's record header (Documentation/usb/usbmon.rst, "raw binary format"), in the byte order
+// of the host that captured it: the 48 bytes of LINKTYPE_USB_LINUX, 16 more in the mmapped one.
+constexpr std::size_t kUsbmonHeaderBytes = 48;
+constexpr std::size_t kUsbmonMmappedHeaderBytes = 64;
+constexpr std::uint8_t kUsbmonSubmit = 'S';
+constexpr std::uint8_t kUsbmonComplete = 'C';
+constexpr std::uint8_t kUsbTransferBulk = 3;
+constexpr std::uint8_t kUsbmonNoSetup = '-';
+constexpr std::int32_t kUsbmonInProgress = -115;  // -EINPROGRESS: a submission's status
 
 std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>(p[0] << 8 | p[1]); }
 std::uint32_t be32(const std::uint8_t* p) {
@@ -94,9 +110,10 @@ std::uint16_t ipv4_checksum(const std::uint8_t* h) {
 
 PcapWriter::PcapWriter(const std::string& path, std::uint32_t linktype)
     : out_(path, std::ios::binary | std::ios::trunc), path_(path), linktype_(linktype) {
-  if (linktype != kLinktypeRaw && linktype != kLinktypeCanSocketcan) {
+  if (linktype != kLinktypeRaw && linktype != kLinktypeCanSocketcan &&
+      linktype != kLinktypeUsbLinuxMmapped) {
     throw std::invalid_argument(
-        "PcapWriter: link type must be 101 (raw IPv4) or 227 (SocketCAN), got " +
+        "PcapWriter: link type must be 101 (raw IPv4), 227 (SocketCAN) or 220 (usbmon), got " +
         std::to_string(linktype));
   }
   if (!out_) throw std::runtime_error("PcapWriter: cannot create " + path);
@@ -129,9 +146,35 @@ void PcapWriter::write(const CapturedFrame& f) {
     rec.push_back(0);
     rec.insert(rec.end(), f.payload.begin(), f.payload.end());
     rec.resize(fd ? kCanFdRecordBytes : kCanRecordBytes, 0);
+  } else if (linktype_ == kLinktypeUsbLinuxMmapped) {
+    if (f.payload.size() > kUsbMaxPayloadBytes) {
+      throw std::invalid_argument("PcapWriter: USB payload of " + std::to_string(f.payload.size()) +
+                                  " bytes");
+    }
+    std::vector<std::uint8_t> data(usb_transfer_bytes(f.payload.size()));
+    (void)usb_frame(f.payload, data);
+    const bool in = usb_capture_in(f.id);
+    const auto len = static_cast<std::uint32_t>(data.size());
+    put32(rec, static_cast<std::uint32_t>(records_));  // the URB's tag (64 bits)
+    put32(rec, 0);
+    rec.push_back(in ? kUsbmonComplete : kUsbmonSubmit);  // the half carrying the data
+    rec.push_back(kUsbTransferBulk);
+    rec.push_back(static_cast<std::uint8_t>(f.id));        // endpoint
+    rec.push_back(static_cast<std::uint8_t>(f.id >> 8U));  // device
+    put16(rec, static_cast<std::uint16_t>(f.id >> 16U));   // bus
+    rec.push_back(kUsbmonNoSetup);
+    rec.push_back(0);  // data present
+    put32(rec, static_cast<std::uint32_t>(f.time_ns / kNsPerS));  // seconds (64 bits)
+    put32(rec, 0);
+    put32(rec, static_cast<std::uint32_t>(f.time_ns % kNsPerS / 1000));  // microseconds
+    put32(rec, static_cast<std::uint32_t>(in ? 0 : kUsbmonInProgress));  // status
+    put32(rec, len);                                                      // URB length
+    put32(rec, len);                                                      // captured
+    rec.resize(kUsbmonMmappedHeaderBytes, 0);  // setup, interval, start frame, flags, descriptors
+    rec.insert(rec.end(), data.begin(), data.end());
   } else {
     const std::size_t total = kIpv4HeaderBytes + kUdpHeaderBytes + f.payload.size();
-    if (total > kSnapLen) throw std::invalid_argument("PcapWriter: datagram too large for IPv4");
+    if (total > kMaxIpv4Bytes) throw std::invalid_argument("PcapWriter: datagram too large for IPv4");
     rec.push_back(0x45);  // IPv4, 5-word header
     rec.push_back(0);
     put_be16(rec, static_cast<std::uint16_t>(total));
@@ -175,7 +218,8 @@ constexpr std::uint32_t kPcapngEnhancedPacket = 6;
 constexpr std::uint16_t kPcapngOptionEnd = 0;
 constexpr std::uint16_t kPcapngOptionTsresol = 9;
 
-const char* const kLinktypesRead = "1 Ethernet, 101 raw IP, 113 and 276 Linux cooked, 227 SocketCAN";
+const char* const kLinktypesRead =
+    "1 Ethernet, 101 raw IP, 113 and 276 Linux cooked, 227 SocketCAN, 189 and 220 usbmon";
 
 using Fail = std::function<void(const std::string&)>;
 
@@ -197,8 +241,8 @@ struct FileBytes {
 
 // Record `index`'s bytes as a frame stamped time_ns, or skipped and counted: the part of
 // read_pcap the classic and the pcapng formats share.
-void add_record(PcapFile& file, const Fail& fail, std::uint32_t linktype, std::int64_t time_ns,
-                const std::uint8_t* r, std::size_t incl, std::size_t index) {
+void add_record(PcapFile& file, const Fail& fail, std::uint32_t linktype, const FileBytes& order,
+                std::int64_t time_ns, const std::uint8_t* r, std::size_t incl, std::size_t index) {
   const auto bad = [&](const std::string& why) {
     fail("record " + std::to_string(index) + ": " + why);
   };
@@ -214,6 +258,28 @@ void add_record(PcapFile& file, const Fail& fail, std::uint32_t linktype, std::i
     f.flags = ((id & kCanEffFlag) != 0 ? kFrameExtendedId : 0U) | (fd ? kFrameCanFd : 0U) |
               (fd && (r[5] & kCanFdBrs) != 0 ? kFrameBitRateSwitch : 0U);
     f.payload.assign(r + 8, r + 8 + len);
+  } else if (carries_usb(linktype)) {
+    const std::size_t header =
+        linktype == kLinktypeUsbLinuxMmapped ? kUsbmonMmappedHeaderBytes : kUsbmonHeaderBytes;
+    if (incl < header) bad("usbmon record of " + std::to_string(incl) + " bytes");
+    const FileBytes h{std::span(r, incl), order.swap};
+    const std::uint8_t event = r[8];
+    const std::uint8_t endpoint = r[10];
+    const std::size_t urb_length = h.u32(32);
+    const std::size_t captured = h.u32(36);
+    if (captured > incl - header) bad("usbmon data past the record");
+    // The half of a bulk transfer with its data: an IN one's completion, an OUT one's
+    // submission; and the whole of it (a capture may cut a transfer short).
+    const bool in = (endpoint & 0x80U) != 0;
+    std::span<const std::uint8_t> payload;
+    if (r[9] != kUsbTransferBulk || r[15] != 0 || captured == 0 || captured != urb_length ||
+        event != (in ? kUsbmonComplete : kUsbmonSubmit) ||
+        !usb_unframe(std::span(r + header, captured), payload)) {
+      ++file.skipped;
+      return;
+    }
+    f.id = usb_capture_id(h.u16(12), r[11], endpoint);
+    f.payload.assign(payload.begin(), payload.end());
   } else {
     // Past the link layer to the IP packet; anything but an IPv4 UDP datagram (ARP, IPv6,
     // TCP, ICMP in a capture of a whole interface) is skipped and counted.
@@ -240,7 +306,12 @@ void add_record(PcapFile& file, const Fail& fail, std::uint32_t linktype, std::i
 }
 
 bool readable_linktype(std::uint32_t linktype) {
-  return linktype == kLinktypeCanSocketcan || carries_ip(linktype);
+  return linktype == kLinktypeCanSocketcan || carries_ip(linktype) || carries_usb(linktype);
+}
+
+// CAN, IP or USB: the link types one file's interfaces may mix.
+int link_family(std::uint32_t linktype) {
+  return linktype == kLinktypeCanSocketcan ? 0 : carries_ip(linktype) ? 1 : 2;
 }
 
 // A pcapng file (the format dumpcap and Wireshark write by default): its sections (either byte
@@ -299,11 +370,12 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file, const Fail
     if (!have_linktype) {
       file.linktype = on.linktype;
       have_linktype = true;
-    } else if ((on.linktype == kLinktypeCanSocketcan) != (file.linktype == kLinktypeCanSocketcan)) {
-      fail(where() + "CAN and IP interfaces in one file");
+    } else if (link_family(on.linktype) != link_family(file.linktype)) {
+      fail(where() + "interfaces of link types " + std::to_string(file.linktype) + " and " +
+           std::to_string(on.linktype) + " (CAN, IP and USB) in one file");
     }
-    add_record(file, fail, on.linktype, ticks ? to_ns(on, *ticks) : 0, bytes.data() + data_at,
-               captured, index++);
+    add_record(file, fail, on.linktype, fields, ticks ? to_ns(on, *ticks) : 0,
+               bytes.data() + data_at, captured, index++);
   };
   while (at < bytes.size()) {
     if (bytes.size() - at < 12) fail(where() + "truncated block header");
@@ -433,7 +505,7 @@ PcapFile parse_pcap(std::span<const std::uint8_t> bytes, const std::string& name
     at += 16;
     if (incl > kSnapLen || bytes.size() - at < incl)
       fail("record " + std::to_string(index) + ": truncated data");
-    add_record(file, fail, file.linktype,
+    add_record(file, fail, file.linktype, fields,
                static_cast<std::int64_t>(sec) * kNsPerS +
                    (nanos ? frac : static_cast<std::int64_t>(frac) * 1000),
                bytes.data() + at, incl, index);
@@ -567,6 +639,7 @@ LinkStatus RecordingLink::send(const Frame& frame) {
     f.payload.assign(frame.payload.begin(), frame.payload.end());
     f.src_port = sinks_.local_port;
     f.dst_port = sinks_.peer_port;
+    if (sinks_.usb) f.id = kUsbRecordedInId;
     record(f);
   }
   return s;
@@ -582,6 +655,7 @@ LinkStatus RecordingLink::receive(std::span<std::uint8_t> buffer, ReceivedFrame&
     f.payload.assign(buffer.begin(), buffer.begin() + static_cast<std::ptrdiff_t>(out.size));
     f.src_port = sinks_.peer_port;
     f.dst_port = sinks_.local_port;
+    if (sinks_.usb) f.id = kUsbRecordedOutId;
     record(f);
   }
   return s;

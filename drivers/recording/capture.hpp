@@ -5,7 +5,11 @@
 //   on the wire, so `tshark -d udp.port==N,ccsds` decodes the CCSDS packets — or
 //   LINKTYPE_CAN_SOCKETCAN (227) for CAN: the SocketCAN frame header (CAN id big-endian with
 //   the extended-frame flag 0x80000000, length, FD flags with CANFD_FDF 0x04 and CANFD_BRS 0x01),
-//   16-byte records for classic frames and 72-byte records for CAN FD.
+//   16-byte records for classic frames and 72-byte records for CAN FD — or
+//   LINKTYPE_USB_LINUX_MMAPPED (220) for USB: each bulk transfer after the 64-byte header Linux's
+//   usbmon gives it (what `tcpdump -i usbmon1`, dumpcap and Wireshark capture on a host): an IN
+//   transfer (device to host) as its completion ('C') event, an OUT transfer as its submission
+//   ('S') event, the data as on the bus (drivers/usb/usb_framing.hpp).
 // - the candump log format of can-utils: "(1700000000.123456) vcan0 123#DEADBEEF", CAN FD as
 //   "123##<flags hex digit>DATA", 29-bit ids as 8 hex digits; what `candump -l` writes and
 //   `canplayer -I` reads.
@@ -27,10 +31,20 @@ namespace lidar_hil::drivers {
 
 inline constexpr std::uint32_t kLinktypeRaw = 101;
 inline constexpr std::uint32_t kLinktypeCanSocketcan = 227;
+inline constexpr std::uint32_t kLinktypeUsbLinux = 189;          // usbmon, 48-byte header (read)
+inline constexpr std::uint32_t kLinktypeUsbLinuxMmapped = 220;   // usbmon, 64-byte header
+
+// A USB record's CapturedFrame::id: bus << 16 | device address << 8 | endpoint address (bit 7
+// set: IN, device to host).
+[[nodiscard]] constexpr std::uint32_t usb_capture_id(std::uint32_t bus, std::uint32_t device,
+                                                     std::uint32_t endpoint) {
+  return bus << 16U | device << 8U | endpoint;
+}
+[[nodiscard]] constexpr bool usb_capture_in(std::uint32_t id) { return (id & 0x80U) != 0; }
 
 struct CapturedFrame {
   std::int64_t time_ns = 0;  // [ns] CLOCK_REALTIME
-  std::uint32_t id = 0;
+  std::uint32_t id = 0;  // CAN: the identifier; USB: usb_capture_id()
   std::uint32_t flags = 0;  // kFrame* bits
   std::vector<std::uint8_t> payload;
   // UDP records: the addresses of the datagram (host byte order).
@@ -45,7 +59,9 @@ class PcapWriter {
   // Throws std::runtime_error naming the path.
   PcapWriter(const std::string& path, std::uint32_t linktype);
   // CAN records: id, flags, payload (<= 8 classic, <= 64 FD). UDP records: payload and the
-  // addresses. Throws std::invalid_argument for a frame the link type cannot hold.
+  // addresses. USB records: id (usb_capture_id) and the link's payload, framed as the links put
+  // it in a transfer (<= 65530 bytes). Throws std::invalid_argument for a frame the link type
+  // cannot hold.
   void write(const CapturedFrame& frame);
   void flush();
   [[nodiscard]] std::uint64_t records() const { return records_; }
@@ -61,15 +77,18 @@ class PcapWriter {
 // byte order, micro- or nanosecond timestamps) or pcapng (dumpcap's and Wireshark's default: every
 // section in its byte order, each interface's link type and timestamp resolution, enhanced,
 // simple and obsolete packet blocks; other blocks passed over; the interfaces packets are on all
-// CAN or all IP, `linktype` the first one's). Link types: 227 (SocketCAN), and for UDP
-// 101 (raw IP, ours), 1 (Ethernet, with or without an 802.1Q tag: a capture on `lo` or a NIC),
-// 113 and 276 (Linux cooked v1 and v2: a capture on `any`); records holding anything but an IPv4
-// UDP datagram are skipped and counted. Throws std::runtime_error naming the path and the
-// problem.
+// CAN, all IP or all USB, `linktype` the first one's). Link types: 227 (SocketCAN); for UDP 101
+// (raw IP, ours), 1 (Ethernet, with or without an 802.1Q tag: a capture on `lo` or a NIC), 113
+// and 276 (Linux cooked v1 and v2: a capture on `any`), records holding anything but an IPv4 UDP
+// datagram skipped and counted; for USB 220 and 189 (usbmon, with and without the mmapped
+// header's last 16 bytes), the payloads of bulk transfers with their data (IN completions, OUT
+// submissions) in the links' framing, every other record (control, interrupt, the data-less
+// halves of a transfer, a transfer cut short by the capture, another device's traffic in another
+// framing) skipped and counted. Throws std::runtime_error naming the path and the problem.
 struct PcapFile {
   std::uint32_t linktype = 0;
   std::vector<CapturedFrame> frames;
-  std::uint64_t skipped = 0;  // records that are no IPv4 UDP datagram (UDP link types)
+  std::uint64_t skipped = 0;  // records that are no frame of the link (UDP and USB link types)
 };
 [[nodiscard]] PcapFile read_pcap(const std::string& path);
 // The same on a file's bytes (`name` for the messages): any bytes give a PcapFile or a
@@ -85,6 +104,11 @@ struct PcapFile {
 // Reads a candump log file; throws std::runtime_error naming the path and line of a bad line.
 [[nodiscard]] std::vector<CapturedFrame> read_candump_log(const std::string& path);
 
+// The ids of a USB recording's transfers (bus 1, device 2; the gadget's endpoints,
+// drivers/usb/usb_device_link.cpp: ep1 OUT, ep2 IN).
+inline constexpr std::uint32_t kUsbRecordedOutId = usb_capture_id(1, 2, 0x01);
+inline constexpr std::uint32_t kUsbRecordedInId = usb_capture_id(1, 2, 0x82);
+
 // A decorator that records what goes through a link: every frame sent and every frame received,
 // in the order the calls happened, to a pcap writer and/or a candump log.
 class RecordingLink final : public Link {
@@ -96,6 +120,9 @@ class RecordingLink final : public Link {
     // UDP pcap: addresses to put on sent and received datagrams.
     std::uint16_t local_port = 0;
     std::uint16_t peer_port = 0;
+    // USB pcap: the recording is on the device's end (the emulated lidar's): what it sends goes
+    // IN to the host (kUsbRecordedInId), what it receives came OUT (kUsbRecordedOutId).
+    bool usb = false;
   };
   RecordingLink(Link& inner, Sinks sinks) : inner_(inner), sinks_(std::move(sinks)) {}
 

@@ -189,6 +189,138 @@ std::vector<std::uint8_t> with_header(std::vector<std::uint8_t> header,
 // Captures of whole interfaces by other tools: Ethernet (what tcpdump and dumpcap write for `lo`
 // or a NIC, 802.1Q tags included) and Linux cooked v1 and v2 (`-i any`). The UDP datagrams are
 // read with their ports and payload; ARP, TCP and IPv6 records are skipped and counted.
+// USB bulk transfers as usbmon records: our reader gives back the payloads with their
+// direction, and tshark's usb dissector reads each as a bulk transfer of the framed length on
+// its endpoint (IN completions, OUT submissions).
+TEST(Pcap, UsbTransfersRoundTripAndTsharkReadsThemAsUsbmon) {
+  const std::string path = temp_path("usb.pcap");
+  // 60 bytes: 4 + 60 is a whole full-speed packet, so the transfer carries a pad byte (65).
+  const std::vector<std::size_t> sizes = {10, 60, 5000, 1};
+  {
+    PcapWriter w(path, kLinktypeUsbLinuxMmapped);
+    for (std::size_t i = 0; i < sizes.size(); ++i) {
+      CapturedFrame f;
+      f.time_ns = 1'700'000'000'000'000'000LL + static_cast<std::int64_t>(i) * 1'000'000;
+      f.id = i % 2 == 0 ? kUsbRecordedInId : kUsbRecordedOutId;
+      for (std::size_t k = 0; k < sizes[i]; ++k) f.payload.push_back(static_cast<std::uint8_t>(k * 7 + i));
+      w.write(f);
+    }
+    CapturedFrame too_big;
+    too_big.id = kUsbRecordedInId;
+    too_big.payload.assign(65531, 0);
+    EXPECT_THROW(w.write(too_big), std::invalid_argument);
+  }
+  const PcapFile file = read_pcap(path);
+  EXPECT_EQ(file.linktype, kLinktypeUsbLinuxMmapped);
+  EXPECT_EQ(file.skipped, 0U);
+  ASSERT_EQ(file.frames.size(), sizes.size());
+  for (std::size_t i = 0; i < sizes.size(); ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_EQ(file.frames[i].id, i % 2 == 0 ? kUsbRecordedInId : kUsbRecordedOutId);
+    EXPECT_EQ(usb_capture_in(file.frames[i].id), i % 2 == 0);
+    ASSERT_EQ(file.frames[i].payload.size(), sizes[i]);
+    EXPECT_EQ(file.frames[i].payload.back(), static_cast<std::uint8_t>((sizes[i] - 1) * 7 + i));
+    // usbmon keeps microseconds.
+    EXPECT_EQ(file.frames[i].time_ns, 1'700'000'000'000'000'000LL + static_cast<std::int64_t>(i) * 1'000'000);
+  }
+  const std::string out =
+      run("tshark -r " + path +
+          " -T fields -E separator=, -e usb.urb_type -e usb.transfer_type -e usb.endpoint_address "
+          "-e usb.device_address -e usb.bus_id -e usb.data_len 2>/dev/null");
+  // The framed lengths: 4 + 10, 4 + 60 + 1, 4 + 5000, 4 + 1.
+  EXPECT_EQ(out,
+            "'C',0x03,0x82,2,1,14\n'S',0x03,0x01,2,1,65\n'C',0x03,0x82,2,1,5004\n"
+            "'S',0x03,0x01,2,1,5\n")
+      << out;
+  std::filesystem::remove(path);
+}
+
+// A capture of a whole usbmon bus (LINKTYPE_USB_LINUX, 48-byte headers here; big-endian too):
+// only the data-carrying halves of bulk transfers in the links' framing are frames; control
+// transfers, the other halves, a transfer the capture cut short and another device's bulk data
+// are skipped and counted.
+TEST(Pcap, ReadsTheBulkTransfersOfAUsbmonBusCapture) {
+  for (const bool big_endian : {false, true}) {
+    SCOPED_TRACE(big_endian ? "big-endian" : "little-endian");
+    std::vector<std::uint8_t> bytes;
+    const auto u16 = [&](std::uint16_t v) {
+      for (int k = 0; k < 2; ++k) {
+        bytes.push_back(static_cast<std::uint8_t>(big_endian ? v >> (8 * (1 - k)) : v >> (8 * k)));
+      }
+    };
+    const auto u32 = [&](std::uint32_t v) {
+      for (int k = 0; k < 4; ++k) {
+        bytes.push_back(static_cast<std::uint8_t>(big_endian ? v >> (8 * (3 - k)) : v >> (8 * k)));
+      }
+    };
+    u32(0xA1B2C3D4);  // microsecond pcap
+    u16(2);
+    u16(4);
+    u32(0);
+    u32(0);
+    u32(262144);
+    u32(kLinktypeUsbLinux);
+    // One usbmon record: event, transfer type, endpoint, device, then its data (urb_length as
+    // given, data_len the bytes carried).
+    const auto record = [&](char event, std::uint8_t type, std::uint8_t endpoint, std::uint8_t device,
+                            std::vector<std::uint8_t> data, std::uint32_t urb_length) {
+      u32(1'700'000'000);
+      u32(250);
+      u32(static_cast<std::uint32_t>(48 + data.size()));
+      u32(static_cast<std::uint32_t>(48 + data.size()));
+      u32(7);  // id
+      u32(0);
+      bytes.push_back(static_cast<std::uint8_t>(event));
+      bytes.push_back(type);
+      bytes.push_back(endpoint);
+      bytes.push_back(device);
+      u16(3);  // bus
+      bytes.push_back(type == 2 ? 0 : '-');
+      bytes.push_back(data.empty() ? '<' : 0);
+      u32(1'700'000'000);
+      u32(0);
+      u32(250);
+      u32(0);  // status
+      u32(urb_length);
+      u32(static_cast<std::uint32_t>(data.size()));
+      for (int k = 0; k < 8; ++k) bytes.push_back(0);
+      bytes.insert(bytes.end(), data.begin(), data.end());
+    };
+    const std::vector<std::uint8_t> framed = {3, 0, 0, 0, 0xAA, 0xBB, 0xCC};
+    record('S', 2, 0x80, 1, {}, 18);                   // a control request: skipped
+    record('S', 3, 0x82, 5, {}, 512);                   // an IN transfer submitted: no data yet
+    record('C', 3, 0x82, 5, framed, 7);                 // ... completed: a frame
+    record('S', 3, 0x01, 5, framed, 7);                 // an OUT transfer: a frame
+    record('C', 3, 0x01, 5, {}, 7);                     // ... its completion: skipped
+    record('C', 3, 0x82, 5, {3, 0, 0, 0, 0xAA}, 7);     // cut short by the capture: skipped
+    record('C', 3, 0x81, 4, {0x55, 0x53, 0x42, 0x53}, 4);  // a disk's status block: skipped
+    const PcapFile file = parse_pcap(bytes, "bus.pcap");
+    EXPECT_EQ(file.linktype, kLinktypeUsbLinux);
+    ASSERT_EQ(file.frames.size(), 2U);
+    EXPECT_EQ(file.skipped, 5U);
+    EXPECT_EQ(file.frames[0].id, usb_capture_id(3, 5, 0x82));
+    EXPECT_EQ(file.frames[1].id, usb_capture_id(3, 5, 0x01));
+    EXPECT_EQ(file.frames[0].payload, (std::vector<std::uint8_t>{0xAA, 0xBB, 0xCC}));
+    EXPECT_EQ(file.frames[1].time_ns, 1'700'000'000'000'250'000LL);
+    // A record shorter than its header, or data past its end, is an error that names it.
+    std::vector<std::uint8_t> cut(bytes.begin(), bytes.begin() + 24);
+    for (const std::uint32_t v : {1'700'000'000U, 0U, 20U, 20U}) {
+      for (int k = 0; k < 4; ++k) {
+        cut.push_back(static_cast<std::uint8_t>(big_endian ? v >> (8 * (3 - k)) : v >> (8 * k)));
+      }
+    }
+    cut.resize(cut.size() + 20, 0);
+    try {
+      (void)parse_pcap(cut, "cut.pcap");
+      ADD_FAILURE() << "no error";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("cut.pcap: record 0: usbmon record of 20 bytes"),
+                std::string::npos)
+          << e.what();
+    }
+  }
+}
+
 TEST(Pcap, ReadsUdpFromEthernetAndLinuxCookedCaptures) {
   const std::vector<std::uint8_t> mac12(12, 0);
   const auto eth = [&](std::uint16_t type, const std::vector<std::uint8_t>& packet) {
@@ -293,6 +425,7 @@ TEST(Pcap, ReadsPcapngSectionsInterfacesAndPacketBlocks) {
 TEST(Pcap, ReadsEditcapsPcapngOfOurCapturesAsTheOriginals) {
   const std::string udp = temp_path("ours_udp.pcap");
   const std::string can = temp_path("ours_can.pcap");
+  const std::string usb = temp_path("ours_usb.pcap");
   {
     PcapWriter w(udp, kLinktypeRaw);
     for (std::uint16_t i = 0; i < 3; ++i) {
@@ -315,8 +448,18 @@ TEST(Pcap, ReadsEditcapsPcapngOfOurCapturesAsTheOriginals) {
     fd.flags = kFrameExtendedId | kFrameCanFd | kFrameBitRateSwitch;
     fd.payload.assign(48, 0x5A);
     c.write(fd);
+    PcapWriter u(usb, kLinktypeUsbLinuxMmapped);
+    CapturedFrame in;
+    in.time_ns = 1'700'000'000'000'001'000LL;
+    in.id = kUsbRecordedInId;
+    in.payload.assign(300, 0x11);
+    u.write(in);
+    CapturedFrame out = in;
+    out.id = kUsbRecordedOutId;
+    out.payload.assign(2, 0x22);
+    u.write(out);
   }
-  for (const std::string& original : {udp, can}) {
+  for (const std::string& original : {udp, can, usb}) {
     const std::string ng = original + "ng";
     run("editcap -F pcapng " + original + " " + ng);
     const PcapFile a = read_pcap(original);
@@ -361,7 +504,7 @@ TEST(Pcap, ReaderNamesTheProblemInABadPcapng) {
   mixed.interface(227, 9);
   mixed.enhanced(0, 0, ipv4(17, 9001, {1}));
   mixed.enhanced(1, 0, std::vector<std::uint8_t>(16, 0));
-  EXPECT_TRUE(has(error_of(mixed), "block 4: CAN and IP interfaces in one file"))
+  EXPECT_TRUE(has(error_of(mixed), "block 4: interfaces of link types 101 and 227 (CAN, IP and USB) in one file"))
       << error_of(mixed);
   test::PcapngBuilder wifi(false);
   wifi.section();

@@ -1,6 +1,10 @@
+# The transfer framing alone (no libusb): the links and the capture files (drivers/recording) use it.
+lidar_hil_library(NAME drivers_usb_framing
+  SOURCES usb_framing.cpp)
+
 lidar_hil_library(NAME drivers_usb
-  SOURCES usb_framing.cpp usb_queues.cpp usb_host_link.cpp usb_device_link.cpp usb_gadget.cpp
-  PUBLIC_LIBS drivers_link
+  SOURCES usb_queues.cpp usb_host_link.cpp usb_device_link.cpp usb_gadget.cpp
+  PUBLIC_LIBS drivers_link drivers_usb_framing
   PRIVATE_LIBS PkgConfig::LIBUSB Threads::Threads)
 
 lidar_hil_test(NAME drivers_usb_test

@@ -26,7 +26,6 @@ namespace lidar_hil::drivers {
 
 namespace {
 
-constexpr std::size_t kMaxUsbPayload = 65535 - 5;
 constexpr std::uint16_t kFullSpeedBulk = 64;   // [bytes] bulk max packet, full speed
 constexpr std::uint16_t kHighSpeedBulk = 512;  // [bytes] bulk max packet, high speed
 constexpr int kPollMs = 50;
@@ -236,7 +235,7 @@ struct UsbDeviceLink::Impl {
 };
 
 UsbDeviceLink::UsbDeviceLink(const UsbDeviceConfig& config) : impl_(std::make_unique<Impl>()) {
-  if (config.max_payload_bytes < 1 || config.max_payload_bytes > kMaxUsbPayload) {
+  if (config.max_payload_bytes < 1 || config.max_payload_bytes > kUsbMaxPayloadBytes) {
     throw std::invalid_argument("UsbDeviceConfig.max_payload_bytes must be in [1, 65530], got " +
                                 std::to_string(config.max_payload_bytes));
   }

@@ -15,6 +15,9 @@ namespace lidar_hil::drivers {
 
 inline constexpr std::size_t kUsbFrameHeaderBytes = 4;
 inline constexpr std::size_t kUsbFullSpeedBulkPacket = 64;  // [bytes]
+// [bytes] the largest payload a transfer carries (its u16 length, the header and a pad byte
+// within 65535)
+inline constexpr std::size_t kUsbMaxPayloadBytes = 65530;
 
 // [bytes] the transfer carrying `payload_bytes`.
 [[nodiscard]] std::size_t usb_transfer_bytes(std::size_t payload_bytes) noexcept;

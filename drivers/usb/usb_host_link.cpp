@@ -23,7 +23,6 @@
 namespace lidar_hil::drivers {
 
 namespace {
-constexpr std::size_t kMaxUsbPayload = 65535 - 5;
 constexpr auto kReopenPeriod = std::chrono::milliseconds(100);
 constexpr int kEventTimeoutUs = 50'000;
 
@@ -349,7 +348,7 @@ struct UsbHostLink::Impl {
 };
 
 UsbHostLink::UsbHostLink(const UsbHostConfig& config) : impl_(std::make_unique<Impl>()) {
-  if (config.max_payload_bytes < 1 || config.max_payload_bytes > kMaxUsbPayload) {
+  if (config.max_payload_bytes < 1 || config.max_payload_bytes > kUsbMaxPayloadBytes) {
     throw std::invalid_argument("UsbHostConfig.max_payload_bytes must be in [1, 65530], got " +
                                 std::to_string(config.max_payload_bytes));
   }

@@ -28,8 +28,8 @@ void write(const std::filesystem::path& dir, const std::string& target, int n,
 }  // namespace
 
 // The capture reader's seeds: a classic pcap of UDP datagrams (raw IP, ours), one of CAN frames,
-// and a pcapng (section, an Ethernet interface with nanosecond stamps, an enhanced packet of one
-// datagram, a simple packet).
+// a pcapng (section, an Ethernet interface with nanosecond stamps, an enhanced packet of one
+// datagram, a simple packet) and a pcap of USB transfers (usbmon records, both directions).
 void write_capture_seeds(const std::filesystem::path& dir) {
   namespace drv = lidar_hil::drivers;
   std::filesystem::create_directories(dir);
@@ -70,6 +70,16 @@ void write_capture_seeds(const std::filesystem::path& dir) {
   ng.enhanced(0, 12345, packet);
   ng.simple(packet);
   if (!ng.write((dir / "2").string())) std::cerr << "fuzz_seeds: cannot write " << dir / "2" << "\n";
+  {
+    drv::PcapWriter w((dir / "3").string(), drv::kLinktypeUsbLinuxMmapped);
+    drv::CapturedFrame f;
+    f.id = drv::kUsbRecordedInId;
+    f.payload = datagram;
+    w.write(f);
+    f.id = drv::kUsbRecordedOutId;
+    f.payload.assign(60, 3);  // a padded transfer
+    w.write(f);
+  }
 }
 
 int main(int argc, char** argv) {

@@ -86,6 +86,13 @@ foreach(kind canfd can)
     "run_suite replay_${kind} /bin/replay.sh /bin/lidar-hil-land /bin/lidar-hil-target /bin/lidar-hil-replay ${kind} same")
   list(APPEND vm_suite_names replay_${kind})
 endforeach()
+# And a USB landing (usbmon records), replayed by lidar-hil-replay as the gadget to lidar-hil-target
+# as its libusb host.
+if(TARGET drivers_usb_vm_test)
+  list(APPEND guest_lines
+    "run_suite replay_usb /bin/replay.sh /bin/lidar-hil-land /bin/lidar-hil-target /bin/lidar-hil-replay usb same")
+  list(APPEND vm_suite_names replay_usb)
+endif()
 list(APPEND vm_programs "$<TARGET_FILE:lidar-hil-target>" "$<TARGET_FILE:lidar-hil-conformance>"
      "$<TARGET_FILE:lidar-hil-land>" "$<TARGET_FILE:lidar-hil-replay>"
      "${CMAKE_CURRENT_SOURCE_DIR}/conformance_program.sh"

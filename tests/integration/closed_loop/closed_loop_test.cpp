@@ -312,9 +312,11 @@ TEST(ClosedLoop, ARecordingNeedsAFormatTheLinkHas) {
   EXPECT_THROW(validate(c), std::invalid_argument);
   c.record_path = "x.txt";
   EXPECT_THROW(validate(c), std::invalid_argument);
-  c.link = LinkKind::usb;
-  c.record_path = "x.pcap";
+  c.link = LinkKind::usb;  // usbmon records in a pcap, no candump log
+  c.record_path = "x.log";
   EXPECT_THROW(validate(c), std::invalid_argument);
+  c.record_path = "x.pcap";
+  EXPECT_NO_THROW(validate(c));
   c.link = LinkKind::canfd;
   c.record_path = "x.log";
   EXPECT_NO_THROW(validate(c));

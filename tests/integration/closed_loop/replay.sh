@@ -9,6 +9,8 @@
 #                                               of a landing against a target process
 #   replay.sh LAND TARGET REPLAY canfd [same]   a CAN FD landing on vcan0 (pcap), over vcan0
 #   replay.sh LAND TARGET REPLAY can [same]     a classic CAN landing on vcan0 (candump log)
+#   replay.sh LAND TARGET REPLAY usb [same]     a USB landing (usbmon pcap), the replay the gadget
+#                                               and the target its libusb host
 set -u
 land=$1
 target=$2
@@ -23,6 +25,7 @@ case "$kind" in
   udp) link=loopback; record="$out/landing.pcap" ;;
   canfd) link=canfd; record="$out/landing.pcap" ;;
   can) link=can; record="$out/landing.log" ;;
+  usb) link=usb; record="$out/landing.pcap" ;;
   *) echo "replay: lidar-hil-replay test: unknown kind $kind"; exit 2 ;;
 esac
 "$land" --link "$link" --quiet --no-images --report "$out/report" --record "$record" \
@@ -48,6 +51,9 @@ replay_to() {
     ports=$(free_ports)
     replay_link="udp:${ports% *}:${ports#* }"
     target_link="udp:${ports#* }:${ports% *}"
+  elif [ "$kind" = usb ]; then
+    replay_link="usb-gadget"  # the host (the target, started first) waits for it
+    target_link="usb-host"
   else
     replay_link="$kind:vcan0"
     target_link="$kind:vcan0"
