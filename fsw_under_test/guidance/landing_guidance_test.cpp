@@ -428,7 +428,12 @@ TEST_P(NoHeap, OnTheCyclePath) {
 
 INSTANTIATE_TEST_SUITE_P(BothModes, NoHeap,
                          testing::Values(TimeToGoMode::constant_vertical_jerk,
-                                         TimeToGoMode::minimum_fuel));
+                                         TimeToGoMode::minimum_fuel),
+                         [](const testing::TestParamInfo<TimeToGoMode>& p) {
+                           return std::string(p.param == TimeToGoMode::minimum_fuel
+                                                  ? "minimum_fuel"
+                                                  : "constant_vertical_jerk");
+                         });
 
 }  // namespace
 }  // namespace lidar_hil::guidance
