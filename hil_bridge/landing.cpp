@@ -47,6 +47,11 @@ hazard::PlaneFitVariant variant_of(HazardVariant v) {
 }
 
 // The in-process target's peer timeout: the configuration's, rounded to milliseconds as
+// lidar-hil-target rounds its --clock-offset-limit to the ns.
+std::chrono::nanoseconds clock_offset_limit_ns(const LandingConfig& c) {
+  return std::chrono::nanoseconds(std::llround(c.clock_offset_limit_s * 1e9));
+}
+
 // lidar-hil-target rounds its --peer-timeout.
 std::chrono::milliseconds peer_timeout_ms(const LandingConfig& c) {
   return std::chrono::milliseconds(std::llround(c.peer_timeout_s * 1e3));
@@ -337,7 +342,8 @@ std::vector<std::string> target_arguments(const LandingConfig& c, const Vec3& si
       "--dry-mass", exact(c.vehicle.dry_mass_kg),
       "--max-range", exact(c.lidar.max_range_m),
       "--seed", std::to_string(c.scene.seed),
-      "--peer-timeout", exact(c.peer_timeout_s)};
+      "--peer-timeout", exact(c.peer_timeout_s),
+      "--clock-offset-limit", exact(c.clock_offset_limit_s)};
   if (c.fsw.free_running_lidar) args.emplace_back("--free-running");
   if (c.faults.to_emulator()) {
     args.emplace_back("--faults");
@@ -489,6 +495,7 @@ LandingOutcome run_landing(const LandingConfig& config,
     if (config.images) executive.set_observer(&pictures);
     target::TargetLoopOptions loop_options;
     loop_options.peer_timeout = peer_timeout_ms(config);
+    loop_options.clock_offset_limit = clock_offset_limit_ns(config);
     target::TargetLoop loop(target_channel, executive, loop_options);
     std::atomic<bool> stop{false};
     std::atomic<bool> exited{false};

@@ -82,11 +82,16 @@ TEST(LandingConfig, HeartbeatSettingsAreCheckedAndTheTargetGetsThePeerTimeout) {
             "");
   LandingConfig c;
   c.peer_timeout_s = 12.5;
+  c.clock_offset_limit_s = 0.25;
   const std::vector<std::string> args = target_arguments(c, Eigen::Vector3d(1.0, 2.0, 3.0));
   const auto at = std::find(args.begin(), args.end(), "--peer-timeout");
   ASSERT_NE(at, args.end());
   ASSERT_NE(at + 1, args.end());
   EXPECT_EQ(*(at + 1), "12.5");
+  const auto limit = std::find(args.begin(), args.end(), "--clock-offset-limit");
+  ASSERT_NE(limit, args.end());
+  ASSERT_NE(limit + 1, args.end());
+  EXPECT_EQ(*(limit + 1), "0.25");
 }
 
 TEST(LandingConfig, JsonRoundTrip) {

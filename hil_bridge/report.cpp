@@ -179,7 +179,8 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
                {"round_trips", h.round_trip_s.size()},
                {"clock_unsynced_sent", h.clock_unsynced_sent},
                {"peer_silent_sent", h.peer_silent_sent},
-               {"target_reported_peer_silent", h.target_peer_silent}};
+               {"target_reported_peer_silent", h.target_peer_silent},
+               {"target_reported_clock_unsynced", h.target_clock_unsynced}};
     if (const auto b = h.best()) {
       hb["round_trip_min_us"] = 1e6 * percentile(h.round_trip_s, 0.0);
       hb["round_trip_p50_us"] = 1e6 * percentile(h.round_trip_s, 0.5);
@@ -251,7 +252,9 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
       << " us (min / median / max); target clock " << std::setprecision(1) << std::showpos
       << 1e6 * h.offset_s[*b] << std::noshowpos << " +- " << 0.5e6 * h.round_trip_s[*b]
       << " us from ours"
-      << (h.clock_unsynced_sent ? " (reported unsynced)" : "") << std::setprecision(2);
+      << (h.clock_unsynced_sent ? " (reported unsynced)" : "")
+      << (h.target_clock_unsynced > 0 ? " (the target reported ours unsynced)" : "")
+      << std::setprecision(2);
     if (h.peer_silent_sent + h.target_peer_silent > 0) {
       s << "; the target fell silent " << h.peer_silent_sent << " times, and reported us silent "
         << h.target_peer_silent << " times";

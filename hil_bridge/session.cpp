@@ -124,6 +124,7 @@ bool Session::on_message(const protocols::Message& m, SessionResult& result, boo
     result.target_hazard_faults += st->code == protocols::kStatusHazardFault ? 1 : 0;
     result.target_nav_refused += st->code == protocols::kStatusGuidanceFault ? 1 : 0;
     result.heartbeats.target_peer_silent += st->code == protocols::kStatusPeerSilent ? 1 : 0;
+    result.heartbeats.target_clock_unsynced += st->code == protocols::kStatusClockUnsynced ? 1 : 0;
     result.target_rx_bad = st->rx_bad;
     result.target_rx_lost = st->rx_lost;
   } else if (const auto* hb = std::get_if<protocols::Heartbeat>(&m.body)) {

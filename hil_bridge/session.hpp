@@ -82,6 +82,7 @@ struct HeartbeatStats {
   bool clock_unsynced_sent = false;  // Status kStatusClockUnsynced went to the target
   int peer_silent_sent = 0;          // Status kStatusPeerSilent sent to the target
   int target_peer_silent = 0;        // the target's own kStatusPeerSilent reports
+  int target_clock_unsynced = 0;     // the target's own kStatusClockUnsynced reports (our clock)
   // The echo with the shortest round trip: its offset is the best estimate, within half of it
   // (on any split of the round trip between the two directions). Empty: no echo measured.
   [[nodiscard]] std::optional<std::size_t> best() const;

@@ -48,6 +48,35 @@ void TargetLoop::report_silence(Clock::time_point now) {
   if (send(s) == drivers::ChannelStatus::ok) ++counters_.peer_silences;
 }
 
+void TargetLoop::measure_clock(const protocols::Heartbeat& hb, std::uint64_t received_ns) {
+  const std::size_t known = std::min(echoes_sent_, echo_sent_ns_.size());
+  const bool ours = hb.echo_origin_time_ns != 0 &&
+                    std::find(echo_sent_ns_.begin(), echo_sent_ns_.begin() + static_cast<long>(known),
+                              hb.echo_origin_time_ns) != echo_sent_ns_.begin() + static_cast<long>(known);
+  const protocols::TimeTransfer tt = protocols::heartbeat_time_transfer(hb, received_ns);
+  if (!ours || !tt.valid || tt.round_trip_ns < 0) return;
+  if (counters_.clock_measurements == 0 || tt.round_trip_ns < counters_.best_round_trip_ns) {
+    counters_.peer_clock_offset_ns = tt.offset_ns;
+    counters_.best_round_trip_ns = tt.round_trip_ns;
+  }
+  ++counters_.clock_measurements;
+  // Beyond the limit on every split of the round trip between the two directions.
+  const std::int64_t offset = counters_.peer_clock_offset_ns;
+  const std::int64_t certain = (offset < 0 ? -offset : offset) - counters_.best_round_trip_ns / 2;
+  if (clock_unsynced_reported_ || options_.clock_offset_limit.count() <= 0 ||
+      certain <= options_.clock_offset_limit.count()) {
+    return;
+  }
+  protocols::Status s;
+  s.time_ns = protocols::time_to_ns(executive_.time_s());
+  s.severity = protocols::Severity::kWarning;
+  s.code = protocols::kStatusClockUnsynced;
+  s.detail = clamp32(static_cast<std::uint64_t>(offset < 0 ? -offset : offset) / 1000);
+  channel_.stamp_receive_counters(s);
+  clock_unsynced_reported_ = true;
+  if (send(s) == drivers::ChannelStatus::ok) ++counters_.clock_unsynced;
+}
+
 void TargetLoop::report_counters() {
   const std::uint64_t rejected = channel_.counters().decode.rejected();
   const std::uint64_t lost = channel_.total_counts().lost;
@@ -85,6 +114,9 @@ LoopExit TargetLoop::run(const std::atomic<bool>& stop, std::chrono::millisecond
       continue;
     }
     ++counters_.messages_in;
+    if (const auto* hb = std::get_if<protocols::Heartbeat>(&in_.body)) {
+      measure_clock(*hb, received_ns);
+    }
     executive_.handle(in_, outbox_);
     for (int i = 0; i < outbox_.size(); ++i) {
       if (auto* status = std::get_if<protocols::Status>(&outbox_[i].body)) {
@@ -92,6 +124,7 @@ LoopExit TargetLoop::run(const std::atomic<bool>& stop, std::chrono::millisecond
       } else if (auto* echo = std::get_if<protocols::Heartbeat>(&outbox_[i].body)) {
         echo->echo_receive_time_ns = received_ns;
         echo->transmit_time_ns = options_.wall_clock_ns();
+        echo_sent_ns_[echoes_sent_++ % echo_sent_ns_.size()] = echo->transmit_time_ns;
       }
       const drivers::ChannelStatus o = send(outbox_[i].body);
       if (o == drivers::ChannelStatus::ok) {

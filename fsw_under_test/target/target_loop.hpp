@@ -11,10 +11,16 @@
 // - Heartbeat echoes (docs/protocol.md, "Heartbeat") carry the wall-clock time the peer's
 //   Heartbeat arrived and the time the echo leaves, so that the peer can measure the round trip
 //   and this machine's clock offset;
+// - the emulator's Heartbeats echo this loop's last echo, so they give this side the round trip
+//   and the emulator clock's offset too; the echo with the shortest round trip bounds the offset
+//   to within half of it, and an offset beyond clock_offset_limit on every split of the round
+//   trip is reported once: Status kStatusClockUnsynced, detail |offset| in us (ICD "Heartbeat
+//   rules", as the emulator does);
 // - a peer silent for peer_timeout while a session is open (from the first message received to
 //   the closing Status) is reported once per silence: Status kStatusPeerSilent, detail the
 //   silence in ms (ICD "Status codes"; 3 s by default, as the ICD says).
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -36,11 +42,19 @@ struct LoopCounters {
   std::uint64_t send_timeouts = 0;
   std::uint64_t status_reports = 0;
   std::uint64_t peer_silences = 0;  // kStatusPeerSilent reports sent
+  std::uint64_t clock_unsynced = 0;  // kStatusClockUnsynced reports sent (at most one)
+  // From the emulator's Heartbeats that echo ours: how many, and the one with the shortest round
+  // trip (valid once clock_measurements > 0): the emulator clock's offset from ours [ns] (> 0: it
+  // is ahead) and that round trip [ns].
+  std::uint64_t clock_measurements = 0;
+  std::int64_t peer_clock_offset_ns = 0;
+  std::int64_t best_round_trip_ns = 0;
 };
 
 struct TargetLoopOptions {
   std::chrono::milliseconds send_timeout{2000};
   std::chrono::milliseconds peer_timeout{3000};  // ICD "Status codes", 0x0302; 0: never reported
+  std::chrono::nanoseconds clock_offset_limit{1'000'000};  // ICD "Heartbeat rules", 0x0301; 0: never
   std::function<std::uint64_t()> wall_clock_ns = drivers::realtime_ns;  // stamps Heartbeat echoes [ns]
 };
 
@@ -60,6 +74,9 @@ class TargetLoop {
   using Clock = std::chrono::steady_clock;
   void report_counters();
   void report_silence(Clock::time_point now);
+  // An emulator Heartbeat that arrived at received_ns: a clock measurement when it echoes one of
+  // ours, and the report of an offset beyond the limit.
+  void measure_clock(const protocols::Heartbeat& hb, std::uint64_t received_ns);
   [[nodiscard]] drivers::ChannelStatus send(const protocols::MessageBody& body);
 
   drivers::MessageChannel& channel_;
@@ -67,6 +84,10 @@ class TargetLoop {
   TargetLoopOptions options_;
   std::optional<Clock::time_point> last_heard_;  // the session is open once set
   bool silence_reported_ = false;
+  bool clock_unsynced_reported_ = false;
+  // The transmit times of our last echoes (the emulator echoes the last one it got).
+  std::array<std::uint64_t, 8> echo_sent_ns_{};
+  std::size_t echoes_sent_ = 0;
   Outbox outbox_;
   protocols::Message in_{};
   LoopCounters counters_{};

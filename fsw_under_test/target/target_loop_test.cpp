@@ -107,6 +107,70 @@ TEST(TargetLoop, HeartbeatEchoesCarryTheLoopsWallClock) {
   }
 }
 
+// The emulator's Heartbeats echo the target's last echo, so the target measures the emulator's
+// clock too: with its own clock 5 ms ahead, the emulator's is -5 ms from it to within half the
+// shortest round trip, and that is reported once (Status clock unsynced, detail |offset| in us),
+// not again on later Heartbeats; within a 20 ms limit, or with the check off, never. A Heartbeat
+// echoing a time the target never sent is no measurement.
+TEST(TargetLoop, EmulatorHeartbeatsEchoingOursMeasureItsClockAndAnOffsetIsReportedOnce) {
+  constexpr std::int64_t kAhead_ns = 5'000'000;
+  for (const std::chrono::nanoseconds limit : {std::chrono::nanoseconds(1ms),
+                                               std::chrono::nanoseconds(20ms),
+                                               std::chrono::nanoseconds(0)}) {
+    SCOPED_TRACE("limit " + std::to_string(limit.count()) + " ns");
+    TargetLoopOptions options;
+    options.wall_clock_ns = [] { return drivers::realtime_ns() + kAhead_ns; };
+    options.clock_offset_limit = limit;
+    LoopRig rig(std::move(options));
+    ASSERT_TRUE(rig.initialised());
+    protocols::Heartbeat hb;
+    hb.mode = 1;
+    hb.echo_origin_time_ns = 123;  // not a time the target sent: no measurement
+    std::vector<protocols::Status> unsynced;
+    for (int i = 0; i < 6; ++i) {
+      hb.transmit_time_ns = drivers::realtime_ns();
+      ASSERT_EQ(rig.emulator().send(hb), drivers::ChannelStatus::ok);
+      protocols::Message m;
+      const protocols::Heartbeat* echo = nullptr;
+      while (echo == nullptr) {
+        ASSERT_EQ(rig.emulator().receive_blocking(m, 2s), drivers::ChannelStatus::ok);
+        echo = std::get_if<protocols::Heartbeat>(&m.body);
+        if (const auto* st = std::get_if<protocols::Status>(&m.body);
+            st != nullptr && st->code == protocols::kStatusClockUnsynced) {
+          unsynced.push_back(*st);
+        }
+      }
+      // The next Heartbeat echoes this echo, as the emulator's do.
+      hb.echo_origin_time_ns = echo->transmit_time_ns;
+      hb.echo_receive_time_ns = drivers::realtime_ns();
+    }
+    for (const protocols::Message& m : rig.collect(100ms)) {
+      if (const auto* st = std::get_if<protocols::Status>(&m.body);
+          st != nullptr && st->code == protocols::kStatusClockUnsynced) {
+        unsynced.push_back(*st);
+      }
+    }
+    const LoopCounters& c = rig.loop().counters();
+    EXPECT_EQ(c.clock_measurements, 5U);  // every Heartbeat but the first
+    ASSERT_GT(c.clock_measurements, 0U);
+    EXPECT_GE(c.best_round_trip_ns, 0);
+    EXPECT_NEAR(static_cast<double>(c.peer_clock_offset_ns), -static_cast<double>(kAhead_ns),
+                0.5 * static_cast<double>(c.best_round_trip_ns) + 1.0);
+    if (limit == std::chrono::nanoseconds(1ms)) {
+      ASSERT_EQ(unsynced.size(), 1U);
+      EXPECT_EQ(c.clock_unsynced, 1U);
+      EXPECT_EQ(unsynced[0].severity, protocols::Severity::kWarning);
+      // Within half the round trip of the best echo at the time of the report (the first
+      // measurement: an offset beyond the limit is reported at once); loopback round trips are
+      // tens of us.
+      EXPECT_NEAR(static_cast<double>(unsynced[0].detail), 5000.0, 500.0);
+    } else {
+      EXPECT_TRUE(unsynced.empty());
+      EXPECT_EQ(c.clock_unsynced, 0U);
+    }
+  }
+}
+
 // Silence before the first message is no silence (the emulator may not have started); after it,
 // one report per silence, its detail the silence in ms (at least the timeout, at most the timeout
 // and the loop's poll period late, with a margin for a loaded machine); a message ends the silence.

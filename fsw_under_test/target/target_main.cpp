@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   bool free_running = false;
   double peer_timeout_s = 3.0;  // ICD "Status codes", 0x0302
+  double clock_offset_limit_s = 1e-3;  // ICD "Heartbeat rules", 0x0301
   std::string faults_text;
   app.add_option("--link", link_spec, "udp:BIND:PEER[:ADDR] | can:IF | canfd:IF | usb-host")
       ->required();
@@ -84,6 +85,10 @@ int main(int argc, char** argv) {
                  "seconds of silence from the emulator, during a session, reported as Status "
                  "peer silent (ICD: 3; 0: never)")
       ->check(CLI::Range(0.0, 600.0));
+  app.add_option("--clock-offset-limit", clock_offset_limit_s,
+                 "seconds the emulator's clock may be off ours, beyond half the round trip, before "
+                 "Status clock unsynced (ICD: 0.001; 0: never)")
+      ->check(CLI::Range(0.0, 10.0));
   app.add_option("--faults", faults_text,
                  "faults injected into what this target sends, for tests: "
                  "drop=P,burst=AT:LENGTH,duplicate=P,reorder=P,corrupt=P,seed=S");
@@ -157,6 +162,8 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, on_signal);
   lidar_hil::target::TargetLoopOptions loop_options;
   loop_options.peer_timeout = std::chrono::milliseconds(std::llround(peer_timeout_s * 1e3));
+  loop_options.clock_offset_limit =
+      std::chrono::nanoseconds(std::llround(clock_offset_limit_s * 1e9));
   lidar_hil::target::TargetLoop loop(channel, executive, loop_options);
   const lidar_hil::target::LoopExit exit = loop.run(g_stop);
   const auto& c = executive.counters();
@@ -169,6 +176,15 @@ int main(int argc, char** argv) {
                static_cast<unsigned long long>(c.scans_processed),
                static_cast<unsigned long long>(c.redesignations),
                static_cast<unsigned long long>(executive.assembly().samples_missing));
+  if (const auto& l = loop.counters(); l.clock_measurements > 0) {
+    std::fprintf(stderr,
+                 "lidar-hil-target: the emulator's clock %+.1f +- %.1f us from ours (%llu "
+                 "heartbeats)%s\n",
+                 static_cast<double>(l.peer_clock_offset_ns) * 1e-3,
+                 static_cast<double>(l.best_round_trip_ns) * 0.5e-3,
+                 static_cast<unsigned long long>(l.clock_measurements),
+                 l.clock_unsynced > 0 ? ", reported unsynced" : "");
+  }
   if (exit == lidar_hil::target::LoopExit::session_ended) return 0;
   if (exit == lidar_hil::target::LoopExit::stopped) return 3;
   return 2;

@@ -325,6 +325,7 @@ TEST(ClosedLoop, ARecordingNeedsAFormatTheLinkHas) {
 struct ClockedRun {
   SessionResult session;
   target::ExecutiveCounters target;
+  target::LoopCounters loop;
 };
 
 // A landing against our target run as a thread whose wall clock is `ahead_ns` ahead of ours.
@@ -344,16 +345,18 @@ ClockedRun land_with_target_clock_ahead(std::uint64_t ahead_ns) {
   std::atomic<bool> stop{false};
   std::thread thread([&] { (void)loop.run(stop); });  // ends on the closing Status
   Session session(sim, emulator, SessionOptions{});
-  ClockedRun run{session.run(), {}};
+  ClockedRun run{session.run(), {}, {}};
   thread.join();
   run.target = executive.counters();
+  run.loop = loop.counters();
   return run;
 }
 
 // Heartbeats (docs/protocol.md, "Heartbeat"): one a simulated second after the handshake's, each
 // echoed and measured; the target's clock offset is found to within half the round trip (the
 // bound holds on any split of the round trip between the directions), and an offset beyond the
-// 1 ms limit on every split is reported to the target once, as Status clock unsynced.
+// 1 ms limit on every split is reported to the target once, as Status clock unsynced; the target,
+// measuring our clock from our Heartbeats, reports it to us once too.
 TEST(ClosedLoop, HeartbeatsMeasureTheTargetClockAndReportAnOffsetBeyondTheLimit) {
   for (const std::uint64_t ahead_ns : {std::uint64_t{0}, std::uint64_t{5'000'000}}) {
     SCOPED_TRACE("target clock ahead by " + std::to_string(ahead_ns) + " ns");
@@ -373,8 +376,14 @@ TEST(ClosedLoop, HeartbeatsMeasureTheTargetClockAndReportAnOffsetBeyondTheLimit)
     EXPECT_NEAR(h.offset_s[b], static_cast<double>(ahead_ns) * 1e-9,
                 0.5 * h.round_trip_s[b] + 1e-6);
     EXPECT_EQ(h.clock_unsynced_sent, ahead_ns > 1'000'000);
-    // The target saw that Status, and the closing one.
+    // The target saw that Status, and the closing one; it measured our clock from our
+    // Heartbeats, which echo its echoes, and reported it unsynced once too.
     EXPECT_EQ(run.target.status_received, ahead_ns > 1'000'000 ? 2U : 1U);
+    EXPECT_EQ(h.target_clock_unsynced, ahead_ns > 1'000'000 ? 1 : 0);
+    EXPECT_GT(run.loop.clock_measurements, 50U);
+    EXPECT_NEAR(static_cast<double>(run.loop.peer_clock_offset_ns),
+                -static_cast<double>(ahead_ns),
+                0.5 * static_cast<double>(run.loop.best_round_trip_ns) + 1.0);
     EXPECT_EQ(run.target.heartbeats, static_cast<std::uint64_t>(h.sent));
     EXPECT_EQ(h.peer_silent_sent + h.target_peer_silent, 0);
   }
