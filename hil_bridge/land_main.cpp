@@ -81,9 +81,10 @@ int main(int argc, char** argv) {
   app.add_option("--target-link", target_link,
                  "the link to an external target: udp:BIND:PEER[:ADDR], can[:IF], canfd[:IF], "
                  "usb-gadget[:UDC] or usb-device[:FFS_MOUNT] (implies --target external)");
-  app.add_option("--record", record,
-                 "record the link's traffic: FILE.pcap (UDP, CAN or USB; Wireshark, tshark) or FILE.log "
-                 "(candump log, CAN only)");
+  app.add_option(
+      "--record", record,
+      "record the link's traffic: FILE.pcap (UDP, CAN or USB; Wireshark, tshark) or FILE.log "
+      "(candump log, CAN only)");
   app.add_flag("--print-target-args", print_target_args,
                "print the lidar-hil-target arguments for this landing (all but --link), then exit");
   app.add_option("--seed", seed, "scene seed (terrain, lidar noise, LMedSq)");

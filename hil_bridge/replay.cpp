@@ -183,7 +183,7 @@ Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing fra
     if (framing == Framing::usb_bulk) {
       // The emulator is the device: what goes IN to the host is its.
       const ChannelStatus s = drivers::usb_capture_in(f.id) ? take(to_target, at_target, f)
-                                                             : take(to_emulator, at_emulator, f);
+                                                            : take(to_emulator, at_emulator, f);
       if (s != ChannelStatus::ok) ++rec.undecodable_frames;
       continue;
     }
@@ -212,7 +212,7 @@ Recording read_recording(const std::string& path) {
   const bool fd = std::any_of(frames.begin(), frames.end(), [](const CapturedFrame& f) {
     return (f.flags & drivers::kFrameCanFd) != 0;
   });
-  const Framing framing = usb  ? Framing::usb_bulk
+  const Framing framing = usb    ? Framing::usb_bulk
                           : !can ? Framing::ccsds_datagram
                           : fd   ? Framing::can_fd
                                  : Framing::can_classic;
@@ -228,9 +228,12 @@ Recording read_recording(const std::string& path) {
 
 const char* to_string(DifferenceKind k) {
   switch (k) {
-    case DifferenceKind::kChanged: return "changed";
-    case DifferenceKind::kMissing: return "missing";
-    case DifferenceKind::kExtra: return "extra";
+    case DifferenceKind::kChanged:
+      return "changed";
+    case DifferenceKind::kMissing:
+      return "missing";
+    case DifferenceKind::kExtra:
+      return "extra";
   }
   return "?";
 }
@@ -283,7 +286,7 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
   const auto difference = [&](DifferenceKind kind, std::int64_t recorded_index,
                               std::int64_t replayed_index, const protocols::MessageBody* replayed) {
     ++r.differing;
-    ++(kind == DifferenceKind::kChanged ? r.changed
+    ++(kind == DifferenceKind::kChanged   ? r.changed
        : kind == DifferenceKind::kMissing ? r.missing
                                           : r.extra);
     if (r.differences.size() < options.differences_kept) {
@@ -317,10 +320,9 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
       return true;
     }
     const auto key = counterpart_key(m.body);
-    const auto same =
-        std::find_if(outstanding.begin(), outstanding.end(), [&](const Outstanding& e) {
-          return counterpart_key(expected[e.index]->body) == key;
-        });
+    const auto same = std::find_if(
+        outstanding.begin(), outstanding.end(),
+        [&](const Outstanding& e) { return counterpart_key(expected[e.index]->body) == key; });
     if (same != outstanding.end()) {
       difference(DifferenceKind::kChanged, static_cast<std::int64_t>(same->index), index, &m.body);
       outstanding.erase(same);

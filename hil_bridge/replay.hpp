@@ -2,13 +2,13 @@
 // Replay of a recorded session against a target: a regression check for flight software.
 //
 // A recording (`lidar-hil-land --record`, or any pcap or pcapng of the UDP, CAN or USB traffic,
-// or a candump log) holds both sides of a session. read_recording() turns its frames back into messages with
-// the framing the frames show (datagrams: CCSDS; CAN: ISO-TP envelopes and sample frames, CAN FD
-// or classic), each side's with the other side's decoder, so the sender of every message is known
-// (a datagram from its CCSDS header; a CAN frame from its identifier, docs/protocol.md "CAN").
-// On CAN, runs of sample frames are joined back into SampleBlocks of up to kMaxSamplesPerBlock
-// samples wherever the channel splits such a block into the same frames (each frame but the last
-// full), so that replaying them puts the recorded frames on the bus.
+// or a candump log) holds both sides of a session. read_recording() turns its frames back into
+// messages with the framing the frames show (datagrams: CCSDS; CAN: ISO-TP envelopes and sample
+// frames, CAN FD or classic), each side's with the other side's decoder, so the sender of every
+// message is known (a datagram from its CCSDS header; a CAN frame from its identifier,
+// docs/protocol.md "CAN"). On CAN, runs of sample frames are joined back into SampleBlocks of up to
+// kMaxSamplesPerBlock samples wherever the channel splits such a block into the same frames (each
+// frame but the last full), so that replaying them puts the recorded frames on the bus.
 //
 // replay_session() then plays the emulator's side of it, message for message, to a target at the
 // other end of a link, and compares what the target answers with what the recorded one did:
@@ -110,7 +110,7 @@ struct ReplayReport {
   std::uint64_t changed = 0;
   std::uint64_t missing = 0;
   std::uint64_t extra = 0;
-  std::uint64_t differing = 0;        // changed + missing + extra
+  std::uint64_t differing = 0;  // changed + missing + extra
   std::uint64_t heartbeats_recorded = 0;
   std::uint64_t heartbeats_replayed = 0;
   std::uint64_t timing_status_recorded = 0;  // Status 0x0301, 0x0302: not compared

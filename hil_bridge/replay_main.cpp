@@ -3,8 +3,8 @@
 //
 //   lidar-hil-replay landing.pcap --link udp:9000:9001   a target listening on 127.0.0.1:9001
 //   lidar-hil-replay landing.log --link can:can0         a candump log, on a classic CAN bus
-//   lidar-hil-replay landing.pcap --link usb-gadget      the lidar's USB gadget, the target its host
-//   lidar-hil-replay landing.pcap --list                 the recording's messages, no target
+//   lidar-hil-replay landing.pcap --link usb-gadget      the lidar's USB gadget, the target its
+//   host lidar-hil-replay landing.pcap --list                 the recording's messages, no target
 //   --keep-timing        the emulator's messages with their recorded spacing (real-time sessions)
 //   --reply-timeout S    the longest wait for the target's next message (default 5)
 //   --settle S           once it has answered, the longest wait for the rest (default 1)

@@ -309,7 +309,8 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     options.reply_timeout_s = 0.2;
     const auto t0 = std::chrono::steady_clock::now();
     const ReplayReport r = replay_session(rec, emulator, options);
-    const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double took_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     EXPECT_FALSE(r.identical());
     EXPECT_EQ(r.compared, 0U);
     // Three waits in vain (each for one answer or more), then it stops.
@@ -485,9 +486,9 @@ TEST(Replay, OneMessageMoreOrFewerIsOneDifferenceNotAShiftOfTheRest) {
   {
     // Every command after the sixth NavState left out: missing, and the target silent three
     // times in a row ends the replay.
-    std::vector<RecordedMessage> script(rec.messages.begin(),
-                                        rec.messages.begin() +
-                                            static_cast<std::ptrdiff_t>(at("ThrustCommand", 6)));
+    std::vector<RecordedMessage> script(
+        rec.messages.begin(),
+        rec.messages.begin() + static_cast<std::ptrdiff_t>(at("ThrustCommand", 6)));
     const ReplayReport r = replay(script);
     EXPECT_EQ(r.missing, 3U);
     EXPECT_EQ(r.matched, 7U);

@@ -246,12 +246,11 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
   s << "\n";
   const HeartbeatStats& h = o.session.heartbeats;
   if (const auto b = h.best()) {
-    s << std::setprecision(0) << "   heartbeats: " << h.round_trip_s.size()
-      << " round trips, " << 1e6 * percentile(h.round_trip_s, 0.0) << " / "
-      << 1e6 * percentile(h.round_trip_s, 0.5) << " / " << 1e6 * percentile(h.round_trip_s, 1.0)
-      << " us (min / median / max); target clock " << std::setprecision(1) << std::showpos
-      << 1e6 * h.offset_s[*b] << std::noshowpos << " +- " << 0.5e6 * h.round_trip_s[*b]
-      << " us from ours"
+    s << std::setprecision(0) << "   heartbeats: " << h.round_trip_s.size() << " round trips, "
+      << 1e6 * percentile(h.round_trip_s, 0.0) << " / " << 1e6 * percentile(h.round_trip_s, 0.5)
+      << " / " << 1e6 * percentile(h.round_trip_s, 1.0) << " us (min / median / max); target clock "
+      << std::setprecision(1) << std::showpos << 1e6 * h.offset_s[*b] << std::noshowpos << " +- "
+      << 0.5e6 * h.round_trip_s[*b] << " us from ours"
       << (h.clock_unsynced_sent ? " (reported unsynced)" : "")
       << (h.target_clock_unsynced > 0 ? " (the target reported ours unsynced)" : "")
       << std::setprecision(2);

@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <functional>
 #include <limits>
@@ -163,18 +163,19 @@ void PcapWriter::write(const CapturedFrame& f) {
     rec.push_back(static_cast<std::uint8_t>(f.id >> 8U));  // device
     put16(rec, static_cast<std::uint16_t>(f.id >> 16U));   // bus
     rec.push_back(kUsbmonNoSetup);
-    rec.push_back(0);  // data present
+    rec.push_back(0);                                             // data present
     put32(rec, static_cast<std::uint32_t>(f.time_ns / kNsPerS));  // seconds (64 bits)
     put32(rec, 0);
     put32(rec, static_cast<std::uint32_t>(f.time_ns % kNsPerS / 1000));  // microseconds
     put32(rec, static_cast<std::uint32_t>(in ? 0 : kUsbmonInProgress));  // status
-    put32(rec, len);                                                      // URB length
-    put32(rec, len);                                                      // captured
+    put32(rec, len);                                                     // URB length
+    put32(rec, len);                                                     // captured
     rec.resize(kUsbmonMmappedHeaderBytes, 0);  // setup, interval, start frame, flags, descriptors
     rec.insert(rec.end(), data.begin(), data.end());
   } else {
     const std::size_t total = kIpv4HeaderBytes + kUdpHeaderBytes + f.payload.size();
-    if (total > kMaxIpv4Bytes) throw std::invalid_argument("PcapWriter: datagram too large for IPv4");
+    if (total > kMaxIpv4Bytes)
+      throw std::invalid_argument("PcapWriter: datagram too large for IPv4");
     rec.push_back(0x45);  // IPv4, 5-word header
     rec.push_back(0);
     put_be16(rec, static_cast<std::uint16_t>(total));

@@ -31,8 +31,8 @@ namespace lidar_hil::drivers {
 
 inline constexpr std::uint32_t kLinktypeRaw = 101;
 inline constexpr std::uint32_t kLinktypeCanSocketcan = 227;
-inline constexpr std::uint32_t kLinktypeUsbLinux = 189;          // usbmon, 48-byte header (read)
-inline constexpr std::uint32_t kLinktypeUsbLinuxMmapped = 220;   // usbmon, 64-byte header
+inline constexpr std::uint32_t kLinktypeUsbLinux = 189;         // usbmon, 48-byte header (read)
+inline constexpr std::uint32_t kLinktypeUsbLinuxMmapped = 220;  // usbmon, 64-byte header
 
 // A USB record's CapturedFrame::id: bus << 16 | device address << 8 | endpoint address (bit 7
 // set: IN, device to host).
@@ -44,7 +44,7 @@ inline constexpr std::uint32_t kLinktypeUsbLinuxMmapped = 220;   // usbmon, 64-b
 
 struct CapturedFrame {
   std::int64_t time_ns = 0;  // [ns] CLOCK_REALTIME
-  std::uint32_t id = 0;  // CAN: the identifier; USB: usb_capture_id()
+  std::uint32_t id = 0;      // CAN: the identifier; USB: usb_capture_id()
   std::uint32_t flags = 0;  // kFrame* bits
   std::vector<std::uint8_t> payload;
   // UDP records: the addresses of the datagram (host byte order).

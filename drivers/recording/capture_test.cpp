@@ -202,7 +202,8 @@ TEST(Pcap, UsbTransfersRoundTripAndTsharkReadsThemAsUsbmon) {
       CapturedFrame f;
       f.time_ns = 1'700'000'000'000'000'000LL + static_cast<std::int64_t>(i) * 1'000'000;
       f.id = i % 2 == 0 ? kUsbRecordedInId : kUsbRecordedOutId;
-      for (std::size_t k = 0; k < sizes[i]; ++k) f.payload.push_back(static_cast<std::uint8_t>(k * 7 + i));
+      for (std::size_t k = 0; k < sizes[i]; ++k)
+        f.payload.push_back(static_cast<std::uint8_t>(k * 7 + i));
       w.write(f);
     }
     CapturedFrame too_big;
@@ -221,7 +222,8 @@ TEST(Pcap, UsbTransfersRoundTripAndTsharkReadsThemAsUsbmon) {
     ASSERT_EQ(file.frames[i].payload.size(), sizes[i]);
     EXPECT_EQ(file.frames[i].payload.back(), static_cast<std::uint8_t>((sizes[i] - 1) * 7 + i));
     // usbmon keeps microseconds.
-    EXPECT_EQ(file.frames[i].time_ns, 1'700'000'000'000'000'000LL + static_cast<std::int64_t>(i) * 1'000'000);
+    EXPECT_EQ(file.frames[i].time_ns,
+              1'700'000'000'000'000'000LL + static_cast<std::int64_t>(i) * 1'000'000);
   }
   const std::string out =
       run("tshark -r " + path +
@@ -262,8 +264,9 @@ TEST(Pcap, ReadsTheBulkTransfersOfAUsbmonBusCapture) {
     u32(kLinktypeUsbLinux);
     // One usbmon record: event, transfer type, endpoint, device, then its data (urb_length as
     // given, data_len the bytes carried).
-    const auto record = [&](char event, std::uint8_t type, std::uint8_t endpoint, std::uint8_t device,
-                            std::vector<std::uint8_t> data, std::uint32_t urb_length) {
+    const auto record = [&](char event, std::uint8_t type, std::uint8_t endpoint,
+                            std::uint8_t device, std::vector<std::uint8_t> data,
+                            std::uint32_t urb_length) {
       u32(1'700'000'000);
       u32(250);
       u32(static_cast<std::uint32_t>(48 + data.size()));
@@ -287,12 +290,12 @@ TEST(Pcap, ReadsTheBulkTransfersOfAUsbmonBusCapture) {
       bytes.insert(bytes.end(), data.begin(), data.end());
     };
     const std::vector<std::uint8_t> framed = {3, 0, 0, 0, 0xAA, 0xBB, 0xCC};
-    record('S', 2, 0x80, 1, {}, 18);                   // a control request: skipped
-    record('S', 3, 0x82, 5, {}, 512);                   // an IN transfer submitted: no data yet
-    record('C', 3, 0x82, 5, framed, 7);                 // ... completed: a frame
-    record('S', 3, 0x01, 5, framed, 7);                 // an OUT transfer: a frame
-    record('C', 3, 0x01, 5, {}, 7);                     // ... its completion: skipped
-    record('C', 3, 0x82, 5, {3, 0, 0, 0, 0xAA}, 7);     // cut short by the capture: skipped
+    record('S', 2, 0x80, 1, {}, 18);                       // a control request: skipped
+    record('S', 3, 0x82, 5, {}, 512);                      // an IN transfer submitted: no data yet
+    record('C', 3, 0x82, 5, framed, 7);                    // ... completed: a frame
+    record('S', 3, 0x01, 5, framed, 7);                    // an OUT transfer: a frame
+    record('C', 3, 0x01, 5, {}, 7);                        // ... its completion: skipped
+    record('C', 3, 0x82, 5, {3, 0, 0, 0, 0xAA}, 7);        // cut short by the capture: skipped
     record('C', 3, 0x81, 4, {0x55, 0x53, 0x42, 0x53}, 4);  // a disk's status block: skipped
     const PcapFile file = parse_pcap(bytes, "bus.pcap");
     EXPECT_EQ(file.linktype, kLinktypeUsbLinux);
@@ -504,7 +507,8 @@ TEST(Pcap, ReaderNamesTheProblemInABadPcapng) {
   mixed.interface(227, 9);
   mixed.enhanced(0, 0, ipv4(17, 9001, {1}));
   mixed.enhanced(1, 0, std::vector<std::uint8_t>(16, 0));
-  EXPECT_TRUE(has(error_of(mixed), "block 4: interfaces of link types 101 and 227 (CAN, IP and USB) in one file"))
+  EXPECT_TRUE(has(error_of(mixed),
+                  "block 4: interfaces of link types 101 and 227 (CAN, IP and USB) in one file"))
       << error_of(mixed);
   test::PcapngBuilder wifi(false);
   wifi.section();

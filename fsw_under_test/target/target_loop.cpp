@@ -50,9 +50,10 @@ void TargetLoop::report_silence(Clock::time_point now) {
 
 void TargetLoop::measure_clock(const protocols::Heartbeat& hb, std::uint64_t received_ns) {
   const std::size_t known = std::min(echoes_sent_, echo_sent_ns_.size());
-  const bool ours = hb.echo_origin_time_ns != 0 &&
-                    std::find(echo_sent_ns_.begin(), echo_sent_ns_.begin() + static_cast<long>(known),
-                              hb.echo_origin_time_ns) != echo_sent_ns_.begin() + static_cast<long>(known);
+  const bool ours =
+      hb.echo_origin_time_ns != 0 &&
+      std::find(echo_sent_ns_.begin(), echo_sent_ns_.begin() + static_cast<long>(known),
+                hb.echo_origin_time_ns) != echo_sent_ns_.begin() + static_cast<long>(known);
   const protocols::TimeTransfer tt = protocols::heartbeat_time_transfer(hb, received_ns);
   if (!ours || !tt.valid || tt.round_trip_ns < 0) return;
   if (counters_.clock_measurements == 0 || tt.round_trip_ns < counters_.best_round_trip_ns) {

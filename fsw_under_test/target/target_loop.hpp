@@ -54,7 +54,8 @@ struct LoopCounters {
 struct TargetLoopOptions {
   std::chrono::milliseconds send_timeout{2000};
   std::chrono::milliseconds peer_timeout{3000};  // ICD "Status codes", 0x0302; 0: never reported
-  std::chrono::nanoseconds clock_offset_limit{1'000'000};  // ICD "Heartbeat rules", 0x0301; 0: never
+  std::chrono::nanoseconds clock_offset_limit{
+      1'000'000};  // ICD "Heartbeat rules", 0x0301; 0: never
   std::function<std::uint64_t()> wall_clock_ns = drivers::realtime_ns;  // stamps Heartbeat echoes [ns]
 };
 

@@ -114,9 +114,9 @@ TEST(TargetLoop, HeartbeatEchoesCarryTheLoopsWallClock) {
 // echoing a time the target never sent is no measurement.
 TEST(TargetLoop, EmulatorHeartbeatsEchoingOursMeasureItsClockAndAnOffsetIsReportedOnce) {
   constexpr std::int64_t kAhead_ns = 5'000'000;
-  for (const std::chrono::nanoseconds limit : {std::chrono::nanoseconds(1ms),
-                                               std::chrono::nanoseconds(20ms),
-                                               std::chrono::nanoseconds(0)}) {
+  for (const std::chrono::nanoseconds limit :
+       {std::chrono::nanoseconds(1ms), std::chrono::nanoseconds(20ms),
+        std::chrono::nanoseconds(0)}) {
     SCOPED_TRACE("limit " + std::to_string(limit.count()) + " ns");
     TargetLoopOptions options;
     options.wall_clock_ns = [] { return drivers::realtime_ns() + kAhead_ns; };

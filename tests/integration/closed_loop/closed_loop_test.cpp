@@ -381,8 +381,7 @@ TEST(ClosedLoop, HeartbeatsMeasureTheTargetClockAndReportAnOffsetBeyondTheLimit)
     EXPECT_EQ(run.target.status_received, ahead_ns > 1'000'000 ? 2U : 1U);
     EXPECT_EQ(h.target_clock_unsynced, ahead_ns > 1'000'000 ? 1 : 0);
     EXPECT_GT(run.loop.clock_measurements, 50U);
-    EXPECT_NEAR(static_cast<double>(run.loop.peer_clock_offset_ns),
-                -static_cast<double>(ahead_ns),
+    EXPECT_NEAR(static_cast<double>(run.loop.peer_clock_offset_ns), -static_cast<double>(ahead_ns),
                 0.5 * static_cast<double>(run.loop.best_round_trip_ns) + 1.0);
     EXPECT_EQ(run.target.heartbeats, static_cast<std::uint64_t>(h.sent));
     EXPECT_EQ(h.peer_silent_sent + h.target_peer_silent, 0);
