@@ -46,17 +46,6 @@ hazard::PlaneFitVariant variant_of(HazardVariant v) {
   return hazard::PlaneFitVariant::per_cell_robust;
 }
 
-// The in-process target's peer timeout: the configuration's, rounded to milliseconds as
-// lidar-hil-target rounds its --clock-offset-limit to the ns.
-std::chrono::nanoseconds clock_offset_limit_ns(const LandingConfig& c) {
-  return std::chrono::nanoseconds(std::llround(c.clock_offset_limit_s * 1e9));
-}
-
-// lidar-hil-target rounds its --peer-timeout.
-std::chrono::milliseconds peer_timeout_ms(const LandingConfig& c) {
-  return std::chrono::milliseconds(std::llround(c.peer_timeout_s * 1e3));
-}
-
 // A free UDP port on `host`, from the kernel (bound and released: the target binds it next).
 std::uint16_t free_udp_port(const std::string& host) {
   const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
@@ -329,34 +318,23 @@ std::vector<std::string> target_arguments(const LandingConfig& c, const Vec3& si
     o << v;
     return o.str();
   };
-  std::vector<std::string> args = {"--site",
-                                   exact(site.x()) + "," + exact(site.y()) + "," + exact(site.z()),
-                                   "--resolution",
-                                   std::to_string(c.lidar.resolution),
-                                   "--fov-deg",
-                                   exact(c.lidar.field_of_view_deg),
-                                   "--variant",
-                                   to_string(c.fsw.hazard_variant),
-                                   "--scan-period",
-                                   exact(c.fsw.scan_period_s),
-                                   "--min-redesignation-height",
-                                   exact(c.fsw.min_redesignation_height_m),
-                                   "--max-roughness",
-                                   exact(c.fsw.max_roughness_m),
-                                   "--max-thrust",
-                                   exact(c.vehicle.max_thrust_n),
-                                   "--isp",
-                                   exact(c.vehicle.isp_s),
-                                   "--dry-mass",
-                                   exact(c.vehicle.dry_mass_kg),
-                                   "--max-range",
-                                   exact(c.lidar.max_range_m),
-                                   "--seed",
-                                   std::to_string(c.scene.seed),
-                                   "--peer-timeout",
-                                   exact(c.peer_timeout_s),
-                                   "--clock-offset-limit",
-                                   exact(c.clock_offset_limit_s)};
+  // clang-format off: one option and its value a line
+  std::vector<std::string> args = {
+      "--site", exact(site.x()) + "," + exact(site.y()) + "," + exact(site.z()),
+      "--resolution", std::to_string(c.lidar.resolution),
+      "--fov-deg", exact(c.lidar.field_of_view_deg),
+      "--variant", to_string(c.fsw.hazard_variant),
+      "--scan-period", exact(c.fsw.scan_period_s),
+      "--min-redesignation-height", exact(c.fsw.min_redesignation_height_m),
+      "--max-roughness", exact(c.fsw.max_roughness_m),
+      "--max-thrust", exact(c.vehicle.max_thrust_n),
+      "--isp", exact(c.vehicle.isp_s),
+      "--dry-mass", exact(c.vehicle.dry_mass_kg),
+      "--max-range", exact(c.lidar.max_range_m),
+      "--seed", std::to_string(c.scene.seed),
+      "--peer-timeout", exact(c.peer_timeout_s),
+      "--clock-offset-limit", exact(c.clock_offset_limit_s)};
+  // clang-format on
   if (c.fsw.free_running_lidar) args.emplace_back("--free-running");
   if (c.faults.to_emulator()) {
     args.emplace_back("--faults");
@@ -507,8 +485,7 @@ LandingOutcome run_landing(const LandingConfig& config,
     }
     if (config.images) executive.set_observer(&pictures);
     target::TargetLoopOptions loop_options;
-    loop_options.peer_timeout = peer_timeout_ms(config);
-    loop_options.clock_offset_limit = clock_offset_limit_ns(config);
+    target::set_time_limits(loop_options, config.peer_timeout_s, config.clock_offset_limit_s);
     target::TargetLoop loop(target_channel, executive, loop_options);
     std::atomic<bool> stop{false};
     std::atomic<bool> exited{false};

@@ -151,10 +151,8 @@ void PcapWriter::write(const CapturedFrame& f) {
       throw std::invalid_argument("PcapWriter: USB payload of " + std::to_string(f.payload.size()) +
                                   " bytes");
     }
-    std::vector<std::uint8_t> data(usb_transfer_bytes(f.payload.size()));
-    (void)usb_frame(f.payload, data);
     const bool in = usb_capture_in(f.id);
-    const auto len = static_cast<std::uint32_t>(data.size());
+    const auto len = static_cast<std::uint32_t>(usb_transfer_bytes(f.payload.size()));
     put32(rec, static_cast<std::uint32_t>(records_));  // the URB's tag (64 bits)
     put32(rec, 0);
     rec.push_back(in ? kUsbmonComplete : kUsbmonSubmit);  // the half carrying the data
@@ -170,8 +168,9 @@ void PcapWriter::write(const CapturedFrame& f) {
     put32(rec, static_cast<std::uint32_t>(in ? 0 : kUsbmonInProgress));  // status
     put32(rec, len);                                                     // URB length
     put32(rec, len);                                                     // captured
-    rec.resize(kUsbmonMmappedHeaderBytes, 0);  // setup, interval, start frame, flags, descriptors
-    rec.insert(rec.end(), data.begin(), data.end());
+    rec.resize(kUsbmonMmappedHeaderBytes + len, 0);  // setup, interval, start frame, flags,
+                                                     // descriptors, then the transfer
+    (void)usb_frame(f.payload, std::span(rec).subspan(kUsbmonMmappedHeaderBytes));
   } else {
     const std::size_t total = kIpv4HeaderBytes + kUdpHeaderBytes + f.payload.size();
     if (total > kMaxIpv4Bytes)

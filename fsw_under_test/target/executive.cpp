@@ -88,8 +88,7 @@ ExecutiveConfigError Executive::initialise(const ExecutiveConfig& config) {
   now_s_ = -1.0;
   last_nav_time_s_ = -1.0;
   last_nav_sequence_ = 0;
-  last_answer_ = {};
-  answered_ = false;
+  last_answer_.reset();
   next_scan_time_s_ = 0.0;
   next_scan_id_ = 1;
   scan_requested_ = false;
@@ -149,14 +148,14 @@ void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t seque
   // The NavState answered last, again: under the same count a duplicate on the link (answered
   // once); under a new count the emulator's retransmission, whose ThrustCommand may have been
   // lost, so it is answered again with the same command (guidance does not step twice).
-  if (answered_ && nav.time_ns == last_answer_.time_ns) {
+  if (last_answer_ && nav.time_ns == last_answer_->time_ns) {
     if (sequence == last_nav_sequence_) {
       ++counters_.nav_duplicates;
       return;
     }
     last_nav_sequence_ = sequence;
     if (protocols::Message* m = slot(out)) {
-      m->body = last_answer_;
+      m->body = *last_answer_;
       ++counters_.nav_answered_again;
     }
     return;
@@ -222,7 +221,6 @@ void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t seque
     cmd.engine_on = command_.engine_on;
     m->body = cmd;
     last_answer_ = cmd;
-    answered_ = true;
   }
 
   // A scan whose end was lost is processed after the grace period.

@@ -20,6 +20,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string_view>
 #include <vector>
 
@@ -164,8 +165,7 @@ class Executive {
   double now_s_ = -1.0;
   double last_nav_time_s_ = -1.0;
   std::uint16_t last_nav_sequence_ = 0;  // the count of the NavState answered last
-  protocols::ThrustCommand last_answer_{};  // and its ThrustCommand (answered_: there is one)
-  bool answered_ = false;
+  std::optional<protocols::ThrustCommand> last_answer_;  // and its ThrustCommand
   double next_scan_time_s_ = 0.0;
   double footpad_height_m_ = 0.0;   // [m] above the current site
   std::uint32_t next_scan_id_ = 1;

@@ -1,6 +1,7 @@
 #include "fsw_under_test/target/target_loop.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <variant>
 
@@ -27,6 +28,12 @@ std::uint32_t clamp32(std::uint64_t v) {
 }
 
 }  // namespace
+
+void set_time_limits(TargetLoopOptions& options, double peer_timeout_s,
+                     double clock_offset_limit_s) {
+  options.peer_timeout = std::chrono::milliseconds(std::llround(peer_timeout_s * 1e3));
+  options.clock_offset_limit = std::chrono::nanoseconds(std::llround(clock_offset_limit_s * 1e9));
+}
 
 drivers::ChannelStatus TargetLoop::send(const protocols::MessageBody& body) {
   return channel_.send_blocking(body, options_.send_timeout);

@@ -59,6 +59,12 @@ struct TargetLoopOptions {
   std::function<std::uint64_t()> wall_clock_ns = drivers::realtime_ns;  // stamps Heartbeat echoes [ns]
 };
 
+// Sets the loop's two limits from seconds (lidar-hil-target's --peer-timeout and
+// --clock-offset-limit, a landing's peer_timeout_s and clock_offset_limit_s), so that a target
+// thread and the target program round them alike: the peer timeout to ms, the offset limit to ns.
+void set_time_limits(TargetLoopOptions& options, double peer_timeout_s,
+                     double clock_offset_limit_s);
+
 class TargetLoop {
  public:
   TargetLoop(drivers::MessageChannel& channel, Executive& executive,

@@ -161,9 +161,7 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   lidar_hil::target::TargetLoopOptions loop_options;
-  loop_options.peer_timeout = std::chrono::milliseconds(std::llround(peer_timeout_s * 1e3));
-  loop_options.clock_offset_limit =
-      std::chrono::nanoseconds(std::llround(clock_offset_limit_s * 1e9));
+  lidar_hil::target::set_time_limits(loop_options, peer_timeout_s, clock_offset_limit_s);
   lidar_hil::target::TargetLoop loop(channel, executive, loop_options);
   const lidar_hil::target::LoopExit exit = loop.run(g_stop);
   const auto& c = executive.counters();
