@@ -123,6 +123,7 @@ class Checker {
     if (const auto* s = std::get_if<protocols::Status>(&m.body)) {
       last_rx_bad_ = s->rx_bad;
       last_rx_lost_ = s->rx_lost;
+      if (s->code == protocols::kStatusClockUnsynced) clock_reports_.push_back(*s);
       if (s->code == protocols::kStatusScanIncomplete ||
           s->code == protocols::kStatusScanCrcMismatch || s->code == protocols::kStatusHazardFault) {
         scan_fault_ = *s;
@@ -196,6 +197,7 @@ class Checker {
   std::vector<std::uint64_t> command_times_;  // of every ThrustCommand seen
   std::optional<protocols::ScanRequest> request_;
   std::optional<protocols::Status> scan_fault_;  // the last scan incomplete / CRC / hazard fault
+  std::vector<protocols::Status> clock_reports_;  // every Status clock unsynced seen
 
  private:
   [[nodiscard]] Clock::duration deadline_duration() const {
@@ -519,6 +521,107 @@ void check_isotp_sender(Checker& k, Check& check, double& t, double dt) {
                 : "NavState unanswered after N_Bs");
 }
 
+// The target's measure of our clock (ICD "Heartbeat rules", 0x0301). Our Heartbeats echo its
+// echoes with our clock stamps moved by the target clock's offset from ours that the handshake
+// measured (`handshake`), so that the offsets below are the ones the target sees whatever the two
+// clocks' real one:
+//  - one held 4 x limit + 10 ms before it leaves but stamped as sent when the echo arrived: the
+//    target sees a round trip of about the hold and an offset of about half of it, and the round
+//    trip leaves the clocks in step on one of its splits: no report;
+//  - then two stamped 10 x limit + 20 ms ahead, each sent at once: one report (the ICD's "once"),
+//    Status clock unsynced, its detail the offset in us to within half the round trips (the
+//    handshake's and these).
+template <class Check>
+void check_clock_reports(Checker& k, Check& check, const protocols::Heartbeat& echo,
+                         std::uint64_t echo_arrival_ns, const protocols::TimeTransfer& handshake) {
+  const double limit_s = k.options().clock_offset_limit_s;
+  const auto hold = std::chrono::duration<double>(4.0 * limit_s + 0.01);
+  const std::int64_t skew_ns = std::llround((10.0 * limit_s + 0.02) * 1e9);
+  // Our clock's time `ours_ns` on the target's clock, moved by `shift_ns`.
+  const auto stamp = [&](std::uint64_t ours_ns, std::int64_t shift_ns) {
+    return static_cast<std::uint64_t>(static_cast<std::int64_t>(ours_ns) + handshake.offset_ns +
+                                      shift_ns);
+  };
+  // The echo of our Heartbeat stamped `sent_ns`, and (our clock) when it arrived.
+  const auto echo_of = [&](std::uint64_t sent_ns, std::uint64_t& arrival_ns) {
+    std::optional<protocols::Heartbeat> e = k.await<protocols::Heartbeat>(
+        [&](const protocols::Heartbeat& h) { return h.echo_origin_time_ns == sent_ns; },
+        k.options().deadline_s);
+    arrival_ns = drivers::realtime_ns();
+    return e;
+  };
+  const std::size_t reports_before = k.clock_reports_.size();
+
+  protocols::Heartbeat held;
+  held.mode = 1;
+  held.echo_origin_time_ns = echo.transmit_time_ns;
+  held.echo_receive_time_ns = stamp(echo_arrival_ns, 0);
+  held.transmit_time_ns = held.echo_receive_time_ns;
+  std::this_thread::sleep_for(hold);
+  const bool held_sent = k.send(held);
+  std::uint64_t arrival_ns = 0;
+  const std::optional<protocols::Heartbeat> held_echo = echo_of(held.transmit_time_ns, arrival_ns);
+  k.drain(0.2);  // a report of it would come now
+  const std::size_t held_reports = k.clock_reports_.size() - reports_before;
+  const std::string hold_ms = std::to_string(std::lround(hold.count() * 1e3)) + " ms";
+  check("clock offset within the round trip's uncertainty not reported",
+        held_sent && held_echo && held_reports == 0,
+        std::string(!held_sent   ? "could not send a Heartbeat"
+                    : !held_echo ? "no echo of a Heartbeat held " + hold_ms
+                    : held_reports == 0
+                        ? "a Heartbeat held " + hold_ms + " (offset +-" +
+                              std::to_string(std::lround(hold.count() * 0.5e3)) + " ms): no report"
+                        : "reported, for a Heartbeat held " + hold_ms + " (the round trip not "
+                                                                        "taken into account)"));
+
+  // Two Heartbeats ahead, each echoing the echo before it.
+  std::optional<protocols::Heartbeat> last_echo = held_echo;
+  std::int64_t longest_trip_ns = 0;
+  int echoed = 0;
+  for (int i = 0; i < 2 && last_echo; ++i) {
+    protocols::Heartbeat ahead;
+    ahead.mode = 1;
+    ahead.echo_origin_time_ns = last_echo->transmit_time_ns;
+    ahead.echo_receive_time_ns = stamp(arrival_ns, skew_ns);
+    const std::uint64_t sent_ns = drivers::realtime_ns();
+    ahead.transmit_time_ns = stamp(sent_ns, skew_ns);
+    if (!k.send(ahead)) break;
+    last_echo = echo_of(ahead.transmit_time_ns, arrival_ns);
+    if (!last_echo) break;
+    ++echoed;
+    longest_trip_ns =
+        std::max(longest_trip_ns, static_cast<std::int64_t>(arrival_ns) -
+                                      static_cast<std::int64_t>(sent_ns));
+  }
+  if (k.clock_reports_.size() == reports_before) {
+    (void)k.await<protocols::Status>(
+        [](const protocols::Status& s) { return s.code == protocols::kStatusClockUnsynced; },
+        k.options().deadline_s);
+  }
+  k.drain(0.2);  // a second report would come now
+  const std::size_t reports = k.clock_reports_.size() - reports_before;
+  const double skew_us = static_cast<double>(skew_ns) * 1e-3;
+  const double tolerance_us =
+      0.5e-3 * static_cast<double>(handshake.round_trip_ns + longest_trip_ns) + 1.0;
+  const bool sized = reports > 0 && std::abs(static_cast<double>(k.clock_reports_.back().detail) -
+                                             skew_us) <= tolerance_us;
+  std::ostringstream d;
+  d << std::fixed << std::setprecision(0);
+  if (echoed < 2) {
+    d << "Heartbeats " << std::lround(skew_us * 1e-3) << " ms ahead: " << echoed
+      << " of 2 echoed";
+  } else if (reports == 0) {
+    d << "no Status clock unsynced for Heartbeats " << std::lround(skew_us * 1e-3)
+      << " ms ahead";
+  } else {
+    d << "reported " << (reports == 1 ? "once" : std::to_string(reports) + " times")
+      << ", detail " << k.clock_reports_.back().detail << " us for " << skew_us << " +- "
+      << tolerance_us << " us";
+  }
+  check("clock offset beyond the limit reported once, with its size",
+        echoed == 2 && reports == 1 && sized, d.str());
+}
+
 }  // namespace
 
 int ConformanceReport::failed() const {
@@ -579,6 +682,11 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     check("heartbeat echoed with the target's receive and transmit times",
           echo->echo_receive_time_ns != 0 && held_ns >= 0 && held_ns <= ours_ns,
           (echo->echo_receive_time_ns == 0 ? "no receive time (0), " : "") + d.str());
+  }
+
+  // 1b. The target's measure of our clock (ICD "Heartbeat rules", 0x0301).
+  if (options.clock_offset_limit_s > 0.0) {
+    check_clock_reports(k, check, *echo, t4, protocols::heartbeat_time_transfer(*echo, t4));
   }
 
   // 2. NavState answered by a ThrustCommand stamped with its time, within the deadline.

@@ -12,8 +12,10 @@
 // input is the framing's own (ICD "Bad input"): damaged datagrams; damaged USB frames (CRC,
 // length, partial frames, bytes without a sync word, which are skipped and not counted); damaged
 // envelopes over ISO-TP, ISO-TP frames out of place or out of sequence, bad sample frames and
-// identifiers outside the plan on CAN. Everywhere: the Heartbeat echo's clock stamps and the
-// report of a silent peer (ICD "Heartbeat rules", "Peer silence"); on classic CAN, where the
+// identifiers outside the plan on CAN. Everywhere: the Heartbeat echo's clock stamps, the
+// target's report of our clock off by more than the limit (and not of an offset its round trip
+// leaves uncertain) and the report of a silent peer (ICD "Heartbeat rules", "Peer silence"); on
+// classic CAN, where the
 // target's messages are multi-frame, its ISO-TP sender against block size, FC(WAIT), STmin and
 // N_Bs (ICD §9).
 
@@ -45,6 +47,9 @@ struct ConformanceOptions {
   // [s] the target reports a silent emulator after this (ICD "Status codes", 0x0302: 3 s);
   // 0: not checked.
   double peer_timeout_s = 3.0;
+  // [s] the target reports our clock off by more than this on every split of the round trip
+  // (ICD "Heartbeat rules", 0x0301: 1 ms); 0: not checked.
+  double clock_offset_limit_s = 1e-3;
 };
 
 // Runs every check against the target at the other end of `link`, framed as `framing`.

@@ -8,6 +8,9 @@
 //                                                   F one of ccsds (default), usb, canfd, can
 //   --peer-timeout S   the silence the target reports (ICD: 3 s; 0 skips that check); with
 //                      --self our target is given the same
+//   --clock-offset-limit S
+//                      the offset of our clock the target reports (ICD: 1 ms; 0 skips those
+//                      checks); with --self our target is given the same
 //
 // Exit status: 0 every check passed, 1 some failed, 2 bad arguments or no link.
 // LIDAR_HIL_CONFORMANCE_TRACE=1 prints the kind and count of every message received.
@@ -44,6 +47,10 @@ int main(int argc, char** argv) {
                  "seconds of silence after which the target must report it (ICD: 3; 0: not "
                  "checked)")
       ->check(CLI::Range(0.0, 600.0));
+  app.add_option("--clock-offset-limit", options.clock_offset_limit_s,
+                 "seconds our clock may be off before the target must report it (ICD: 0.001; "
+                 "0: not checked)")
+      ->check(CLI::Range(0.0, 1.0));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -71,8 +78,8 @@ int main(int argc, char** argv) {
     lidar_hil::target::Executive executive;
     if (!executive.initialise(lidar_hil::target::ExecutiveConfig{}).ok()) return 2;
     lidar_hil::target::TargetLoopOptions loop_options;
-    loop_options.peer_timeout =
-        std::chrono::milliseconds(std::llround(options.peer_timeout_s * 1e3));
+    lidar_hil::target::set_time_limits(loop_options, options.peer_timeout_s,
+                                       options.clock_offset_limit_s);
     lidar_hil::target::TargetLoop loop(channel, executive, loop_options);
     std::atomic<bool> stop{false};
     std::thread t([&] { (void)loop.run(stop); });

@@ -9,6 +9,7 @@
 #include <set>
 #include <thread>
 
+#include "drivers/channel/message_channel.hpp"
 #include "drivers/link/loopback_link.hpp"
 #include "fsw_under_test/target/executive.hpp"
 #include "fsw_under_test/target/target_loop.hpp"
@@ -92,7 +93,41 @@ TEST(ConformanceChecker, PassesOurTarget) {
                                                loop_with_timeout(std::chrono::milliseconds(300)),
                                                quick());
   EXPECT_EQ(r.failed(), 0) << r.text();
-  EXPECT_EQ(r.checks.size(), 22U) << r.text();
+  EXPECT_EQ(r.checks.size(), 24U) << r.text();
+}
+
+// The clock checks present offsets relative to the target's clock as the handshake measured it:
+// a target whose clock is 30 ms behind ours (far beyond the limit, but not what is checked)
+// passes them too.
+TEST(ConformanceChecker, PassesOurTargetWithItsClockBehindOurs) {
+  target::TargetLoopOptions loop = loop_with_timeout(std::chrono::milliseconds(300));
+  loop.wall_clock_ns = [] { return drivers::realtime_ns() - 30'000'000; };
+  const ConformanceReport r = check_our_target(drivers::Framing::ccsds_datagram, loop, quick());
+  EXPECT_EQ(r.failed(), 0) << r.text();
+}
+
+TEST(ConformanceChecker, FailsATargetThatNeverReportsOurClock) {
+  target::TargetLoopOptions loop = loop_with_timeout(std::chrono::milliseconds(300));
+  loop.clock_offset_limit = std::chrono::nanoseconds(0);
+  const ConformanceReport r = check_our_target(drivers::Framing::ccsds_datagram, loop, quick());
+  EXPECT_EQ(failed(r),
+            std::vector<std::string>{"clock offset beyond the limit reported once, with its size"})
+      << r.text();
+}
+
+// A target whose limit is 40 ms misses the 30 ms the checker puts on its 1 ms limit; one whose
+// limit is 0.1 ms is told of 21 ms and reports it.
+TEST(ConformanceChecker, FailsATargetWhoseClockLimitIsLooserThanTheIcd) {
+  target::TargetLoopOptions loop = loop_with_timeout(std::chrono::milliseconds(300));
+  loop.clock_offset_limit = std::chrono::milliseconds(40);
+  const ConformanceReport r = check_our_target(drivers::Framing::ccsds_datagram, loop, quick());
+  EXPECT_EQ(failed(r),
+            std::vector<std::string>{"clock offset beyond the limit reported once, with its size"})
+      << r.text();
+  ConformanceOptions tight = quick();
+  tight.clock_offset_limit_s = 1e-4;
+  loop.clock_offset_limit = std::chrono::microseconds(100);
+  EXPECT_EQ(check_our_target(drivers::Framing::ccsds_datagram, loop, tight).failed(), 0);
 }
 
 // A target that answers each NavState time once only (as ours did before the ICD said to answer
@@ -138,13 +173,16 @@ TEST(ConformanceChecker, FailsATargetThatReportsSilenceTooEarly) {
   EXPECT_EQ(failed(r), std::vector<std::string>{"silence for 0.3 s reported once"}) << r.text();
 }
 
+// A target whose clock stamps are wrong cannot measure ours either.
+const std::vector<std::string> kBadClockFails{
+    "heartbeat echoed with the target's receive and transmit times",
+    "clock offset beyond the limit reported once, with its size"};
+
 TEST(ConformanceChecker, FailsATargetWhoseEchoCarriesNoClock) {
   target::TargetLoopOptions loop = loop_with_timeout(std::chrono::milliseconds(300));
   loop.wall_clock_ns = [] { return std::uint64_t{0}; };
   const ConformanceReport r = check_our_target(drivers::Framing::ccsds_datagram, loop, quick());
-  EXPECT_EQ(failed(r),
-            std::vector<std::string>{"heartbeat echoed with the target's receive and transmit times"})
-      << r.text();
+  EXPECT_EQ(failed(r), kBadClockFails) << r.text();
 }
 
 // A clock that runs backwards between the echo's receive and transmit stamps.
@@ -153,9 +191,7 @@ TEST(ConformanceChecker, FailsATargetWhoseEchoLeavesBeforeItArrived) {
   auto calls = std::make_shared<std::uint64_t>(0);
   loop.wall_clock_ns = [calls] { return std::uint64_t{2'000'000'000'000} - ++*calls * 1'000'000; };
   const ConformanceReport r = check_our_target(drivers::Framing::ccsds_datagram, loop, quick());
-  EXPECT_EQ(failed(r),
-            std::vector<std::string>{"heartbeat echoed with the target's receive and transmit times"})
-      << r.text();
+  EXPECT_EQ(failed(r), kBadClockFails) << r.text();
 }
 
 // Classic CAN: the ISO-TP sender checks run (and pass) only there.
