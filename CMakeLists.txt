@@ -59,17 +59,16 @@ endif()
 
 add_subdirectory(protocols)
 # The fuzz build (LIDAR_HIL_FUZZ_ONLY) holds these too: the terrain and the lidar with its ray
-# tracer's vector kernels, the links and the flight software (where the threads are), whose unit
-# tests CI runs there under ASan + UBSan (scripts/test.sh).
+# tracer's vector kernels, the links, the flight software (where the threads are) and the bridge
+# with the closed-loop suites, whose unit and integration tests CI runs there under ASan + UBSan
+# (scripts/test.sh).
 add_subdirectory(imaging)
 add_subdirectory(emulator)
 add_subdirectory(drivers)
 add_subdirectory(fsw_under_test)
-if(NOT LIDAR_HIL_FUZZ_ONLY)
-  add_subdirectory(hil_bridge)
-  if(LIDAR_HIL_BENCH)
-    add_subdirectory(bench)
-  endif()
+add_subdirectory(hil_bridge)
+if(NOT LIDAR_HIL_FUZZ_ONLY AND LIDAR_HIL_BENCH)
+  add_subdirectory(bench)
 endif()
 add_subdirectory(tests)
 

@@ -1,5 +1,3 @@
 add_subdirectory(terrain)
 add_subdirectory(lidar)
-if(NOT LIDAR_HIL_FUZZ_ONLY)  # the fuzz build holds terrain and lidar only (top CMakeLists.txt)
-  add_subdirectory(dynamics)
-endif()
+add_subdirectory(dynamics)

@@ -6,10 +6,10 @@
 #   scripts/test.sh -L unit         # extra arguments go to the main ctest run
 #
 # Two builds: `release` (g++) runs every label but fuzz; `fuzz` (clang, libFuzzer, ASan+UBSan)
-# runs the fuzz targets for a bounded time, then the unit and integration tests it holds
-# (protocols', imaging's, the terrain's, the lidar's with its ray tracer's vector kernels, the
-# drivers' and the flight software's with its threaded target loop) once more under the
-# sanitizers. The last line sums every ctest run: "total: N passed, N failed".
+# runs the fuzz targets for a bounded time, then every unit and integration test (the closed
+# loops, the replay and the campaigns among them; not the VM's, which need the main build's
+# binaries) once more under the sanitizers. The last line sums every ctest run: "total: N
+# passed, N failed".
 set -uo pipefail
 cd "$(dirname "$0")/.."
 jobs=${JOBS:-$(nproc)}
@@ -44,8 +44,8 @@ if build main release; then
 fi
 if build fuzz fuzz; then
   check fuzz fuzz -L fuzz -V  # verbose: each target's executions and corpus size
-  # The same clang ASan + UBSan build holds the tests of protocols, imaging, the terrain, the
-  # lidar, the drivers and the flight software: those once more, under the sanitizers.
+  # The same clang ASan + UBSan build holds every unit and integration test: those once more,
+  # under the sanitizers.
   check fuzz-unit fuzz -L 'unit|integration'
 fi
 

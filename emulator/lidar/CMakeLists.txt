@@ -28,12 +28,10 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND
 endif()
 
 # The command-line scanner: a terrain scene in, a PLY point cloud and range and relief images
-# out (not in the fuzz build, whose tests do not run it).
-if(NOT LIDAR_HIL_FUZZ_ONLY)
-  add_executable(lidar-hil-scan lidar_scan_cli.cpp)
-  target_link_libraries(lidar-hil-scan PRIVATE emulator_lidar emulator_terrain imaging)
-  lidar_hil_target_defaults(lidar-hil-scan)
-endif()
+# out.
+add_executable(lidar-hil-scan lidar_scan_cli.cpp)
+target_link_libraries(lidar-hil-scan PRIVATE emulator_lidar emulator_terrain imaging)
+lidar_hil_target_defaults(lidar-hil-scan)
 
 lidar_hil_test(NAME emulator_lidar_test
   SOURCES

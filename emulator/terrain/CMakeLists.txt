@@ -17,12 +17,10 @@ lidar_hil_library(NAME emulator_terrain
   PUBLIC_LIBS imaging
   PRIVATE_LIBS Boost::headers nlohmann_json::nlohmann_json Threads::Threads)
 
-if(NOT LIDAR_HIL_FUZZ_ONLY)  # the fuzz build's tests do not run the CLI
-  add_executable(lidar-hil-terrain terrain_cli.cpp)
-  target_link_libraries(lidar-hil-terrain PRIVATE emulator_terrain imaging
-                                                  nlohmann_json::nlohmann_json)
-  lidar_hil_target_defaults(lidar-hil-terrain)
-endif()
+add_executable(lidar-hil-terrain terrain_cli.cpp)
+target_link_libraries(lidar-hil-terrain PRIVATE emulator_terrain imaging
+                                                nlohmann_json::nlohmann_json)
+lidar_hil_target_defaults(lidar-hil-terrain)
 
 lidar_hil_test(NAME emulator_terrain_test
   SOURCES
