@@ -13,6 +13,7 @@
 #include <variant>
 
 #include "drivers/channel/message_channel.hpp"
+#include "hil_bridge/text.hpp"
 #include "protocols/body_codec.hpp"
 #include "protocols/byte_io.hpp"
 #include "protocols/can_link.hpp"
@@ -381,12 +382,6 @@ std::vector<Bad> bad_inputs(const Checker& k) {
     }
   }
   return bad;
-}
-
-std::string seconds(double s) {
-  std::ostringstream o;
-  o << s << " s";
-  return o.str();
 }
 
 std::string milliseconds(double ms) {

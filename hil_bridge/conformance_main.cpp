@@ -15,14 +15,15 @@
 // Exit status: 0 every check passed, 1 some failed, 2 bad arguments or no link.
 // LIDAR_HIL_CONFORMANCE_TRACE=1 prints the kind and count of every message received.
 
-#include <CLI/CLI.hpp>
-
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <iostream>
 #include <thread>
 
+#include <CLI/CLI.hpp>
+
+#include "drivers/channel/cli_checks.hpp"
 #include "drivers/channel/link_factory.hpp"
 #include "drivers/link/loopback_link.hpp"
 #include "fsw_under_test/target/executive.hpp"
@@ -42,20 +43,16 @@ int main(int argc, char** argv) {
   app.add_option("--framing", framing_name, "with --self: the loopback's framing")
       ->check(CLI::IsMember({"ccsds", "usb", "canfd", "can"}));
   app.add_option("--deadline", options.deadline_s, "seconds a required reply may take")
-      ->check(CLI::Range(0.001, 3600.0));
+      ->check(lidar_hil::drivers::FiniteRange(0.001, 3600.0));
   app.add_option("--peer-timeout", options.peer_timeout_s,
                  "seconds of silence after which the target must report it (ICD: 3; 0: not "
                  "checked)")
-      ->check(CLI::Range(0.0, 600.0));
+      ->check(lidar_hil::drivers::FiniteRange(0.0, 600.0));
   app.add_option("--clock-offset-limit", options.clock_offset_limit_s,
                  "seconds our clock may be off before the target must report it (ICD: 0.001; "
                  "0: not checked)")
-      ->check(CLI::Range(0.0, 1.0));
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;  // --help: 0; a bad argument: 2, as documented
-  }
+      ->check(lidar_hil::drivers::FiniteRange(0.0, 1.0));
+  if (const auto code = lidar_hil::drivers::parse_command_line(app, argc, argv, 2)) return *code;
   if (self == !link_spec.empty()) {
     std::cerr << "lidar-hil-conformance: give exactly one of --link and --self\n";
     return 2;

@@ -11,17 +11,17 @@
 //
 // Writes a report folder (report.hpp) and ends with a one-screen summary.
 
-#include <CLI/CLI.hpp>
-
 #include <chrono>
 #include <cstdio>
 #include <iostream>
-#include <nlohmann/json.hpp>
 #include <string>
+#include <unistd.h>
 #include <vector>
 
-#include <unistd.h>
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
+#include "drivers/channel/cli_checks.hpp"
 #include "hil_bridge/landing.hpp"
 #include "hil_bridge/landing_config.hpp"
 #include "hil_bridge/report.hpp"
@@ -87,14 +87,15 @@ int main(int argc, char** argv) {
       "(candump log, CAN only)");
   app.add_flag("--print-target-args", print_target_args,
                "print the lidar-hil-target arguments for this landing (all but --link), then exit");
-  app.add_option("--seed", seed, "scene seed (terrain, lidar noise, LMedSq)");
+  app.add_option("--seed", seed, "scene seed (terrain, lidar noise, LMedSq)")
+      ->check(lidar_hil::drivers::DecimalDigits());
   app.add_option("--rock-density", rock_density, "Golombek-Rapp k, [0, 0.5]");
   app.add_option("--altitude", altitude, "start altitude above the site [m]");
   app.add_option("--report", report_dir, "report folder (default reports/landing)");
   app.add_option("--set", sets, "field=value, any configuration field (e.g. lidar.resolution=200)");
   app.add_flag("--quiet", quiet, "no progress line");
   app.add_flag("--no-images", no_images, "skip the per-scan images");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = lidar_hil::drivers::parse_command_line(app, argc, argv, 1)) return *code;
 
   try {
     LandingConfig config;
@@ -126,6 +127,7 @@ int main(int argc, char** argv) {
       return 0;
     }
 
+    lidar_hil::bridge::prepare_report_dir(config);  // before the flight, not after
     const auto start = std::chrono::steady_clock::now();
     // On a terminal one line rewritten every simulated second; in a log a line every 10 s.
     const bool terminal = ::isatty(::fileno(stderr)) != 0;

@@ -1,6 +1,7 @@
 #include "hil_bridge/landing.hpp"
 
 #include <atomic>
+#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -311,12 +312,12 @@ std::function<void()> faults_off(drivers::FaultLink* a, drivers::FaultLink* b) {
 }  // namespace
 
 std::vector<std::string> target_arguments(const LandingConfig& c, const Vec3& site) {
-  // Doubles with every digit they have, so that the target's configuration is this one's.
+  // Doubles in the fewest digits that read back as the same double (0.4, not
+  // 0.40000000000000002), so that the target's configuration is this one's.
   const auto exact = [](double v) {
-    std::ostringstream o;
-    o.precision(17);
-    o << v;
-    return o.str();
+    char text[32];
+    const std::to_chars_result r = std::to_chars(text, text + sizeof text, v);
+    return std::string(text, r.ptr);
   };
   // clang-format off: one option and its value a line
   std::vector<std::string> args = {
@@ -481,7 +482,7 @@ LandingOutcome run_landing(const LandingConfig& config,
             executive.initialise(executive_config(config, sim.planned_site_m()));
         !err.ok()) {
       throw std::invalid_argument("target configuration: " + std::string(err.field) +
-                                  " must be in " + std::string(err.allowed));
+                                  " outside its allowed values: " + std::string(err.allowed));
     }
     if (config.images) executive.set_observer(&pictures);
     target::TargetLoopOptions loop_options;

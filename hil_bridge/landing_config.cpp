@@ -51,7 +51,7 @@ std::string value_text(T v) {
 // The one list of numeric and boolean fields: validate, apply_json and to_json all walk it.
 template <class Config, class Visitor>
 void for_each_field(Config& c, Visitor&& v) {
-  v("scene.seed", c.scene.seed, closed(0, 1.8e19));
+  v("scene.seed", c.scene.seed, closed(0, 0x1p64));  // every std::uint64_t
   v("scene.rock_density", c.scene.rock_density, closed(0.0, 0.5));
   v("scene.craters", c.scene.craters, closed(0, 1));
   v("scene.map_size_m", c.scene.map_size_m, closed(100.0, 5000.0));
@@ -83,7 +83,7 @@ void for_each_field(Config& c, Visitor&& v) {
   v("faults.duplicate_probability", c.faults.duplicate_probability, closed(0.0, 1.0));
   v("faults.reorder_probability", c.faults.reorder_probability, closed(0.0, 1.0));
   v("faults.corrupt_probability", c.faults.corrupt_probability, closed(0.0, 1.0));
-  v("faults.seed", c.faults.seed, closed(0, 1.8e19));
+  v("faults.seed", c.faults.seed, closed(0, 0x1p64));
   v("udp_port", c.udp_port, closed(0, 65535));
   v("reply_timeout_s", c.reply_timeout_s, left_open(0.0, 600.0));
   v("heartbeat_period_s", c.heartbeat_period_s, closed(0.0, 60.0));

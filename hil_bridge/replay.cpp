@@ -12,6 +12,7 @@
 #include <variant>
 
 #include "drivers/usb/usb_framing.hpp"
+#include "hil_bridge/text.hpp"
 #include "protocols/can_link.hpp"
 #include "protocols/status_codes.hpp"
 
@@ -357,8 +358,8 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
         outstanding.clear();
         if (!answered && ++silent_waits >= kSilentWaits) {
           r.error = "the target said nothing in " + std::to_string(kSilentWaits) + " waits of " +
-                    std::to_string(options.reply_timeout_s) +
-                    " s in a row (the last recorded answer it did not send: " +
+                    seconds(options.reply_timeout_s) +
+                    " in a row (the last recorded answer it did not send: " +
                     describe(expected[first]->body) + ")";
           return false;
         }

@@ -16,13 +16,14 @@
 // Exit status: 0 the target answered as recorded, 1 it did not (or stopped answering), 2 bad
 // arguments, an unreadable recording or no link.
 
-#include <CLI/CLI.hpp>
-
 #include <cstdio>
 #include <exception>
 #include <fstream>
 #include <iostream>
 
+#include <CLI/CLI.hpp>
+
+#include "drivers/channel/cli_checks.hpp"
 #include "drivers/channel/link_factory.hpp"
 #include "hil_bridge/replay.hpp"
 
@@ -66,18 +67,22 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1000000));
   app.add_option("--reply-timeout", options.reply_timeout_s,
                  "seconds the target may take for its next message")
-      ->check(CLI::Range(0.001, 600.0));
+      ->check(lidar_hil::drivers::FiniteRange(0.001, 600.0));
   app.add_option("--settle", options.settle_s,
                  "seconds the target may take for the rest of its answers once it has sent one")
-      ->check(CLI::Range(0.001, 600.0));
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
-  }
+      ->check(lidar_hil::drivers::FiniteRange(0.001, 600.0));
+  if (const auto code = lidar_hil::drivers::parse_command_line(app, argc, argv, 2)) return *code;
   if (list == !link_spec.empty()) {
     std::cerr << "lidar-hil-replay: give exactly one of --link and --list\n";
     return 2;
+  }
+  std::ofstream json_out;  // opened now: a path it cannot write is refused before the replay
+  if (!json_path.empty()) {
+    json_out.open(json_path);
+    if (!json_out) {
+      std::cerr << "lidar-hil-replay: --json " << json_path << ": cannot write it\n";
+      return 2;
+    }
   }
   Recording recording;
   try {
@@ -128,10 +133,10 @@ int main(int argc, char** argv) {
     std::cout << "  (" << r.differing - r.differences.size() << " more)\n";
   }
   if (!r.error.empty()) std::cout << "stopped: " << r.error << "\n";
-  if (!json_path.empty()) {
-    std::ofstream out(json_path);
-    out << lidar_hil::bridge::to_json(path, recording, r).dump(2) << "\n";
-    if (!out) {
+  if (json_out.is_open()) {
+    json_out << lidar_hil::bridge::to_json(path, recording, r).dump(2) << "\n";
+    json_out.flush();
+    if (!json_out) {
       std::cerr << "lidar-hil-replay: cannot write " << json_path << "\n";
       return 2;
     }

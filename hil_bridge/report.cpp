@@ -1,6 +1,7 @@
 #include "hil_bridge/report.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -9,8 +10,10 @@
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
+#include <system_error>
 
 namespace lidar_hil::bridge {
 namespace {
@@ -268,11 +271,20 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
   return s.str();
 }
 
-void write_report(const LandingConfig& config, const LandingOutcome& o, double wall_time_s) {
-  const std::filesystem::path dir = config.report_dir;
+void prepare_report_dir(const LandingConfig& config) {
+  const std::filesystem::path& dir = config.report_dir;
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) throw std::runtime_error("report: cannot create '" + dir.string() + "': " + ec.message());
+  if (::access(dir.c_str(), W_OK | X_OK) != 0) {
+    throw std::runtime_error("report: cannot write in '" + dir.string() +
+                             "': " + std::generic_category().message(errno));
+  }
+}
+
+void write_report(const LandingConfig& config, const LandingOutcome& o, double wall_time_s) {
+  prepare_report_dir(config);
+  const std::filesystem::path dir = config.report_dir;
   write_text(dir / "summary.json", summary_json(config, o, wall_time_s).dump(2) + "\n");
   write_text(dir / "summary.txt", text_summary(config, o, wall_time_s));
   write_trajectory_csv(dir / "trajectory.csv", o.trajectory);

@@ -21,5 +21,9 @@ namespace lidar_hil::bridge {
                                        double wall_time_s);
 // Writes the folder; throws std::runtime_error naming a file it cannot write.
 void write_report(const LandingConfig& config, const LandingOutcome& outcome, double wall_time_s);
+// Creates config.report_dir (and its parents) and checks that files can be written in it, so that
+// a run can refuse a report folder it could not fill before it flies. Throws std::runtime_error
+// naming the folder and the reason.
+void prepare_report_dir(const LandingConfig& config);
 
 }  // namespace lidar_hil::bridge

@@ -1,11 +1,12 @@
 #include "hil_bridge/session.hpp"
 
 #include <algorithm>
-#include <numbers>
 #include <cmath>
+#include <numbers>
 #include <thread>
 #include <variant>
 
+#include "hil_bridge/text.hpp"
 #include "protocols/body_codec.hpp"
 #include "protocols/ccsds.hpp"
 #include "protocols/quantization.hpp"
@@ -64,13 +65,12 @@ bool Session::send(const protocols::MessageBody& body, SessionResult& result, co
   if (s == drivers::ChannelStatus::ok) {
     return true;
   }
-  result.error = std::string("could not send ") + what + ": " +
-                 std::string(drivers::to_string(s)) +
-                 (s == drivers::ChannelStatus::timed_out
-                      ? " (the link stayed full for " + std::to_string(options_.reply_timeout_s) +
-                            " s: the target is not reading)"
-                      : " (link " + std::string(drivers::to_string(channel_.last_link_status())) +
-                            ")");
+  result.error =
+      std::string("could not send ") + what + ": " + std::string(drivers::to_string(s)) +
+      (s == drivers::ChannelStatus::timed_out
+           ? " (the link stayed full for " + seconds(options_.reply_timeout_s) +
+                 ": the target is not reading)"
+           : " (link " + std::string(drivers::to_string(channel_.last_link_status())) + ")");
   return false;
 }
 
@@ -186,10 +186,9 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
       }
     }
     if (now >= deadline) {
-      result.error = "the target did not answer NavState t = " +
-                     std::to_string(protocols::ns_to_time(time_ns)) +
-                     " s with a ThrustCommand within " +
-                     std::to_string(options_.reply_timeout_s) + " s";
+      result.error =
+          "the target did not answer NavState t = " + seconds(protocols::ns_to_time(time_ns)) +
+          " with a ThrustCommand within " + seconds(options_.reply_timeout_s);
       return false;
     }
     auto wake = std::min(deadline, retransmit_at);
@@ -203,7 +202,7 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
     }
     if (s == drivers::ChannelStatus::link_error) {
       result.error = "the link failed while waiting for the ThrustCommand of t = " +
-                     std::to_string(protocols::ns_to_time(time_ns)) + " s (" +
+                     seconds(protocols::ns_to_time(time_ns)) + " (" +
                      std::string(drivers::to_string(channel_.last_link_status())) + ")";
       return false;
     }
@@ -224,9 +223,8 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
     }
     if (const auto* st = std::get_if<protocols::Status>(&m.body);
         st != nullptr && st->code == protocols::kStatusGuidanceFault && st->time_ns == time_ns) {
-      result.error = "the target refused NavState t = " +
-                     std::to_string(protocols::ns_to_time(time_ns)) + " s (Status guidance fault, " +
-                     protocols::nav_refusal_name(st->detail) + ")";
+      result.error = "the target refused NavState t = " + seconds(protocols::ns_to_time(time_ns)) +
+                     " (Status guidance fault, " + protocols::nav_refusal_name(st->detail) + ")";
       return false;
     }
   }
@@ -355,7 +353,7 @@ bool Session::handshake(SessionResult& result) {
     }
   }
   result.error = "the target did not answer a Heartbeat within " +
-                 std::to_string(options_.reply_timeout_s) + " s (is it running, on this link?)";
+                 seconds(options_.reply_timeout_s) + " (is it running, on this link?)";
   return false;
 }
 
@@ -442,8 +440,8 @@ SessionResult Session::run() {
       break;
     }
     if (t_next > options_.max_flight_time_s) {
-      result.error = "no touchdown after " + std::to_string(options_.max_flight_time_s) +
-                     " s of flight (max_flight_time_s)";
+      result.error = "no touchdown after " + seconds(options_.max_flight_time_s) +
+                     " of flight (max_flight_time_s)";
       break;
     }
   }

@@ -30,7 +30,13 @@ def main(report_dir: Path) -> int:
     fig.suptitle(
         f"lidar-hil landing, seed {summary['config']['scene']['seed']}, rock density "
         f"{summary['config']['scene']['rock_density']}: "
-        + ("landed safely" if summary.get("truly_safe") else "NOT safe")
+        + (
+            "landed safely"
+            if summary.get("truly_safe")
+            else "landed on a hazard"
+            if summary.get("landed")
+            else "no touchdown"
+        )
         + f", {summary['redesignations']} redesignations, {summary['propellant_used_kg']:.1f} kg"
     )
     a = ax[0][0]

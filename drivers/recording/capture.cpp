@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <functional>
 #include <limits>
 #include <optional>
@@ -464,6 +465,8 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file, const Fail
 PcapFile read_pcap(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error("read_pcap: cannot open " + path);
+  if (std::filesystem::is_directory(path))
+    throw std::runtime_error("read_pcap: " + path + " is a directory");
   const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
                                         std::istreambuf_iterator<char>());
   return parse_pcap(bytes, path);
@@ -607,6 +610,9 @@ std::optional<CapturedFrame> parse_candump_line(const std::string& line, std::st
 std::vector<CapturedFrame> read_candump_log(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error("read_candump_log: cannot open " + path);
+  if (std::filesystem::is_directory(path)) {
+    throw std::runtime_error("read_candump_log: " + path + " is a directory");
+  }
   std::vector<CapturedFrame> frames;
   std::string line;
   std::size_t number = 0;
@@ -623,17 +629,20 @@ std::vector<CapturedFrame> read_candump_log(const std::string& path) {
   return frames;
 }
 
-void RecordingLink::record(const CapturedFrame& f) {
+void RecordingLink::record(CapturedFrame& f) {
+  f.time_ns = std::max(f.time_ns, last_time_ns_);
+  last_time_ns_ = f.time_ns;
   if (sinks_.pcap != nullptr) sinks_.pcap->write(f);
   if (sinks_.candump != nullptr) *sinks_.candump << candump_line(f, sinks_.interface) << '\n';
   ++records_;
 }
 
 LinkStatus RecordingLink::send(const Frame& frame) {
+  const std::int64_t called_ns = realtime_now_ns();
   const LinkStatus s = inner_.send(frame);
   if (s == LinkStatus::ok) {
     CapturedFrame f;
-    f.time_ns = realtime_now_ns();
+    f.time_ns = called_ns;
     f.id = frame.id;
     f.flags = frame.flags;
     f.payload.assign(frame.payload.begin(), frame.payload.end());

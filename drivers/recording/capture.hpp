@@ -110,7 +110,11 @@ inline constexpr std::uint32_t kUsbRecordedOutId = usb_capture_id(1, 2, 0x01);
 inline constexpr std::uint32_t kUsbRecordedInId = usb_capture_id(1, 2, 0x82);
 
 // A decorator that records what goes through a link: every frame sent and every frame received,
-// in the order the calls happened, to a pcap writer and/or a candump log.
+// in the order the calls happened, to a pcap writer and/or a candump log. A sent frame is stamped
+// when the send was called (an answer can arrive before the call returns), a received one with
+// its arrival (the kernel's time where the link has it); a record never goes back in time: a
+// frame that arrived before the record written last, but was read after it, takes that record's
+// time (records in the order of the calls, times not decreasing, as tools expect).
 class RecordingLink final : public Link {
  public:
   struct Sinks {
@@ -139,10 +143,11 @@ class RecordingLink final : public Link {
   [[nodiscard]] std::uint64_t records() const { return records_; }  // frames recorded
 
  private:
-  void record(const CapturedFrame& f);
+  void record(CapturedFrame& f);
   Link& inner_;
   Sinks sinks_;
   std::uint64_t records_ = 0;
+  std::int64_t last_time_ns_ = 0;  // [ns] the last record's
 };
 
 // Sends recorded frames through `link`: with `keep_timing`, spaced as recorded (the first at

@@ -3,9 +3,11 @@
 // missing tool fails the test with its name (it is a CI dependency, not optional).
 #include "drivers/recording/capture.hpp"
 
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -651,6 +653,33 @@ TEST(RecordingLink, RecordsBothDirectionsAndReplaysThem) {
   ASSERT_EQ(q.b->receive(buf, rx), LinkStatus::ok);
   EXPECT_EQ(rx.id, 0x20U);
   EXPECT_EQ(rx.size, 3U);
+  std::filesystem::remove(log_path);
+}
+
+// A frame that arrived before a send but is read after it is recorded after the send, at the
+// send's time: the records keep the calls' order and their times do not go back.
+TEST(RecordingLink, AFrameReadAfterASendNeverGoesBackInTime) {
+  LoopbackConfig lc;
+  lc.max_payload_bytes = 64;
+  LoopbackPair p = make_loopback_pair(lc);
+  const std::string log_path = temp_path("order.log");
+  const std::uint8_t d[1] = {7};
+  {
+    std::ofstream log(log_path);
+    RecordingLink a(*p.a, RecordingLink::Sinks{nullptr, &log, "can0", 0, 0});
+    ASSERT_EQ(p.b->send(Frame{0x20, 0, d}), LinkStatus::ok);  // arrives now
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    ASSERT_EQ(a.send(Frame{0x10, 0, d}), LinkStatus::ok);
+    std::uint8_t buf[64];
+    ReceivedFrame rx;
+    ASSERT_EQ(a.receive(buf, rx), LinkStatus::ok);  // read 5 ms after it arrived
+    EXPECT_LE(rx.rx_time_ns + 4'000'000, realtime_now_ns());
+  }
+  const auto frames = read_candump_log(log_path);
+  ASSERT_EQ(frames.size(), 2U);
+  EXPECT_EQ(frames[0].id, 0x10U);
+  EXPECT_EQ(frames[1].id, 0x20U);
+  EXPECT_EQ(frames[1].time_ns, frames[0].time_ns);
   std::filesystem::remove(log_path);
 }
 

@@ -236,6 +236,7 @@ int run(const Args& a) {
     return lidar::SensorPose{start + t * Eigen::Vector3d(drift, 0.0, -descent), q};
   };
 
+  const int up = static_cast<int>(number(a, "--upscale", 4, 1, 64));  // checked before the scan
   const auto t0 = std::chrono::steady_clock::now();
   const lidar::Scan scan = lidar.scan(pose, 0.0, 0);
   const double wall_s =
@@ -249,7 +250,6 @@ int run(const Args& a) {
   if (a.values.count("--ply") != 0U) {
     points = lidar::write_ply(a.values.at("--ply"), scan);
   }
-  const int up = static_cast<int>(number(a, "--upscale", 4, 1, 64));
   if (a.values.count("--png") != 0U) {
     imaging::write_png(a.values.at("--png"), lidar::range_image(scan, up));
   }

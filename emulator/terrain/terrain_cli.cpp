@@ -12,7 +12,9 @@
 // scene: [--seed N] [--rock-density K] [--cell M] [--size M] [--dem FILE.asc | --no-dem]
 //        [--no-craters] [--epochs N] [--rock-cycles N] [--rock-survival P] [--rock-burial C]
 //        [--rock-breakdown B] [--rock-ejecta F]
-// Windows are in landing-frame metres (x east, y north). Errors name the option and exit with 2.
+// Windows are in landing-frame metres (x east, y north). Exit status: 0 done, 2 a bad option or
+// value (named), 1 anything else (a DEM file it cannot read, a port in use, a file it cannot
+// write).
 
 #include <chrono>
 #include <cmath>

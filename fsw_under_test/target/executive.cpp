@@ -65,8 +65,27 @@ ExecutiveConfigError Executive::initialise(const ExecutiveConfig& config) {
   if (const hazard::ConfigError e = detector_.initialise(config.hazard); !e.ok()) {
     return {e.field, e.allowed};
   }
-  if (guidance_.configure(config.guidance) != guidance::ConfigStatus::ok) {
-    return {"guidance", "see guidance::validate"};
+  switch (guidance_.configure(config.guidance)) {
+    case guidance::ConfigStatus::ok:
+      break;
+    case guidance::ConfigStatus::bad_limits:
+      return {
+          "guidance.limits",
+          "max_thrust_n > 0 N, min_throttle [0, 1), cone_half_angle_rad (0, pi/2), isp_s > 0 s, "
+          "dry_mass_kg >= 0 kg, all finite"};
+    case guidance::ConfigStatus::bad_gravity:
+      return {"guidance.gravity_mps2", "(0, inf) m/s^2"};
+    case guidance::ConfigStatus::bad_phase_target:
+      return {"guidance (heights, descent rate, approach acceleration)",
+              "approach_height_m > cutoff_height_m >= 0 m, reference_height_m >= 0 m, "
+              "descent_rate_mps > 0 m/s, |approach_vertical_acceleration_mps2| < gravity"};
+    case guidance::ConfigStatus::bad_timing:
+      return {"guidance (times to go)",
+              "0 < freeze_time_s <= min_time_to_go_s < max_time_to_go_s < inf s"};
+    case guidance::ConfigStatus::bad_margin:
+      return {"guidance (margins)",
+              "thrust_margin [0, 0.5), floor_clearance_m >= 0 m, "
+              "descent_retarget_tolerance_m >= 0 m"};
   }
   if (guidance_.retarget(config.initial_site_m) != guidance::RetargetStatus::accepted) {
     return {"initial_site_m", "a finite surface point"};

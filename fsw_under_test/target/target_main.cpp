@@ -9,8 +9,6 @@
 // or SIGINT/SIGTERM. Exit codes: 0 session ended, 1 bad arguments or configuration, 2 link
 // failure, 3 stopped by a signal.
 
-#include <CLI/CLI.hpp>
-
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -22,6 +20,9 @@
 #include <string>
 #include <thread>
 
+#include <CLI/CLI.hpp>
+
+#include "drivers/channel/cli_checks.hpp"
 #include "drivers/channel/link_factory.hpp"
 #include "drivers/faults/fault_link.hpp"
 #include "fsw_under_test/target/executive.hpp"
@@ -37,7 +38,8 @@ Eigen::Vector3d parse_site(const std::string& text) {
   Eigen::Vector3d v;
   char c1 = 0;
   char c2 = 0;
-  if (!(in >> v.x() >> c1 >> v.y() >> c2 >> v.z()) || c1 != ',' || c2 != ',' || !v.allFinite()) {
+  if (!(in >> v.x() >> c1 >> v.y() >> c2 >> v.z()) || c1 != ',' || c2 != ',' || !v.allFinite() ||
+      !(in >> std::ws).eof()) {
     throw std::invalid_argument("--site: expected X,Y,Z in metres, got '" + text + "'");
   }
   return v;
@@ -69,30 +71,35 @@ int main(int argc, char** argv) {
       ->required();
   app.add_option("--site", site_text, "pre-planned landing site X,Y,Z [m, landing frame]")
       ->required();
-  app.add_option("--resolution", resolution, "samples per line and lines [10, 400]");
-  app.add_option("--fov-deg", fov_deg, "scan field of view [deg]");
+  app.add_option("--resolution", resolution, "samples per line and lines [10, 400]")
+      ->check(lidar_hil::drivers::DecimalDigits());
+  app.add_option("--fov-deg", fov_deg, "scan field of view [deg]")
+      ->check(lidar_hil::drivers::FiniteRange(0.001, 57.29));  // (0, 1) rad
   app.add_option("--variant", variant, "paper_coarse_grid | per_cell_robust | least_squares");
   app.add_option("--scan-period", scan_period_s, "seconds between scan requests");
   app.add_option("--min-redesignation-height", min_redesignation_height_m, "[m]");
   app.add_option("--max-roughness", max_roughness_m, "[m] site selection's R_max (Table 1: 0.5 m; default 0.4 m keeps a margin)");
-  app.add_option("--max-thrust", max_thrust_n, "[N]");
-  app.add_option("--isp", isp_s, "[s]");
-  app.add_option("--dry-mass", dry_mass_kg, "[kg]");
+  app.add_option("--max-thrust", max_thrust_n, "[N]")
+      ->check(lidar_hil::drivers::FiniteRange(1.0, 1e7));
+  app.add_option("--isp", isp_s, "[s]")->check(lidar_hil::drivers::FiniteRange(1.0, 1e4));
+  app.add_option("--dry-mass", dry_mass_kg, "[kg]")
+      ->check(lidar_hil::drivers::FiniteRange(0.0, 1e6));
   app.add_option("--max-range", max_range_m, "[m]");
-  app.add_option("--seed", seed, "LMedSq sampling seed (the bridge passes its scene seed)");
+  app.add_option("--seed", seed, "LMedSq sampling seed (the bridge passes its scene seed)")
+      ->check(lidar_hil::drivers::DecimalDigits());
   app.add_flag("--free-running", free_running, "process every scan, never request one");
   app.add_option("--peer-timeout", peer_timeout_s,
                  "seconds of silence from the emulator, during a session, reported as Status "
                  "peer silent (ICD: 3; 0: never)")
-      ->check(CLI::Range(0.0, 600.0));
+      ->check(lidar_hil::drivers::FiniteRange(0.0, 600.0));
   app.add_option("--clock-offset-limit", clock_offset_limit_s,
                  "seconds the emulator's clock may be off ours, beyond half the round trip, before "
                  "Status clock unsynced (ICD: 0.001; 0: never)")
-      ->check(CLI::Range(0.0, 10.0));
+      ->check(lidar_hil::drivers::FiniteRange(0.0, 10.0));
   app.add_option("--faults", faults_text,
                  "faults injected into what this target sends, for tests: "
                  "drop=P,burst=AT:LENGTH,duplicate=P,reorder=P,corrupt=P,seed=S");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = lidar_hil::drivers::parse_command_line(app, argc, argv, 1)) return *code;
 
   lidar_hil::target::ExecutiveConfig config;
   try {
@@ -136,8 +143,8 @@ int main(int argc, char** argv) {
 
   lidar_hil::target::Executive executive;
   if (const auto e = executive.initialise(config); !e.ok()) {
-    std::cerr << "lidar-hil-target: configuration field " << e.field << " must be in "
-              << e.allowed << "\n";
+    std::cerr << "lidar-hil-target: configuration field " << e.field
+              << " outside its allowed values: " << e.allowed << "\n";
     return 1;
   }
   lidar_hil::drivers::OpenedLink opened;

@@ -9,13 +9,14 @@
 // `run` appends one JSON line per run and prints the summary of the whole file at the end; kill
 // it at any time and start it again with --resume. Exit status: 0 done, 1 error, 130 interrupted.
 
-#include <CLI/CLI.hpp>
-
 #include <fstream>
 #include <iostream>
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
+#include "drivers/channel/cli_checks.hpp"
 #include "hil_bridge/campaign/campaign_cli.hpp"
 #include "hil_bridge/campaign/campaign_definition.hpp"
 #include "hil_bridge/campaign/executor.hpp"
@@ -68,7 +69,7 @@ int main(int argc, char** argv) {
   run->add_flag("--point-major", point_major, "finish each point before the next");
   run->add_flag("--retry-errors", retry_errors, "run again the runs that ended in an error");
   run->add_option("--run-timeout", run_timeout_s, "kill and record a run after this many s")
-      ->check(CLI::NonNegativeNumber);
+      ->check(lidar_hil::drivers::FiniteRange(0.0, 1e9));
   run->add_option("--summary-json", summary_json, "write the summary as JSON here");
   run->add_flag("--quiet", quiet, "no progress bar");
   run->add_flag("--no-pin", no_pin, "do not pin worker i to CPU i (pinning is the default)");
@@ -87,7 +88,7 @@ int main(int argc, char** argv) {
       ->required()
       ->check(CLI::ExistingFile);
 
-  CLI11_PARSE(app, argc, argv);
+  if (const auto code = lidar_hil::drivers::parse_command_line(app, argc, argv, 1)) return *code;
 
   try {
     if (*points) {

@@ -75,7 +75,8 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int code = rank == 0 ? app.exit(e) : (e.get_exit_code() == 0 ? 0 : 1);
+    // Bad arguments exit 1, as lidar-hil-campaign's do; rank 0 prints CLI11's message.
+    const int code = (rank == 0 ? app.exit(e) : e.get_exit_code()) == 0 ? 0 : 1;
     MPI_Finalize();
     return code;
   }

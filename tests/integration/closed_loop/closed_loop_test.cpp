@@ -108,8 +108,7 @@ TEST(ClosedLoop, ASilentTargetIsAReportedErrorNotAHang) {
   const SessionResult r = session.run();
   EXPECT_FALSE(r.completed);
   EXPECT_EQ(r.error,
-            "the target did not answer a Heartbeat within 0.300000 s (is it running, on this "
-            "link?)");
+            "the target did not answer a Heartbeat within 0.3 s (is it running, on this link?)");
 }
 
 // Issue 8: with 1 % frame loss, a burst of 100 lost frames, 1 % duplicated and 1 % reordered
@@ -227,8 +226,7 @@ TEST(ClosedLoop, ARefusedNavStateEndsTheRunWithTheTargetsReason) {
   const SessionResult r = session.run();
   target.join();
   EXPECT_FALSE(r.completed);
-  EXPECT_EQ(r.error,
-            "the target refused NavState t = 0.000000 s (Status guidance fault, its mass is 0)");
+  EXPECT_EQ(r.error, "the target refused NavState t = 0 s (Status guidance fault, its mass is 0)");
   EXPECT_EQ(r.target_nav_refused, 2U);
   EXPECT_LT(r.wall_time_s, 30.0);  // not the reply timeout
 }
@@ -261,8 +259,7 @@ TEST(ClosedLoop, ATargetThatStopsAnsweringIsNamedWithWhatWasAwaited) {
   target.join();
   EXPECT_FALSE(r.completed);
   EXPECT_EQ(r.error,
-            "the target did not answer NavState t = 0.000000 s with a ThrustCommand within "
-            "0.300000 s");
+            "the target did not answer NavState t = 0 s with a ThrustCommand within 0.3 s");
   // Told once that it fell silent (after 0.1 s, before the run gave up at 0.3 s), then that the
   // session is over; its echo echoed nothing of ours, so nothing was measured.
   EXPECT_EQ(r.heartbeats.peer_silent_sent, 1);
