@@ -48,6 +48,19 @@ TEST(LandingConfig, JsonOverridesOnlyWhatItNames) {
   EXPECT_EQ(c.lidar.field_of_view_deg, 10.0);
 }
 
+// Every 64-bit seed is one (a range check in doubles once refused those above 1.8e19), and a
+// negative one is refused, not wrapped.
+TEST(LandingConfig, EverySixtyFourBitSeedIsValid) {
+  LandingConfig c;
+  apply_json(nlohmann::json::parse(R"({"scene": {"seed": 18446744073709551615},
+                                      "faults": {"seed": 18446744073709551615}})"),
+             c);
+  EXPECT_EQ(c.scene.seed, 18446744073709551615U);
+  EXPECT_NO_THROW(validate(c));
+  EXPECT_EQ(error_of(nlohmann::json::parse(R"({"scene": {"seed": -1}})")),
+            "landing config: scene.seed = -1 does not fit");
+}
+
 TEST(LandingConfig, ErrorsNameTheFieldAndTheRange) {
   EXPECT_EQ(error_of(nlohmann::json::parse(R"({"lidar": {"range_noise_m": -0.1}})")),
             "landing config: lidar.range_noise_m = -0.1 is outside [0, 10]");
