@@ -197,6 +197,7 @@ Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing fra
 Recording read_recording(const std::string& path) {
   std::vector<CapturedFrame> frames;
   std::uint64_t other_records = 0;
+  bool cut_short = false;
   bool can = true;
   bool usb = false;
   const bool candump = path.size() >= 4 && path.compare(path.size() - 4, 4, ".log") == 0;
@@ -209,6 +210,7 @@ Recording read_recording(const std::string& path) {
           file.linktype == drivers::kLinktypeUsbLinux;
     frames = std::move(file.frames);
     other_records = file.skipped;
+    cut_short = file.cut_short;
   }
   const bool fd = std::any_of(frames.begin(), frames.end(), [](const CapturedFrame& f) {
     return (f.flags & drivers::kFrameCanFd) != 0;
@@ -219,6 +221,7 @@ Recording read_recording(const std::string& path) {
                                  : Framing::can_classic;
   Recording rec = decode_recording(frames, framing);
   rec.other_records = other_records;
+  rec.cut_short = cut_short;
   if (rec.count(Node::kEmulator) == 0) {
     throw std::runtime_error("replay: " + path + ": " + std::to_string(rec.frames) +
                              " frames, none an emulator message of docs/protocol.md as " +
@@ -446,7 +449,8 @@ nlohmann::json to_json(const std::string& path, const Recording& recording,
             {"from_target", recording.count(Node::kTarget)},
             {"flow_control_frames", recording.flow_control_frames},
             {"undecodable_frames", recording.undecodable_frames},
-            {"other_records", recording.other_records}}},
+            {"other_records", recording.other_records},
+            {"cut_short", recording.cut_short}}},
           {"identical", report.identical()},
           {"sent", report.sent},
           {"expected", report.expected},

@@ -56,6 +56,7 @@ struct Recording {
   std::uint64_t flow_control_frames = 0;  // CAN: ISO-TP flow control (not messages)
   std::uint64_t undecodable_frames = 0;   // frames neither side's decoder took
   std::uint64_t other_records = 0;        // pcap records that are no UDP datagram (ARP, TCP, ...)
+  bool cut_short = false;  // the pcap ends inside its last record (a capture killed), left out
   [[nodiscard]] std::uint64_t count(protocols::Node source) const;
 };
 
@@ -132,7 +133,7 @@ struct ReplayReport {
 
 // The recording's counts and the report as one JSON object (lidar-hil-replay --json): "recording"
 // {path, framing, frames, messages, from_emulator, from_target, flow_control_frames,
-// undecodable_frames, other_records}, then identical, sent, expected, compared, matched,
+// undecodable_frames, other_records, cut_short}, then identical, sent, expected, compared, matched,
 // reordered, changed, missing, extra, differing, heartbeats_recorded, heartbeats_replayed,
 // timing_status_recorded, timing_status_replayed, differences [{kind, recorded_index,
 // replayed_index (null where none), recorded, replayed}] and error.

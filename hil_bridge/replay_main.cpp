@@ -40,6 +40,7 @@ void print_recording(const std::string& path, const Recording& r) {
   if (r.flow_control_frames > 0) std::cout << ", " << r.flow_control_frames << " flow control";
   if (r.undecodable_frames > 0) std::cout << ", " << r.undecodable_frames << " undecodable frames";
   if (r.other_records > 0) std::cout << ", " << r.other_records << " other packets";
+  if (r.cut_short) std::cout << "; the file ends inside its last record, left out";
   std::cout << "\n";
 }
 

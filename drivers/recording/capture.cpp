@@ -379,7 +379,10 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file, const Fail
                bytes.data() + data_at, captured, index++);
   };
   while (at < bytes.size()) {
-    if (bytes.size() - at < 12) fail(where() + "truncated block header");
+    if (bytes.size() - at < 12) {  // the file ends inside a block's header
+      file.cut_short = true;
+      break;
+    }
     std::uint32_t type = 0;
     std::memcpy(&type, bytes.data() + at, 4);
     if (type == kPcapngSectionHeader) {  // the same in either byte order
@@ -397,6 +400,11 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file, const Fail
       type = fields.u32(at);
     }
     const std::uint32_t length = fields.u32(at + 4);
+    if (length >= 12 && length % 4 == 0 && length <= kSnapLen + 4096 &&
+        length > bytes.size() - at) {  // a block a record could be, cut off by the file's end
+      file.cut_short = true;
+      break;
+    }
     if (length < 12 || length % 4 != 0 || length > bytes.size() - at) {
       fail(where() + "block length " + std::to_string(length) + " with " +
            std::to_string(bytes.size() - at) + " bytes left");
@@ -501,13 +509,22 @@ PcapFile parse_pcap(std::span<const std::uint8_t> bytes, const std::string& name
   std::size_t at = 24;
   std::size_t index = 0;
   while (at < bytes.size()) {
-    if (bytes.size() - at < 16) fail("record " + std::to_string(index) + ": truncated header");
+    if (bytes.size() - at < 16) {  // the file ends inside a record's header
+      file.cut_short = true;
+      break;
+    }
     const std::uint32_t sec = fields.u32(at);
     const std::uint32_t frac = fields.u32(at + 4);
     const std::uint32_t incl = fields.u32(at + 8);
     at += 16;
-    if (incl > kSnapLen || bytes.size() - at < incl)
-      fail("record " + std::to_string(index) + ": truncated data");
+    if (incl > kSnapLen) {
+      fail("record " + std::to_string(index) + ": " + std::to_string(incl) +
+           " bytes, more than a record holds (" + std::to_string(kSnapLen) + ")");
+    }
+    if (bytes.size() - at < incl) {  // the file ends inside the record's data
+      file.cut_short = true;
+      break;
+    }
     add_record(file, fail, file.linktype, fields,
                static_cast<std::int64_t>(sec) * kNsPerS +
                    (nanos ? frac : static_cast<std::int64_t>(frac) * 1000),

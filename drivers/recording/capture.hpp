@@ -84,11 +84,14 @@ class PcapWriter {
 // header's last 16 bytes), the payloads of bulk transfers with their data (IN completions, OUT
 // submissions) in the links' framing, every other record (control, interrupt, the data-less
 // halves of a transfer, a transfer cut short by the capture, another device's traffic in another
-// framing) skipped and counted. Throws std::runtime_error naming the path and the problem.
+// framing) skipped and counted. A file that ends inside its last record or block (what a capture
+// killed while writing leaves) is read up to it, as Wireshark does, and says so (cut_short).
+// Throws std::runtime_error naming the path and the problem.
 struct PcapFile {
   std::uint32_t linktype = 0;
   std::vector<CapturedFrame> frames;
   std::uint64_t skipped = 0;  // records that are no frame of the link (UDP and USB link types)
+  bool cut_short = false;     // the file ends inside a record, which is left out
 };
 [[nodiscard]] PcapFile read_pcap(const std::string& path);
 // The same on a file's bytes (`name` for the messages): any bytes give a PcapFile or a

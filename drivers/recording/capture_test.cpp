@@ -5,7 +5,9 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 #include <thread>
 #include <vector>
@@ -521,8 +523,16 @@ TEST(Pcap, ReaderNamesTheProblemInABadPcapng) {
   cut.section();
   cut.interface(101, 9);
   cut.enhanced(0, 0, ipv4(17, 9001, {1, 2, 3, 4, 5}));
-  cut.bytes.resize(cut.bytes.size() - 6);
-  EXPECT_TRUE(has(error_of(cut), "block 2: block length")) << error_of(cut);
+  cut.bytes.resize(cut.bytes.size() - 6);  // cut short, not bad: read up to the cut
+  EXPECT_TRUE(parse_pcap(cut.bytes, "cut.pcapng").cut_short);
+  test::PcapngBuilder long_block(false);  // a block longer than any record: garbage, named
+  long_block.section();
+  long_block.interface(101, 9);
+  long_block.u32(long_block.bytes, 6);  // an enhanced packet block's header, 1 GiB long
+  long_block.u32(long_block.bytes, 1U << 30U);
+  long_block.bytes.resize(long_block.bytes.size() + 8, 0);
+  EXPECT_TRUE(has(error_of(long_block), "block 2: block length 1073741824"))
+      << error_of(long_block);
   // Found by fuzz_capture: seconds as ticks (if_tsresol 0), far in the future.
   test::PcapngBuilder late(false);
   late.section();
@@ -552,15 +562,67 @@ TEST(Pcap, ReaderNamesTheProblemInABadFile) {
     a.payload = {1, 2};
     w.write(a);
   }
-  std::filesystem::resize_file(path, std::filesystem::file_size(path) - 3);  // cut the last record
+  // A record longer than any the reader takes is garbage, named.
+  {
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(24 + 8);
+    const std::uint32_t huge = 1U << 30U;
+    f.write(reinterpret_cast<const char*>(&huge), 4);
+  }
   try {
     static_cast<void>(read_pcap(path));
-    FAIL() << "a truncated file was read";
+    FAIL() << "a record of 1 GiB was read";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("record 0: truncated data"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("record 0: 1073741824 bytes, more than a record holds"),
+              std::string::npos)
         << e.what();
   }
   std::filesystem::remove(path);
+}
+
+// A capture killed while it wrote ends inside a record (or a pcapng block): the records before
+// the cut are read and the file says it was cut short, in either format, wherever the cut falls.
+TEST(Pcap, AFileCutInsideItsLastRecordIsReadUpToTheCut) {
+  const std::string path = temp_path("cut.pcap");
+  {
+    PcapWriter w(path, kLinktypeCanSocketcan);
+    for (std::uint32_t id = 1; id <= 3; ++id) {
+      CapturedFrame a;
+      a.id = id;
+      a.payload = {1, 2};
+      w.write(a);
+    }
+  }
+  const auto whole = std::filesystem::file_size(path);
+  const auto record = (whole - 24) / 3;
+  EXPECT_FALSE(read_pcap(path).cut_short);
+  for (const std::uintmax_t cut : {std::uintmax_t{1}, std::uintmax_t{3}, record - 16,
+                                   record - 1}) {  // in the data, the header, its first byte
+    std::filesystem::copy_file(path, path + ".cut",
+                               std::filesystem::copy_options::overwrite_existing);
+    std::filesystem::resize_file(path + ".cut", whole - cut);
+    const PcapFile f = read_pcap(path + ".cut");
+    EXPECT_TRUE(f.cut_short) << "cut " << cut;
+    ASSERT_EQ(f.frames.size(), 2U) << "cut " << cut;
+    EXPECT_EQ(f.frames[1].id, 2U);
+  }
+  test::PcapngBuilder ng(false);
+  ng.section();
+  ng.interface(101, 9);
+  ng.enhanced(0, 1'000'000'000, ipv4(17, 9001, {1}));
+  ng.enhanced(0, 2'000'000'000, ipv4(17, 9001, {2}));
+  std::uint32_t last_block = 0;  // the last block's length, its trailing copy (little-endian)
+  std::memcpy(&last_block, ng.bytes.data() + ng.bytes.size() - 4, 4);
+  for (const std::size_t cut : {std::size_t{4}, std::size_t{20}, std::size_t{last_block - 4}}) {
+    // its trailing length, its data, its header
+    const std::vector<std::uint8_t> cut_bytes(ng.bytes.begin(),
+                                              ng.bytes.end() - static_cast<std::ptrdiff_t>(cut));
+    const PcapFile f = parse_pcap(cut_bytes, "cut.pcapng");
+    EXPECT_TRUE(f.cut_short) << "cut " << cut;
+    EXPECT_EQ(f.frames.size(), 1U) << "cut " << cut;
+  }
+  std::filesystem::remove(path);
+  std::filesystem::remove(path + ".cut");
 }
 
 TEST(Candump, LinesInCanUtilsFormat) {
