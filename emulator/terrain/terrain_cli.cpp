@@ -12,9 +12,9 @@
 // scene: [--seed N] [--rock-density K] [--cell M] [--size M] [--dem FILE.asc | --no-dem]
 //        [--no-craters] [--epochs N] [--rock-cycles N] [--rock-survival P] [--rock-burial C]
 //        [--rock-breakdown B] [--rock-ejecta F]
-// Windows are in landing-frame metres (x east, y north). Exit status: 0 done, 2 a bad option or
-// value (named), 1 anything else (a DEM file it cannot read, a port in use, a file it cannot
-// write).
+// Windows are in landing-frame metres (x east, y north), clipped to the map (one that misses it is
+// refused). Exit status: 0 done, 2 a bad option or value (named), 1 anything else (a DEM file it
+// cannot read, a port in use, a file it cannot write).
 
 #include <chrono>
 #include <cmath>
@@ -194,12 +194,30 @@ TerrainConfig scene_of(const Args& args) {
   return c;
 }
 
-// Nodes of the window, clipped to the map, at a stride of `pixel` metres.
+// Nodes of a window, at a stride of `pixel` metres.
 struct Grid {
   NodeBlock block;
   int stride = 1;
 };
 
+// The window clipped to the map's nodes (its tiles' extent); a UsageError when it misses them.
+Box clipped_to_map(const TiledTerrain& terrain, const Box& w) {
+  const double span = terrain.tile_cells() * terrain.cell_m();
+  const Box map{terrain.tile_min().x * span, terrain.tile_min().y * span,
+                (terrain.tile_max().x + 1.0) * span, (terrain.tile_max().y + 1.0) * span};
+  const Box c{std::max(w.x_min_m, map.x_min_m), std::max(w.y_min_m, map.y_min_m),
+              std::min(w.x_max_m, map.x_max_m), std::min(w.y_max_m, map.y_max_m)};
+  if (!(c.x_max_m > c.x_min_m) || !(c.y_max_m > c.y_min_m)) {
+    std::ostringstream m;
+    m << "--window: " << w.x_min_m << "," << w.y_min_m << "," << w.x_max_m << "," << w.y_max_m
+      << " misses the map, which spans [" << map.x_min_m << ", " << map.x_max_m << "] x ["
+      << map.y_min_m << ", " << map.y_max_m << "] m";
+    throw UsageError(m.str());
+  }
+  return c;
+}
+
+// The nodes of window `w` (on the map: clipped_to_map).
 Grid grid_of(const TiledTerrain& terrain, const Box& w, double pixel_m) {
   const double cell = terrain.cell_m();
   const int stride = std::max(1, static_cast<int>(std::lround(pixel_m / cell)));
@@ -207,6 +225,13 @@ Grid grid_of(const TiledTerrain& terrain, const Box& w, double pixel_m) {
   const long j0 = static_cast<long>(std::ceil(w.y_min_m / cell - 1e-9));
   const long i1 = static_cast<long>(std::floor(w.x_max_m / cell + 1e-9));
   const long j1 = static_cast<long>(std::floor(w.y_max_m / cell + 1e-9));
+  // Every node of the window is read (a pixel's stride is taken from them).
+  if (static_cast<double>(i1 - i0 + 1) * static_cast<double>(j1 - j0 + 1) > 0x1p30) {
+    std::ostringstream m;
+    m << "--window: more than 2^30 nodes of the map at its " << cell
+      << " m cell; use a smaller window";
+    throw UsageError(m.str());
+  }
   const double pixels =
       static_cast<double>((i1 - i0) / stride + 1) * static_cast<double>((j1 - j0) / stride + 1);
   if ((i1 - i0) / stride + 1 > 65535 || (j1 - j0) / stride + 1 > 65535 || pixels > 4.0e8) {
@@ -276,7 +301,7 @@ int run(const Args& args) {
     std::cout << j.dump(2) << "\n";
     return 0;
   }
-  const Box w = window_of(args);
+  const Box w = clipped_to_map(terrain, window_of(args));
   const std::string out = required(args, "--out");
   if (args.command == "safemap") {
     TruthLimits limits;

@@ -1,5 +1,6 @@
 #include "hil_bridge/campaign/summary.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <initializer_list>
@@ -135,7 +136,13 @@ CampaignSummary summarize(const ResultsContent& results) {
     for (const auto& [name, count] : bool_counts) {
       ps.proportions[name] = proportion(true_counts[name], count);
     }
-    for (const auto& [name, v] : numbers) ps.values[name] = value_stats(v);
+    for (const auto& [name, v] : numbers) {
+      ValueStats& vs = ps.values[name] = value_stats(v);
+      if (name == "safe_site_detection") {  // a fraction: its mean's t interval cut to [0, 1]
+        vs.mean_ci.lo = std::max(vs.mean_ci.lo, 0.0);
+        vs.mean_ci.hi = std::min(vs.mean_ci.hi, 1.0);
+      }
+    }
     s.points.push_back(std::move(ps));
   }
   s.serial_wall_per_1000_s = all_wall_s.empty() ? 0.0 : 1000.0 * mean(all_wall_s);

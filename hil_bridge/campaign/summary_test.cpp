@@ -70,6 +70,18 @@ TEST(Summary, ValuesOverTheRunsThatHaveThem) {
   EXPECT_DOUBLE_EQ(miss.max, 8.0);
 }
 
+// A fraction's mean keeps its t interval inside [0, 1] (two runs, 0 and 1: t 12.7 x 0.5 wide).
+TEST(Summary, AFractionsIntervalStaysInZeroToOne) {
+  ResultsContent c = results();
+  c.runs[{0, 0}]["outcome"]["safe_site_detection"] = 0.0;
+  c.runs[{0, 1}]["outcome"]["safe_site_detection"] = 1.0;
+  const ValueStats& det = summarize(c).points[0].values.at("safe_site_detection");
+  EXPECT_DOUBLE_EQ(det.mean, 0.5);
+  EXPECT_EQ(det.mean_ci.lo, 0.0);
+  EXPECT_EQ(det.mean_ci.hi, 1.0);
+  EXPECT_LT(mean_t_interval({0.0, 1.0}).lo, -1.0);  // what it was
+}
+
 TEST(Summary, WallTimePer1000RunsFromSessionsAndFromRuns) {
   const CampaignSummary s = summarize(results());
   ASSERT_EQ(s.throughput.size(), 1u);  // the empty mpi session is left out

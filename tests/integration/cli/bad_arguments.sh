@@ -78,5 +78,11 @@ if [ -e "$work/up.ply" ]; then
   failures=$((failures + 1))
 fi
 
+# lidar-hil-terrain: 2 for a bad option or value; windows clipped to the map.
+terrain=$bin/emulator/terrain/lidar-hil-terrain
+expect 2 "misses the map" "$terrain" hillshade --size 100 --window 1000,1000,2000,2000 --out "$work/t.png"
+expect 2 "misses the map" "$terrain" safemap --size 100 --window -90,-90,-10,-10 --out "$work/t.png"
+expect 0 "wrote $work/t.png: 1025 x 1025 px" "$terrain" hillshade --size 100 --window 0,0,inf,inf --out "$work/t.png"
+
 echo "$((cases - failures)) of $cases cases as expected"
 [ "$failures" -eq 0 ]
