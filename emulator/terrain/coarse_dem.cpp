@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -102,6 +104,9 @@ CoarseDem load_esri_ascii_grid(const std::string& path) {
   if (!in) {
     dem_error(path, "cannot open");
   }
+  if (std::filesystem::is_directory(path)) {
+    dem_error(path, "is a directory");
+  }
   int ncols = -1;
   int nrows = -1;
   double x0 = std::numeric_limits<double>::quiet_NaN();
@@ -114,6 +119,10 @@ CoarseDem load_esri_ascii_grid(const std::string& path) {
   std::string key;
   std::streampos data_start = in.tellg();
   while (in >> key) {
+    if (key.size() > 64 || !std::all_of(key.begin(), key.end(),
+                                        [](unsigned char ch) { return std::isprint(ch) != 0; })) {
+      dem_error(path, "not an ESRI ASCII grid (its header is not text)");
+    }
     std::string lower = key;
     std::transform(lower.begin(), lower.end(), lower.begin(),
                    [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -101,7 +102,14 @@ TEST(CoarseDem, BadGridFilesAreRejectedNamingTheFault) {
   expect_error("ncols 4\nnrows 4\nfoo 3\n", "unknown header keyword foo");
   expect_error(header + std::string(16 * 2, ' ') + "1 1 1 1 1 1 1 1 1 1 1 1 1 1 1 1 9\n",
                "more values");
+  expect_error("\x89PNG\r\n\x1a\n 7", "its header is not text");  // a PNG, not echoed
   EXPECT_THROW((void)load_esri_ascii_grid(temp_path("missing.asc")), std::runtime_error);
+  try {
+    (void)load_esri_ascii_grid(std::filesystem::temp_directory_path().string());
+    ADD_FAILURE() << "a directory was read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("is a directory"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -96,6 +96,10 @@ Args parse(int argc, char** argv) {
   }
   for (int a = 2; a < argc; ++a) {
     const std::string opt = argv[a];
+    if (opt == "-h" || opt == "--help") {  // after a command too
+      std::cout << kUsage;
+      std::exit(0);
+    }
     if (contains(kFlagOptions, opt)) {
       args.flags.push_back(opt);
     } else if (contains(kValueOptions, opt)) {

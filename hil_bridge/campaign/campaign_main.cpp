@@ -88,6 +88,12 @@ int main(int argc, char** argv) {
       ->required()
       ->check(CLI::ExistingFile);
 
+  if (const std::string first = argc >= 2 ? argv[1] : "-";
+      first[0] != '-' && first != "run" && first != "summary" && first != "points") {
+    std::cerr << "lidar-hil-campaign: unknown command '" << argv[1]
+              << "' (run, summary or points)\n";
+    return 1;
+  }
   if (const auto code = lidar_hil::drivers::parse_command_line(app, argc, argv, 1)) return *code;
 
   try {

@@ -68,6 +68,7 @@ expect 2 "--json $work/no/x.json: cannot write" "$replay" "$work/a_file" --list 
 
 # lidar-hil-campaign: 1 for an error.
 expect 1 "subcommand" "$campaign"
+expect 1 "unknown command 'bogus'" "$campaign" bogus
 expect 1 "--jobs" "$campaign" run "$work/a_file" --out "$work/r.jsonl" --jobs 0
 expect 1 "--run-timeout: nan" "$campaign" run "$work/a_file" --out "$work/r.jsonl" --run-timeout nan
 
@@ -78,10 +79,13 @@ if [ -e "$work/up.ply" ]; then
   failures=$((failures + 1))
 fi
 
-# lidar-hil-terrain: 2 for a bad option or value; windows clipped to the map.
+# lidar-hil-terrain: 2 for a bad option or value, 1 for a file it cannot read; windows clipped
+# to the map.
 terrain=$bin/emulator/terrain/lidar-hil-terrain
 expect 2 "misses the map" "$terrain" hillshade --size 100 --window 1000,1000,2000,2000 --out "$work/t.png"
 expect 2 "misses the map" "$terrain" safemap --size 100 --window -90,-90,-10,-10 --out "$work/t.png"
+expect 0 "usage: lidar-hil-terrain" "$terrain" hillshade --help
+expect 1 "is a directory" "$terrain" info --dem "$work"
 expect 0 "wrote $work/t.png: 1025 x 1025 px" "$terrain" hillshade --size 100 --window 0,0,inf,inf --out "$work/t.png"
 
 echo "$((cases - failures)) of $cases cases as expected"
