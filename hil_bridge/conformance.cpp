@@ -516,27 +516,20 @@ void check_isotp_sender(Checker& k, Check& check, double& t, double dt) {
                 : "NavState unanswered after N_Bs");
 }
 
-// The target's measure of our clock (ICD "Heartbeat rules", 0x0301). Our Heartbeats echo its
-// echoes with our clock stamps moved by the target clock's offset from ours that the handshake
-// measured (`handshake`), so that the offsets below are the ones the target sees whatever the two
-// clocks' real one:
-//  - one held 4 x limit + 10 ms before it leaves but stamped as sent when the echo arrived: the
-//    target sees a round trip of about the hold and an offset of about half of it, and the round
-//    trip leaves the clocks in step on one of its splits: no report;
+// The target's measure of our clock (ICD "Heartbeat rules", 0x0301). First 8 plain Heartbeats:
+// the echo with the shortest round trip gives the target clock's offset from ours to within half
+// of it (e). Then our Heartbeats echo its echoes with our clock stamps moved by that offset, so
+// that the offsets below are the ones the target sees whatever the two clocks' real one:
+//  - one held H = max(4 x limit + 10 ms, 8 e) before it leaves, stamped as received and sent a
+//    quarter of the way through the hold: the target sees a round trip of about H and an offset
+//    of about H / 4 (more than the limit) that the round trip leaves in step on one of its splits
+//    (for any error of ours in [-H / 4, 3 H / 4]): no report;
 //  - then two stamped 10 x limit + 20 ms ahead, each sent at once: one report (the ICD's "once"),
-//    Status clock unsynced, its detail the offset in us to within half the round trips (the
-//    handshake's and these).
+//    Status clock unsynced, its detail the offset in us to within e and half their round trips.
 template <class Check>
-void check_clock_reports(Checker& k, Check& check, const protocols::Heartbeat& echo,
-                         std::uint64_t echo_arrival_ns, const protocols::TimeTransfer& handshake) {
+void check_clock_reports(Checker& k, Check& check) {
   const double limit_s = k.options().clock_offset_limit_s;
-  const auto hold = std::chrono::duration<double>(4.0 * limit_s + 0.01);
   const std::int64_t skew_ns = std::llround((10.0 * limit_s + 0.02) * 1e9);
-  // Our clock's time `ours_ns` on the target's clock, moved by `shift_ns`.
-  const auto stamp = [&](std::uint64_t ours_ns, std::int64_t shift_ns) {
-    return static_cast<std::uint64_t>(static_cast<std::int64_t>(ours_ns) + handshake.offset_ns +
-                                      shift_ns);
-  };
   // The echo of our Heartbeat stamped `sent_ns`, and (our clock) when it arrived.
   const auto echo_of = [&](std::uint64_t sent_ns, std::uint64_t& arrival_ns) {
     std::optional<protocols::Heartbeat> e = k.await<protocols::Heartbeat>(
@@ -545,32 +538,65 @@ void check_clock_reports(Checker& k, Check& check, const protocols::Heartbeat& e
     arrival_ns = drivers::realtime_ns();
     return e;
   };
+  protocols::TimeTransfer best;
+  std::optional<protocols::Heartbeat> last_echo;
+  std::uint64_t arrival_ns = 0;
+  for (int i = 0; i < 8; ++i) {
+    protocols::Heartbeat plain;
+    plain.mode = 1;
+    plain.transmit_time_ns = drivers::realtime_ns();
+    if (!k.send(plain)) continue;
+    std::optional<protocols::Heartbeat> e = echo_of(plain.transmit_time_ns, arrival_ns);
+    if (!e) continue;
+    const protocols::TimeTransfer tt = protocols::heartbeat_time_transfer(*e, arrival_ns);
+    if (!best.valid || tt.round_trip_ns < best.round_trip_ns) best = tt;
+    last_echo = e;
+  }
+  if (!last_echo) {
+    check("clock offset within the round trip's uncertainty not reported", false,
+          "no echo of 8 Heartbeats");
+    check("clock offset beyond the limit reported once, with its size", false,
+          "no echo of 8 Heartbeats");
+    return;
+  }
+  const double error_s = 0.5e-9 * static_cast<double>(best.round_trip_ns);
+  const auto hold = std::chrono::duration<double>(std::max(4.0 * limit_s + 0.01, 8.0 * error_s));
+  const auto hold_ns = static_cast<std::int64_t>(hold.count() * 1e9);
+  // Our clock's time `ours_ns` on the target's clock, moved by `shift_ns`.
+  const auto stamp = [&](std::uint64_t ours_ns, std::int64_t shift_ns) {
+    return static_cast<std::uint64_t>(static_cast<std::int64_t>(ours_ns) + best.offset_ns +
+                                      shift_ns);
+  };
   const std::size_t reports_before = k.clock_reports_.size();
 
   protocols::Heartbeat held;
   held.mode = 1;
-  held.echo_origin_time_ns = echo.transmit_time_ns;
-  held.echo_receive_time_ns = stamp(echo_arrival_ns, 0);
+  held.echo_origin_time_ns = last_echo->transmit_time_ns;
+  held.echo_receive_time_ns = stamp(arrival_ns, hold_ns / 4);
   held.transmit_time_ns = held.echo_receive_time_ns;
-  std::this_thread::sleep_for(hold);
+  std::this_thread::sleep_until(std::chrono::system_clock::time_point(
+      std::chrono::duration_cast<std::chrono::system_clock::duration>(
+          std::chrono::nanoseconds(static_cast<std::int64_t>(arrival_ns) + hold_ns))));
   const bool held_sent = k.send(held);
-  std::uint64_t arrival_ns = 0;
   const std::optional<protocols::Heartbeat> held_echo = echo_of(held.transmit_time_ns, arrival_ns);
   k.drain(0.2);  // a report of it would come now
   const std::size_t held_reports = k.clock_reports_.size() - reports_before;
-  const std::string hold_ms = std::to_string(std::lround(hold.count() * 1e3)) + " ms";
+  std::ostringstream held_text;
+  held_text << "a Heartbeat held " << hold.count() * 1e3 << " ms";
+  if (held_sent && held_echo && held_reports == 0) {
+    held_text << " (an offset of " << hold.count() * 0.25e3 << " +- " << hold.count() * 0.5e3
+              << " ms): no report";
+  } else if (held_sent && held_echo) {
+    held_text << ": reported (the round trip not taken into account)";
+  }
   check("clock offset within the round trip's uncertainty not reported",
         held_sent && held_echo && held_reports == 0,
-        std::string(!held_sent   ? "could not send a Heartbeat"
-                    : !held_echo ? "no echo of a Heartbeat held " + hold_ms
-                    : held_reports == 0
-                        ? "a Heartbeat held " + hold_ms + " (offset +-" +
-                              std::to_string(std::lround(hold.count() * 0.5e3)) + " ms): no report"
-                        : "reported, for a Heartbeat held " + hold_ms + " (the round trip not "
-                                                                        "taken into account)"));
+        !held_sent   ? std::string("could not send a Heartbeat")
+        : !held_echo ? "no echo of " + held_text.str()
+                     : held_text.str());
 
   // Two Heartbeats ahead, each echoing the echo before it.
-  std::optional<protocols::Heartbeat> last_echo = held_echo;
+  last_echo = held_echo;
   std::int64_t longest_trip_ns = 0;
   int echoed = 0;
   for (int i = 0; i < 2 && last_echo; ++i) {
@@ -597,7 +623,7 @@ void check_clock_reports(Checker& k, Check& check, const protocols::Heartbeat& e
   const std::size_t reports = k.clock_reports_.size() - reports_before;
   const double skew_us = static_cast<double>(skew_ns) * 1e-3;
   const double tolerance_us =
-      0.5e-3 * static_cast<double>(handshake.round_trip_ns + longest_trip_ns) + 1.0;
+      0.5e-3 * static_cast<double>(best.round_trip_ns + longest_trip_ns) + 1.0;
   const bool sized = reports > 0 && std::abs(static_cast<double>(k.clock_reports_.back().detail) -
                                              skew_us) <= tolerance_us;
   std::ostringstream d;
@@ -681,7 +707,7 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
 
   // 1b. The target's measure of our clock (ICD "Heartbeat rules", 0x0301).
   if (options.clock_offset_limit_s > 0.0) {
-    check_clock_reports(k, check, *echo, t4, protocols::heartbeat_time_transfer(*echo, t4));
+    check_clock_reports(k, check);
   }
 
   // 2. NavState answered by a ThrustCommand stamped with its time, within the deadline.
