@@ -75,7 +75,8 @@ TEST(Summary, AFractionsIntervalStaysInZeroToOne) {
   ResultsContent c = results();
   c.runs[{0, 0}]["outcome"]["safe_site_detection"] = 0.0;
   c.runs[{0, 1}]["outcome"]["safe_site_detection"] = 1.0;
-  const ValueStats& det = summarize(c).points[0].values.at("safe_site_detection");
+  const CampaignSummary s = summarize(c);
+  const ValueStats& det = s.points[0].values.at("safe_site_detection");
   EXPECT_DOUBLE_EQ(det.mean, 0.5);
   EXPECT_EQ(det.mean_ci.lo, 0.0);
   EXPECT_EQ(det.mean_ci.hi, 1.0);
