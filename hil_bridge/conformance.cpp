@@ -110,6 +110,14 @@ class Checker {
   std::optional<T> await(double deadline_s) {
     return await<T>([](const T&) { return true; }, deadline_s);
   }
+  // The echo of our Heartbeat stamped `sent_ns`, within wait_s, and (our clock) when it arrived.
+  std::optional<protocols::Heartbeat> await_echo(std::uint64_t sent_ns, double wait_s,
+                                                 std::uint64_t& arrival_ns) {
+    std::optional<protocols::Heartbeat> e = await<protocols::Heartbeat>(
+        [&](const protocols::Heartbeat& h) { return h.echo_origin_time_ns == sent_ns; }, wait_s);
+    arrival_ns = drivers::realtime_ns();
+    return e;
+  }
 
   [[nodiscard]] const ConformanceOptions& options() const { return options_; }
 
@@ -530,14 +538,7 @@ template <class Check>
 void check_clock_reports(Checker& k, Check& check) {
   const double limit_s = k.options().clock_offset_limit_s;
   const std::int64_t skew_ns = std::llround((10.0 * limit_s + 0.02) * 1e9);
-  // The echo of our Heartbeat stamped `sent_ns`, and (our clock) when it arrived.
-  const auto echo_of = [&](std::uint64_t sent_ns, std::uint64_t& arrival_ns) {
-    std::optional<protocols::Heartbeat> e = k.await<protocols::Heartbeat>(
-        [&](const protocols::Heartbeat& h) { return h.echo_origin_time_ns == sent_ns; },
-        k.options().deadline_s);
-    arrival_ns = drivers::realtime_ns();
-    return e;
-  };
+  const double wait_s = k.options().deadline_s;
   protocols::TimeTransfer best;
   std::optional<protocols::Heartbeat> last_echo;
   std::uint64_t arrival_ns = 0;
@@ -546,7 +547,8 @@ void check_clock_reports(Checker& k, Check& check) {
     plain.mode = 1;
     plain.transmit_time_ns = drivers::realtime_ns();
     if (!k.send(plain)) continue;
-    std::optional<protocols::Heartbeat> e = echo_of(plain.transmit_time_ns, arrival_ns);
+    std::optional<protocols::Heartbeat> e =
+        k.await_echo(plain.transmit_time_ns, wait_s, arrival_ns);
     if (!e) continue;
     const protocols::TimeTransfer tt = protocols::heartbeat_time_transfer(*e, arrival_ns);
     if (!best.valid || tt.round_trip_ns < best.round_trip_ns) best = tt;
@@ -578,7 +580,8 @@ void check_clock_reports(Checker& k, Check& check) {
       std::chrono::duration_cast<std::chrono::system_clock::duration>(
           std::chrono::nanoseconds(static_cast<std::int64_t>(arrival_ns) + hold_ns))));
   const bool held_sent = k.send(held);
-  const std::optional<protocols::Heartbeat> held_echo = echo_of(held.transmit_time_ns, arrival_ns);
+  const std::optional<protocols::Heartbeat> held_echo =
+      k.await_echo(held.transmit_time_ns, wait_s, arrival_ns);
   k.drain(0.2);  // a report of it would come now
   const std::size_t held_reports = k.clock_reports_.size() - reports_before;
   std::ostringstream held_text;
@@ -607,7 +610,7 @@ void check_clock_reports(Checker& k, Check& check) {
     const std::uint64_t sent_ns = drivers::realtime_ns();
     ahead.transmit_time_ns = stamp(sent_ns, skew_ns);
     if (!k.send(ahead)) break;
-    last_echo = echo_of(ahead.transmit_time_ns, arrival_ns);
+    last_echo = k.await_echo(ahead.transmit_time_ns, wait_s, arrival_ns);
     if (!last_echo) break;
     ++echoed;
     longest_trip_ns =
@@ -680,10 +683,7 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
   for (int i = 0; i < 20 && !echo; ++i) {
     hb.transmit_time_ns = drivers::realtime_ns();
     (void)k.send(hb);
-    echo = k.await<protocols::Heartbeat>(
-        [&](const protocols::Heartbeat& e) { return e.echo_origin_time_ns == hb.transmit_time_ns; },
-        0.1);
-    t4 = drivers::realtime_ns();
+    echo = k.await_echo(hb.transmit_time_ns, 0.1, t4);
   }
   if (!echo) {
     check("heartbeat echoed", false, "no echo of our Heartbeat within 2 s");

@@ -206,8 +206,7 @@ Recording read_recording(const std::string& path) {
   } else {
     drivers::PcapFile file = drivers::read_pcap(path);  // refuses link types it cannot read
     can = file.linktype == drivers::kLinktypeCanSocketcan;
-    usb = file.linktype == drivers::kLinktypeUsbLinuxMmapped ||
-          file.linktype == drivers::kLinktypeUsbLinux;
+    usb = drivers::carries_usb(file.linktype);
     frames = std::move(file.frames);
     other_records = file.skipped;
     cut_short = file.cut_short;
@@ -281,15 +280,16 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
   const std::chrono::nanoseconds settle = std::min(timeout, to_duration(options.settle_s));
   ReplayReport r;
   std::vector<const Message*> expected;  // the recorded target's messages to compare, in order
-  // Of those, the ones not answered yet, in order; overtaken: a later one was answered first.
+  // Of those, the ones not answered yet, in order, with their counterpart_key; overtaken: a
+  // later one was answered first.
   struct Outstanding {
     std::size_t index;
+    std::pair<std::size_t, std::uint64_t> key;
     bool overtaken;
   };
   std::vector<Outstanding> outstanding;
   const auto difference = [&](DifferenceKind kind, std::int64_t recorded_index,
                               std::int64_t replayed_index, const protocols::MessageBody* replayed) {
-    ++r.differing;
     ++(kind == DifferenceKind::kChanged   ? r.changed
        : kind == DifferenceKind::kMissing ? r.missing
                                           : r.extra);
@@ -324,9 +324,8 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
       return true;
     }
     const auto key = counterpart_key(m.body);
-    const auto same = std::find_if(
-        outstanding.begin(), outstanding.end(),
-        [&](const Outstanding& e) { return counterpart_key(expected[e.index]->body) == key; });
+    const auto same = std::find_if(outstanding.begin(), outstanding.end(),
+                                   [&](const Outstanding& e) { return e.key == key; });
     if (same != outstanding.end()) {
       difference(DifferenceKind::kChanged, static_cast<std::int64_t>(same->index), index, &m.body);
       outstanding.erase(same);
@@ -387,7 +386,7 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
       } else if (is_timing_status(m)) {
         ++r.timing_status_recorded;
       } else {
-        outstanding.push_back({expected.size(), false});
+        outstanding.push_back({expected.size(), counterpart_key(m.body), false});
         expected.push_back(&m);
       }
       continue;
@@ -460,7 +459,7 @@ nlohmann::json to_json(const std::string& path, const Recording& recording,
           {"changed", report.changed},
           {"missing", report.missing},
           {"extra", report.extra},
-          {"differing", report.differing},
+          {"differing", report.differing()},
           {"heartbeats_recorded", report.heartbeats_recorded},
           {"heartbeats_replayed", report.heartbeats_replayed},
           {"timing_status_recorded", report.timing_status_recorded},

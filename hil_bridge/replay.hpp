@@ -111,16 +111,16 @@ struct ReplayReport {
   std::uint64_t changed = 0;
   std::uint64_t missing = 0;
   std::uint64_t extra = 0;
-  std::uint64_t differing = 0;  // changed + missing + extra
   std::uint64_t heartbeats_recorded = 0;
   std::uint64_t heartbeats_replayed = 0;
   std::uint64_t timing_status_recorded = 0;  // Status 0x0301, 0x0302: not compared
   std::uint64_t timing_status_replayed = 0;
   std::vector<ReplayDifference> differences;  // the first differences_kept
   std::string error;  // the target stopped answering, or the link failed; empty otherwise
+  [[nodiscard]] std::uint64_t differing() const { return changed + missing + extra; }
   // Every recorded target message came back, equal, and nothing else.
   [[nodiscard]] bool identical() const {
-    return error.empty() && differing == 0 && matched == expected;
+    return error.empty() && differing() == 0 && matched == expected;
   }
 };
 

@@ -130,8 +130,8 @@ int main(int argc, char** argv) {
     if (d.replayed_index >= 0) std::cout << ", replayed target message " << d.replayed_index + 1;
     std::cout << ":\n    recorded: " << d.recorded << "\n    replayed: " << d.replayed << "\n";
   }
-  if (r.differing > r.differences.size()) {
-    std::cout << "  (" << r.differing - r.differences.size() << " more)\n";
+  if (r.differing() > r.differences.size()) {
+    std::cout << "  (" << r.differing() - r.differences.size() << " more)\n";
   }
   if (!r.error.empty()) std::cout << "stopped: " << r.error << "\n";
   if (json_out.is_open()) {

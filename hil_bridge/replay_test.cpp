@@ -251,7 +251,7 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     EXPECT_EQ(r.compared, r.expected);
     EXPECT_EQ(r.matched, r.expected);
     EXPECT_GT(r.expected, 600U);  // a command a step over a 60 s descent, and the scans
-    EXPECT_EQ(r.differing, 0U);
+    EXPECT_EQ(r.differing(), 0U);
     EXPECT_EQ(r.reordered, 0U);
   }
   {
@@ -262,7 +262,7 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     options.differences_kept = 3;
     const ReplayReport r = replay_session(rec, t.emulator, options);
     EXPECT_FALSE(r.identical());
-    EXPECT_GT(r.differing, 0U);
+    EXPECT_GT(r.differing(), 0U);
     ASSERT_EQ(r.differences.size(), 3U);
     // Its first answer is already another: guidance flies toward the other site. Each of its
     // commands answers the NavState the recorded one did, so each is changed, none missing or
@@ -272,7 +272,7 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     EXPECT_EQ(r.differences[0].replayed_index, 0);
     EXPECT_NE(r.differences[0].recorded, r.differences[0].replayed);
     EXPECT_NE(r.differences[0].recorded.find("ThrustCommand"), std::string::npos);
-    EXPECT_EQ(r.changed, r.differing);
+    EXPECT_EQ(r.changed, r.differing());
     EXPECT_EQ(r.missing + r.extra, 0U);
     // The same as JSON (lidar-hil-replay --json).
     const nlohmann::json j = to_json("landing.pcap", rec, r);
@@ -280,7 +280,7 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     EXPECT_EQ(j["recording"]["framing"], "ccsds_datagram");
     EXPECT_EQ(j["recording"]["from_emulator"], rec.count(Node::kEmulator));
     EXPECT_EQ(j["identical"], false);
-    EXPECT_EQ(j["differing"], r.differing);
+    EXPECT_EQ(j["differing"], r.differing());
     EXPECT_EQ(j["changed"], r.changed);
     EXPECT_EQ(j["compared"], r.compared);
     ASSERT_EQ(j["differences"].size(), 3U);
@@ -425,7 +425,7 @@ TEST(Replay, OneMessageMoreOrFewerIsOneDifferenceNotAShiftOfTheRest) {
     EXPECT_FALSE(r.identical());
     EXPECT_TRUE(r.error.empty()) << r.error;
     EXPECT_EQ(r.missing, 1U);
-    EXPECT_EQ(r.differing, 1U);
+    EXPECT_EQ(r.differing(), 1U);
     EXPECT_EQ(r.matched, 9U);
     ASSERT_EQ(r.differences.size(), 1U);
     EXPECT_EQ(r.differences[0].kind, DifferenceKind::kMissing);
@@ -442,7 +442,7 @@ TEST(Replay, OneMessageMoreOrFewerIsOneDifferenceNotAShiftOfTheRest) {
                   target_says(s));
     const ReplayReport r = replay(script);
     EXPECT_EQ(r.extra, 1U);
-    EXPECT_EQ(r.differing, 1U);
+    EXPECT_EQ(r.differing(), 1U);
     EXPECT_EQ(r.matched, 10U);
     EXPECT_EQ(r.compared, 11U);
     ASSERT_EQ(r.differences.size(), 1U);
@@ -457,7 +457,7 @@ TEST(Replay, OneMessageMoreOrFewerIsOneDifferenceNotAShiftOfTheRest) {
         .acceleration_um_s2.y = 7;
     const ReplayReport r = replay(script);
     EXPECT_EQ(r.changed, 1U);
-    EXPECT_EQ(r.differing, 1U);
+    EXPECT_EQ(r.differing(), 1U);
     EXPECT_EQ(r.matched, 9U);
     ASSERT_EQ(r.differences.size(), 1U);
     EXPECT_EQ(r.differences[0].kind, DifferenceKind::kChanged);
@@ -479,7 +479,7 @@ TEST(Replay, OneMessageMoreOrFewerIsOneDifferenceNotAShiftOfTheRest) {
     script.erase(script.begin() + static_cast<std::ptrdiff_t>(at("ThrustCommand", 5)));
     const ReplayReport r = replay(script);
     EXPECT_EQ(r.missing, 1U);
-    EXPECT_EQ(r.differing, 1U);
+    EXPECT_EQ(r.differing(), 1U);
     EXPECT_EQ(r.reordered, 0U);
     EXPECT_EQ(r.matched, 9U);
   }

@@ -43,9 +43,6 @@ bool carries_ip(std::uint32_t linktype) {
   return linktype == kLinktypeRaw || linktype == kLinktypeEthernet ||
          linktype == kLinktypeLinuxSll || linktype == kLinktypeLinuxSll2;
 }
-bool carries_usb(std::uint32_t linktype) {
-  return linktype == kLinktypeUsbLinux || linktype == kLinktypeUsbLinuxMmapped;
-}
 
 // usbmon's record header (Documentation/usb/usbmon.rst, "raw binary format"), in the byte order
 // of the host that captured it: the 48 bytes of LINKTYPE_USB_LINUX, 16 more in the mmapped one.
@@ -468,13 +465,21 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file, const Fail
   }
 }
 
+// `path` opened to read, for `who` (the messages): a std::runtime_error naming it when it cannot
+// be opened or is a directory (which opens, and fails on the first read).
+std::ifstream open_to_read(const std::string& path, const char* who, std::ios::openmode mode) {
+  std::ifstream in(path, mode);
+  if (!in) throw std::runtime_error(std::string(who) + ": cannot open " + path);
+  if (std::filesystem::is_directory(path)) {
+    throw std::runtime_error(std::string(who) + ": " + path + " is a directory");
+  }
+  return in;
+}
+
 }  // namespace
 
 PcapFile read_pcap(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error("read_pcap: cannot open " + path);
-  if (std::filesystem::is_directory(path))
-    throw std::runtime_error("read_pcap: " + path + " is a directory");
+  std::ifstream in = open_to_read(path, "read_pcap", std::ios::in | std::ios::binary);
   const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
                                         std::istreambuf_iterator<char>());
   return parse_pcap(bytes, path);
@@ -625,11 +630,7 @@ std::optional<CapturedFrame> parse_candump_line(const std::string& line, std::st
 }
 
 std::vector<CapturedFrame> read_candump_log(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error("read_candump_log: cannot open " + path);
-  if (std::filesystem::is_directory(path)) {
-    throw std::runtime_error("read_candump_log: " + path + " is a directory");
-  }
+  std::ifstream in = open_to_read(path, "read_candump_log", std::ios::in);
   std::vector<CapturedFrame> frames;
   std::string line;
   std::size_t number = 0;

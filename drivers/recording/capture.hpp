@@ -33,6 +33,10 @@ inline constexpr std::uint32_t kLinktypeRaw = 101;
 inline constexpr std::uint32_t kLinktypeCanSocketcan = 227;
 inline constexpr std::uint32_t kLinktypeUsbLinux = 189;         // usbmon, 48-byte header (read)
 inline constexpr std::uint32_t kLinktypeUsbLinuxMmapped = 220;  // usbmon, 64-byte header
+// usbmon's link types, with and without the mmapped header's last 16 bytes.
+[[nodiscard]] constexpr bool carries_usb(std::uint32_t linktype) {
+  return linktype == kLinktypeUsbLinux || linktype == kLinktypeUsbLinuxMmapped;
+}
 
 // A USB record's CapturedFrame::id: bus << 16 | device address << 8 | endpoint address (bit 7
 // set: IN, device to host).

@@ -88,11 +88,17 @@ int main(int argc, char** argv) {
       ->required()
       ->check(CLI::ExistingFile);
 
-  if (const std::string first = argc >= 2 ? argv[1] : "-";
-      first[0] != '-' && first != "run" && first != "summary" && first != "points") {
-    std::cerr << "lidar-hil-campaign: unknown command '" << argv[1]
-              << "' (run, summary or points)\n";
-    return 1;
+  if (const std::string first = argc >= 2 ? argv[1] : "-"; first[0] != '-') {
+    std::string names;
+    bool known = false;
+    for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+      known = known || sub->get_name() == first;
+      names += (names.empty() ? "" : ", ") + sub->get_name();
+    }
+    if (!known) {
+      std::cerr << "lidar-hil-campaign: unknown command '" << first << "' (" << names << ")\n";
+      return 1;
+    }
   }
   if (const auto code = lidar_hil::drivers::parse_command_line(app, argc, argv, 1)) return *code;
 
