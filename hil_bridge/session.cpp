@@ -108,7 +108,7 @@ protocols::Heartbeat Session::next_heartbeat(SessionResult& result) {
   hb.echo_origin_time_ns = target_heartbeat_.transmit_time_ns;
   hb.echo_receive_time_ns = target_heartbeat_arrival_ns_;
   hb.mode = options_.clock == ClockMode::lockstep ? 1 : 2;
-  heartbeat_sent_ns_[heartbeats_sent_++ % heartbeat_sent_ns_.size()] = hb.transmit_time_ns;
+  heartbeats_sent_.add(hb.transmit_time_ns);
   ++result.heartbeats.sent;
   return hb;
 }
@@ -131,20 +131,18 @@ bool Session::on_message(const protocols::Message& m, SessionResult& result, boo
     const std::uint64_t t4 = options_.wall_clock_ns();
     target_heartbeat_ = *hb;
     target_heartbeat_arrival_ns_ = t4;
-    const std::size_t known = std::min(heartbeats_sent_, heartbeat_sent_ns_.size());
-    const bool ours = hb->echo_origin_time_ns != 0 &&
-                      std::find(heartbeat_sent_ns_.begin(), heartbeat_sent_ns_.begin() + known,
-                                hb->echo_origin_time_ns) != heartbeat_sent_ns_.begin() + known;
     const protocols::TimeTransfer tt = protocols::heartbeat_time_transfer(*hb, t4);
-    if (!ours || !tt.valid || tt.round_trip_ns < 0) return true;  // not an echo we can use
+    if (!heartbeats_sent_.echoed_by(*hb) || !tt.valid || tt.round_trip_ns < 0) {
+      return true;  // not an echo we can use
+    }
     HeartbeatStats& h = result.heartbeats;
     h.round_trip_s.push_back(static_cast<double>(tt.round_trip_ns) * 1e-9);
     h.offset_s.push_back(static_cast<double>(tt.offset_ns) * 1e-9);
     const std::size_t b = *h.best();
-    // The true offset is within half the round trip of the estimate, however the round trip
-    // splits between the two directions: report only an offset beyond the limit on every split.
-    const double certain_s = std::abs(h.offset_s[b]) - 0.5 * h.round_trip_s[b];
-    if (may_send && !h.clock_unsynced_sent && certain_s > options_.clock_offset_limit_s) {
+    const protocols::TimeTransfer best{std::llround(h.offset_s[b] * 1e9),
+                                       std::llround(h.round_trip_s[b] * 1e9), true};
+    if (may_send && !h.clock_unsynced_sent &&
+        protocols::clock_offset_beyond(best, std::llround(options_.clock_offset_limit_s * 1e9))) {
       h.clock_unsynced_sent = true;
       if (!send(status(protocols::Severity::kWarning, protocols::kStatusClockUnsynced,
                        detail_of(std::abs(h.offset_s[b]) * 1e6)),

@@ -37,7 +37,6 @@
 // pulse (a block of 180 samples every 18 ms at 10 000 samples/s): the pacing error of every
 // release is measured, and any overrun.
 
-#include <array>
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -184,9 +183,7 @@ class Session {
   double next_free_scan_s_ = 0.0;
   std::chrono::steady_clock::time_point wall_start_{};
   Vec3 current_site_m_ = Vec3::Zero();
-  // Transmit times of our latest Heartbeats (an echo of none of them is not measured).
-  std::array<std::uint64_t, 8> heartbeat_sent_ns_{};
-  std::size_t heartbeats_sent_ = 0;
+  protocols::SentHeartbeats heartbeats_sent_;  // an echo of none of them is not measured
   protocols::Heartbeat target_heartbeat_{};   // the target's last, and when it arrived:
   std::uint64_t target_heartbeat_arrival_ns_ = 0;  // echoed in our next
   std::chrono::steady_clock::time_point last_heard_{};

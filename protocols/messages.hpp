@@ -266,6 +266,34 @@ struct TimeTransfer {
   return t;
 }
 
+// ICD "Heartbeat rules": the clocks are off by more than limit_ns on every split of the round
+// trip between the two directions (|offset| - round trip / 2 > limit).
+[[nodiscard]] constexpr bool clock_offset_beyond(const TimeTransfer& t, std::int64_t limit_ns) {
+  const std::int64_t offset = t.offset_ns < 0 ? -t.offset_ns : t.offset_ns;
+  return t.valid && offset - t.round_trip_ns / 2 > limit_ns;
+}
+
+// The transmit times of the last 8 Heartbeats a side sent: a peer's Heartbeat echoing one of them
+// measures the two clocks (ICD "Heartbeat rules"); one echoing none (the first, or one long gone)
+// does not.
+class SentHeartbeats {
+ public:
+  constexpr void add(std::uint64_t transmit_time_ns) {
+    ns_[count_++ % ns_.size()] = transmit_time_ns;
+  }
+  [[nodiscard]] constexpr bool echoed_by(const Heartbeat& h) const {
+    const std::size_t known = count_ < ns_.size() ? count_ : ns_.size();
+    for (std::size_t i = 0; i < known; ++i) {
+      if (h.echo_origin_time_ns != 0 && ns_[i] == h.echo_origin_time_ns) return true;
+    }
+    return false;
+  }
+
+ private:
+  std::array<std::uint64_t, 8> ns_{};
+  std::size_t count_ = 0;
+};
+
 using MessageBody = std::variant<ScanRequest, ScanHeader, SampleBlock, ScanEnd, NavState,
                                  ThrustCommand, SiteReport, Heartbeat, Status>;
 

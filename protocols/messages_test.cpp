@@ -41,6 +41,31 @@ TEST(Messages, HeartbeatTimeTransferByHand) {
   EXPECT_FALSE(heartbeat_time_transfer(Heartbeat{}, t4).valid);
 }
 
+// The same exchange: 5 ms ahead, within 1 ms (half the 2 ms round trip) on any split, so beyond
+// every limit under 4 ms and not beyond 4 ms; ahead or behind alike; never when not valid.
+TEST(Messages, ClockOffsetBeyondTheLimitOnEverySplit) {
+  EXPECT_TRUE(clock_offset_beyond({5'000'000, 2'000'000, true}, 3'999'999));
+  EXPECT_FALSE(clock_offset_beyond({5'000'000, 2'000'000, true}, 4'000'000));
+  EXPECT_TRUE(clock_offset_beyond({-5'000'000, 2'000'000, true}, 3'999'999));
+  EXPECT_FALSE(clock_offset_beyond({5'000'000, 2'000'000, false}, 0));
+}
+
+// Echoes of the last 8 Heartbeats sent measure the clocks; of the 9th before, or none, not.
+TEST(Messages, SentHeartbeatsKnowTheirLastEight) {
+  SentHeartbeats sent;
+  Heartbeat echo;
+  EXPECT_FALSE(sent.echoed_by(echo));  // echo_origin 0: echoes nothing
+  for (std::uint64_t t = 1; t <= 9; ++t) sent.add(t * 100);
+  echo.echo_origin_time_ns = 100;
+  EXPECT_FALSE(sent.echoed_by(echo));
+  for (std::uint64_t t = 2; t <= 9; ++t) {
+    echo.echo_origin_time_ns = t * 100;
+    EXPECT_TRUE(sent.echoed_by(echo)) << t;
+  }
+  echo.echo_origin_time_ns = 150;
+  EXPECT_FALSE(sent.echoed_by(echo));
+}
+
 TEST(Messages, StatusCodesAreDistinctAndSessionEventsBelow0x100) {
   std::array<std::uint16_t, 14> codes{
       kStatusNominal,         kStatusSessionStart,  kStatusSessionEnd,    kStatusCounters,

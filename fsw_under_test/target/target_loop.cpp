@@ -56,23 +56,17 @@ void TargetLoop::report_silence(Clock::time_point now) {
 }
 
 void TargetLoop::measure_clock(const protocols::Heartbeat& hb, std::uint64_t received_ns) {
-  const std::size_t known = std::min(echoes_sent_, echo_sent_ns_.size());
-  const bool ours =
-      hb.echo_origin_time_ns != 0 &&
-      std::find(echo_sent_ns_.begin(), echo_sent_ns_.begin() + static_cast<long>(known),
-                hb.echo_origin_time_ns) != echo_sent_ns_.begin() + static_cast<long>(known);
   const protocols::TimeTransfer tt = protocols::heartbeat_time_transfer(hb, received_ns);
-  if (!ours || !tt.valid || tt.round_trip_ns < 0) return;
+  if (!echoes_sent_.echoed_by(hb) || !tt.valid || tt.round_trip_ns < 0) return;
   if (counters_.clock_measurements == 0 || tt.round_trip_ns < counters_.best_round_trip_ns) {
     counters_.peer_clock_offset_ns = tt.offset_ns;
     counters_.best_round_trip_ns = tt.round_trip_ns;
   }
   ++counters_.clock_measurements;
-  // Beyond the limit on every split of the round trip between the two directions.
   const std::int64_t offset = counters_.peer_clock_offset_ns;
-  const std::int64_t certain = (offset < 0 ? -offset : offset) - counters_.best_round_trip_ns / 2;
   if (clock_unsynced_reported_ || options_.clock_offset_limit.count() <= 0 ||
-      certain <= options_.clock_offset_limit.count()) {
+      !protocols::clock_offset_beyond({offset, counters_.best_round_trip_ns, true},
+                                      options_.clock_offset_limit.count())) {
     return;
   }
   protocols::Status s;
@@ -132,7 +126,7 @@ LoopExit TargetLoop::run(const std::atomic<bool>& stop, std::chrono::millisecond
       } else if (auto* echo = std::get_if<protocols::Heartbeat>(&outbox_[i].body)) {
         echo->echo_receive_time_ns = received_ns;
         echo->transmit_time_ns = options_.wall_clock_ns();
-        echo_sent_ns_[echoes_sent_++ % echo_sent_ns_.size()] = echo->transmit_time_ns;
+        echoes_sent_.add(echo->transmit_time_ns);
       }
       const drivers::ChannelStatus o = send(outbox_[i].body);
       if (o == drivers::ChannelStatus::ok) {

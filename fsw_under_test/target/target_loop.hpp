@@ -20,7 +20,6 @@
 //   the closing Status) is reported once per silence: Status kStatusPeerSilent, detail the
 //   silence in ms (ICD "Status codes"; 3 s by default, as the ICD says).
 
-#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -92,9 +91,7 @@ class TargetLoop {
   std::optional<Clock::time_point> last_heard_;  // the session is open once set
   bool silence_reported_ = false;
   bool clock_unsynced_reported_ = false;
-  // The transmit times of our last echoes (the emulator echoes the last one it got).
-  std::array<std::uint64_t, 8> echo_sent_ns_{};
-  std::size_t echoes_sent_ = 0;
+  protocols::SentHeartbeats echoes_sent_;  // our echoes (the emulator echoes the last it got)
   Outbox outbox_;
   protocols::Message in_{};
   LoopCounters counters_{};
