@@ -533,7 +533,8 @@ void check_isotp_sender(Checker& k, Check& check, double& t, double dt) {
 //    of about H / 4 (more than the limit) that the round trip leaves in step on one of its splits
 //    (for any error of ours in [-H / 4, 3 H / 4]): no report;
 //  - then two stamped 10 x limit + 20 ms ahead, each sent at once: one report (the ICD's "once"),
-//    Status clock unsynced, its detail the offset in us to within e and half their round trips.
+//    Status clock unsynced, its detail the offset in us to within e and half their round trips
+//    as the target measured them (their echoes carry its receive times).
 template <class Check>
 void check_clock_reports(Checker& k, Check& check) {
   const double limit_s = k.options().clock_offset_limit_s;
@@ -598,24 +599,25 @@ void check_clock_reports(Checker& k, Check& check) {
         : !held_echo ? "no echo of " + held_text.str()
                      : held_text.str());
 
-  // Two Heartbeats ahead, each echoing the echo before it.
+  // Two Heartbeats ahead, each echoing the echo before it. Each one's echo carries when the
+  // target received it, so its round trip as the target measured it is known here: the target's
+  // estimate is within half of it (a scheduling delay on either side can make it long).
   last_echo = held_echo;
-  std::int64_t longest_trip_ns = 0;
+  std::int64_t target_trip_ns = 0;
   int echoed = 0;
   for (int i = 0; i < 2 && last_echo; ++i) {
     protocols::Heartbeat ahead;
     ahead.mode = 1;
     ahead.echo_origin_time_ns = last_echo->transmit_time_ns;
     ahead.echo_receive_time_ns = stamp(arrival_ns, skew_ns);
-    const std::uint64_t sent_ns = drivers::realtime_ns();
-    ahead.transmit_time_ns = stamp(sent_ns, skew_ns);
+    ahead.transmit_time_ns = stamp(drivers::realtime_ns(), skew_ns);
     if (!k.send(ahead)) break;
     last_echo = k.await_echo(ahead.transmit_time_ns, wait_s, arrival_ns);
     if (!last_echo) break;
     ++echoed;
-    longest_trip_ns =
-        std::max(longest_trip_ns, static_cast<std::int64_t>(arrival_ns) -
-                                      static_cast<std::int64_t>(sent_ns));
+    target_trip_ns = std::max(
+        target_trip_ns,
+        protocols::heartbeat_time_transfer(ahead, last_echo->echo_receive_time_ns).round_trip_ns);
   }
   if (k.clock_reports_.size() == reports_before) {
     (void)k.await<protocols::Status>(
@@ -626,7 +628,7 @@ void check_clock_reports(Checker& k, Check& check) {
   const std::size_t reports = k.clock_reports_.size() - reports_before;
   const double skew_us = static_cast<double>(skew_ns) * 1e-3;
   const double tolerance_us =
-      0.5e-3 * static_cast<double>(best.round_trip_ns + longest_trip_ns) + 1.0;
+      0.5e-3 * static_cast<double>(best.round_trip_ns + target_trip_ns) + 1.0;
   const bool sized = reports > 0 && std::abs(static_cast<double>(k.clock_reports_.back().detail) -
                                              skew_us) <= tolerance_us;
   std::ostringstream d;
