@@ -30,7 +30,7 @@ endif()
 # The command-line scanner: a terrain scene in, a PLY point cloud and range and relief images
 # out.
 add_executable(lidar-hil-scan lidar_scan_cli.cpp)
-target_link_libraries(lidar-hil-scan PRIVATE emulator_lidar emulator_terrain imaging)
+target_link_libraries(lidar-hil-scan PRIVATE emulator_lidar emulator_terrain emulator_cli imaging)
 lidar_hil_target_defaults(lidar-hil-scan)
 
 lidar_hil_test(NAME emulator_lidar_test

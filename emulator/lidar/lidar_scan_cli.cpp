@@ -15,18 +15,20 @@
 // Prints a summary (JSON with --json). Errors name the option and exit with status 2.
 
 #include <array>
-#include <charconv>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "emulator/cli/option_values.hpp"
 #include "emulator/lidar/heightfield_tracer.hpp"
 #include "emulator/lidar/scan_output.hpp"
 #include "emulator/lidar/scanning_lidar.hpp"
@@ -114,34 +116,31 @@ Args parse(int argc, char** argv) {
   return a;
 }
 
-// The shortest text that reads back as x ("1", "0.01", "1e+06"), for messages: std::to_string
-// would print 1.000000.
-std::string text(double x) {
-  std::array<char, 32> buf{};
-  const auto r = std::to_chars(buf.data(), buf.data() + buf.size(), x);
-  return {buf.data(), r.ptr};
-}
-
+// The option's value as a number in [lo, hi], or `fallback` where it is not given.
 double number(const Args& a, const std::string& opt, double fallback, double lo, double hi) {
   const auto it = a.values.find(opt);
   if (it == a.values.end()) {
     return fallback;
   }
-  double v = 0.0;
-  std::size_t used = 0;
   try {
-    v = std::stod(it->second, &used);
-  } catch (const std::exception&) {
-    used = 0;
+    return emulator_cli::number(opt, it->second, lo, hi);
+  } catch (const emulator_cli::BadValue& e) {
+    throw UsageError(e.what());
   }
-  if (used != it->second.size() || !std::isfinite(v)) {
-    throw UsageError(opt + " = '" + it->second + "' is not a number");
+}
+
+// The same for a whole number (decimal digits only).
+std::uint64_t whole(const Args& a, const std::string& opt, std::uint64_t fallback, std::uint64_t lo,
+                    std::uint64_t hi) {
+  const auto it = a.values.find(opt);
+  if (it == a.values.end()) {
+    return fallback;
   }
-  if (v < lo || v > hi) {
-    throw UsageError(opt + " = " + it->second + " is outside [" + text(lo) + ", " + text(hi) +
-                     "]");
+  try {
+    return emulator_cli::whole(opt, it->second, lo, hi);
+  } catch (const emulator_cli::BadValue& e) {
+    throw UsageError(e.what());
   }
-  return v;
 }
 
 std::string text(const Args& a, const std::string& opt, const std::string& fallback,
@@ -168,8 +167,7 @@ int run(const Args& a) {
     throw UsageError("give --ply FILE, --png FILE or --relief FILE (or several)");
   }
   terrain::TerrainConfig scene = terrain::default_scene();
-  scene.seed =
-      static_cast<std::uint64_t>(number(a, "--seed", static_cast<double>(scene.seed), 0, 9.0e15));
+  scene.seed = whole(a, "--seed", scene.seed, 0, std::numeric_limits<std::uint64_t>::max());
   scene.rocks.rock_density = number(a, "--rock-density", scene.rocks.rock_density, 0.0, 0.5);
   scene.cell_m = number(a, "--cell", scene.cell_m, 0.01, 10.0);
   const double size = number(a, "--size", scene.size_x_m, 10.0, 1.0e5);
@@ -180,13 +178,13 @@ int run(const Args& a) {
 
   lidar::LidarConfig c;
   c.pattern.fov_rad = number(a, "--fov", 10.0, 0.01, 90.0) * kDeg;
-  c.pattern.samples_per_line = static_cast<int>(number(a, "--samples", 100, 1, 4000));
-  c.pattern.lines = static_cast<int>(number(a, "--lines", 100, 1, 4000));
+  c.pattern.samples_per_line = static_cast<int>(whole(a, "--samples", 100, 1, 4000));
+  c.pattern.lines = static_cast<int>(whole(a, "--lines", 100, 1, 4000));
   c.pattern.sample_rate_hz = number(a, "--rate", 10000.0, 1.0, 1.0e7);
   c.pattern.kind = text(a, "--pattern", "raster", {"raster", "spiral"}) == "spiral"
                        ? lidar::ScanKind::kSpiral
                        : lidar::ScanKind::kRaster;
-  c.bundle_rays = static_cast<int>(number(a, "--rays", 19, 1, 10000));
+  c.bundle_rays = static_cast<int>(whole(a, "--rays", 19, 1, 10000));
   if (!lidar::is_hexagonal_count(c.bundle_rays)) {
     c.bundle_layout = lidar::BundleLayout::kSunflower;
   }
@@ -221,8 +219,10 @@ int run(const Args& a) {
   const double drift = number(a, "--drift", 0.0, -1000.0, 1000.0);
   const double ground = tracer->height_at(x, y);
   if (std::isnan(ground)) {
-    throw UsageError("--x/--y = (" + text(x) + ", " + text(y) + ") is outside the map [0, " +
-                     text(map_x) + "] x [0, " + text(map_y) + "]");
+    using emulator_cli::shortest;
+    throw UsageError("--x/--y = (" + shortest(x) + ", " + shortest(y) +
+                     ") is outside the map [0, " + shortest(map_x) + "] x [0, " + shortest(map_y) +
+                     "]");
   }
   const Eigen::Vector3d boresight(std::sin(off), 0.0, -std::cos(off));
   const Eigen::Vector3d start =
@@ -236,7 +236,7 @@ int run(const Args& a) {
     return lidar::SensorPose{start + t * Eigen::Vector3d(drift, 0.0, -descent), q};
   };
 
-  const int up = static_cast<int>(number(a, "--upscale", 4, 1, 64));  // checked before the scan
+  const int up = static_cast<int>(whole(a, "--upscale", 4, 1, 64));  // checked before the scan
   const auto t0 = std::chrono::steady_clock::now();
   const lidar::Scan scan = lidar.scan(pose, 0.0, 0);
   const double wall_s =

@@ -18,7 +18,7 @@ lidar_hil_library(NAME emulator_terrain
   PRIVATE_LIBS Boost::headers nlohmann_json::nlohmann_json Threads::Threads)
 
 add_executable(lidar-hil-terrain terrain_cli.cpp)
-target_link_libraries(lidar-hil-terrain PRIVATE emulator_terrain imaging
+target_link_libraries(lidar-hil-terrain PRIVATE emulator_terrain emulator_cli imaging
                                                 nlohmann_json::nlohmann_json)
 lidar_hil_target_defaults(lidar-hil-terrain)
 

@@ -18,10 +18,12 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <stdexcept>
@@ -30,6 +32,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "emulator/cli/option_values.hpp"
 #include "emulator/terrain/coarse_dem.hpp"
 #include "emulator/terrain/node_block.hpp"
 #include "emulator/terrain/terrain_render.hpp"
@@ -114,27 +117,31 @@ Args parse(int argc, char** argv) {
   return args;
 }
 
+// The option's value as a number in [lo, hi], or `fallback` where it is not given.
 double number(const Args& args, const std::string& opt, double fallback, double lo, double hi) {
   const auto it = args.values.find(opt);
   if (it == args.values.end()) {
     return fallback;
   }
-  std::size_t used = 0;
-  double v = 0.0;
   try {
-    v = std::stod(it->second, &used);
-  } catch (const std::exception&) {
-    used = 0;
+    return lidar_hil::emulator_cli::number(opt, it->second, lo, hi);
+  } catch (const lidar_hil::emulator_cli::BadValue& e) {
+    throw UsageError(e.what());
   }
-  if (used != it->second.size() || !std::isfinite(v)) {
-    throw UsageError(opt + ": expected a number, got '" + it->second + "'");
+}
+
+// The same for a whole number (decimal digits only).
+std::uint64_t whole(const Args& args, const std::string& opt, std::uint64_t fallback,
+                    std::uint64_t lo, std::uint64_t hi) {
+  const auto it = args.values.find(opt);
+  if (it == args.values.end()) {
+    return fallback;
   }
-  if (!(v >= lo && v <= hi)) {
-    std::ostringstream s;
-    s << opt << ": " << v << " is outside [" << lo << ", " << hi << "]";
-    throw UsageError(s.str());
+  try {
+    return lidar_hil::emulator_cli::whole(opt, it->second, lo, hi);
+  } catch (const lidar_hil::emulator_cli::BadValue& e) {
+    throw UsageError(e.what());
   }
-  return v;
 }
 
 std::string text(const Args& args, const std::string& opt, const std::string& fallback = "") {
@@ -165,20 +172,16 @@ Box window_of(const Args& args) {
 
 TerrainConfig scene_of(const Args& args) {
   TerrainConfig c = default_scene();
-  c.seed =
-      static_cast<std::uint64_t>(number(args, "--seed", static_cast<double>(c.seed), 0, 9.0e15));
+  c.seed = whole(args, "--seed", c.seed, 0, std::numeric_limits<std::uint64_t>::max());
   c.rocks.rock_density = number(args, "--rock-density", c.rocks.rock_density, 0.0, 0.5);
   c.cell_m = number(args, "--cell", c.cell_m, 0.01, 10.0);
   const double size = number(args, "--size", c.size_x_m, 1.0, 1.0e5);
   c.size_x_m = size;
   c.size_y_m = size;
-  c.craters.epochs = static_cast<int>(number(args, "--epochs", c.craters.epochs, 1, 16));
-  const double cycles = number(args, "--rock-cycles", c.rocks.cycles, 1, 16);
-  if (cycles != std::floor(cycles)) {
-    throw UsageError("--rock-cycles: expected a whole number in [1, 16], got '" +
-                     args.values.at("--rock-cycles") + "'");
-  }
-  c.rocks.cycles = static_cast<int>(cycles);
+  c.craters.epochs = static_cast<int>(
+      whole(args, "--epochs", static_cast<std::uint64_t>(c.craters.epochs), 1, 16));
+  c.rocks.cycles = static_cast<int>(
+      whole(args, "--rock-cycles", static_cast<std::uint64_t>(c.rocks.cycles), 1, 16));
   c.rocks.survival_per_cycle =
       number(args, "--rock-survival", c.rocks.survival_per_cycle, 0.0, 1.0);
   c.rocks.burial_per_cycle = number(args, "--rock-burial", c.rocks.burial_per_cycle, 0.0, 0.9);
@@ -251,7 +254,7 @@ Grid grid_of(const TiledTerrain& terrain, const Box& w, double pixel_m) {
 
 // --zoom N: nearest-neighbour enlargement for small windows (1..16).
 lidar_hil::imaging::Image zoomed(const lidar_hil::imaging::Image& image, const Args& args) {
-  const int zoom = static_cast<int>(number(args, "--zoom", 1, 1, 16));
+  const int zoom = static_cast<int>(whole(args, "--zoom", 1, 1, 16));
   if (static_cast<double>(image.width()) * zoom > 65535.0 ||
       static_cast<double>(image.height()) * zoom > 65535.0) {
     throw UsageError("--zoom: the image would exceed 65535 pixels a side");
@@ -269,8 +272,8 @@ int run(const Args& args) {
   const TerrainConfig config = scene_of(args);
   if (args.command == "serve") {
     TerrainServer::Options options;
-    options.port = static_cast<std::uint16_t>(number(args, "--port", 0, 0, 65535));
-    options.threads = static_cast<int>(number(args, "--threads", 2, 1, 64));
+    options.port = static_cast<std::uint16_t>(whole(args, "--port", 0, 0, 65535));
+    options.threads = static_cast<int>(whole(args, "--threads", 2, 1, 64));
     TerrainServer server(config, options);
     std::cout << "lidar-hil-terrain: serving on 127.0.0.1:" << server.port() << std::endl;
     server.run();

@@ -28,9 +28,21 @@ namespace campaign = lidar_hil::campaign;
 
 namespace {
 
+// The summary of a results file. A file without the header line that `run` writes first (an
+// empty file, or another JSON-lines file) is refused; a campaign that has no run finished yet is
+// summarised and said to be so.
 void write_summary(const std::filesystem::path& results, const std::string& json_path) {
-  const campaign::CampaignSummary s = campaign::summarize(campaign::read_results(results));
+  const campaign::ResultsContent content = campaign::read_results(results);
+  if (content.header.is_null()) {
+    throw std::runtime_error("'" + results.string() +
+                             "' holds no campaign results (no header line: write it with "
+                             "lidar-hil-campaign run)");
+  }
+  const campaign::CampaignSummary s = campaign::summarize(content);
   std::cout << campaign::summary_table(s);
+  if (content.runs.empty()) {
+    std::cout << "no run has finished yet in '" << results.string() << "'\n";
+  }
   if (!json_path.empty()) {
     std::ofstream out(json_path);
     if (!out) throw std::runtime_error("cannot write '" + json_path + "'");

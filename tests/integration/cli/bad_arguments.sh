@@ -71,6 +71,10 @@ expect 1 "subcommand" "$campaign"
 expect 1 "unknown command 'bogus'" "$campaign" bogus
 expect 1 "--jobs" "$campaign" run "$work/a_file" --out "$work/r.jsonl" --jobs 0
 expect 1 "--run-timeout: nan" "$campaign" run "$work/a_file" --out "$work/r.jsonl" --run-timeout nan
+: > "$work/empty.jsonl"
+expect 1 "holds no campaign results (no header line" "$campaign" summary "$work/empty.jsonl"
+echo '{"type": "run", "point": 0, "run": 0}' > "$work/not_results.jsonl"
+expect 1 "holds no campaign results (no header line" "$campaign" summary "$work/not_results.jsonl"
 
 # lidar-hil-scan: 2 for a bad option, before it scans (no file written).
 expect 2 "--upscale" "$scan" --ply "$work/up.ply" --upscale 0
@@ -79,11 +83,21 @@ if [ -e "$work/up.ply" ]; then
   failures=$((failures + 1))
 fi
 
+# Whole numbers are decimal digits (not truncated, wrapped or read as hex); numbers are finite.
+expect 2 "--lines = '10.7' is not a whole number" "$scan" --ply "$work/w.ply" --lines 10.7
+expect 2 "--rays = '0x10' is not a whole number" "$scan" --ply "$work/w.ply" --rays 0x10
+expect 2 "--fov = 'nan' is not a number" "$scan" --ply "$work/w.ply" --fov nan
+expect 2 "--samples = 4001 is outside [1, 4000]" "$scan" --ply "$work/w.ply" --samples 4001
+
 # lidar-hil-terrain: 2 for a bad option or value, 1 for a file it cannot read; windows clipped
 # to the map.
 terrain=$bin/emulator/terrain/lidar-hil-terrain
 expect 2 "misses the map" "$terrain" hillshade --size 100 --window 1000,1000,2000,2000 --out "$work/t.png"
 expect 2 "misses the map" "$terrain" safemap --size 100 --window -90,-90,-10,-10 --out "$work/t.png"
+expect 2 "--seed = '-1' is not a whole number" "$terrain" info --seed -1
+expect 2 "--epochs = '2.5' is not a whole number" "$terrain" info --epochs 2.5
+expect 2 "--port = 65536 is outside [0, 65535]" "$terrain" serve --port 65536
+expect 0 '"seed": 18446744073709551615' "$terrain" info --seed 18446744073709551615
 expect 0 "usage: lidar-hil-terrain" "$terrain" hillshade --help
 expect 1 "is a directory" "$terrain" info --dem "$work"
 expect 0 "wrote $work/t.png: 1025 x 1025 px" "$terrain" hillshade --size 100 --window 0,0,inf,inf --out "$work/t.png"
