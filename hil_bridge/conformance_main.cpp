@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
   lidar_hil::bridge::ConformanceOptions options;
   std::string framing_name = "ccsds";
   app.add_option("--link", link_spec,
-                 "udp:BIND_PORT:PEER_PORT[:ADDRESS], can[:IFACE], canfd[:IFACE], "
+                 "udp:BIND_PORT:PEER_PORT[:PEER_ADDR[:BIND_ADDR]], can[:IFACE], canfd[:IFACE], "
                  "usb-gadget[:UDC], usb-device[:FFS_MOUNT] or usb-host[:VID:PID]");
   app.add_flag("--self", self, "check our own target, in-process over the loopback");
   app.add_option("--framing", framing_name, "with --self: the loopback's framing")

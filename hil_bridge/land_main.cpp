@@ -4,8 +4,8 @@
 //                  [--clock lockstep|real_time] [--seed N] [--rock-density K] [--altitude M]
 //                  [--report DIR] [--set field=value ...]
 //   lidar-hil-land --target-link SPEC ...   against an external target (a flight computer) at
-//                  the other end of SPEC: udp:BIND:PEER[:ADDR], can[:IF], canfd[:IF],
-//                  usb-gadget[:UDC], usb-device[:FFS]; start the target first
+//                  the other end of SPEC: udp:BIND:PEER[:PEER_ADDR[:BIND_ADDR]], can[:IF],
+//                  canfd[:IF], usb-gadget[:UDC], usb-device[:FFS]; start the target first
 //   lidar-hil-land --print-target-args ...  the lidar-hil-target arguments (all but --link) that
 //                  configure it for this landing, then exit
 //
@@ -79,7 +79,8 @@ int main(int argc, char** argv) {
   app.add_option("--target", target,
                  "thread | process (lidar-hil-target over UDP) | external (--target-link)");
   app.add_option("--target-link", target_link,
-                 "the link to an external target: udp:BIND:PEER[:ADDR], can[:IF], canfd[:IF], "
+                 "the link to an external target: udp:BIND:PEER[:PEER_ADDR[:BIND_ADDR]], can[:IF], "
+                 "canfd[:IF], "
                  "usb-gadget[:UDC] or usb-device[:FFS_MOUNT] (implies --target external)");
   app.add_option(
       "--record", record,

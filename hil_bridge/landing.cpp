@@ -257,7 +257,8 @@ std::uint16_t udp_port_of(const drivers::Link& link, std::uint16_t otherwise) {
   return udp != nullptr ? udp->local_port() : otherwise;
 }
 
-// The ports of a "udp:BIND:PEER[:ADDRESS]" link specification (the placeholders otherwise).
+// The ports of a "udp:BIND:PEER[:PEER_ADDR[:BIND_ADDR]]" link specification (the placeholders
+// otherwise).
 std::pair<std::uint16_t, std::uint16_t> udp_ports_of(const std::string& spec) {
   std::pair<std::uint16_t, std::uint16_t> ports{LinkRecorder::kEmulatorPort,
                                                 LinkRecorder::kTargetPort};

@@ -198,8 +198,9 @@ void validate(const LandingConfig& config) {
                                  "external target's frames are sent by its own link");
   }
   if (config.target == TargetMode::external && config.target_link.empty()) {
-    fail("target_link", "must name the link to the external target: udp:BIND:PEER[:ADDRESS], "
-                        "can[:IFACE], canfd[:IFACE], usb-gadget[:UDC] or usb-device[:FFS_MOUNT]");
+    fail("target_link",
+         "must name the link to the external target: udp:BIND:PEER[:PEER_ADDR[:BIND_ADDR]], "
+         "can[:IFACE], canfd[:IFACE], usb-gadget[:UDC] or usb-device[:FFS_MOUNT]");
   }
   if (config.target != TargetMode::external && !config.target_link.empty()) {
     fail("target_link", "= '" + config.target_link + "' goes with target = external");

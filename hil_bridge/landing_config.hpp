@@ -108,7 +108,7 @@ struct LandingConfig {
   TargetMode target = TargetMode::thread;
   std::filesystem::path target_program;   // empty: lidar-hil-target beside this build's programs
   // target = external: the emulator's end of the link to it, as lidar-hil-conformance --link
-  // takes it (udp:BIND:PEER[:ADDR], can[:IFACE], canfd[:IFACE], usb-gadget[:UDC],
+  // takes it (udp:BIND:PEER[:PEER_ADDR[:BIND_ADDR]], can[:IFACE], canfd[:IFACE], usb-gadget[:UDC],
   // usb-device[:FFS_MOUNT]); its framing replaces `link`'s.
   std::string target_link;
   std::string udp_host = "127.0.0.1";     // loopback only by default

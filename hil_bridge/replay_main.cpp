@@ -56,7 +56,8 @@ int main(int argc, char** argv) {
                  "FILE.pcap or FILE.pcapng (UDP, CAN or USB) or FILE.log (candump)")
       ->required();
   app.add_option("--link", link_spec,
-                 "the emulator's end of the link to the target: udp:BIND_PORT:PEER_PORT[:ADDRESS], "
+                 "the emulator's end of the link to the target: "
+                 "udp:BIND_PORT:PEER_PORT[:PEER_ADDR[:BIND_ADDR]], "
                  "can[:IFACE], canfd[:IFACE], usb-gadget[:UDC] or usb-device[:FFS_MOUNT] (start "
                  "the target first)");
   app.add_flag("--list", list, "print the recording's messages, one a line, and exit");

@@ -35,6 +35,13 @@ T number(const std::string& text, const std::string& what, int base = 10) {
   return v;
 }
 
+// Where a UDP link listens when the specification does not say: on the loopback interface for a
+// peer on it (127.0.0.0/8), so that nothing outside the host reaches the link; on every interface
+// for a peer elsewhere (its datagrams arrive on whichever interface routes to it).
+std::string default_bind_address(const std::string& peer_address) {
+  return peer_address.rfind("127.", 0) == 0 ? "127.0.0.1" : "0.0.0.0";
+}
+
 }  // namespace
 
 OpenedLink open_link(const std::string& spec) {
@@ -42,16 +49,17 @@ OpenedLink open_link(const std::string& spec) {
   const std::string& kind = p[0];
   OpenedLink out;
   if (kind == "udp") {
-    if (p.size() < 3 || p.size() > 4) {
-      throw std::invalid_argument("link: expected udp:BIND_PORT:PEER_PORT[:ADDRESS], got '" +
-                                  spec + "'");
+    if (p.size() < 3 || p.size() > 5) {
+      throw std::invalid_argument(
+          "link: expected udp:BIND_PORT:PEER_PORT[:PEER_ADDRESS[:BIND_ADDRESS]], got '" + spec +
+          "'");
     }
     UdpLinkConfig c;
     c.bind_port = number<std::uint16_t>(p[1], "udp bind port");
     c.peer_port = number<std::uint16_t>(p[2], "udp peer port");
-    if (p.size() == 4) {
-      c.bind_address = p[3];
+    if (p.size() >= 4) {
       c.peer_address = p[3];
+      c.bind_address = p.size() == 5 ? p[4] : default_bind_address(p[3]);
     }
     c.receive_buffer_bytes = 4 << 20;
     out.link = std::make_unique<UdpLink>(c);

@@ -2,9 +2,13 @@
 // Opens a link from a short specification, the same way in every program (the target, the
 // bridge, the conformance checker), and says which message framing goes with it.
 //
-//   udp:BIND_PORT:PEER_PORT[:ADDRESS]   UDP on ADDRESS (default 127.0.0.1)
-//   can:IFACE  /  canfd:IFACE           SocketCAN raw socket, classic or CAN FD (vcan0 in the VM rig)
-//   usb-host[:VID:PID]                  libusb host side (the flight computer)
+//   udp:BIND_PORT:PEER_PORT[:PEER_ADDRESS[:BIND_ADDRESS]]
+//                                       UDP to PEER_ADDRESS (default 127.0.0.1), listening on
+//                                       BIND_ADDRESS (default 127.0.0.1 for a peer on the
+//                                       loopback, 0.0.0.0 (every interface) for one elsewhere);
+//                                       only the peer's datagrams are taken
+//   can:IFACE  /  canfd:IFACE           SocketCAN raw socket, classic or CAN FD (vcan0 in the VM
+//   rig) usb-host[:VID:PID]                  libusb host side (the flight computer)
 //   usb-device[:FFS_MOUNT]              FunctionFS device side (the emulated lidar) on a gadget
 //                                       set up and bound by someone else
 //   usb-gadget[:UDC]                    the same on a gadget of its own: configfs and FunctionFS

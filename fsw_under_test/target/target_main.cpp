@@ -67,7 +67,8 @@ int main(int argc, char** argv) {
   double peer_timeout_s = 3.0;  // ICD "Status codes", 0x0302
   double clock_offset_limit_s = 1e-3;  // ICD "Heartbeat rules", 0x0301
   std::string faults_text;
-  app.add_option("--link", link_spec, "udp:BIND:PEER[:ADDR] | can:IF | canfd:IF | usb-host")
+  app.add_option("--link", link_spec,
+                 "udp:BIND:PEER[:PEER_ADDR[:BIND_ADDR]] | can:IF | canfd:IF | usb-host")
       ->required();
   app.add_option("--site", site_text, "pre-planned landing site X,Y,Z [m, landing frame]")
       ->required();
