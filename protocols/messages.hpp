@@ -256,21 +256,32 @@ struct TimeTransfer {
                                                              std::uint64_t t4_ns) {
   TimeTransfer t;
   if (h.echo_origin_time_ns == 0) return t;
-  const auto t1 = static_cast<std::int64_t>(h.echo_origin_time_ns);
-  const auto t2 = static_cast<std::int64_t>(h.echo_receive_time_ns);
-  const auto t3 = static_cast<std::int64_t>(h.transmit_time_ns);
-  const auto t4 = static_cast<std::int64_t>(t4_ns);
-  t.offset_ns = ((t2 - t1) + (t3 - t4)) / 2;
-  t.round_trip_ns = (t4 - t1) - (t3 - t2);
+  // The peer's times are anyone's bytes: the differences wrap in unsigned arithmetic (defined
+  // for any input) and are read back as signed (modulo 2^64, C++20), which is exact wherever the
+  // true values fit in 63 bits; a Heartbeat with times beyond that gives a meaningless transfer,
+  // never undefined behaviour.
+  const std::uint64_t t1 = h.echo_origin_time_ns;
+  const std::uint64_t t2 = h.echo_receive_time_ns;
+  const std::uint64_t t3 = h.transmit_time_ns;
+  const std::uint64_t t4 = t4_ns;
+  const auto twice_offset = static_cast<std::int64_t>((t2 - t1) + (t3 - t4));
+  t.offset_ns = twice_offset / 2;
+  t.round_trip_ns = static_cast<std::int64_t>((t4 - t1) - (t3 - t2));
   t.valid = true;
   return t;
 }
 
 // ICD "Heartbeat rules": the clocks are off by more than limit_ns on every split of the round
 // trip between the two directions (|offset| - round trip / 2 > limit).
+// Any TimeTransfer is compared without overflow (|INT64_MIN| and a negative round trip
+// included): |offset| > limit + round trip / 2, the right side within 64 bits for a limit up to
+// 2^62 ns.
 [[nodiscard]] constexpr bool clock_offset_beyond(const TimeTransfer& t, std::int64_t limit_ns) {
-  const std::int64_t offset = t.offset_ns < 0 ? -t.offset_ns : t.offset_ns;
-  return t.valid && offset - t.round_trip_ns / 2 > limit_ns;
+  if (!t.valid) return false;
+  const std::uint64_t offset = t.offset_ns < 0 ? 0 - static_cast<std::uint64_t>(t.offset_ns)
+                                               : static_cast<std::uint64_t>(t.offset_ns);
+  const std::int64_t bound = limit_ns + t.round_trip_ns / 2;
+  return bound < 0 || offset > static_cast<std::uint64_t>(bound);
 }
 
 // The transmit times of the last 8 Heartbeats a side sent: a peer's Heartbeat echoing one of them

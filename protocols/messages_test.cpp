@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <limits>
 
 #include <gtest/gtest.h>
 
@@ -48,6 +49,27 @@ TEST(Messages, ClockOffsetBeyondTheLimitOnEverySplit) {
   EXPECT_FALSE(clock_offset_beyond({5'000'000, 2'000'000, true}, 4'000'000));
   EXPECT_TRUE(clock_offset_beyond({-5'000'000, 2'000'000, true}, 3'999'999));
   EXPECT_FALSE(clock_offset_beyond({5'000'000, 2'000'000, false}, 0));
+}
+
+// A peer's times are anyone's bytes: the extremes give some transfer, never undefined behaviour
+// (evaluated at compile time, where signed overflow would not compile, and at run time, where
+// the sanitizer build would trap), and a comparison that does not overflow either.
+TEST(Messages, HeartbeatTimesAtTheExtremesAreDefined) {
+  constexpr std::uint64_t kTop = std::numeric_limits<std::uint64_t>::max();
+  constexpr Heartbeat kWorst{kTop, 0x8000'0000'0000'0000ULL, 0x7FFF'FFFF'FFFF'FFFFULL, 1};
+  constexpr TimeTransfer kAtCompileTime = heartbeat_time_transfer(kWorst, 0);
+  static_assert(kAtCompileTime.valid);
+  volatile std::uint64_t at_run_time = kTop;  // not a constant: evaluated when the test runs
+  const TimeTransfer t = heartbeat_time_transfer(kWorst, at_run_time);
+  EXPECT_TRUE(t.valid);
+  // |INT64_MIN| is beyond every limit; so is any offset with a negative round trip larger than
+  // twice the limit; the largest limit and round trip do not overflow the bound.
+  constexpr std::int64_t kMin = std::numeric_limits<std::int64_t>::min();
+  constexpr std::int64_t kMax = std::numeric_limits<std::int64_t>::max();
+  static_assert(clock_offset_beyond({kMin, 0, true}, 1'000'000));
+  EXPECT_TRUE(clock_offset_beyond({kMin, kMax, true}, 1'000'000));
+  EXPECT_TRUE(clock_offset_beyond({0, kMin, true}, 1'000'000));
+  EXPECT_FALSE(clock_offset_beyond({kMax, kMax, true}, std::int64_t{1} << 62));
 }
 
 // Echoes of the last 8 Heartbeats sent measure the clocks; of the 9th before, or none, not.
