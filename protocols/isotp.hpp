@@ -102,6 +102,8 @@ class IsoTpReceiver {
   [[nodiscard]] std::span<const std::uint8_t> payload() const { return {buffer_.data(), size_}; }
   // Transfers dropped before completion (a new SF/FF during reception, a bad CF).
   [[nodiscard]] std::uint64_t dropped() const { return dropped_; }
+  // A multi-frame transfer is under way (a first frame taken, its consecutive frames awaited).
+  [[nodiscard]] bool receiving() const { return receiving_; }
   void reset() { receiving_ = false; }
 
  private:

@@ -100,7 +100,7 @@ struct MessageChannel::CanState {
     }
   }
 
-  [[nodiscard]] bool empty() const { return count == 0 && !pending_frame; }
+  [[nodiscard]] bool empty() const { return count == 0 && !pending_frame && pending_fc.empty(); }
   Item* push() {
     if (count == items.size()) return nullptr;
     Item* it = &items[(head + count) % items.size()];
@@ -154,6 +154,12 @@ struct MessageChannel::CanState {
   std::chrono::steady_clock::time_point fc_deadline{};
   std::chrono::steady_clock::time_point next_cf_time{};
   std::optional<CanFrame> pending_frame;  // taken from a sender, refused by the link: resend
+  // Our receivers' flow-control frames the link refused under back-pressure, oldest first: sent
+  // before anything else (the peer's sender waits on them; one is lost only when a receiver
+  // answers again before the last went out, which drops the older).
+  std::vector<CanFrame> pending_fc;
+  // When each receiver took its last frame of a transfer under way (N_Cr).
+  std::array<std::chrono::steady_clock::time_point, protocols::kStreamCount> rx_frame_time{};
   protocols::CompactScanContext tx_context;
   protocols::CompactSampleDecoder rx_decoder;
   protocols::SampleBlock chunk{};  // scratch for CAN FD sample frames
@@ -228,6 +234,7 @@ MessageChannel::MessageChannel(Link& link, Framing framing, protocols::Node self
   }
   if (framing == Framing::usb_bulk) {
     usb_ = std::make_unique<protocols::UsbDeframer>();
+    usb_rest_.reserve(rx_buffer_.size());
   }
   if (framing == Framing::can_fd || framing == Framing::can_classic) {
     can_ = std::make_unique<CanState>(framing == Framing::can_fd, self);
@@ -367,6 +374,34 @@ ChannelStatus MessageChannel::send_can(const protocols::Message& m) {
   return ChannelStatus::ok;
 }
 
+std::optional<ChannelStatus> MessageChannel::next_usb_message(protocols::Message& out) {
+  for (;;) {
+    for (;;) {
+      const protocols::DecodeStatus d = usb_->poll(out);
+      if (d == protocols::DecodeStatus::kIncomplete) break;
+      counters_.decode.count(d);
+      if (d == protocols::DecodeStatus::kOk) return accept(out);
+    }
+    if (usb_rest_at_ == usb_rest_.size()) return std::nullopt;
+    const std::size_t taken =
+        usb_->push(std::span<const std::uint8_t>(usb_rest_).subspan(usb_rest_at_));
+    if (taken == 0) return std::nullopt;  // the deframer is full: poll() first, next time
+    usb_rest_at_ += taken;
+  }
+}
+
+void MessageChannel::expire_receptions() {
+  CanState& c = *can_;
+  const auto now = std::chrono::steady_clock::now();
+  for (std::size_t i = 0; i < c.receivers.size(); ++i) {
+    protocols::IsoTpReceiver* rx = c.receivers[i].get();
+    if (rx != nullptr && rx->receiving() && now - c.rx_frame_time[i] > kIsoTpConsecutiveTimeout) {
+      rx->reset();
+      counters_.decode.count(protocols::DecodeStatus::kBadSequence);
+    }
+  }
+}
+
 bool MessageChannel::flush() {
   if (!can_) return true;
   CanState& c = *can_;
@@ -378,9 +413,20 @@ bool MessageChannel::flush() {
     if (s != LinkStatus::ok) ++counters_.link_errors;
     return true;  // sent, or lost to an error that was counted
   };
+  while (!c.pending_fc.empty()) {
+    if (!send_frame(c.pending_fc.front())) return false;
+    c.pending_fc.erase(c.pending_fc.begin());
+  }
   if (c.pending_frame) {
     if (!send_frame(*c.pending_frame)) return false;
     c.pending_frame.reset();
+    // A consecutive frame that waited out back-pressure keeps the receiver's STmin to the next.
+    const protocols::IsoTpSender& sender = *c.senders[c.front().stream];
+    if (sender.separation_time_us() > 0 && sender.busy()) {
+      c.next_cf_time =
+          std::chrono::steady_clock::now() + std::chrono::microseconds(sender.separation_time_us());
+      return false;
+    }
   }
   while (c.count > 0) {
     CanState::Item& item = c.front();
@@ -483,15 +529,11 @@ ChannelStatus MessageChannel::accept(protocols::Message& out) {
 ChannelStatus MessageChannel::receive(protocols::Message& out) {
   if (can_) {
     (void)flush();
+    expire_receptions();
   }
   if (usb_) {
-    // Messages already buffered from an earlier bulk message come first.
-    for (;;) {
-      const protocols::DecodeStatus d = usb_->poll(out);
-      if (d == protocols::DecodeStatus::kIncomplete) break;
-      counters_.decode.count(d);
-      if (d == protocols::DecodeStatus::kOk) return accept(out);
-    }
+    // Messages in the bytes already taken off the link come first.
+    if (const auto m = next_usb_message(out)) return *m;
   }
   ReceivedFrame frame;
   const LinkStatus s = link_.receive(rx_buffer_, frame);
@@ -513,20 +555,10 @@ ChannelStatus MessageChannel::receive(protocols::Message& out) {
     return receive_can(frame, out);
   }
   if (usb_) {
-    std::span<const std::uint8_t> rest = bytes;
-    while (!rest.empty()) {
-      rest = rest.subspan(usb_->push(rest));
-      for (;;) {
-        const protocols::DecodeStatus d = usb_->poll(out);
-        if (d == protocols::DecodeStatus::kIncomplete) break;
-        counters_.decode.count(d);
-        if (d == protocols::DecodeStatus::kOk) {
-          // Anything left in `rest` would be lost: a bulk message is at most one deframer
-          // capacity, which push() always takes whole after a poll emptied the buffer.
-          return accept(out);
-        }
-      }
-    }
+    // A piece of the byte stream: it may hold several frames, part of one, or junk.
+    usb_rest_.assign(bytes.begin(), bytes.end());
+    usb_rest_at_ = 0;
+    if (const auto m = next_usb_message(out)) return *m;
     return ChannelStatus::would_block;
   }
   // An empty datagram is bad input like any other (the decoder's kNoData means "nothing yet").
@@ -553,8 +585,14 @@ ChannelStatus MessageChannel::receive_can(const ReceivedFrame& received, protoco
     const protocols::DecodeStatus d = sender.on_flow_control(f);
     if (d == protocols::DecodeStatus::kOk) {
       c.waiting_fc = false;
+    } else if (d == protocols::DecodeStatus::kIncomplete) {
+      // FC(WAIT): N_Bs starts again (ISO 15765-2), up to the sender's limit of WAITs in a row.
+      c.fc_deadline = std::chrono::steady_clock::now() + kIsoTpFlowControlTimeout;
     } else {
       counters_.decode.count(d);
+      // Refused (FC(OVFLW), an unknown flow status, one WAIT too many): the transfer ends now,
+      // in the flush below, not at the deadline (the messages behind it would wait for nothing).
+      if (!sender.busy()) c.waiting_fc = false;
     }
     (void)flush();
     return ChannelStatus::would_block;
@@ -583,13 +621,27 @@ ChannelStatus MessageChannel::receive_can(const ReceivedFrame& received, protoco
                                     : protocols::DecodeStatus::kUnknownKind);
     return ChannelStatus::decode_error;
   }
-  protocols::IsoTpReceiver& rx = *c.receivers[protocols::stream_index(*stream)];
+  const std::size_t rx_stream = protocols::stream_index(*stream);
+  protocols::IsoTpReceiver& rx = *c.receivers[rx_stream];
   CanFrame fc;
   bool send_fc = false;
+  const std::uint64_t dropped_before = rx.dropped();
   const protocols::DecodeStatus d = rx.on_frame(f, fc, send_fc);
+  c.rx_frame_time[rx_stream] = std::chrono::steady_clock::now();
+  if (rx.dropped() != dropped_before &&
+      (d == protocols::DecodeStatus::kOk || d == protocols::DecodeStatus::kIncomplete)) {
+    // A new single or first frame cut a transfer under way short: that message is lost (a
+    // rejected consecutive frame drops its transfer too, and is counted as itself below).
+    counters_.decode.count(protocols::DecodeStatus::kBadSequence);
+  }
   if (send_fc) {
     const LinkStatus s = link_.send(to_link_frame(fc));
-    if (s != LinkStatus::ok) ++counters_.link_errors;
+    if (is_back_pressure(s)) {
+      if (c.pending_fc.size() == protocols::kStreamCount) c.pending_fc.erase(c.pending_fc.begin());
+      c.pending_fc.push_back(fc);
+    } else if (s != LinkStatus::ok) {
+      ++counters_.link_errors;
+    }
   }
   if (d == protocols::DecodeStatus::kIncomplete) {
     return ChannelStatus::would_block;

@@ -9,14 +9,19 @@
 //
 // Framings (docs/protocol.md):
 //   ccsds_datagram  one CCSDS Space Packet per frame (UDP; the in-process loopback by default)
-//   usb_bulk        LHIL-framed envelopes, one frame per bulk message, resynchronising
+//   usb_bulk        LHIL-framed envelopes, one frame per send; received as a byte stream
+//                   (a piece may hold several frames, part of one, or junk), resynchronising
 //   can_fd          sample blocks as dense 64-byte sample frames (7 samples each); every other
 //                   message as an envelope over ISO-TP (TX_DL 64) on its stream's identifiers
 //   can_classic     sample blocks as compact 2-sample frames; the rest over ISO-TP (TX_DL 8)
 // On CAN the channel keeps the order of messages: while an ISO-TP transfer waits for the
 // receiver's flow control, later messages wait in a bounded queue behind it (a sample frame
 // never overtakes the ScanHeader it belongs to). A transfer whose flow control does not come
-// within kIsoTpFlowControlTimeout (ISO 15765-2's N_Bs) is aborted and counted.
+// within kIsoTpFlowControlTimeout (ISO 15765-2's N_Bs; each FC(WAIT) starts it again) is aborted
+// and counted; one the receiver refuses (FC(OVFLW), a bad flow status, a WAIT too many) at once.
+// Our receivers' flow control goes out before anything else and waits out back-pressure; a
+// reception cut short (a new first or single frame, or no consecutive frame within
+// kIsoTpConsecutiveTimeout, N_Cr) is counted as kBadSequence.
 // Every frame that fails to decode is counted by status, never thrown.
 //
 // Not thread-safe: one thread sends and receives on a channel (the link below may be shared
@@ -26,6 +31,7 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string_view>
 #include <vector>
@@ -48,6 +54,9 @@ enum class Framing : std::uint8_t { ccsds_datagram, usb_bulk, can_fd, can_classi
 [[nodiscard]] unsigned sequence_bits(Framing framing, protocols::MessageKind kind);
 
 inline constexpr std::chrono::milliseconds kIsoTpFlowControlTimeout{1000};
+// ISO 15765-2's N_Cr: a reception whose next consecutive frame does not come within it is
+// given up and counted (kBadSequence), as one interrupted by a new first or single frame is.
+inline constexpr std::chrono::milliseconds kIsoTpConsecutiveTimeout{1000};
 
 // Nanoseconds of CLOCK_REALTIME (std::chrono::system_clock), the clock Heartbeats are stamped
 // with (docs/protocol.md, "Heartbeat"): the one two machines keep in step (NTP, PTP), so the
@@ -153,6 +162,11 @@ class MessageChannel {
   // Datagram and USB framings: one unit, one frame.
   [[nodiscard]] ChannelStatus send_unit(std::span<const std::uint8_t> unit);
   [[nodiscard]] ChannelStatus receive_can(const ReceivedFrame& frame, protocols::Message& out);
+  // USB: the next message in the bytes taken off the link so far (in the deframer, or received
+  // and not yet pushed into it), or nullopt when they hold none yet.
+  [[nodiscard]] std::optional<ChannelStatus> next_usb_message(protocols::Message& out);
+  // CAN: gives up the receptions whose next frame is later than kIsoTpConsecutiveTimeout.
+  void expire_receptions();
   [[nodiscard]] ChannelStatus accept(protocols::Message& out);
 
   Link& link_;
@@ -166,6 +180,8 @@ class MessageChannel {
   LinkStatus last_link_status_ = LinkStatus::ok;
   std::int64_t last_rx_time_ns_ = 0;
   std::unique_ptr<protocols::UsbDeframer> usb_;
+  std::vector<std::uint8_t> usb_rest_;  // the last piece of the stream received,
+  std::size_t usb_rest_at_ = 0;         // pushed into the deframer up to here
   std::unique_ptr<CanState> can_;
 };
 

@@ -1,5 +1,7 @@
 #include "drivers/channel/message_channel.hpp"
 
+#include <array>
+#include <optional>
 #include <thread>
 #include <variant>
 #include <vector>
@@ -344,6 +346,199 @@ TEST(CanFraming, TransferWithoutFlowControlIsAbortedAndTheQueueMovesOn) {
   EXPECT_TRUE(emulator.flush());
   EXPECT_EQ(emulator.counters().isotp_aborted, 1U);
   EXPECT_EQ(pair.a->counters().sent, 2U);  // the first frame of the header, then the NavState
+}
+
+// ISO-TP flow control on classic CAN, with the test as the other end, frame by frame.
+class IsoTpFlowControl : public ::testing::Test {
+ protected:
+  explicit IsoTpFlowControl(std::size_t capacity = 1024)
+      : pair(make_loopback_pair(config(capacity))),
+        emulator(*pair.a, Framing::can_classic, Node::kEmulator),
+        target(*pair.b, Framing::can_classic, Node::kTarget) {}
+
+  static LoopbackConfig config(std::size_t capacity) {
+    LoopbackConfig c;
+    c.capacity = capacity;
+    return c;
+  }
+  // The emulator's ScanHeader stream: its data and flow-control identifiers.
+  static protocols::IsoTpIds header_ids() {
+    return *protocols::isotp_ids({Node::kEmulator, protocols::MessageKind::kScanHeader});
+  }
+  // A ScanHeader is a 90-byte envelope: a first frame and 12 consecutive frames on classic CAN.
+  static protocols::ScanHeader header() {
+    protocols::ScanHeader h;
+    h.samples_per_line = 2;
+    h.lines = 2;
+    return h;
+  }
+  // The next frame `side` receives, if any (nullopt when none is queued).
+  static std::optional<std::vector<std::uint8_t>> frame_at(Link& side,
+                                                           std::uint32_t* id = nullptr) {
+    std::vector<std::uint8_t> buf(64);
+    ReceivedFrame rx;
+    if (side.receive(buf, rx) != LinkStatus::ok) return std::nullopt;
+    if (id != nullptr) *id = rx.id;
+    buf.resize(rx.size);
+    return buf;
+  }
+  // Flow control from "the receiver" (the test) to the emulator's sender: FS, BS, STmin.
+  void send_fc(std::uint8_t fs, std::uint8_t bs = 0, std::uint8_t st_min = 0) {
+    const std::array<std::uint8_t, 8> fc{
+        static_cast<std::uint8_t>(0x30 | fs), bs, st_min, 0xCC, 0xCC, 0xCC, 0xCC, 0xCC};
+    ASSERT_EQ(pair.b->send(Frame{header_ids().flow_control, 0, fc}), LinkStatus::ok);
+    protocols::Message ignored;
+    (void)emulator.receive(ignored);  // takes the FC and flushes
+  }
+  // The emulator's frames on the bus now, counted (`id` of the last).
+  int drain(Link& side) {
+    int n = 0;
+    while (frame_at(side)) ++n;
+    return n;
+  }
+
+  LoopbackPair pair;
+  MessageChannel emulator;
+  MessageChannel target;
+};
+
+// ISO 15765-2: each FC(WAIT) starts N_Bs again. WAITs at 0, 0.6 and 1.2 s and CTS at 1.5 s
+// (the last FC 1.5 s after the first frame, each within 1 s of the one before) carry the
+// transfer through; before, N_Bs ran from the first frame and the transfer was aborted at 1 s.
+TEST_F(IsoTpFlowControl, EachWaitRestartsTheFlowControlTimeout) {
+  ASSERT_EQ(emulator.send(header()), ChannelStatus::ok);
+  std::uint32_t id = 0;
+  const auto ff = frame_at(*pair.b, &id);
+  ASSERT_TRUE(ff);
+  EXPECT_EQ(id, header_ids().data);
+  EXPECT_EQ((*ff)[0] >> 4, 1);  // a first frame
+  const auto t0 = std::chrono::steady_clock::now();
+  for (const int at_ms : {0, 600, 1200}) {
+    std::this_thread::sleep_until(t0 + milliseconds(at_ms));
+    send_fc(1);  // WAIT
+  }
+  std::this_thread::sleep_until(t0 + milliseconds(1500));
+  EXPECT_FALSE(emulator.flush());  // still waiting for flow control, not aborted
+  EXPECT_EQ(emulator.counters().isotp_aborted, 0U);
+  send_fc(0);  // CTS, no block limit, no STmin: the 12 consecutive frames
+  EXPECT_TRUE(emulator.flush());
+  EXPECT_EQ(drain(*pair.b), 12);
+  EXPECT_EQ(emulator.counters().isotp_aborted, 0U);
+}
+
+// A refused transfer (FC(OVFLW)) ends at once: the NavState queued behind it goes out now, not
+// after N_Bs.
+TEST_F(IsoTpFlowControl, ARefusedTransferEndsAtOnceAndTheQueueMovesOn) {
+  ASSERT_EQ(emulator.send(header()), ChannelStatus::ok);
+  ASSERT_EQ(emulator.send(protocols::NavState{}), ChannelStatus::ok);
+  ASSERT_TRUE(frame_at(*pair.b));   // the first frame
+  EXPECT_FALSE(frame_at(*pair.b));  // the NavState waits behind the transfer
+  send_fc(2);                       // OVFLW
+  EXPECT_EQ(emulator.counters().isotp_aborted, 1U);
+  std::uint32_t id = 0;
+  ASSERT_TRUE(frame_at(*pair.b, &id));  // the NavState's first frame, at once
+  EXPECT_EQ(id, protocols::isotp_ids({Node::kEmulator, protocols::MessageKind::kNavState})->data);
+}
+
+// A consecutive frame refused by a full bus queue and sent again later keeps the receiver's
+// STmin to the next one (before, the next went out right behind it).
+class IsoTpSmallQueue : public IsoTpFlowControl {
+ protected:
+  IsoTpSmallQueue() : IsoTpFlowControl(3) {}
+  void fill_to_target() {
+    const std::array<std::uint8_t, 1> junk{0};
+    while (pair.a->send(Frame{0x7FF, 0, junk}) == LinkStatus::ok) {
+    }
+  }
+};
+TEST_F(IsoTpSmallQueue, AConsecutiveFrameSentAfterBackPressureKeepsStMin) {
+  ASSERT_EQ(emulator.send(header()), ChannelStatus::ok);
+  ASSERT_TRUE(frame_at(*pair.b));  // the first frame
+  fill_to_target();                // another node's frames fill the bus queue
+  send_fc(0, 0, 50);               // CTS, STmin 50 ms: the first CF is refused and waits
+  EXPECT_EQ(drain(*pair.b), 3);    // the other node's frames
+  EXPECT_FALSE(emulator.flush());  // the CF that waited goes out, and then STmin
+  EXPECT_EQ(drain(*pair.b), 1);
+  EXPECT_FALSE(emulator.flush());
+  EXPECT_EQ(drain(*pair.b), 0);
+  std::this_thread::sleep_for(milliseconds(60));
+  EXPECT_FALSE(emulator.flush());
+  EXPECT_EQ(drain(*pair.b), 1);
+}
+
+// Our receiver's flow control waits out back-pressure: refused by a full queue, it goes out
+// when the queue has room, before anything else (the peer's sender waits on it).
+TEST_F(IsoTpSmallQueue, FlowControlRefusedByAFullQueueGoesOutLater) {
+  // Fill the target's way to the emulator.
+  const std::array<std::uint8_t, 1> junk{0};
+  while (pair.b->send(Frame{0x7FF, 0, junk}) == LinkStatus::ok) {
+  }
+  // The emulator's first frame of a ScanHeader reaches the target, which must answer FC(CTS).
+  const std::array<std::uint8_t, 8> ff{0x10, 90, 1, 0, 0, 0, 0, 0};
+  ASSERT_EQ(pair.a->send(Frame{header_ids().data, 0, ff}), LinkStatus::ok);
+  protocols::Message m;
+  EXPECT_EQ(target.receive(m), ChannelStatus::would_block);
+  EXPECT_FALSE(target.flush());  // the FC waits
+  EXPECT_EQ(drain(*pair.a), 3);  // the junk
+  EXPECT_TRUE(target.flush());
+  std::uint32_t id = 0;
+  const auto fc = frame_at(*pair.a, &id);
+  ASSERT_TRUE(fc);
+  EXPECT_EQ(id, header_ids().flow_control);
+  EXPECT_EQ((*fc)[0], 0x30);  // CTS
+  EXPECT_EQ(target.counters().link_errors, 0U);
+}
+
+// A reception cut short is a message lost, counted: by a new single frame, and by silence
+// longer than N_Cr.
+TEST_F(IsoTpFlowControl, ReceptionsCutShortAreCounted) {
+  const std::array<std::uint8_t, 8> ff{0x10, 90, 1, 0, 0, 0, 0, 0};
+  const std::array<std::uint8_t, 8> sf{0x01, 0, 0xCC, 0xCC, 0xCC, 0xCC, 0xCC, 0xCC};
+  protocols::Message m;
+  ASSERT_EQ(pair.a->send(Frame{header_ids().data, 0, ff}), LinkStatus::ok);
+  EXPECT_EQ(target.receive(m), ChannelStatus::would_block);
+  ASSERT_EQ(pair.a->send(Frame{header_ids().data, 0, sf}), LinkStatus::ok);
+  (void)target.receive(m);  // a one-byte envelope: refused itself, and the transfer lost
+  EXPECT_EQ(target.counters().decode[protocols::DecodeStatus::kBadSequence], 1U);
+  ASSERT_EQ(pair.a->send(Frame{header_ids().data, 0, ff}), LinkStatus::ok);
+  EXPECT_EQ(target.receive(m), ChannelStatus::would_block);
+  std::this_thread::sleep_for(kIsoTpConsecutiveTimeout + milliseconds(50));
+  EXPECT_EQ(target.receive(m), ChannelStatus::would_block);
+  EXPECT_EQ(target.counters().decode[protocols::DecodeStatus::kBadSequence], 2U);
+  EXPECT_EQ(target.receive(m), ChannelStatus::would_block);  // counted once
+  EXPECT_EQ(target.counters().decode[protocols::DecodeStatus::kBadSequence], 2U);
+}
+
+// USB is a byte stream (ICD §7: frames may straddle packets and transfers): whatever pieces
+// the link hands up, every frame in them is decoded, none lost behind another in one piece.
+TEST(UsbFraming, PiecesOfTheStreamHoldingSeveralFramesOrPartOfOne) {
+  LoopbackPair pair = make_loopback_pair(LoopbackConfig{});
+  MessageChannel target(*pair.b, Framing::usb_bulk, Node::kTarget);
+  std::vector<std::uint8_t> stream;
+  for (std::uint64_t t = 1; t <= 5; ++t) {
+    protocols::Heartbeat hb;
+    hb.transmit_time_ns = t;
+    std::array<std::uint8_t, 256> frame{};
+    std::size_t n = 0;
+    ASSERT_EQ(protocols::encode_usb_frame(
+                  protocols::Message{Node::kEmulator, static_cast<std::uint16_t>(t), hb}, frame, n),
+              protocols::EncodeStatus::kOk);
+    if (t == 3) stream.insert(stream.end(), {0x4C, 0x48, 0x00, 0x17});  // junk, a false start
+    stream.insert(stream.end(), frame.begin(), frame.begin() + static_cast<std::ptrdiff_t>(n));
+  }
+  // Pieces: the first two frames and half the third; the rest of it and the last two.
+  const std::size_t cut = stream.size() / 2 + 3;
+  ASSERT_EQ(pair.a->send(Frame{0, 0, std::span(stream).first(cut)}), LinkStatus::ok);
+  ASSERT_EQ(pair.a->send(Frame{0, 0, std::span(stream).subspan(cut)}), LinkStatus::ok);
+  std::vector<std::uint64_t> times;
+  protocols::Message m;
+  for (int i = 0; i < 20 && times.size() < 5; ++i) {
+    if (target.receive(m) == ChannelStatus::ok) {
+      times.push_back(std::get<protocols::Heartbeat>(m.body).transmit_time_ns);
+    }
+  }
+  EXPECT_EQ(times, (std::vector<std::uint64_t>{1, 2, 3, 4, 5}));
+  EXPECT_EQ(target.total_counts().lost, 0U);
 }
 
 }  // namespace
