@@ -6,7 +6,7 @@ lidar_hil_library(NAME fsw_target
 
 lidar_hil_test(NAME fsw_target_test
   SOURCES scan_assembler_test.cpp executive_test.cpp target_loop_test.cpp
-  LIBS fsw_target test_allocation_counter)
+  LIBS fsw_target drivers_udp test_allocation_counter)
 
 # The target as a program of its own, over any link (udp, can, canfd, usb-host).
 add_executable(lidar-hil-target target_main.cpp)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <thread>
 #include <variant>
 
 #include "protocols/quantization.hpp"
@@ -73,7 +74,9 @@ void TargetLoop::measure_clock(const protocols::Heartbeat& hb, std::uint64_t rec
   s.time_ns = protocols::time_to_ns(executive_.time_s());
   s.severity = protocols::Severity::kWarning;
   s.code = protocols::kStatusClockUnsynced;
-  s.detail = clamp32(static_cast<std::uint64_t>(offset < 0 ? -offset : offset) / 1000);
+  s.detail = clamp32(
+      (offset < 0 ? 0 - static_cast<std::uint64_t>(offset) : static_cast<std::uint64_t>(offset)) /
+      1000);
   channel_.stamp_receive_counters(s);
   clock_unsynced_reported_ = true;
   if (send(s) == drivers::ChannelStatus::ok) ++counters_.clock_unsynced;
@@ -106,7 +109,16 @@ LoopExit TargetLoop::run(const std::atomic<bool>& stop, std::chrono::millisecond
     }
     const std::uint64_t received_ns = options_.wall_clock_ns();
     if (s == drivers::ChannelStatus::link_error) {
-      return LoopExit::link_closed;
+      if (channel_.last_link_status() != drivers::LinkStatus::peer_closed) {
+        return LoopExit::link_closed;
+      }
+      // The peer is gone (its UDP port unreachable, the USB cable out): the target keeps
+      // listening (ICD "Peer silence") for it to come back, a poll period at a time (such a link
+      // answers at once), and reports the silence as it would any other.
+      ++counters_.peer_gone;
+      report_silence(now);
+      std::this_thread::sleep_for(poll);
+      continue;
     }
     last_heard_ = now;  // anything from the peer, even a frame it got wrong, is not silence
     silence_reported_ = false;
@@ -134,7 +146,10 @@ LoopExit TargetLoop::run(const std::atomic<bool>& stop, std::chrono::millisecond
       } else if (o == drivers::ChannelStatus::timed_out) {
         ++counters_.send_timeouts;
       } else if (o == drivers::ChannelStatus::link_error) {
-        return LoopExit::send_failed;
+        if (channel_.last_link_status() != drivers::LinkStatus::peer_closed) {
+          return LoopExit::send_failed;
+        }
+        ++counters_.peer_gone;  // the answer is lost with the peer; go on listening
       }
     }
     report_counters();

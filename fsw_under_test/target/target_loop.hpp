@@ -41,6 +41,7 @@ struct LoopCounters {
   std::uint64_t send_timeouts = 0;
   std::uint64_t status_reports = 0;
   std::uint64_t peer_silences = 0;  // kStatusPeerSilent reports sent
+  std::uint64_t peer_gone = 0;      // calls the link answered peer_closed (the loop went on)
   std::uint64_t clock_unsynced = 0;  // kStatusClockUnsynced reports sent (at most one)
   // From the emulator's Heartbeats that echo ours: how many, and the one with the shortest round
   // trip (valid once clock_measurements > 0): the emulator clock's offset from ours [ns] (> 0: it
@@ -71,7 +72,9 @@ class TargetLoop {
       : channel_(channel), executive_(executive), options_(std::move(options)) {}
 
   // Runs until the emulator ends the session, `stop` is set (checked at least every poll
-  // period) or the link fails.
+  // period) or the link fails (closed at this end, an I/O error). A peer that is gone
+  // (peer_closed: its UDP port unreachable, a USB disconnect) does not end it: the loop keeps
+  // listening for it, as the ICD's "Peer silence" says.
   [[nodiscard]] LoopExit run(const std::atomic<bool>& stop,
                              std::chrono::milliseconds poll = std::chrono::milliseconds(20));
   [[nodiscard]] const LoopCounters& counters() const { return counters_; }

@@ -4,14 +4,16 @@
 
 #include "fsw_under_test/target/target_loop.hpp"
 
-#include <gtest/gtest.h>
-
 #include <atomic>
+#include <memory>
 #include <thread>
 #include <variant>
 #include <vector>
 
+#include <gtest/gtest.h>
+
 #include "drivers/link/loopback_link.hpp"
+#include "drivers/udp/udp_link.hpp"
 #include "protocols/quantization.hpp"
 #include "protocols/status_codes.hpp"
 
@@ -211,6 +213,66 @@ TEST(TargetLoop, APeerTimeoutOfZeroNeverReports) {
   ASSERT_EQ(rig.emulator().send(protocols::Heartbeat{}), drivers::ChannelStatus::ok);
   EXPECT_TRUE(silences(rig.collect(300ms)).empty());
   EXPECT_EQ(rig.loop().counters().peer_silences, 0U);
+}
+
+// A peer that is gone is not the end: the emulator's UDP port closes mid-session (the target's
+// silence report then comes back as ICMP port unreachable, peer_closed), and the target keeps
+// listening (ICD "Peer silence"), answering an emulator that comes back on that port. Before,
+// the loop ended with "link closed" at the first report.
+TEST(TargetLoop, KeepsListeningWhenThePeersUdpPortGoesAway) {
+  drivers::UdpLinkConfig tc;
+  drivers::UdpLink target_link(tc);
+  drivers::UdpLinkConfig ec;
+  ec.peer_port = target_link.local_port();
+  auto emulator_link = std::make_unique<drivers::UdpLink>(ec);
+  const std::uint16_t emulator_port = emulator_link->local_port();
+  target_link.set_peer_port(emulator_port);
+  drivers::MessageChannel target(target_link, drivers::Framing::ccsds_datagram,
+                                 protocols::Node::kTarget);
+  Executive executive;
+  ASSERT_TRUE(executive.initialise(ExecutiveConfig{}).ok());
+  TargetLoopOptions options;
+  options.peer_timeout = 100ms;
+  TargetLoop loop(target, executive, options);
+  std::atomic<bool> stop{false};
+  std::atomic<bool> exited{false};
+  LoopExit exit = LoopExit::stopped;
+  std::thread thread([&] {
+    exit = loop.run(stop, 5ms);
+    exited = true;
+  });
+  const auto echo_from = [](drivers::MessageChannel& emulator) {
+    protocols::Heartbeat hb;
+    hb.transmit_time_ns = drivers::realtime_ns();
+    EXPECT_EQ(emulator.send(hb), drivers::ChannelStatus::ok);
+    protocols::Message m;
+    for (int i = 0; i < 20; ++i) {
+      if (emulator.receive_blocking(m, 100ms) == drivers::ChannelStatus::ok &&
+          std::holds_alternative<protocols::Heartbeat>(m.body)) {
+        return std::get<protocols::Heartbeat>(m.body).echo_origin_time_ns == hb.transmit_time_ns;
+      }
+    }
+    return false;
+  };
+  {
+    drivers::MessageChannel emulator(*emulator_link, drivers::Framing::ccsds_datagram,
+                                     protocols::Node::kEmulator);
+    EXPECT_TRUE(echo_from(emulator));
+  }
+  emulator_link.reset();               // the port closes
+  std::this_thread::sleep_for(400ms);  // a silence report, refused by ICMP
+  EXPECT_FALSE(exited.load());
+  EXPECT_GT(loop.counters().peer_gone, 0U);
+  EXPECT_EQ(loop.counters().peer_silences, 1U);
+  ec.bind_port = emulator_port;  // the emulator again, on its port
+  drivers::UdpLink back(ec);
+  drivers::MessageChannel emulator(back, drivers::Framing::ccsds_datagram,
+                                   protocols::Node::kEmulator);
+  EXPECT_TRUE(echo_from(emulator));
+  EXPECT_FALSE(exited.load());
+  stop = true;
+  thread.join();
+  EXPECT_EQ(exit, LoopExit::stopped);
 }
 
 }  // namespace
