@@ -1,27 +1,27 @@
 #include "hil_bridge/landing.hpp"
 
+#include <arpa/inet.h>
 #include <atomic>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <optional>
-#include <utility>
+#include <iomanip>
 #include <limits>
 #include <numbers>
+#include <optional>
+#include <spawn.h>
+#include <sstream>
 #include <stdexcept>
 #include <thread>
+#include <unistd.h>
+#include <utility>
 
-#include <spawn.h>
+#include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
-#include <netinet/in.h>
-#include <arpa/inet.h>
-#include <unistd.h>
-
-#include <cerrno>
-#include <cstring>
-#include <sstream>
 
 #include "drivers/channel/link_factory.hpp"
 #include "drivers/link/loopback_link.hpp"
@@ -368,14 +368,26 @@ target::ExecutiveConfig executive_config(const LandingConfig& c, const Vec3& pla
   return e;
 }
 
-LandingJudgement judge(const Simulator& sim, const dynamics::TouchdownReport& td,
-                       const Vec3& final_site_m, double search_radius_m) {
+LandingJudgement judge(const Simulator& sim, const VehicleSettings& vehicle,
+                       const dynamics::TouchdownReport& td, const Vec3& final_site_m,
+                       double search_radius_m) {
   LandingJudgement j;
   const Vec3 at = td.footpad_centroid_m;
   j.site_truth = sim.truth().at(at.x(), at.y());
-  j.truly_safe = j.site_truth.safe;
+  const auto beyond = [&](const char* what, double value, double limit, const char* unit) {
+    if (value <= limit) return;
+    std::ostringstream s;
+    s << (j.beyond_limits.empty() ? "" : ", ") << what << " " << std::setprecision(3) << value
+      << " " << unit << " > " << limit << " " << unit;
+    j.beyond_limits += s.str();
+  };
+  beyond("vertical", td.vertical_speed_mps, vehicle.max_touchdown_vertical_mps, "m/s");
+  beyond("horizontal", td.horizontal_speed_mps, vehicle.max_touchdown_horizontal_mps, "m/s");
+  beyond("tilt", td.tilt_rad / kDegree, vehicle.max_touchdown_tilt_deg, "deg");
+  j.within_touchdown_limits = j.beyond_limits.empty();
+  j.truly_safe = j.site_truth.safe && j.within_touchdown_limits;
   j.miss_distance_m = std::hypot(at.x() - final_site_m.x(), at.y() - final_site_m.y());
-  if (!j.truly_safe) {
+  if (!j.site_truth.safe) {
     return j;
   }
   // The nearest truly unsafe site on a grid around the touchdown point.
@@ -530,7 +542,7 @@ LandingOutcome run_landing(const LandingConfig& config,
   out.landed = sim.landed();
   if (out.landed) {
     out.touchdown = sim.touchdown();
-    out.judgement = judge(sim, out.touchdown, out.session.final_site_m);
+    out.judgement = judge(sim, config.vehicle, out.touchdown, out.session.final_site_m);
   }
   return out;
 }

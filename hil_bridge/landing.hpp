@@ -41,7 +41,11 @@ struct LinkPair {
 
 // The truth verdict on a touchdown.
 struct LandingJudgement {
-  bool truly_safe = false;                 // the footprint under the pads is within the limits
+  // The ground under the pads within the terrain's limits, and the touchdown within the
+  // vehicle's (VehicleSettings::max_touchdown_*).
+  bool truly_safe = false;
+  bool within_touchdown_limits = false;
+  std::string beyond_limits;  // what exceeded them ("vertical 19.2 m/s > 3 m/s"), or empty
   terrain::SiteTruth site_truth;           // slope and roughness at the touchdown point
   double distance_to_nearest_hazard_m = 0.0;  // [m] to the nearest truly unsafe site (0 if unsafe)
   double miss_distance_m = 0.0;            // [m] touchdown to the target's final site, horizontal
@@ -82,9 +86,11 @@ struct LandingOutcome {
 [[nodiscard]] std::vector<std::string> target_arguments(const LandingConfig& config,
                                                         const Vec3& planned_site_m);
 
-// The touchdown judged against the truth; `search_radius_m` bounds the nearest-hazard search.
-[[nodiscard]] LandingJudgement judge(const Simulator& sim, const dynamics::TouchdownReport& td,
-                                     const Vec3& final_site_m, double search_radius_m = 10.0);
+// The touchdown judged against the truth and the vehicle's touchdown limits; `search_radius_m`
+// bounds the nearest-hazard search.
+[[nodiscard]] LandingJudgement judge(const Simulator& sim, const VehicleSettings& vehicle,
+                                     const dynamics::TouchdownReport& td, const Vec3& final_site_m,
+                                     double search_radius_m = 10.0);
 
 // Runs a landing over an in-process link (loopback or UDP on 127.0.0.1) with the target in a
 // thread. Throws std::invalid_argument for a bad configuration or a link this build cannot open

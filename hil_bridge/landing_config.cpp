@@ -72,6 +72,11 @@ void for_each_field(Config& c, Visitor&& v) {
   v("vehicle.max_thrust_n", c.vehicle.max_thrust_n, left_open(0.0, 1e7));
   v("vehicle.isp_s", c.vehicle.isp_s, left_open(0.0, 1000.0));
   v("vehicle.integrator_step_s", c.vehicle.integrator_step_s, closed(1e-4, 0.1));
+  v("vehicle.max_touchdown_vertical_mps", c.vehicle.max_touchdown_vertical_mps,
+    left_open(0.0, 100.0));
+  v("vehicle.max_touchdown_horizontal_mps", c.vehicle.max_touchdown_horizontal_mps,
+    left_open(0.0, 100.0));
+  v("vehicle.max_touchdown_tilt_deg", c.vehicle.max_touchdown_tilt_deg, left_open(0.0, 90.0));
   v("fsw.guidance_rate_hz", c.fsw.guidance_rate_hz, closed(1.0, 100.0));
   v("fsw.scan_period_s", c.fsw.scan_period_s, closed(0.1, 60.0));
   v("fsw.min_redesignation_height_m", c.fsw.min_redesignation_height_m, closed(0.0, 1000.0));

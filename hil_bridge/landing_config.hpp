@@ -56,6 +56,12 @@ struct VehicleSettings {
   double max_thrust_n = 8000.0;        // [N] in (0, 1e7]
   double isp_s = 225.0;                // [s] in (0, 1000]
   double integrator_step_s = 0.01;     // [s] truth dynamics RK4 step, in [1e-4, 0.1]
+  // What the legs take (a touchdown beyond any of them is not a safe landing, whatever the
+  // ground): a legged lander's design touchdown speed (Phoenix: 2.4 m/s vertical) with margin;
+  // the guidance's vertical descent is about 1 m/s, with no drift and the vehicle erect.
+  double max_touchdown_vertical_mps = 3.0;    // [m/s] in (0, 100]
+  double max_touchdown_horizontal_mps = 1.0;  // [m/s] in (0, 100]
+  double max_touchdown_tilt_deg = 5.0;        // [deg] body from the vertical, in (0, 90]
 };
 
 struct FlightSoftwareSettings {

@@ -99,7 +99,9 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
                   {"roughness_m", g.site_truth.roughness_m},
                   {"on_map", g.site_truth.on_map},
                   {"distance_to_nearest_hazard_m", g.distance_to_nearest_hazard_m},
-                  {"miss_distance_m", g.miss_distance_m}};
+                  {"miss_distance_m", g.miss_distance_m},
+                  {"within_touchdown_limits", g.within_touchdown_limits},
+                  {"beyond_touchdown_limits", g.beyond_limits}};
   }
   json scans = json::array();
   for (const ScanRecord& s : o.session.scans) {
@@ -220,9 +222,17 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
     s << "   no touchdown after " << o.session.sim_time_s << " s\n";
   } else {
     const dynamics::TouchdownReport& t = o.touchdown;
-    s << "   landed " << (o.judgement.truly_safe ? "SAFELY" : "ON A HAZARD") << " at ("
-      << t.footpad_centroid_m.x() << ", " << t.footpad_centroid_m.y() << ") m after "
+    const LandingJudgement& g = o.judgement;
+    s << "   landed "
+      << (g.truly_safe                                       ? "SAFELY"
+          : !g.site_truth.safe && !g.within_touchdown_limits ? "HARD, ON A HAZARD"
+          : !g.site_truth.safe                               ? "ON A HAZARD"
+                                                             : "HARD")
+      << " at (" << t.footpad_centroid_m.x() << ", " << t.footpad_centroid_m.y() << ") m after "
       << t.time_s << " s\n";
+    if (!g.within_touchdown_limits) {
+      s << "   beyond the vehicle's touchdown limits: " << g.beyond_limits << "\n";
+    }
     s << "   truth there: slope " << o.judgement.site_truth.slope_rad / kDegree << " deg, roughness "
       << o.judgement.site_truth.roughness_m << " m; nearest hazard "
       << o.judgement.distance_to_nearest_hazard_m << " m away\n";

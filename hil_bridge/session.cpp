@@ -357,6 +357,7 @@ bool Session::handshake(SessionResult& result) {
 
 SessionResult Session::run() {
   SessionResult result;
+  result.final_site_m = current_site_m_;  // the planned site, until the target reports one
   const auto wall_start = Clock::now();
   wall_start_ = wall_start;
   if (!handshake(result)) {

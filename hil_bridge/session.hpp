@@ -93,7 +93,7 @@ struct SessionResult {
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;
   int steps = 0;
-  Vec3 final_site_m = Vec3::Zero();  // the target's last reported site
+  Vec3 final_site_m = Vec3::Zero();  // the target's last reported site (the planned one if none)
   int redesignations = 0;
   std::vector<ScanRecord> scans;
   PacingStats pacing;

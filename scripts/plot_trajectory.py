@@ -33,9 +33,13 @@ def main(report_dir: Path) -> int:
         + (
             "landed safely"
             if summary.get("truly_safe")
-            else "landed on a hazard"
-            if summary.get("landed")
             else "no touchdown"
+            if not summary.get("landed")
+            else "landed hard ("
+            + summary["truth"]["beyond_touchdown_limits"]
+            + ")"
+            if not summary["truth"].get("within_touchdown_limits", True)
+            else "landed on a hazard"
         )
         + f", {summary['redesignations']} redesignations, {summary['propellant_used_kg']:.1f} kg"
     )

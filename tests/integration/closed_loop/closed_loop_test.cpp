@@ -3,15 +3,15 @@
 // Expected values come from the requirements (Table 1 limits, the guidance's touchdown targets),
 // not from a previous run.
 
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <filesystem>
-
-#include <unistd.h>
 #include <thread>
+#include <unistd.h>
 #include <variant>
+
+#include <gtest/gtest.h>
 
 #include "drivers/link/loopback_link.hpp"
 #include "drivers/recording/capture.hpp"
@@ -65,6 +65,31 @@ TEST(ClosedLoop, LandsSafelyOnTheDefaultSceneOverLoopback) {
 }
 
 // A free-running lidar: scans come once per period without requests; the target takes them.
+// A touchdown the legs cannot take is no safe landing, whatever the ground: from 30 m at 25 m/s
+// the full thrust cannot stop the vehicle. By hand, with the deceleration of full thrust on the
+// initial mass (a = 8000 N / 1000 kg - 3.711 m/s^2; the mass burnt in ~1.3 s raises it under
+// 2 %): v^2 = 25^2 - 2 a 30, v = 19.2 m/s, over the 3 m/s limit. The chosen site is the planned
+// one (no scan was flown), not the frame's origin.
+TEST(ClosedLoop, AHardTouchdownIsNotASafeLanding) {
+  LandingConfig c = quick_config(LinkKind::loopback);
+  c.vehicle.altitude_m = 30.0;
+  const LandingOutcome o = run_landing(c);
+  ASSERT_TRUE(o.landed);
+  const double a = c.vehicle.max_thrust_n / c.vehicle.mass_kg - 3.711;
+  const double v = std::sqrt(25.0 * 25.0 - 2.0 * a * 30.0);
+  EXPECT_NEAR(o.touchdown.vertical_speed_mps, v, 1.0);  // the terrain under the pads: +- 0.5 m
+  EXPECT_FALSE(o.judgement.within_touchdown_limits);
+  EXPECT_FALSE(o.judgement.truly_safe);
+  EXPECT_NE(o.judgement.beyond_limits.find("vertical 19"), std::string::npos)
+      << o.judgement.beyond_limits;
+  EXPECT_LT(o.judgement.miss_distance_m, 0.5);
+  // Within limits raised past it, the same touchdown is judged by the ground alone.
+  c.vehicle.max_touchdown_vertical_mps = 25.0;
+  const LandingOutcome soft = run_landing(c);
+  EXPECT_TRUE(soft.judgement.within_touchdown_limits);
+  EXPECT_EQ(soft.judgement.truly_safe, soft.judgement.site_truth.safe);
+}
+
 TEST(ClosedLoop, LandsSafelyWithAFreeRunningLidar) {
   LandingConfig c = quick_config(LinkKind::loopback);
   c.fsw.free_running_lidar = true;
