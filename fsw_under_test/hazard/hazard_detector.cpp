@@ -246,6 +246,7 @@ ScanStatus HazardDetector::map_points(int count, double cell_size_m, const SiteX
   result.cells_safe = choice.safe_cells;
   result.previous_in_map = choice.previous_in_map;
   result.previous_safe = choice.previous_safe;
+  result.previous_near_hazard = choice.previous_near_hazard;
   if (choice.any_safe) {
     const int r = choice.cell.row;
     const int c = choice.cell.col;

@@ -56,6 +56,7 @@ struct HazardResult {
   double site_cost = 1.0;
   bool previous_in_map = false;
   bool previous_safe = false;
+  bool previous_near_hazard = false;  // SiteChoice::previous_near_hazard
   // Accounting.
   int samples_given = 0;
   int samples_used = 0;

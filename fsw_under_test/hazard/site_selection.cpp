@@ -100,6 +100,15 @@ void SiteSelector::select(const Grid<std::uint8_t>& valid, const Grid<float>& ro
     choice.previous_in_map = true;
     choice.previous_safe = class_.at(previous->row, previous->col) == SafeClass::safe;
     choice.previous_smoothed_cost = static_cast<double>(smoothed_.at(previous->row, previous->col));
+    const CellWindow w = centred_window(previous->row, previous->col, b, n_, n_);
+    for (int r = w.r0; r < w.r1 && !choice.previous_near_hazard; ++r) {
+      for (int c = w.c0; c < w.c1; ++c) {
+        if (class_.at(r, c) == SafeClass::hazard) {
+          choice.previous_near_hazard = true;
+          break;
+        }
+      }
+    }
   }
 }
 

@@ -12,6 +12,8 @@
 //    integral images: constant time per cell.
 //  - The site is the safe cell (C < 1) of least smoothed cost; ties go to the cell nearest the
 //    previous site (or the map centre when there is none), then to the lower row, lower column.
+//  - For the previous site: whether it is in the map, safe, and whether an observed hazard lies
+//    at or within the buffer of it (the executive keeps a site that no hazard was seen near).
 //
 // No allocation after allocate(); no exceptions.
 
@@ -50,6 +52,10 @@ struct SiteChoice {
   int unknown_cells = 0;
   bool previous_in_map = false;
   bool previous_safe = false;  // the previous site's cell is safe in this scan
+  // An observed hazard (Eq. 8) at the previous site's cell or within the buffer of it in this
+  // map: evidence against the site. Unknown cells and the map's edge are not (they are reasons
+  // not to choose a site there, not observations of one).
+  bool previous_near_hazard = false;
   double previous_smoothed_cost = 1.0;
 };
 

@@ -94,10 +94,10 @@ ExecutiveConfigError Executive::initialise(const ExecutiveConfig& config) {
   // Eq. (1), s = 2 R tan(f / 2) / n, at the smallest cell the detector maps (none with a fixed
   // cell, which check_config keeps at or above the smallest).
   const hazard::HazardConfig& h = config.hazard;
-  lowest_mappable_range_m_ = h.fixed_cell_size_m > 0.0
-                                 ? 0.0
-                                 : h.min_cell_size_m * h.samples_across /
-                                       (2.0 * std::tan(0.5 * h.field_of_view_rad));
+  lowest_mappable_range_m_ =
+      h.fixed_cell_size_m > 0.0
+          ? 0.0
+          : h.min_cell_size_m * h.samples_across / (2.0 * std::tan(0.5 * h.field_of_view_rad));
   assembler_.initialise(config.hazard.max_samples);
   scan_poses_ = hazard::PoseHistory(config.pose_capacity);
   pose_ring_.assign(static_cast<std::size_t>(config.pose_capacity), hazard::SensorPose{});
@@ -161,8 +161,7 @@ void Executive::handle(const protocols::Message& message, Outbox& out) {
   }
 }
 
-void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t sequence,
-                             Outbox& out) {
+void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t sequence, Outbox& out) {
   const double t_s = protocols::ns_to_time(nav.time_ns);
   // The NavState answered last, again: under the same count a duplicate on the link (answered
   // once); under a new count the emulator's retransmission, whose ThrustCommand may have been
@@ -234,9 +233,9 @@ void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t seque
     cmd.time_ns = nav.time_ns;
     // The wire carries the thrust acceleration (thrust / mass), not the kinematic one.
     const Eigen::Vector3d thrust_acceleration_mps2 = command_.thrust_n / mass_kg;
-    cmd.acceleration_um_s2 = protocols::vec3_to_code(
-        thrust_acceleration_mps2.x(), thrust_acceleration_mps2.y(), thrust_acceleration_mps2.z(),
-        protocols::kAccelerationLsb_m_s2);
+    cmd.acceleration_um_s2 =
+        protocols::vec3_to_code(thrust_acceleration_mps2.x(), thrust_acceleration_mps2.y(),
+                                thrust_acceleration_mps2.z(), protocols::kAccelerationLsb_m_s2);
     cmd.engine_on = command_.engine_on;
     m->body = cmd;
     last_answer_ = cmd;
@@ -259,8 +258,8 @@ void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t seque
   // ... and while the scan can be mapped: hazard detection refuses a scan whose cell (Eq. 1)
   // would be below its smallest, so none is asked for that would end below that range (the
   // sensor's height above the site at the end of a scan period, descending as now).
-  const double height_at_end_m = sensor.position_m.z() - site_m_.z() -
-                                 std::max(0.0, -v_mps.z()) * config_.scan_period_s;
+  const double height_at_end_m =
+      sensor.position_m.z() - site_m_.z() - std::max(0.0, -v_mps.z()) * config_.scan_period_s;
   const bool high_enough = footpad_height_m_ > config_.min_redesignation_height_m &&
                            height_at_end_m >= lowest_mappable_range_m_;
   if (!config_.free_running_lidar && high_enough && !engine_cut_ && !scan_requested_ &&
@@ -271,12 +270,13 @@ void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t seque
       req.request_time_ns = nav.time_ns;
       req.vehicle_position_mm = nav.position_mm;
       req.vehicle_attitude = nav.attitude;
-      req.landing_site_mm = protocols::vec3_to_code(site_m_.x(), site_m_.y(), site_m_.z(),
-                                                    kPositionLsb_m);
+      req.landing_site_mm =
+          protocols::vec3_to_code(site_m_.x(), site_m_.y(), site_m_.z(), kPositionLsb_m);
       req.pattern = protocols::ScanPattern::kRaster;
       req.samples_per_line = config_.samples_per_line;
       req.lines = config_.lines;
-      req.fov_theta_nrad = protocols::to_code_u32(config_.field_of_view_rad, protocols::kFovLsb_rad);
+      req.fov_theta_nrad =
+          protocols::to_code_u32(config_.field_of_view_rad, protocols::kFovLsb_rad);
       req.fov_phi_nrad = req.fov_theta_nrad;
       m->body = req;
       ++counters_.scan_requests;
@@ -325,7 +325,16 @@ void Executive::on_scan_completed(Outbox& out) {
     ++counters_.scans_without_safe_site;
   }
 
-  const bool keep = last_hazard_.previous_in_map && last_hazard_.previous_safe;
+  // The paper's hazard avoidance: "if the current landing site is hazardous" a new one is sent,
+  // if it is safe the same one. A site is hazardous when this map observed a hazard (Eq. 8) at
+  // it or within the buffer of it; one the map does not cover, or covers only without data or in
+  // the keep-out band along its edge, was not observed to be: it is kept, and checked again by
+  // the next scans (replacing every site a scan did not see sent the vehicle back and forth
+  // across the map while a divert swung the footprint away from the new site).
+  const bool keep = !(last_hazard_.previous_in_map && last_hazard_.previous_near_hazard);
+  if (!last_hazard_.previous_in_map) {
+    ++counters_.sites_not_in_map;
+  }
   const bool can_redesignate = footpad_height_m_ > config_.min_redesignation_height_m;
   bool retargeted = false;
   if (!keep && last_hazard_.any_safe && can_redesignate) {
@@ -380,7 +389,8 @@ void Executive::on_scan_completed(Outbox& out) {
     report.site_mm = protocols::vec3_to_code(site_m_.x(), site_m_.y(), site_m_.z(), kPositionLsb_m);
     const double cost = keep ? 0.0 : last_hazard_.site_smoothed_cost;
     report.cost_micro = protocols::to_code_u32(cost, protocols::kCostLsb);
-    report.safe = keep || (retargeted && last_hazard_.any_safe);
+    // Safe: the site passed every check of this scan (a kept site only where it was seen safe).
+    report.safe = (keep && last_hazard_.previous_safe) || (retargeted && last_hazard_.any_safe);
     report.retarget = retargeted;
     m->body = report;
   }

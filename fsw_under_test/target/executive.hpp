@@ -7,7 +7,9 @@
 //            └─▶ once per scan period, above the redesignation floor and while the scan
 //                can be mapped (its cell, Eq. 1, not below the detector's smallest) ──▶ ScanRequest
 //   ScanHeader / SampleBlock / ScanEnd ──▶ ScanAssembler ──▶ HazardDetector
-//            ──▶ keep the site if it is still safe, else the best safe site ──▶ retarget
+//            ──▶ keep the site unless the map shows a hazard at it or within the keep-out
+//                distance of it (a site outside the map, or in its edge band, is kept), else
+//                the best safe site ──▶ retarget
 //            ──▶ SiteReport (after Status scan incomplete / CRC mismatch / hazard fault)
 //   Heartbeat ──▶ Heartbeat (time transfer echo; the loop stamps it with its wall clock)
 //
@@ -17,12 +19,13 @@
 // Flight-software discipline: initialise() is the only call that allocates; handle() never
 // allocates and never throws; every loop is bounded by a configured capacity; one thread.
 
-#include <Eigen/Core>
 #include <array>
 #include <cstdint>
 #include <optional>
 #include <string_view>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "fsw_under_test/guidance/landing_guidance.hpp"
 #include "fsw_under_test/hazard/hazard_detector.hpp"
@@ -40,21 +43,21 @@ struct ExecutiveConfig {
   hazard::HazardConfig hazard;
   guidance::GuidanceConfig guidance;
   hazard::SensorMount mount;
-  double scan_period_s = 1.0;                  // [s] between scan requests (paper: 1 Hz)
-  std::uint16_t samples_per_line = 100;        // n of the requested raster
-  std::uint16_t lines = 100;                   // m of the requested raster
+  double scan_period_s = 1.0;                         // [s] between scan requests (paper: 1 Hz)
+  std::uint16_t samples_per_line = 100;               // n of the requested raster
+  std::uint16_t lines = 100;                          // m of the requested raster
   double field_of_view_rad = 10.0 * hazard::kDegree;  // [rad] f, both axes
   // No scan is requested, and no site changed, once the footpads are this close above the site:
   // below it a redesignation cannot be flown and the footprint is too small to be worth it.
-  double min_redesignation_height_m = 20.0;    // [m]
+  double min_redesignation_height_m = 20.0;  // [m]
   // A scan whose ScanEnd never came is processed this long after its last pulse.
-  double scan_grace_s = 0.3;                   // [s]
+  double scan_grace_s = 0.3;  // [s]
   // A requested scan whose ScanHeader has not come after this long is requested again (the
   // request or the header was lost).
-  double scan_request_timeout_s = 3.0;         // [s]
+  double scan_request_timeout_s = 3.0;                       // [s]
   Eigen::Vector3d initial_site_m = Eigen::Vector3d::Zero();  // [m] the pre-planned site in L
-  bool free_running_lidar = false;             // true: never request, process every scan
-  int pose_capacity = 512;                     // NavStates kept for georeferencing
+  bool free_running_lidar = false;  // true: never request, process every scan
+  int pose_capacity = 512;          // NavStates kept for georeferencing
 };
 
 // The first field out of range, with its allowed range (empty field: valid).
@@ -88,18 +91,19 @@ class Outbox {
 
 struct ExecutiveCounters {
   std::uint64_t nav_states = 0;
-  std::uint64_t nav_rejected = 0;       // refused (Status kStatusGuidanceFault, a reason)
-  std::uint64_t nav_duplicates = 0;     // the last answered again under its count: ignored
+  std::uint64_t nav_rejected = 0;        // refused (Status kStatusGuidanceFault, a reason)
+  std::uint64_t nav_duplicates = 0;      // the last answered again under its count: ignored
   std::uint64_t nav_answered_again = 0;  // ... under a new count: its ThrustCommand sent again
   std::uint64_t guidance_cycles = 0;
-  std::uint64_t guidance_faults = 0;    // step() returned anything but ok
+  std::uint64_t guidance_faults = 0;  // step() returned anything but ok
   std::uint64_t scan_requests = 0;
   std::uint64_t scan_request_timeouts = 0;  // requests repeated because no scan came
   std::uint64_t scans_processed = 0;
   std::uint64_t scans_without_safe_site = 0;
-  std::uint64_t scans_flawed = 0;  // reported as incomplete or with a CRC mismatch
+  std::uint64_t scans_flawed = 0;   // reported as incomplete or with a CRC mismatch
   std::uint64_t hazard_faults = 0;  // scans hazard detection could not map (fully)
   std::uint64_t redesignations = 0;
+  std::uint64_t sites_not_in_map = 0;   // scans whose map did not cover the site (it was kept)
   std::uint64_t unreachable_sites = 0;  // guidance reported the site beyond the limits
   std::uint64_t heartbeats = 0;
   std::uint64_t status_received = 0;
@@ -164,10 +168,10 @@ class Executive {
   Eigen::Vector3d site_m_ = Eigen::Vector3d::Zero();
   double now_s_ = -1.0;
   double last_nav_time_s_ = -1.0;
-  std::uint16_t last_nav_sequence_ = 0;  // the count of the NavState answered last
+  std::uint16_t last_nav_sequence_ = 0;                  // the count of the NavState answered last
   std::optional<protocols::ThrustCommand> last_answer_;  // and its ThrustCommand
   double next_scan_time_s_ = 0.0;
-  double footpad_height_m_ = 0.0;   // [m] above the current site
+  double footpad_height_m_ = 0.0;  // [m] above the current site
   std::uint32_t next_scan_id_ = 1;
   bool scan_requested_ = false;
   double scan_requested_at_s_ = 0.0;

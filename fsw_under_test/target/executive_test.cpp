@@ -1,11 +1,11 @@
 #include "fsw_under_test/target/executive.hpp"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <functional>
 #include <variant>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 #include "protocols/body_codec.hpp"
 #include "protocols/quantization.hpp"
@@ -253,9 +253,8 @@ TEST_F(ExecutiveTest, ANavStateWithoutAttitudeOrMassIsRefusedWithItsReason) {
   std::get<protocols::NavState>(no_attitude.body).attitude = protocols::quat_to_code(0.4, 0, 0, 0);
   Message no_mass = nav_at(0.1);
   std::get<protocols::NavState>(no_mass.body).mass_g = 0;
-  for (const auto& [m, reason] :
-       {std::pair{no_attitude, protocols::kNavRefusedAttitude},
-        std::pair{no_mass, protocols::kNavRefusedMass}}) {
+  for (const auto& [m, reason] : {std::pair{no_attitude, protocols::kNavRefusedAttitude},
+                                  std::pair{no_mass, protocols::kNavRefusedMass}}) {
     replies.clear();
     feed(m);
     ASSERT_EQ(replies.size(), 1U);
@@ -288,8 +287,8 @@ TEST_F(ExecutiveTest, SafeSiteOnFlatGroundIsKept) {
 TEST_F(ExecutiveTest, RockOnTheSiteCausesARedesignationToSafeGround) {
   feed(nav_at(0.0));
   Scene scene;
-  scene.block_half_m = 1.5;      // a 3 m block...
-  scene.block_height_m = 1.0;    // ...1 m tall (R_max = 0.5 m) on the pre-planned site
+  scene.block_half_m = 1.5;    // a 3 m block...
+  scene.block_height_m = 1.0;  // ...1 m tall (R_max = 0.5 m) on the pre-planned site
   stream_scan(1, 0.05, scene);
   const auto reports = replies_of<protocols::SiteReport>();
   ASSERT_EQ(reports.size(), 1U);
@@ -301,6 +300,54 @@ TEST_F(ExecutiveTest, RockOnTheSiteCausesARedesignationToSafeGround) {
   EXPECT_NEAR(site.z(), 0.0, 0.1);
   EXPECT_EQ(exec.counters().redesignations, 1U);
   EXPECT_NEAR(reports[0].site_mm.x * 1e-3, site.x(), 1e-3);
+}
+
+// The paper replaces a site that is hazardous. One the map does not show is not known to be:
+// it is kept (before, it was replaced by the best site of a map that did not contain it, which
+// sent a diverting vehicle back and forth: the scans look along the body, away from the new
+// site). The map of a scan from 100 m spans +-8.7 m; the site is 40 m away.
+TEST_F(ExecutiveTest, ASiteTheMapDoesNotShowIsKept) {
+  config.initial_site_m = Eigen::Vector3d(40.0, 0.0, 0.0);
+  ASSERT_TRUE(exec.initialise(config).ok());
+  feed(nav_at(0.0));
+  stream_scan(1, 0.05, Scene{});
+  const auto reports = replies_of<protocols::SiteReport>();
+  ASSERT_EQ(reports.size(), 1U);
+  EXPECT_FALSE(reports[0].retarget);
+  EXPECT_FALSE(reports[0].safe);  // not seen, so not checked
+  EXPECT_EQ(exec.site_m().x(), 40.0);
+  EXPECT_EQ(exec.counters().redesignations, 0U);
+  EXPECT_EQ(exec.counters().sites_not_in_map, 1U);
+}
+
+// A site in the keep-out band along the map's edge (7.5 m out, the edge at 8.7 m, the buffer
+// 2.5 m) is kept too: the edge is where the map ends, not a hazard.
+TEST_F(ExecutiveTest, ASiteInTheBandAlongTheMapsEdgeIsKept) {
+  config.initial_site_m = Eigen::Vector3d(7.5, 0.0, 0.0);
+  ASSERT_TRUE(exec.initialise(config).ok());
+  feed(nav_at(0.0));
+  stream_scan(1, 0.05, Scene{});
+  const auto reports = replies_of<protocols::SiteReport>();
+  ASSERT_EQ(reports.size(), 1U);
+  EXPECT_FALSE(reports[0].retarget);
+  EXPECT_EQ(exec.site_m().x(), 7.5);
+  EXPECT_EQ(exec.counters().sites_not_in_map, 0U);
+}
+
+// A hazard within the keep-out distance of the site, not on it, makes it hazardous: a 1 m
+// block 2 m away (its near edge 1.75 m from the site; buffer 2.5 m) causes a redesignation.
+TEST_F(ExecutiveTest, AHazardWithinTheBufferOfTheSiteCausesARedesignation) {
+  feed(nav_at(0.0));
+  Scene scene;
+  scene.block_x_m = 2.0;
+  scene.block_half_m = 0.25;
+  scene.block_height_m = 1.0;
+  stream_scan(1, 0.05, scene);
+  const auto reports = replies_of<protocols::SiteReport>();
+  ASSERT_EQ(reports.size(), 1U);
+  EXPECT_TRUE(reports[0].retarget);
+  EXPECT_TRUE(reports[0].safe);
+  EXPECT_EQ(exec.counters().redesignations, 1U);
 }
 
 TEST_F(ExecutiveTest, LostBlockStillGivesADecision) {
@@ -359,7 +406,8 @@ TEST_F(ExecutiveTest, NoScanIsRequestedThatCouldNotBeMapped) {
     Outbox o;
     e.handle(nav_at_height(0.0, z_m, vz_mps), o);
     int n = 0;
-    for (int i = 0; i < o.size(); ++i) n += std::holds_alternative<protocols::ScanRequest>(o[i].body);
+    for (int i = 0; i < o.size(); ++i)
+      n += std::holds_alternative<protocols::ScanRequest>(o[i].body);
     return n;
   };
   ASSERT_GT(28.0 - config.guidance.reference_height_m, config.min_redesignation_height_m);
