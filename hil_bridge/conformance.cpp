@@ -470,18 +470,26 @@ void check_isotp_sender(Checker& k, Check& check, double& t, double dt) {
         std::string(one ? "one consecutive frame" : "no consecutive frame") +
             (held ? ", then it waited" : ", then another without flow control"));
 
-  // FC(WAIT): still nothing; then clear to send, STmin 20 ms, no further flow control.
-  (void)k.raw_frame(status_ids.flow_control, flow_control(1, 0, 0));
+  // FC(WAIT) twice, 0.6 s apart, and clear to send 1.2 s after the first: nothing meanwhile,
+  // and the transfer still under way (each FC(WAIT) starts N_Bs, 1 s, again: a sender timing
+  // N_Bs from the first would have given up); then STmin 20 ms, no further flow control.
   const std::size_t before_wait = cfs.size();
-  (void)take(after(kQuiet_s));
+  (void)k.raw_frame(status_ids.flow_control, flow_control(1, 0, 0));
+  const auto first_wait = Clock::now();
+  (void)take(first_wait + std::chrono::milliseconds(600));
+  (void)k.raw_frame(status_ids.flow_control, flow_control(1, 0, 0));
+  (void)take(first_wait + std::chrono::milliseconds(1200));
   const bool waited = cfs.size() == before_wait;
-  check("ISO-TP sender: FC(WAIT) honoured", waited,
-        waited ? "no consecutive frame while told to wait"
-               : "a consecutive frame after FC(WAIT)");
   (void)k.raw_frame(status_ids.flow_control,
                     flow_control(0, 0, static_cast<std::uint8_t>(kStMin_ms)));
   const std::size_t gaps_from = cfs.size();
-  while (cfs.size() < cf_count && take(after(deadline_s + 0.1))) {
+  const bool resumed = take(after(deadline_s + 0.1));
+  check("ISO-TP sender: FC(WAIT) honoured, each starting N_Bs again", waited && resumed,
+        !waited   ? "a consecutive frame after FC(WAIT)"
+        : resumed ? "no consecutive frame while told to wait twice, 0.6 s apart, then on"
+                  : "no consecutive frame after clear to send: the transfer was given up while "
+                    "told to wait (N_Bs from the first FC(WAIT), not restarted)");
+  while (resumed && cfs.size() < cf_count && take(after(deadline_s + 0.1))) {
   }
   double min_gap_ms = 1e9;
   for (std::size_t i = gaps_from; i < cfs.size(); ++i) {
