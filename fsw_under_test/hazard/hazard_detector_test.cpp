@@ -201,7 +201,6 @@ TEST(HazardDetector, RockOnASlopeTiltsLeastSquaresButNotLmedsq) {
 
 TEST(HazardDetector, EnclosedHoleIsFilledAndLostLinesStayUnknown) {
   for (const PlaneFitVariant v : kVariants) {
-    ASSERT_TRUE(true);
     HazardDetector d;
     ASSERT_TRUE(d.initialise(grid_config(v)).ok());
     auto pts = grid_points(kCells, kCell, [](double, double) { return 1.0; });
@@ -411,8 +410,12 @@ TEST(HazardDetectorScan, TiltedSensorOverA12DegreePlaneMeasures12Degrees) {
     HazardResult result;
     ASSERT_EQ(d.process_scan(samples, poses, nullptr, result), ScanStatus::ok);
     EXPECT_EQ(result.samples_used, 3600);
-    // Eq. (1) with the mean range.
-    EXPECT_NEAR(result.cell_size_m, 2.0 * result.mean_range_m * std::tan(5.0 * kDeg) / 60.0, 1e-12);
+    // Eq. (1) with the mean range, that mean taken here from the samples themselves.
+    double sum_m = 0.0;
+    for (const LidarSample& smp : samples) sum_m += smp.range_m;
+    const double mean_m = sum_m / static_cast<double>(samples.size());
+    EXPECT_NEAR(result.mean_range_m, mean_m, 1e-6 * mean_m);
+    EXPECT_NEAR(result.cell_size_m, 2.0 * mean_m * std::tan(5.0 * kDeg) / 60.0, 1e-6);
     const SmoothSurface& s = d.surface();
     int checked = 0;
     double worst = 0.0;
