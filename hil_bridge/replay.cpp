@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cinttypes>
 #include <cstdio>
+#include <iterator>
 #include <optional>
 #include <stdexcept>
 #include <thread>
@@ -11,10 +12,10 @@
 #include <utility>
 #include <variant>
 
-#include "drivers/usb/usb_framing.hpp"
 #include "hil_bridge/text.hpp"
 #include "protocols/can_link.hpp"
 #include "protocols/status_codes.hpp"
+#include "protocols/usb_framing.hpp"
 
 namespace lidar_hil::bridge {
 namespace {
@@ -27,11 +28,18 @@ using protocols::Message;
 using protocols::Node;
 
 // A link that hands a decoder the recorded frames one at a time; what the decoder would send
-// (flow control on CAN) goes nowhere: the recording already holds the peer's.
+// (flow control on CAN) goes nowhere: the recording already holds the peer's. A `stream` link's
+// frames are pieces of a byte stream (USB transfers): one longer than the decoder's receive buffer
+// is handed out in pieces that fit, where any other is refused as oversized.
 class ScriptLink final : public drivers::Link {
  public:
-  explicit ScriptLink(std::size_t max_payload) : max_payload_(max_payload) {}
-  void put(const CapturedFrame& frame) { frame_ = &frame; }
+  ScriptLink(std::size_t max_payload, bool stream) : max_payload_(max_payload), stream_(stream) {}
+  void put(const CapturedFrame& frame) {
+    frame_ = &frame;
+    taken_ = 0;
+  }
+  // Bytes of the frame put are still to be received.
+  [[nodiscard]] bool pending() const { return frame_ != nullptr; }
 
   [[nodiscard]] LinkStatus send(const drivers::Frame& /*frame*/) override {
     ++counters_.sent;
@@ -41,16 +49,22 @@ class ScriptLink final : public drivers::Link {
                                    drivers::ReceivedFrame& out) override {
     if (frame_ == nullptr) return LinkStatus::would_block;
     const CapturedFrame& f = *frame_;
-    frame_ = nullptr;
-    if (f.payload.size() > buffer.size()) {
-      ++counters_.rejected;
-      return LinkStatus::oversized;
+    std::size_t n = f.payload.size() - taken_;
+    if (n > buffer.size()) {
+      if (!stream_) {
+        frame_ = nullptr;
+        ++counters_.rejected;
+        return LinkStatus::oversized;
+      }
+      n = buffer.size();
     }
-    std::copy(f.payload.begin(), f.payload.end(), buffer.begin());
+    std::copy_n(f.payload.begin() + static_cast<std::ptrdiff_t>(taken_), n, buffer.begin());
+    taken_ += n;
+    if (taken_ == f.payload.size()) frame_ = nullptr;
     out = drivers::ReceivedFrame{};
     out.id = f.id;
     out.flags = f.flags;
-    out.size = f.payload.size();
+    out.size = n;
     out.rx_time_ns = f.time_ns;
     ++counters_.received;
     return LinkStatus::ok;
@@ -64,7 +78,9 @@ class ScriptLink final : public drivers::Link {
 
  private:
   const CapturedFrame* frame_ = nullptr;
+  std::size_t taken_ = 0;  // [bytes] of frame_ received
   std::size_t max_payload_;
+  bool stream_;
   drivers::LinkCounters counters_{};
 };
 
@@ -119,17 +135,21 @@ std::uint64_t Recording::count(Node source) const {
       [source](const RecordedMessage& m) { return m.message.source == source; }));
 }
 
-Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing framing) {
+namespace {
+
+// decode_recording() of `frames` (on USB, one device's transfers).
+Recording decode_frames(const std::vector<const CapturedFrame*>& frames, Framing framing) {
   Recording rec;
   rec.framing = framing;
   rec.frames = frames.size();
+  const bool usb = framing == Framing::usb_bulk;
   const std::size_t max_payload = framing == Framing::can_classic ? 8
                                   : framing == Framing::can_fd    ? 64
-                                  : framing == Framing::usb_bulk  ? drivers::kUsbMaxPayloadBytes
+                                  : usb                           ? protocols::kUsbMaxFrameBytes
                                                                   : 65507;
   // Each side's messages through the other side's decoder.
-  ScriptLink to_target(max_payload);
-  ScriptLink to_emulator(max_payload);
+  ScriptLink to_target(max_payload, usb);
+  ScriptLink to_emulator(max_payload, usb);
   drivers::MessageChannel at_target(to_target, framing, Node::kTarget);
   drivers::MessageChannel at_emulator(to_emulator, framing, Node::kEmulator);
   // CAN carries a SampleBlock as sample frames of `piece` samples (the last one shorter); a run of
@@ -151,19 +171,22 @@ Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing fra
     return true;
   };
   Message m;
-  const auto take = [&](ScriptLink& link, drivers::MessageChannel& channel,
-                        const CapturedFrame& f) {
-    link.put(f);
-    const ChannelStatus s = channel.receive(m);
-    if (s != ChannelStatus::ok) return s;
+  const auto keep = [&](const CapturedFrame& f) {
     if (joined(m)) {
       rec.messages.back().time_ns = f.time_ns;  // the block is complete at its last frame
     } else {
       rec.messages.push_back({f.time_ns, m});
     }
+  };
+  const auto take = [&](ScriptLink& link, drivers::MessageChannel& channel,
+                        const CapturedFrame& f) {
+    link.put(f);
+    const ChannelStatus s = channel.receive(m);
+    if (s == ChannelStatus::ok) keep(f);
     return s;
   };
-  for (const CapturedFrame& f : frames) {
+  for (const CapturedFrame* frame : frames) {
+    const CapturedFrame& f = *frame;
     if (is_can(framing)) {
       bool flow_control = false;
       const std::optional<Node> sender = can_sender(f, flow_control);
@@ -181,17 +204,63 @@ Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing fra
       if (s != ChannelStatus::ok && s != ChannelStatus::would_block) ++rec.undecodable_frames;
       continue;
     }
-    if (framing == Framing::usb_bulk) {
-      // The emulator is the device: what goes IN to the host is its.
-      const ChannelStatus s = drivers::usb_capture_in(f.id) ? take(to_target, at_target, f)
-                                                            : take(to_emulator, at_emulator, f);
-      if (s != ChannelStatus::ok) ++rec.undecodable_frames;
+    if (usb) {
+      // The emulator is the device: what goes IN to the host is its. A transfer is a piece of
+      // that direction's byte stream: it may hold several frames, or end inside one, which the
+      // channel keeps for the next transfer; receive() hands out one message at a time.
+      const bool in = drivers::usb_capture_in(f.id);
+      ScriptLink& link = in ? to_target : to_emulator;
+      drivers::MessageChannel& channel = in ? at_target : at_emulator;
+      link.put(f);
+      for (;;) {
+        const ChannelStatus s = channel.receive(m);
+        if (s == ChannelStatus::ok) {
+          keep(f);
+        } else if (s == ChannelStatus::would_block) {
+          if (!link.pending()) break;
+        } else {
+          ++rec.undecodable_frames;  // a message of the other side in this direction
+        }
+      }
       continue;
     }
     if (take(to_target, at_target, f) == ChannelStatus::ok) continue;
     if (take(to_emulator, at_emulator, f) != ChannelStatus::ok) ++rec.undecodable_frames;
   }
+  if (usb) {
+    // The frames the deframers found and refused (bad length, CRC or envelope).
+    rec.undecodable_frames +=
+        at_target.counters().decode.rejected() + at_emulator.counters().decode.rejected();
+  }
   return rec;
+}
+
+}  // namespace
+
+Recording decode_recording(const std::vector<CapturedFrame>& frames, Framing framing) {
+  std::vector<const CapturedFrame*> all;
+  all.reserve(frames.size());
+  for (const CapturedFrame& f : frames) all.push_back(&f);
+  if (framing != Framing::usb_bulk) return decode_frames(all, framing);
+  // USB: each device's transfers (a capture of a whole bus holds other devices' too, which no
+  // framing tells apart) decoded on their own; the session is the device whose transfers carry
+  // the most messages, the first of them on a tie. The rest are other records.
+  std::vector<std::uint32_t> devices;  // bus << 8 | address, in the order they first appear
+  for (const CapturedFrame& f : frames) {
+    if (std::find(devices.begin(), devices.end(), f.id >> 8U) == devices.end()) {
+      devices.push_back(f.id >> 8U);
+    }
+  }
+  Recording best = decode_frames({}, framing);
+  for (const std::uint32_t device : devices) {
+    std::vector<const CapturedFrame*> its;
+    std::copy_if(all.begin(), all.end(), std::back_inserter(its),
+                 [device](const CapturedFrame* f) { return f->id >> 8U == device; });
+    Recording r = decode_frames(its, framing);
+    if (best.frames == 0 || r.messages.size() > best.messages.size()) best = std::move(r);
+  }
+  best.other_records = frames.size() - best.frames;
+  return best;
 }
 
 Recording read_recording(const std::string& path) {
@@ -219,7 +288,7 @@ Recording read_recording(const std::string& path) {
                           : fd   ? Framing::can_fd
                                  : Framing::can_classic;
   Recording rec = decode_recording(frames, framing);
-  rec.other_records = other_records;
+  rec.other_records += other_records;
   rec.cut_short = cut_short;
   if (rec.count(Node::kEmulator) == 0) {
     throw std::runtime_error("replay: " + path + ": " + std::to_string(rec.frames) +

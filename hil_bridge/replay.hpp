@@ -6,9 +6,15 @@
 // messages with the framing the frames show (datagrams: CCSDS; CAN: ISO-TP envelopes and sample
 // frames, CAN FD or classic), each side's with the other side's decoder, so the sender of every
 // message is known (a datagram from its CCSDS header; a CAN frame from its identifier,
-// docs/protocol.md "CAN"). On CAN, runs of sample frames are joined back into SampleBlocks of up to
-// kMaxSamplesPerBlock samples wherever the channel splits such a block into the same frames (each
-// frame but the last full), so that replaying them puts the recorded frames on the bus.
+// docs/protocol.md "CAN"; a USB transfer from its direction, IN to the host being the emulator's,
+// the lidar being the device). On USB each direction is a byte stream of frames (docs/protocol.md
+// §7): a transfer may carry several frames or part of one. A usbmon capture of a whole bus holds
+// other devices' bulk transfers too, which no framing tells apart: each device's transfers are
+// decoded on their own, and the session is the device (bus, address) whose transfers carry the
+// most messages; the other devices' transfers are counted as other records. On CAN, runs of sample
+// frames are joined back into SampleBlocks of up to kMaxSamplesPerBlock samples wherever the
+// channel splits such a block into the same frames (each frame but the last full), so that
+// replaying them puts the recorded frames on the bus.
 //
 // replay_session() then plays the emulator's side of it, message for message, to a target at the
 // other end of a link, and compares what the target answers with what the recorded one did:
@@ -52,17 +58,23 @@ struct RecordedMessage {
 struct Recording {
   drivers::Framing framing = drivers::Framing::ccsds_datagram;
   std::vector<RecordedMessage> messages;  // both sides, in the order they were completed
-  std::uint64_t frames = 0;
+  std::uint64_t frames = 0;  // the session's (USB: the transfers of the device replayed)
   std::uint64_t flow_control_frames = 0;  // CAN: ISO-TP flow control (not messages)
-  std::uint64_t undecodable_frames = 0;   // frames neither side's decoder took
-  std::uint64_t other_records = 0;        // pcap records that are no UDP datagram (ARP, TCP, ...)
+  // frames neither side's decoder took; USB: frames the deframer refused (bad length, CRC or
+  // envelope) and messages of the other side in a direction
+  std::uint64_t undecodable_frames = 0;
+  // pcap records that are no frame of the link (ARP, TCP, ...; USB: control transfers, the
+  // data-less halves of bulk ones, another device's bulk transfers)
+  std::uint64_t other_records = 0;
   bool cut_short = false;  // the pcap ends inside its last record (a capture killed), left out
   [[nodiscard]] std::uint64_t count(protocols::Node source) const;
 };
 
 // The messages in `frames` as `framing` carries them (USB: a transfer IN to the host is the
-// emulator's, the device's). CAN frames outside the identifier plan, and datagrams or transfers
-// their side's decoder does not accept, are counted in undecodable_frames.
+// emulator's, the device's; only the device whose transfers carry the most messages, the others'
+// transfers counted in other_records). CAN frames outside the identifier plan, datagrams their
+// side's decoder does not accept and USB frames the deframer refuses are counted in
+// undecodable_frames.
 [[nodiscard]] Recording decode_recording(const std::vector<drivers::CapturedFrame>& frames,
                                          drivers::Framing framing);
 

@@ -4,19 +4,18 @@
 
 #include "hil_bridge/replay.hpp"
 
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdlib>
-#include <fstream>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <thread>
+#include <unistd.h>
 #include <vector>
 
-#include <unistd.h>
+#include <gtest/gtest.h>
 
 #include "drivers/link/loopback_link.hpp"
 #include "fsw_under_test/target/executive.hpp"
@@ -24,6 +23,7 @@
 #include "hil_bridge/landing.hpp"
 #include "hil_bridge/simulator.hpp"
 #include "protocols/status_codes.hpp"
+#include "protocols/usb_framing.hpp"
 
 namespace lidar_hil::bridge {
 namespace {
@@ -199,6 +199,97 @@ TEST(Replay, AFileWithoutAnEmulatorMessageIsRefused) {
     EXPECT_NE(std::string(e.what()).find("none an emulator message"), std::string::npos);
   }
   std::filesystem::remove(path);
+}
+
+// A usbmon capture of a whole bus, as a host's `tcpdump -i usbmon1` takes it: the lidar's
+// transfers are the ICD's byte stream (several frames in one transfer, a frame split across two),
+// and other devices' bulk transfers (a disk's, a second lidar-like device with fewer messages on
+// another bus at the same address) are in it too. The replay takes the device whose transfers
+// carry the most messages, decodes each direction as one stream (a transfer longer than the
+// decoder's buffer too: three full SampleBlocks), and counts the rest as other records.
+TEST(Replay, ABusCaptureDecodesTheDeviceWhoseTransfersCarryTheProtocol) {
+  const auto frame = [](Node source, std::uint16_t sequence, const protocols::MessageBody& body) {
+    std::vector<std::uint8_t> out(protocols::kUsbMaxFrameBytes);
+    std::size_t n = 0;
+    EXPECT_EQ(protocols::encode_usb_frame(protocols::Message{source, sequence, body}, out, n),
+              protocols::EncodeStatus::kOk);
+    out.resize(n);
+    return out;
+  };
+  const auto cat = [](std::initializer_list<std::vector<std::uint8_t>> parts) {
+    std::vector<std::uint8_t> all;
+    for (const auto& p : parts) all.insert(all.end(), p.begin(), p.end());
+    return all;
+  };
+  protocols::Heartbeat hb;
+  hb.transmit_time_ns = 1'000'000'000;
+  protocols::SampleBlock block;
+  block.scan_id = 3;
+  block.count = 8;
+  for (std::uint16_t k = 0; k < 8; ++k) block.samples[k].range = 100'000U + k;
+  protocols::ScanEnd end;
+  end.scan_id = 3;
+  end.sample_count = 8;
+  protocols::ThrustCommand command;
+  command.time_ns = 2'000'000'000;
+  command.engine_on = true;
+  protocols::SiteReport site;
+  site.scan_id = 3;
+  site.safe = true;
+  const auto header = frame(Node::kEmulator, 0, scan_header());
+  const auto in_stream = cat({frame(Node::kEmulator, 0, hb), header,
+                              frame(Node::kEmulator, 0, block), frame(Node::kEmulator, 0, end)});
+  const std::size_t cut = frame(Node::kEmulator, 0, hb).size() + header.size() / 2;
+  const auto out_stream = cat({frame(Node::kTarget, 0, command), frame(Node::kTarget, 0, site)});
+  protocols::SampleBlock full = block;
+  full.count = protocols::kUsbSamplesPerBlock;
+  std::vector<std::vector<std::uint8_t>> fulls;
+  for (std::uint32_t k = 0; k < 3; ++k) {
+    full.first_sample_index = 8 + k * full.count;
+    fulls.push_back(frame(Node::kEmulator, 0, full));
+  }
+  const auto big = cat({fulls[0], fulls[1], fulls[2]});
+  ASSERT_GT(big.size(), 2 * protocols::kUsbMaxFrameBytes);
+  std::vector<drivers::CapturedFrame> frames;
+  std::int64_t t = 1'700'000'000'000'000'000LL;
+  const auto add = [&](std::uint32_t bus, std::uint32_t device, std::uint32_t endpoint,
+                       std::vector<std::uint8_t> bytes) {
+    drivers::CapturedFrame f;
+    f.time_ns = t += 1000;
+    f.id = drivers::usb_capture_id(bus, device, endpoint);
+    f.payload = std::move(bytes);
+    frames.push_back(std::move(f));
+  };
+  const std::vector<std::uint8_t> disk_block(512, 0x4C);  // a disk's data, 'L' after 'L'
+  add(1, 3, 0x02, {0x55, 0x53, 0x42, 0x43, 1, 0, 0, 0});  // the disk's command block
+  add(1, 3, 0x81, disk_block);
+  add(1, 7, 0x81, {in_stream.begin(), in_stream.begin() + static_cast<std::ptrdiff_t>(cut)});
+  add(2, 7, 0x81, frame(Node::kEmulator, 0, hb));  // another bus: another device
+  add(1, 7, 0x81, {in_stream.begin() + static_cast<std::ptrdiff_t>(cut), in_stream.end()});
+  add(1, 3, 0x81, {0x55, 0x53, 0x42, 0x53, 1, 0, 0, 0});  // the disk's status
+  add(1, 7, 0x81, big);
+  add(1, 7, 0x02, out_stream);
+  const Recording rec = decode_recording(frames, Framing::usb_bulk);
+  EXPECT_EQ(rec.frames, 4U);
+  EXPECT_EQ(rec.other_records, 4U);
+  EXPECT_EQ(rec.undecodable_frames, 0U);
+  using protocols::MessageKind;
+  const std::vector<MessageKind> kinds = {
+      MessageKind::kHeartbeat,   MessageKind::kScanHeader,    MessageKind::kSampleBlock,
+      MessageKind::kScanEnd,     MessageKind::kSampleBlock,   MessageKind::kSampleBlock,
+      MessageKind::kSampleBlock, MessageKind::kThrustCommand, MessageKind::kSiteReport};
+  ASSERT_EQ(rec.messages.size(), kinds.size());
+  for (std::size_t i = 0; i < kinds.size(); ++i) {
+    EXPECT_EQ(protocols::kind_of(rec.messages[i].message.body), kinds[i]) << i;
+    EXPECT_EQ(rec.messages[i].message.source, i < 7 ? Node::kEmulator : Node::kTarget) << i;
+  }
+  const auto* last = std::get_if<protocols::SampleBlock>(&rec.messages[6].message.body);
+  ASSERT_NE(last, nullptr);
+  EXPECT_EQ(last->first_sample_index, 8U + 2U * protocols::kUsbSamplesPerBlock);
+  // The ScanHeader is complete with the second transfer, the one after the other bus's.
+  EXPECT_EQ(rec.messages[0].time_ns, frames[2].time_ns);
+  EXPECT_EQ(rec.messages[1].time_ns, frames[4].time_ns);
+  EXPECT_TRUE(rec.messages[2].message.body == protocols::MessageBody{block});
 }
 
 // Our target, in-process on the loopback, configured from the landing configuration (or with

@@ -482,9 +482,12 @@ int main(int argc, char** argv) {
       auto gadget = std::make_shared<UsbGadget>(UsbGadgetConfig{});
       UsbDeviceConfig dc;
       dc.ffs_mount = gadget->ffs_mount();
+      dc.max_payload_bytes = 4096;  // the case's payload, twice the ICD's largest frame
       auto device = std::make_unique<UsbDeviceLink>(dc);
       gadget->bind();
-      auto host = std::make_unique<UsbHostLink>(UsbHostConfig{});
+      UsbHostConfig hc;
+      hc.max_payload_bytes = dc.max_payload_bytes;
+      auto host = std::make_unique<UsbHostLink>(hc);
       static_cast<void>(device->wait_enabled(std::chrono::seconds(5)));
       Pair p;
       p.a = std::move(device);  // the lidar streams samples to the flight computer

@@ -1,7 +1,6 @@
 lidar_hil_library(NAME drivers_recording
   SOURCES capture.cpp
-  PUBLIC_LIBS drivers_link
-  PRIVATE_LIBS drivers_usb_framing)
+  PUBLIC_LIBS drivers_link)
 if(LIDAR_HIL_FUZZ)
   # Coverage feedback for libFuzzer inside the capture reader (tests/fuzz/fuzz_capture.cpp).
   target_compile_options(drivers_recording PRIVATE -fsanitize=fuzzer-no-link)

@@ -14,8 +14,6 @@
 #include <stdexcept>
 #include <thread>
 
-#include "drivers/usb/usb_framing.hpp"
-
 namespace lidar_hil::drivers {
 
 namespace {
@@ -53,6 +51,8 @@ constexpr std::uint8_t kUsbmonComplete = 'C';
 constexpr std::uint8_t kUsbTransferBulk = 3;
 constexpr std::uint8_t kUsbmonNoSetup = '-';
 constexpr std::int32_t kUsbmonInProgress = -115;  // -EINPROGRESS: a submission's status
+// [bytes] the longest transfer a record holds, its header and data within kSnapLen
+constexpr std::size_t kMaxUsbTransferBytes = kSnapLen - kUsbmonMmappedHeaderBytes;
 
 std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>(p[0] << 8 | p[1]); }
 std::uint32_t be32(const std::uint8_t* p) {
@@ -145,12 +145,13 @@ void PcapWriter::write(const CapturedFrame& f) {
     rec.insert(rec.end(), f.payload.begin(), f.payload.end());
     rec.resize(fd ? kCanFdRecordBytes : kCanRecordBytes, 0);
   } else if (linktype_ == kLinktypeUsbLinuxMmapped) {
-    if (f.payload.size() > kUsbMaxPayloadBytes) {
-      throw std::invalid_argument("PcapWriter: USB payload of " + std::to_string(f.payload.size()) +
-                                  " bytes");
+    if (f.payload.size() > kMaxUsbTransferBytes) {
+      throw std::invalid_argument(
+          "PcapWriter: USB transfer of " + std::to_string(f.payload.size()) +
+          " bytes, more than a record holds (" + std::to_string(kMaxUsbTransferBytes) + ")");
     }
     const bool in = usb_capture_in(f.id);
-    const auto len = static_cast<std::uint32_t>(usb_transfer_bytes(f.payload.size()));
+    const auto len = static_cast<std::uint32_t>(f.payload.size());
     put32(rec, static_cast<std::uint32_t>(records_));  // the URB's tag (64 bits)
     put32(rec, 0);
     rec.push_back(in ? kUsbmonComplete : kUsbmonSubmit);  // the half carrying the data
@@ -166,9 +167,8 @@ void PcapWriter::write(const CapturedFrame& f) {
     put32(rec, static_cast<std::uint32_t>(in ? 0 : kUsbmonInProgress));  // status
     put32(rec, len);                                                     // URB length
     put32(rec, len);                                                     // captured
-    rec.resize(kUsbmonMmappedHeaderBytes + len, 0);  // setup, interval, start frame, flags,
-                                                     // descriptors, then the transfer
-    (void)usb_frame(f.payload, std::span(rec).subspan(kUsbmonMmappedHeaderBytes));
+    rec.resize(kUsbmonMmappedHeaderBytes, 0);  // setup, interval, start frame, flags, descriptors
+    rec.insert(rec.end(), f.payload.begin(), f.payload.end());  // the transfer's bytes as they are
   } else {
     const std::size_t total = kIpv4HeaderBytes + kUdpHeaderBytes + f.payload.size();
     if (total > kMaxIpv4Bytes)
@@ -267,17 +267,17 @@ void add_record(PcapFile& file, const Fail& fail, std::uint32_t linktype, const 
     const std::size_t captured = h.u32(36);
     if (captured > incl - header) bad("usbmon data past the record");
     // The half of a bulk transfer with its data: an IN one's completion, an OUT one's
-    // submission; and the whole of it (a capture may cut a transfer short).
+    // submission; and the whole of it (a capture may cut a transfer short). Its bytes as they
+    // are: the ICD's byte stream, or another device's traffic, which only a decoder tells apart
+    // (hil_bridge/replay.hpp keeps the device whose transfers carry the protocol's frames).
     const bool in = (endpoint & 0x80U) != 0;
-    std::span<const std::uint8_t> payload;
     if (r[9] != kUsbTransferBulk || r[15] != 0 || captured == 0 || captured != urb_length ||
-        event != (in ? kUsbmonComplete : kUsbmonSubmit) ||
-        !usb_unframe(std::span(r + header, captured), payload)) {
+        event != (in ? kUsbmonComplete : kUsbmonSubmit)) {
       ++file.skipped;
       return;
     }
     f.id = usb_capture_id(h.u16(12), r[11], endpoint);
-    f.payload.assign(payload.begin(), payload.end());
+    f.payload.assign(r + header, r + header + captured);
   } else {
     // Past the link layer to the IP packet; anything but an IPv4 UDP datagram (ARP, IPv6,
     // TCP, ICMP in a capture of a whole interface) is skipped and counted.

@@ -9,7 +9,8 @@
 //   LINKTYPE_USB_LINUX_MMAPPED (220) for USB: each bulk transfer after the 64-byte header Linux's
 //   usbmon gives it (what `tcpdump -i usbmon1`, dumpcap and Wireshark capture on a host): an IN
 //   transfer (device to host) as its completion ('C') event, an OUT transfer as its submission
-//   ('S') event, the data as on the bus (drivers/usb/usb_framing.hpp).
+//   ('S') event, the transfer's data as on the bus: the ICD's byte stream of LHIL frames
+//   (docs/protocol.md §7), one Link::send payload or one received transfer a record.
 // - the candump log format of can-utils: "(1700000000.123456) vcan0 123#DEADBEEF", CAN FD as
 //   "123##<flags hex digit>DATA", 29-bit ids as 8 hex digits; what `candump -l` writes and
 //   `canplayer -I` reads.
@@ -63,9 +64,9 @@ class PcapWriter {
   // Throws std::runtime_error naming the path.
   PcapWriter(const std::string& path, std::uint32_t linktype);
   // CAN records: id, flags, payload (<= 8 classic, <= 64 FD). UDP records: payload and the
-  // addresses. USB records: id (usb_capture_id) and the link's payload, framed as the links put
-  // it in a transfer (<= 65530 bytes). Throws std::invalid_argument for a frame the link type
-  // cannot hold.
+  // addresses. USB records: id (usb_capture_id) and the transfer's bytes, the payload as is
+  // (<= 262080 bytes, a record's snap length less its header). Throws std::invalid_argument for
+  // a frame the link type cannot hold.
   void write(const CapturedFrame& frame);
   void flush();
   [[nodiscard]] std::uint64_t records() const { return records_; }
@@ -85,12 +86,14 @@ class PcapWriter {
 // (raw IP, ours), 1 (Ethernet, with or without an 802.1Q tag: a capture on `lo` or a NIC), 113
 // and 276 (Linux cooked v1 and v2: a capture on `any`), records holding anything but an IPv4 UDP
 // datagram skipped and counted; for USB 220 and 189 (usbmon, with and without the mmapped
-// header's last 16 bytes), the payloads of bulk transfers with their data (IN completions, OUT
-// submissions) in the links' framing, every other record (control, interrupt, the data-less
-// halves of a transfer, a transfer cut short by the capture, another device's traffic in another
-// framing) skipped and counted. A file that ends inside its last record or block (what a capture
-// killed while writing leaves) is read up to it, as Wireshark does, and says so (cut_short).
-// Throws std::runtime_error naming the path and the problem.
+// header's last 16 bytes), the data of every bulk transfer that has some (IN completions, OUT
+// submissions) as it is, every other record (control, interrupt, the data-less halves of a
+// transfer, a transfer cut short by the capture) skipped and counted; a capture of a whole bus
+// keeps other devices' bulk transfers too, each frame's id naming its bus and device (the replay
+// takes the device whose transfers carry the protocol, hil_bridge/replay.hpp). A file that ends
+// inside its last record or block (what a capture killed while writing leaves) is read up to it, as
+// Wireshark does, and says so (cut_short). Throws std::runtime_error naming the path and the
+// problem.
 struct PcapFile {
   std::uint32_t linktype = 0;
   std::vector<CapturedFrame> frames;

@@ -193,58 +193,80 @@ std::vector<std::uint8_t> with_header(std::vector<std::uint8_t> header,
 // Captures of whole interfaces by other tools: Ethernet (what tcpdump and dumpcap write for `lo`
 // or a NIC, 802.1Q tags included) and Linux cooked v1 and v2 (`-i any`). The UDP datagrams are
 // read with their ports and payload; ARP, TCP and IPv6 records are skipped and counted.
-// USB bulk transfers as usbmon records: our reader gives back the payloads with their
-// direction, and tshark's usb dissector reads each as a bulk transfer of the framed length on
-// its endpoint (IN completions, OUT submissions).
+// USB bulk transfers as usbmon records: our reader gives back the transfers' bytes as they are
+// with their direction, and tshark's usb dissector reads each as a bulk transfer of that length
+// on its endpoint (IN completions, OUT submissions), with exactly those bytes: the ICD's frame
+// (docs/protocol.md §13, the Heartbeat on USB), no header of the link's.
 TEST(Pcap, UsbTransfersRoundTripAndTsharkReadsThemAsUsbmon) {
   const std::string path = temp_path("usb.pcap");
-  // 60 bytes: 4 + 60 is a whole full-speed packet, so the transfer carries a pad byte (65).
-  const std::vector<std::size_t> sizes = {10, 60, 5000, 1};
+  const std::string heartbeat =
+      "4c48494c001d010800050000000312c804000000000312b8c3b40000000312b8c5a80189e810ce";
+  std::vector<std::uint8_t> heartbeat_bytes;
+  for (std::size_t i = 0; i < heartbeat.size(); i += 2) {
+    heartbeat_bytes.push_back(
+        static_cast<std::uint8_t>(std::stoul(heartbeat.substr(i, 2), nullptr, 16)));
+  }
+  // 64 and 512: whole packets, recorded as they are (the zero-length packet is the bus's, not
+  // the transfer's data).
+  const std::vector<std::size_t> sizes = {heartbeat_bytes.size(), 64, 5000, 1, 512};
   {
     PcapWriter w(path, kLinktypeUsbLinuxMmapped);
     for (std::size_t i = 0; i < sizes.size(); ++i) {
       CapturedFrame f;
       f.time_ns = 1'700'000'000'000'000'000LL + static_cast<std::int64_t>(i) * 1'000'000;
       f.id = i % 2 == 0 ? kUsbRecordedInId : kUsbRecordedOutId;
-      for (std::size_t k = 0; k < sizes[i]; ++k)
-        f.payload.push_back(static_cast<std::uint8_t>(k * 7 + i));
+      if (i == 0) {
+        f.payload = heartbeat_bytes;
+      } else {
+        for (std::size_t k = 0; k < sizes[i]; ++k)
+          f.payload.push_back(static_cast<std::uint8_t>(k * 7 + i));
+      }
       w.write(f);
     }
+    // A record holds 262144 bytes, its 64-byte header among them.
     CapturedFrame too_big;
     too_big.id = kUsbRecordedInId;
-    too_big.payload.assign(65531, 0);
+    too_big.payload.assign(262144 - 64 + 1, 0);
     EXPECT_THROW(w.write(too_big), std::invalid_argument);
+    too_big.payload.pop_back();
+    w.write(too_big);
   }
   const PcapFile file = read_pcap(path);
   EXPECT_EQ(file.linktype, kLinktypeUsbLinuxMmapped);
   EXPECT_EQ(file.skipped, 0U);
-  ASSERT_EQ(file.frames.size(), sizes.size());
+  ASSERT_EQ(file.frames.size(), sizes.size() + 1);
+  EXPECT_EQ(file.frames[0].payload, heartbeat_bytes);
+  EXPECT_EQ(file.frames.back().payload.size(), 262144U - 64U);
   for (std::size_t i = 0; i < sizes.size(); ++i) {
     SCOPED_TRACE(i);
     EXPECT_EQ(file.frames[i].id, i % 2 == 0 ? kUsbRecordedInId : kUsbRecordedOutId);
     EXPECT_EQ(usb_capture_in(file.frames[i].id), i % 2 == 0);
     ASSERT_EQ(file.frames[i].payload.size(), sizes[i]);
-    EXPECT_EQ(file.frames[i].payload.back(), static_cast<std::uint8_t>((sizes[i] - 1) * 7 + i));
+    if (i > 0) {
+      EXPECT_EQ(file.frames[i].payload.back(), static_cast<std::uint8_t>((sizes[i] - 1) * 7 + i));
+    }
     // usbmon keeps microseconds.
     EXPECT_EQ(file.frames[i].time_ns,
               1'700'000'000'000'000'000LL + static_cast<std::int64_t>(i) * 1'000'000);
   }
-  const std::string out =
-      run("tshark -r " + path +
-          " -T fields -E separator=, -e usb.urb_type -e usb.transfer_type -e usb.endpoint_address "
-          "-e usb.device_address -e usb.bus_id -e usb.data_len 2>/dev/null");
-  // The framed lengths: 4 + 10, 4 + 60 + 1, 4 + 5000, 4 + 1.
+  const std::string out = run(
+      "tshark -r " + path +
+      " -c 5 -T fields -E separator=, -e usb.urb_type -e usb.transfer_type "
+      "-e usb.endpoint_address -e usb.device_address -e usb.bus_id -e usb.data_len 2>/dev/null");
   EXPECT_EQ(out,
-            "'C',0x03,0x82,2,1,14\n'S',0x03,0x01,2,1,65\n'C',0x03,0x82,2,1,5004\n"
-            "'S',0x03,0x01,2,1,5\n")
+            "'C',0x03,0x82,2,1,39\n'S',0x03,0x01,2,1,64\n'C',0x03,0x82,2,1,5000\n"
+            "'S',0x03,0x01,2,1,1\n'C',0x03,0x82,2,1,512\n")
       << out;
+  // The data tshark finds in the first record: the ICD's frame, byte for byte.
+  const std::string data = run("tshark -r " + path + " -c 1 -T fields -e usb.capdata 2>/dev/null");
+  EXPECT_EQ(data, heartbeat + "\n") << data;
   std::filesystem::remove(path);
 }
 
 // A capture of a whole usbmon bus (LINKTYPE_USB_LINUX, 48-byte headers here; big-endian too):
-// only the data-carrying halves of bulk transfers in the links' framing are frames; control
-// transfers, the other halves, a transfer the capture cut short and another device's bulk data
-// are skipped and counted.
+// the data-carrying halves of bulk transfers are frames, their bytes as they are, another
+// device's too (its id names it: the replay tells the devices apart); control transfers, the
+// other halves and a transfer the capture cut short are skipped and counted.
 TEST(Pcap, ReadsTheBulkTransfersOfAUsbmonBusCapture) {
   for (const bool big_endian : {false, true}) {
     SCOPED_TRACE(big_endian ? "big-endian" : "little-endian");
@@ -293,21 +315,24 @@ TEST(Pcap, ReadsTheBulkTransfersOfAUsbmonBusCapture) {
       for (int k = 0; k < 8; ++k) bytes.push_back(0);
       bytes.insert(bytes.end(), data.begin(), data.end());
     };
-    const std::vector<std::uint8_t> framed = {3, 0, 0, 0, 0xAA, 0xBB, 0xCC};
+    const std::vector<std::uint8_t> data = {0x4C, 0x48, 0x49, 0x4C, 0x00, 0xAA, 0xBB};
     record('S', 2, 0x80, 1, {}, 18);                       // a control request: skipped
     record('S', 3, 0x82, 5, {}, 512);                      // an IN transfer submitted: no data yet
-    record('C', 3, 0x82, 5, framed, 7);                    // ... completed: a frame
-    record('S', 3, 0x01, 5, framed, 7);                    // an OUT transfer: a frame
+    record('C', 3, 0x82, 5, data, 7);                      // ... completed: a frame
+    record('S', 3, 0x01, 5, data, 7);                      // an OUT transfer: a frame
     record('C', 3, 0x01, 5, {}, 7);                        // ... its completion: skipped
-    record('C', 3, 0x82, 5, {3, 0, 0, 0, 0xAA}, 7);        // cut short by the capture: skipped
-    record('C', 3, 0x81, 4, {0x55, 0x53, 0x42, 0x53}, 4);  // a disk's status block: skipped
+    record('C', 3, 0x82, 5, {0x4C, 0x48, 0x49}, 7);        // cut short by the capture: skipped
+    record('C', 3, 0x81, 4, {0x55, 0x53, 0x42, 0x53}, 4);  // a disk's status block: a frame
     const PcapFile file = parse_pcap(bytes, "bus.pcap");
     EXPECT_EQ(file.linktype, kLinktypeUsbLinux);
-    ASSERT_EQ(file.frames.size(), 2U);
-    EXPECT_EQ(file.skipped, 5U);
+    ASSERT_EQ(file.frames.size(), 3U);
+    EXPECT_EQ(file.skipped, 4U);
     EXPECT_EQ(file.frames[0].id, usb_capture_id(3, 5, 0x82));
     EXPECT_EQ(file.frames[1].id, usb_capture_id(3, 5, 0x01));
-    EXPECT_EQ(file.frames[0].payload, (std::vector<std::uint8_t>{0xAA, 0xBB, 0xCC}));
+    EXPECT_EQ(file.frames[2].id, usb_capture_id(3, 4, 0x81));
+    EXPECT_EQ(file.frames[0].payload, data);
+    EXPECT_EQ(file.frames[1].payload, data);
+    EXPECT_EQ(file.frames[2].payload, (std::vector<std::uint8_t>{0x55, 0x53, 0x42, 0x53}));
     EXPECT_EQ(file.frames[1].time_ns, 1'700'000'000'000'250'000LL);
     // A record shorter than its header, or data past its end, is an error that names it.
     std::vector<std::uint8_t> cut(bytes.begin(), bytes.begin() + 24);

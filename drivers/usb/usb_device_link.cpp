@@ -4,22 +4,24 @@
 #include <cerrno>
 #include <condition_variable>
 #include <cstring>
+#include <endian.h>
 #include <fcntl.h>
 #include <mutex>
 #include <poll.h>
 #include <stdexcept>
 #include <thread>
 #include <unistd.h>
+#include <utility>
 #include <vector>
 
 #include <linux/aio_abi.h>
 #include <linux/usb/ch9.h>
 #include <linux/usb/functionfs.h>
 #include <sys/eventfd.h>
+#include <sys/ioctl.h>
 #include <sys/syscall.h>
 #include <system_error>
 
-#include "drivers/usb/usb_framing.hpp"
 #include "drivers/usb/usb_queues.hpp"
 
 namespace lidar_hil::drivers {
@@ -83,9 +85,12 @@ long io_getevents(aio_context_t ctx, long min, long max, io_event* ev, timespec*
 }  // namespace
 
 struct UsbDeviceLink::Impl {
-  // Reads use the buffer and state only; writes are send slots.
+  // Reads use the buffer, the state and `cb` only; writes are send slots.
   struct Slot : SendSlot {
     iocb cb{};
+    iocb zero_cb{};        // writes: the zero-length packet after a transfer of whole packets
+    unsigned pending = 0;  // writes: iocbs in flight
+    bool complete = true;  // writes: each iocb so far did all it was asked (and all went)
   };
 
   UsbDeviceConfig config;
@@ -112,17 +117,19 @@ struct UsbDeviceLink::Impl {
     for (const Slot& s : reads) n += s.state == Slot::State::in_flight ? 1U : 0U;
     return n;
   }
-  void prepare(Slot& s, int fd, std::uint16_t opcode, std::size_t bytes) {
-    std::memset(&s.cb, 0, sizeof s.cb);
-    s.cb.aio_data = reinterpret_cast<std::uint64_t>(&s);
-    s.cb.aio_lio_opcode = opcode;
-    s.cb.aio_fildes = static_cast<std::uint32_t>(fd);
-    s.cb.aio_buf = reinterpret_cast<std::uint64_t>(s.buffer.data());
-    s.cb.aio_nbytes = bytes;
-    s.cb.aio_flags = IOCB_FLAG_RESFD;
-    s.cb.aio_resfd = static_cast<std::uint32_t>(event_fd);
+  void prepare(iocb& cb, Slot& s, int fd, std::uint16_t opcode, std::size_t bytes) {
+    std::memset(&cb, 0, sizeof cb);
+    cb.aio_data = reinterpret_cast<std::uint64_t>(&s);
+    cb.aio_lio_opcode = opcode;
+    cb.aio_fildes = static_cast<std::uint32_t>(fd);
+    cb.aio_buf = reinterpret_cast<std::uint64_t>(s.buffer.data());
+    cb.aio_nbytes = bytes;
+    cb.aio_flags = IOCB_FLAG_RESFD;
+    cb.aio_resfd = static_cast<std::uint32_t>(event_fd);
   }
-  bool submit(Slot& s) {
+  bool submit_read(Slot& s) {
+    prepare(s.cb, s, ep_out, IOCB_CMD_PREAD,
+            usb_read_bytes(config.max_payload_bytes, stats.max_packet_out));
     iocb* p = &s.cb;
     if (io_submit(aio, 1, &p) != 1) {
       ++counters.errors;
@@ -131,45 +138,93 @@ struct UsbDeviceLink::Impl {
     s.state = Slot::State::in_flight;
     return true;
   }
+  // The message's write and, when it is a whole number of packets, a zero-length write behind it
+  // (io_submit queues them on the endpoint in this order, before anything submitted later).
+  bool submit_write(Slot& s) {
+    prepare(s.cb, s, ep_in, IOCB_CMD_PWRITE, s.length);
+    iocb* cbs[2] = {&s.cb, &s.zero_cb};
+    long n = 1;
+    if (usb_needs_zero_length_packet(s.length, stats.max_packet_in)) {
+      prepare(s.zero_cb, s, ep_in, IOCB_CMD_PWRITE, 0);
+      n = 2;
+    }
+    const long submitted = io_submit(aio, n, cbs);
+    if (submitted <= 0) {
+      ++counters.errors;
+      return false;
+    }
+    // The write without its zero-length packet: not acknowledged when it comes back, so it is
+    // written again, with one.
+    if (submitted < n) ++counters.errors;
+    s.pending = static_cast<unsigned>(submitted);
+    s.complete = submitted == n;
+    s.state = Slot::State::in_flight;
+    return true;
+  }
+  // The current speed's wMaxPacketSize of both endpoints into stats. False when the endpoints
+  // went again since the ENABLE (a DISABLE, or another ENABLE, is on its way): O_NONBLOCK makes
+  // FunctionFS answer that instead of waiting for the next ENABLE with our mutex held.
+  bool read_max_packets() {
+    for (const auto& [fd, packet] :
+         {std::pair{ep_in, &stats.max_packet_in}, std::pair{ep_out, &stats.max_packet_out}}) {
+      const int flags = fcntl(fd, F_GETFL);
+      static_cast<void>(fcntl(fd, F_SETFL, flags | O_NONBLOCK));
+      usb_endpoint_descriptor d{};
+      const int r = ioctl(fd, FUNCTIONFS_ENDPOINT_DESC, &d);
+      const int e = errno;
+      static_cast<void>(fcntl(fd, F_SETFL, flags));
+      if (r == 0) {
+        *packet = le16toh(d.wMaxPacketSize);
+      } else if (e == EAGAIN || e == ESHUTDOWN) {
+        return false;
+      } else {
+        ++counters.errors;
+        *packet = 0;  // not known: usb_queues.hpp's rules for that
+      }
+    }
+    return true;
+  }
   // With the mutex held: keep reads in flight while the queue has room, writes in order.
   void pump() {
     if (!enabled) return;
     for (Slot& s : reads) {
       if (s.state != Slot::State::free) continue;
       if (rx.size() + reads_in_flight() >= rx.capacity()) break;
-      prepare(s, ep_out, IOCB_CMD_PREAD, s.buffer.size());
-      if (!submit(s)) break;
+      if (!submit_read(s)) break;
     }
     for (;;) {
       Slot* next = next_queued(writes);
       if (next == nullptr) break;
-      prepare(*next, ep_in, IOCB_CMD_PWRITE, next->length);
-      if (!submit(*next)) break;
+      if (!submit_write(*next)) break;
     }
   }
-  void completed(Slot* s, std::int64_t res) {
+  void completed(Slot* s, const iocb* cb, std::int64_t res) {
     const bool is_read = s >= reads.data() && s < reads.data() + reads.size();
     if (is_read) {
       s->state = Slot::State::free;
-      if (res <= 0) return;  // shut down by a disable: nothing was delivered
-      std::span<const std::uint8_t> payload;
-      if (!usb_unframe({s->buffer.data(), static_cast<std::size_t>(res)}, payload)) {
-        ++stats.malformed_transfers;
-        ++counters.errors;
-        return;
-      }
-      // Room was reserved at submission, so the push cannot fail.
-      static_cast<void>(rx.push(payload, realtime_now_ns()));
+      // 0: a zero-length packet, which ends a transfer and carries nothing; < 0: shut down by a
+      // disable, nothing was delivered.
+      if (res <= 0) return;
+      // The transfer's bytes as they are. Room was reserved at submission: the push cannot fail.
+      static_cast<void>(
+          rx.push({s->buffer.data(), static_cast<std::size_t>(res)}, realtime_now_ns()));
     } else {
+      const std::int64_t wanted = cb == &s->zero_cb ? 0 : static_cast<std::int64_t>(s->length);
+      if (res != wanted) s->complete = false;
+      if (--s->pending > 0) return;
       // Not acknowledged: written again after the next ENABLE.
-      settle(*s, res == static_cast<std::int64_t>(s->length), stats.acknowledged,
-             stats.rewritten);
+      settle(*s, s->complete, stats.acknowledged, stats.rewritten);
     }
     changed.notify_all();
   }
   void on_event(const usb_functionfs_event& e) {
     switch (e.type) {
       case FUNCTIONFS_ENABLE:
+        // Gone again already: no I/O until the next ENABLE (the DISABLE may have been dropped).
+        if (!read_max_packets()) {
+          enabled = false;
+          break;
+        }
         enabled = true;
         ++stats.enables;
         break;
@@ -212,7 +267,8 @@ struct UsbDeviceLink::Impl {
         long got = 0;
         while ((got = io_getevents(aio, 0, 16, ev, &zero)) > 0) {
           for (long i = 0; i < got; ++i) {
-            completed(reinterpret_cast<Slot*>(ev[i].data), ev[i].res);
+            completed(reinterpret_cast<Slot*>(ev[i].data), reinterpret_cast<const iocb*>(ev[i].obj),
+                      ev[i].res);
           }
         }
       }
@@ -236,7 +292,8 @@ struct UsbDeviceLink::Impl {
 
 UsbDeviceLink::UsbDeviceLink(const UsbDeviceConfig& config) : impl_(std::make_unique<Impl>()) {
   if (config.max_payload_bytes < 1 || config.max_payload_bytes > kUsbMaxPayloadBytes) {
-    throw std::invalid_argument("UsbDeviceConfig.max_payload_bytes must be in [1, 65530], got " +
+    throw std::invalid_argument("UsbDeviceConfig.max_payload_bytes must be in [1, " +
+                                std::to_string(kUsbMaxPayloadBytes) + "], got " +
                                 std::to_string(config.max_payload_bytes));
   }
   if (config.reads_in_flight < 1 || config.write_slots < 1 ||
@@ -247,12 +304,12 @@ UsbDeviceLink::UsbDeviceLink(const UsbDeviceConfig& config) : impl_(std::make_un
   }
   Impl& m = *impl_;
   m.config = config;
-  const std::size_t transfer_bytes = usb_transfer_bytes(config.max_payload_bytes);
+  const std::size_t read_bytes = usb_read_capacity(config.max_payload_bytes);
   m.reads.resize(config.reads_in_flight);
-  for (auto& s : m.reads) s.buffer.resize(transfer_bytes);
+  for (auto& s : m.reads) s.buffer.resize(read_bytes);
   m.writes.resize(config.write_slots);
-  for (auto& s : m.writes) s.buffer.resize(transfer_bytes);
-  m.rx = MessageRing(config.receive_queue, config.max_payload_bytes);
+  for (auto& s : m.writes) s.buffer.resize(config.max_payload_bytes);
+  m.rx = MessageRing(config.receive_queue, read_bytes);
 
   const std::string ep0_path = config.ffs_mount + "/ep0";
   m.ep0 = ::open(ep0_path.c_str(), O_RDWR | O_CLOEXEC);
@@ -285,7 +342,8 @@ UsbDeviceLink::UsbDeviceLink(const UsbDeviceConfig& config) : impl_(std::make_un
   if (m.ep_in < 0) m.fail("open " + in_path);
   m.event_fd = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
   if (m.event_fd < 0) m.fail("eventfd");
-  if (io_setup(static_cast<unsigned>(config.reads_in_flight + config.write_slots), &m.aio) != 0)
+  // Each write slot may have its zero-length packet in flight too.
+  if (io_setup(static_cast<unsigned>(config.reads_in_flight + 2 * config.write_slots), &m.aio) != 0)
     m.fail("io_setup");
   m.service = std::thread([&m] { m.run(); });
 }

@@ -17,7 +17,6 @@
 
 #include <libusb.h>
 
-#include "drivers/usb/usb_framing.hpp"
 #include "drivers/usb/usb_queues.hpp"
 
 namespace lidar_hil::drivers {
@@ -38,8 +37,8 @@ struct UsbHostLink::Impl {
     libusb_transfer* transfer = nullptr;
     std::vector<std::uint8_t> buffer;
     bool submitted = false;
-    bool held = false;  // completed with a message that found the queue full
-    std::uint64_t held_order = 0;  // when it was held: held messages go in oldest first
+    bool held = false;             // completed with bytes that found the receive queue full
+    std::uint64_t held_order = 0;  // when it was held: held transfers go in oldest first
   };
   struct OutSlot : SendSlot {
     libusb_transfer* transfer = nullptr;
@@ -57,7 +56,7 @@ struct UsbHostLink::Impl {
   mutable std::condition_variable changed;
   std::vector<InSlot> in;
   std::vector<OutSlot> out;
-  MessageRing rx{1, 1};  // sized by the constructor
+  MessageRing rx{1, 1};  // received IN transfers, sized by the constructor
   std::uint64_t next_order = 0;
   std::uint64_t next_held = 0;
   LinkCounters counters;
@@ -86,8 +85,10 @@ struct UsbHostLink::Impl {
   // --- called with the mutex held -----------------------------------------------------------
   void submit_in(InSlot& s) {
     if (!connected || s.submitted) return;
-    libusb_fill_bulk_transfer(s.transfer, handle, ep_in, s.buffer.data(),
-                              static_cast<int>(s.buffer.size()), on_in, this, 0);
+    // Whole packets: a longer device transfer then fills this one and goes on in the next.
+    const std::size_t length = usb_read_bytes(config.max_payload_bytes, stats.max_packet_in);
+    libusb_fill_bulk_transfer(s.transfer, handle, ep_in, s.buffer.data(), static_cast<int>(length),
+                              on_in, this, 0);
     if (libusb_submit_transfer(s.transfer) == 0) {
       s.submitted = true;
     } else {
@@ -101,6 +102,11 @@ struct UsbHostLink::Impl {
       if (next == nullptr) return;
       libusb_fill_bulk_transfer(next->transfer, handle, ep_out, next->buffer.data(),
                                 static_cast<int>(next->length), on_out, this, 0);
+      // A transfer of whole packets ends with a zero-length packet (ICD §7), which the host
+      // controller sends when usbfs passes it URB_ZERO_PACKET.
+      next->transfer->flags = usb_needs_zero_length_packet(next->length, stats.max_packet_out)
+                                  ? std::uint8_t{LIBUSB_TRANSFER_ADD_ZERO_PACKET}
+                                  : std::uint8_t{0};
       if (libusb_submit_transfer(next->transfer) != 0) {
         lose_device();
         return;
@@ -120,8 +126,8 @@ struct UsbHostLink::Impl {
     }
     changed.notify_all();
   }
-  bool push_rx(std::span<const std::uint8_t> message) {
-    if (!rx.push(message, realtime_now_ns())) return false;
+  bool push_rx(std::span<const std::uint8_t> bytes) {
+    if (!rx.push(bytes, realtime_now_ns())) return false;
     changed.notify_all();
     return true;
   }
@@ -135,11 +141,9 @@ struct UsbHostLink::Impl {
     }
     slot->submitted = false;
     if (t->status == LIBUSB_TRANSFER_COMPLETED) {
-      std::span<const std::uint8_t> payload;
-      if (!usb_unframe({t->buffer, static_cast<std::size_t>(t->actual_length)}, payload)) {
-        ++stats.malformed_transfers;
-        ++counters.errors;
-      } else if (!push_rx(payload)) {
+      // Every transfer's bytes as they are; a zero-length packet ended one with none.
+      if (t->actual_length > 0 &&
+          !push_rx({t->buffer, static_cast<std::size_t>(t->actual_length)})) {
         slot->held = true;  // resubmitted by receive() once there is room
         slot->held_order = next_held++;
         return;
@@ -349,7 +353,8 @@ struct UsbHostLink::Impl {
 
 UsbHostLink::UsbHostLink(const UsbHostConfig& config) : impl_(std::make_unique<Impl>()) {
   if (config.max_payload_bytes < 1 || config.max_payload_bytes > kUsbMaxPayloadBytes) {
-    throw std::invalid_argument("UsbHostConfig.max_payload_bytes must be in [1, 65530], got " +
+    throw std::invalid_argument("UsbHostConfig.max_payload_bytes must be in [1, " +
+                                std::to_string(kUsbMaxPayloadBytes) + "], got " +
                                 std::to_string(config.max_payload_bytes));
   }
   if (config.in_flight_in < 1 || config.out_slots < 1 || config.receive_queue < 1) {
@@ -359,18 +364,18 @@ UsbHostLink::UsbHostLink(const UsbHostConfig& config) : impl_(std::make_unique<I
   Impl& m = *impl_;
   m.config = config;
   if (libusb_init(&m.ctx) != 0) throw std::runtime_error("UsbHostLink: libusb_init failed");
-  const std::size_t transfer_bytes = usb_transfer_bytes(config.max_payload_bytes);
+  const std::size_t read_bytes = usb_read_capacity(config.max_payload_bytes);
   m.in.resize(config.in_flight_in);
   for (Impl::InSlot& s : m.in) {
     s.transfer = libusb_alloc_transfer(0);
-    s.buffer.resize(transfer_bytes);
+    s.buffer.resize(read_bytes);
   }
   m.out.resize(config.out_slots);
   for (Impl::OutSlot& s : m.out) {
     s.transfer = libusb_alloc_transfer(0);
-    s.buffer.resize(transfer_bytes);
+    s.buffer.resize(config.max_payload_bytes);
   }
-  m.rx = MessageRing(config.receive_queue, config.max_payload_bytes);
+  m.rx = MessageRing(config.receive_queue, read_bytes);
   m.register_hotplug();
   m.events = std::thread([&m] { m.run(); });
   if (!wait_connected(config.open_timeout)) {
@@ -421,24 +426,18 @@ LinkStatus UsbHostLink::receive(std::span<std::uint8_t> buffer, ReceivedFrame& o
   std::lock_guard lock(m.mutex);
   if (!m.open) return LinkStatus::closed;
   if (m.rx.empty()) return m.connected ? LinkStatus::would_block : LinkStatus::peer_closed;
-  // The message is copied out before a held transfer's message may take its place.
+  // The transfer is copied out before a held one may take its place.
   const LinkStatus popped = m.rx.pop(buffer, out);
-  // Room again: the oldest held IN transfer's message goes in (several transfers in flight may
-  // all have found the queue full; their messages are in the order they were held), and the
-  // transfer is resubmitted.
+  // Room again: the oldest held IN transfer goes in (several transfers in flight may all have
+  // found the queue full; they go in the order they were held), and it is resubmitted.
   Impl::InSlot* oldest = nullptr;
   for (Impl::InSlot& s : m.in) {
     if (s.held && (oldest == nullptr || s.held_order < oldest->held_order)) oldest = &s;
   }
-  if (oldest != nullptr) {
-    std::span<const std::uint8_t> payload;
-    if (usb_unframe(
-            {oldest->transfer->buffer, static_cast<std::size_t>(oldest->transfer->actual_length)},
-            payload) &&
-        m.push_rx(payload)) {
-      oldest->held = false;
-      m.submit_in(*oldest);
-    }
+  if (oldest != nullptr && m.push_rx({oldest->transfer->buffer,
+                                      static_cast<std::size_t>(oldest->transfer->actual_length)})) {
+    oldest->held = false;
+    m.submit_in(*oldest);
   }
   if (popped == LinkStatus::oversized) {
     ++m.counters.rejected;

@@ -1,21 +1,33 @@
 // Runs inside the VM rig: our FunctionFS gadget bound to dummy_hcd's UDC, enumerated by the
 // same kernel's host side, opened with libusb. The common link suite (a = host, b = gadget),
-// then the gadget unbound and re-bound mid-stream.
+// then the gadget unbound and re-bound mid-stream, and the bytes on the bus against the ICD's
+// (docs/protocol.md §7 and the worked examples of §13): usbmon's record of what our channels
+// send, the worked examples sent as raw transfers (two frames in one, one split across two),
+// and the zero-length packet after a transfer of whole packets.
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
+#include <cstring>
+#include <fcntl.h>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <poll.h>
 #include <set>
 #include <stop_token>
 #include <string>
 #include <thread>
+#include <unistd.h>
 
 #include <gtest/gtest.h>
 
+#include "drivers/channel/message_channel.hpp"
 #include "drivers/link/testing/link_suite.hpp"
+#include "drivers/recording/capture.hpp"
 #include "drivers/usb/usb_device_link.hpp"
 #include "drivers/usb/usb_gadget.hpp"
 #include "drivers/usb/usb_host_link.hpp"
+#include "tests/conformance/golden_vectors.hpp"
 
 namespace lidar_hil::drivers {
 namespace {
@@ -71,11 +83,11 @@ INSTANTIATE_TEST_SUITE_P(Usb, LinkSuite, ::testing::Values(usb_param()), testing
 // A gadget bound to dummy_hcd's UDC, its device link, and the host link that opened it. Members
 // go in reverse: host, device (FunctionFS files closed), then the gadget.
 struct BoundGadget {
-  explicit BoundGadget(const UsbHostConfig& host_config = UsbHostConfig{})
+  explicit BoundGadget(const UsbHostConfig& host_config = UsbHostConfig{},
+                       UsbDeviceConfig device_config = UsbDeviceConfig{})
       : gadget(UsbGadgetConfig{}) {
-    UsbDeviceConfig dc;
-    dc.ffs_mount = gadget.ffs_mount();
-    device = std::make_unique<UsbDeviceLink>(dc);
+    device_config.ffs_mount = gadget.ffs_mount();
+    device = std::make_unique<UsbDeviceLink>(device_config);
     gadget.bind();
     host = std::make_unique<UsbHostLink>(host_config);
   }
@@ -222,10 +234,14 @@ TEST(UsbSpeed, EnumeratesAtTheRigsSpeedWithThatSpeedsBulkPacketSize) {
   if (hs.speed != UsbSpeed::unknown) {
     EXPECT_EQ(hs.speed, full ? UsbSpeed::full : UsbSpeed::high);
   }
+  // The gadget's view of the same endpoints, from FunctionFS at ENABLE.
+  EXPECT_EQ(device.stats().max_packet_in, packet);
+  EXPECT_EQ(device.stats().max_packet_out, packet);
   // Messages that are not a multiple of the packet size, shorter than one packet, and spanning
-  // many packets (4096 bytes: 64 packets at full speed) cross intact both ways.
+  // many packets (2048 bytes, the ICD's largest frame: 32 packets at full speed) cross intact
+  // both ways.
   for (const std::size_t size : {std::size_t{1}, std::size_t{63}, std::size_t{64}, std::size_t{65},
-                                 std::size_t{1000}, std::size_t{4096}}) {
+                                 std::size_t{1000}, std::size_t{2048}}) {
     std::vector<std::uint8_t> out(size);
     for (std::size_t i = 0; i < size; ++i) out[i] = static_cast<std::uint8_t>(i * 7 + size);
     ASSERT_EQ(host.send(Frame{0, 0, out}), LinkStatus::ok) << size;
@@ -314,6 +330,287 @@ TEST(UsbHostLinkVm, AbsentDeviceIsNamedAfterTheTimeout) {
     FAIL() << "opened a device that does not exist";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("1209:beef"), std::string::npos) << e.what();
+  }
+}
+
+// Receives one frame from `link` within `timeout`: ok, or the last status (would_block when
+// nothing came).
+LinkStatus receive_within(Link& link, std::vector<std::uint8_t>& buffer, ReceivedFrame& rx,
+                          std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  LinkStatus s = LinkStatus::would_block;
+  while ((s = link.receive(buffer, rx)) == LinkStatus::would_block &&
+         std::chrono::steady_clock::now() < deadline) {
+    static_cast<void>(link.wait_readable(std::chrono::milliseconds(10)));
+  }
+  return s;
+}
+
+// A transfer of whole packets ends only with a zero-length packet (ICD §7, USB 2.0 5.8.3): without
+// one, the receiver's read (2048 bytes, longer than the transfer) would wait for more and the
+// frame would sit there until the next one. Each size goes alone, both ways, and must arrive
+// within the deadline as one frame, and nothing after it (the zero-length packet is no frame).
+TEST(UsbZeroLengthPacket, AWholeNumberOfPacketsArrivesAtOnceBothWays) {
+  BoundGadget rig;
+  UsbDeviceLink& device = *rig.device;
+  UsbHostLink& host = *rig.host;
+  ASSERT_TRUE(device.wait_enabled(std::chrono::seconds(5)));
+  const std::uint16_t packet = host.stats().max_packet_in;
+  ASSERT_EQ(packet, expect_full_speed() ? 64 : 512);
+  ASSERT_EQ(device.stats().max_packet_in, packet);
+  std::vector<std::size_t> sizes = {packet, std::size_t{2} * packet, 512, 1024, 1536};
+  sizes.push_back(std::size_t{packet} + 1);  // a short last packet: no zero-length one needed
+  std::vector<std::uint8_t> in(4096);
+  for (const std::size_t size : sizes) {
+    std::vector<std::uint8_t> out(size);
+    for (std::size_t i = 0; i < size; ++i) out[i] = static_cast<std::uint8_t>(i * 13 + size);
+    for (const bool to_host : {true, false}) {
+      SCOPED_TRACE(std::to_string(size) + (to_host ? " bytes IN" : " bytes OUT"));
+      Link& from = to_host ? static_cast<Link&>(device) : static_cast<Link&>(host);
+      Link& to = to_host ? static_cast<Link&>(host) : static_cast<Link&>(device);
+      const auto sent_at = std::chrono::steady_clock::now();
+      ASSERT_EQ(from.send(Frame{0, 0, out}), LinkStatus::ok);
+      ReceivedFrame rx;
+      ASSERT_EQ(receive_within(to, in, rx, std::chrono::seconds(2)), LinkStatus::ok)
+          << "not delivered: the transfer was not ended by a zero-length packet";
+      const auto took = std::chrono::steady_clock::now() - sent_at;
+      ASSERT_EQ(rx.size, size);
+      EXPECT_TRUE(std::equal(out.begin(), out.end(), in.begin()));
+      EXPECT_LT(took, std::chrono::milliseconds(500));
+      EXPECT_EQ(receive_within(to, in, rx, std::chrono::milliseconds(50)), LinkStatus::would_block)
+          << "a frame of " << rx.size << " bytes after it";
+    }
+  }
+  EXPECT_EQ(host.stats().disconnects, 0U);
+}
+
+// A device transfer longer than the host reads at a time (a conformant device may send several
+// frames in one): the host's reads are whole packets, so the transfer fills one and goes on in
+// the next, where a read ending inside a packet would overflow and lose the device.
+TEST(UsbZeroLengthPacket, ATransferLongerThanTheHostsReadArrivesInPieces) {
+  UsbDeviceConfig dc;
+  dc.max_payload_bytes = 5000;
+  BoundGadget rig(UsbHostConfig{}, dc);  // the host reads 2048 bytes at a time
+  UsbDeviceLink& device = *rig.device;
+  UsbHostLink& host = *rig.host;
+  ASSERT_TRUE(device.wait_enabled(std::chrono::seconds(5)));
+  std::vector<std::uint8_t> out(5000);
+  for (std::size_t i = 0; i < out.size(); ++i) out[i] = static_cast<std::uint8_t>(i * 7 + 1);
+  ASSERT_EQ(device.send(Frame{0, 0, out}), LinkStatus::ok);
+  std::vector<std::uint8_t> got;
+  std::vector<std::uint8_t> in(4096);
+  ReceivedFrame rx;
+  std::vector<std::size_t> pieces;
+  while (got.size() < out.size() &&
+         receive_within(host, in, rx, std::chrono::seconds(2)) == LinkStatus::ok) {
+    pieces.push_back(rx.size);
+    got.insert(got.end(), in.begin(), in.begin() + static_cast<std::ptrdiff_t>(rx.size));
+  }
+  EXPECT_EQ(pieces, (std::vector<std::size_t>{2048, 2048, 904}));
+  EXPECT_EQ(got, out);
+  EXPECT_EQ(host.stats().disconnects, 0U);
+  EXPECT_TRUE(host.stats().connected);
+}
+
+// The ICD's worked examples on USB (docs/protocol.md §13; golden_vectors.hpp, which the
+// conformance suite holds to the document) by name.
+std::map<std::string, conformance::GoldenVector> usb_examples() {
+  std::map<std::string, conformance::GoldenVector> v;
+  for (conformance::GoldenVector& g : conformance::make_golden_vectors()) {
+    if (g.link == conformance::Link::kUsb) v.emplace(g.name, std::move(g));
+  }
+  return v;
+}
+
+std::vector<std::uint8_t> example_bytes(const std::map<std::string, conformance::GoldenVector>& v,
+                                        const std::string& name) {
+  return conformance::parse_hex(v.at(name).lines.at(0));
+}
+
+// Receives messages on `channel` until `n` arrived or 5 s passed.
+std::vector<protocols::Message> receive_messages(MessageChannel& channel, std::size_t n) {
+  std::vector<protocols::Message> got;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  protocols::Message m;
+  while (got.size() < n && std::chrono::steady_clock::now() < deadline) {
+    if (channel.receive_blocking(m, std::chrono::milliseconds(50)) == ChannelStatus::ok) {
+      got.push_back(m);
+    }
+  }
+  return got;
+}
+
+void expect_examples(const std::vector<protocols::Message>& got,
+                     const std::map<std::string, conformance::GoldenVector>& v,
+                     const std::vector<std::string>& names) {
+  ASSERT_EQ(got.size(), names.size());
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    SCOPED_TRACE(names[i]);
+    const protocols::Message& want = v.at(names[i]).message;
+    EXPECT_EQ(got[i].source, want.source);
+    EXPECT_EQ(got[i].sequence, want.sequence);
+    EXPECT_TRUE(got[i].body == want.body);
+  }
+}
+
+// What a third-party end implementing the ICD puts on the bus: the worked examples as raw
+// transfers, two frames in one transfer, a frame split across two, a transfer with junk before a
+// frame. Each end's channel over our link decodes every one of them.
+TEST(UsbIcdBytes, TheWorkedExamplesAsRawTransfersAreDecodedOnBothEnds) {
+  BoundGadget rig;
+  UsbDeviceLink& device = *rig.device;
+  UsbHostLink& host = *rig.host;
+  ASSERT_TRUE(device.wait_enabled(std::chrono::seconds(5)));
+  const auto v = usb_examples();
+  const auto cat = [](std::vector<std::uint8_t> a, const std::vector<std::uint8_t>& b) {
+    a.insert(a.end(), b.begin(), b.end());
+    return a;
+  };
+  const auto send_raw = [](Link& link, const std::vector<std::uint8_t>& bytes) {
+    ASSERT_EQ(link.send(Frame{0, 0, bytes}), LinkStatus::ok);
+  };
+  // Device to host: the emulator's examples.
+  {
+    MessageChannel at_host(host, Framing::usb_bulk, protocols::Node::kTarget);
+    send_raw(device, cat(example_bytes(v, "ScanHeader"), example_bytes(v, "SampleBlock")));
+    const auto end = example_bytes(v, "ScanEnd");
+    send_raw(device, {end.begin(), end.begin() + 10});
+    send_raw(device, cat({end.begin() + 10, end.end()}, example_bytes(v, "NavState")));
+    send_raw(device, cat({0x00, 0x4C, 0x48, 0x49, 0x00, 0xFF}, example_bytes(v, "Heartbeat")));
+    send_raw(device, example_bytes(v, "Status"));
+    expect_examples(receive_messages(at_host, 6), v,
+                    {"ScanHeader", "SampleBlock", "ScanEnd", "NavState", "Heartbeat", "Status"});
+    EXPECT_EQ(at_host.counters().decode.rejected(), 0U);
+  }
+  // Host to device: the target's.
+  {
+    MessageChannel at_device(device, Framing::usb_bulk, protocols::Node::kEmulator);
+    send_raw(host, cat(example_bytes(v, "ScanRequest"), example_bytes(v, "ThrustCommand")));
+    const auto site = example_bytes(v, "SiteReport");
+    send_raw(host, {site.begin(), site.begin() + 3});  // inside the sync word
+    send_raw(host, {site.begin() + 3, site.end()});
+    expect_examples(receive_messages(at_device, 3), v,
+                    {"ScanRequest", "ThrustCommand", "SiteReport"});
+    EXPECT_EQ(at_device.counters().decode.rejected(), 0U);
+  }
+  EXPECT_EQ(host.stats().disconnects, 0U);
+}
+
+// The kernel's own record of the bus (usbmon's binary interface, Documentation/usb/usbmon.rst):
+// each read() of /dev/usbmonN is one event, its 48-byte header then its data, a record of a
+// LINKTYPE_USB_LINUX pcap. The events of one bus, kept from open() on.
+class UsbmonCapture {
+ public:
+  explicit UsbmonCapture(unsigned bus)
+      : fd_(::open(("/dev/usbmon" + std::to_string(bus)).c_str(), O_RDONLY | O_CLOEXEC)) {}
+  ~UsbmonCapture() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  UsbmonCapture(const UsbmonCapture&) = delete;
+  UsbmonCapture& operator=(const UsbmonCapture&) = delete;
+  [[nodiscard]] bool open() const { return fd_ >= 0; }
+  // The events until none came for `quiet`, as a classic pcap file (microseconds, link type 189).
+  [[nodiscard]] std::vector<std::uint8_t> pcap(std::chrono::milliseconds quiet) const {
+    std::vector<std::uint8_t> file;
+    const auto put32 = [&](std::uint32_t x) {
+      for (int i = 0; i < 4; ++i) file.push_back(static_cast<std::uint8_t>(x >> (8 * i)));
+    };
+    for (const std::uint32_t x : {0xA1B2C3D4U, 0x00040002U, 0U, 0U, 262144U, kLinktypeUsbLinux}) {
+      put32(x);
+    }
+    std::vector<std::uint8_t> event(262144);
+    pollfd p{fd_, POLLIN, 0};
+    while (::poll(&p, 1, static_cast<int>(quiet.count())) == 1) {
+      const ssize_t n = ::read(fd_, event.data(), event.size());
+      if (n < 48) break;
+      std::int64_t sec = 0;
+      std::int32_t usec = 0;
+      std::memcpy(&sec, event.data() + 16, 8);
+      std::memcpy(&usec, event.data() + 24, 4);
+      put32(static_cast<std::uint32_t>(sec));
+      put32(static_cast<std::uint32_t>(usec));
+      put32(static_cast<std::uint32_t>(n));
+      put32(static_cast<std::uint32_t>(n));
+      file.insert(file.end(), event.begin(), event.begin() + n);
+    }
+    return file;
+  }
+
+ private:
+  int fd_;
+};
+
+// The bus and address of the device VID:PID (sysfs busnum, devnum); false when absent.
+bool sysfs_address_of(std::uint16_t vid, std::uint16_t pid, unsigned& bus, unsigned& address) {
+  namespace fs = std::filesystem;
+  char want_vid[8];
+  char want_pid[8];
+  std::snprintf(want_vid, sizeof want_vid, "%04x", vid);
+  std::snprintf(want_pid, sizeof want_pid, "%04x", pid);
+  std::error_code ec;
+  for (const auto& d : fs::directory_iterator("/sys/bus/usb/devices", ec)) {
+    std::string v;
+    std::string p;
+    std::ifstream(d.path() / "idVendor") >> v;
+    std::ifstream(d.path() / "idProduct") >> p;
+    if (v == want_vid && p == want_pid) {
+      std::ifstream(d.path() / "busnum") >> bus;
+      std::ifstream(d.path() / "devnum") >> address;
+      return true;
+    }
+  }
+  return false;
+}
+
+// What our channels put on the bus is the ICD's worked example, byte for byte: each end sends the
+// examples of its side (sequence count 5, as the examples have it), and the kernel's usbmon
+// record of the bus, read back by our pcap reader, holds exactly the example's bytes as the
+// transfer's data: IN completions for the emulator's, OUT submissions for the target's.
+TEST(UsbIcdBytes, WhatOurChannelsSendIsTheWorkedExampleOnTheBus) {
+  BoundGadget rig;
+  UsbDeviceLink& device = *rig.device;
+  UsbHostLink& host = *rig.host;
+  ASSERT_TRUE(device.wait_enabled(std::chrono::seconds(5)));
+  unsigned bus = 0;
+  unsigned address = 0;
+  ASSERT_TRUE(sysfs_address_of(0x1209, 0x0001, bus, address));
+  const UsbmonCapture usbmon(bus);
+  ASSERT_TRUE(usbmon.open()) << "/dev/usbmon" << bus << ": " << std::strerror(errno)
+                             << " (is usbmon loaded?)";
+  const auto v = usb_examples();
+  MessageChannel emulator(device, Framing::usb_bulk, protocols::Node::kEmulator);
+  MessageChannel target(host, Framing::usb_bulk, protocols::Node::kTarget);
+  const std::vector<std::string> from_emulator = {"ScanHeader", "SampleBlock", "ScanEnd",
+                                                  "NavState",   "Heartbeat",   "Status"};
+  const std::vector<std::string> from_target = {"ScanRequest", "ThrustCommand", "SiteReport"};
+  for (const auto* names : {&from_emulator, &from_target}) {
+    for (const std::string& name : *names) {
+      const protocols::Message& m = v.at(name).message;
+      MessageChannel& sender = m.source == protocols::Node::kEmulator ? emulator : target;
+      sender.set_next_sequence(m.stream(), m.sequence);
+      ASSERT_EQ(sender.send_blocking(m.body, std::chrono::seconds(2)), ChannelStatus::ok) << name;
+    }
+  }
+  // Every message reaches the other end too.
+  expect_examples(receive_messages(target, from_emulator.size()), v, from_emulator);
+  expect_examples(receive_messages(emulator, from_target.size()), v, from_target);
+  const std::vector<std::uint8_t> file = usbmon.pcap(std::chrono::milliseconds(300));
+  const PcapFile capture = parse_pcap(file, "usbmon" + std::to_string(bus));
+  std::vector<std::vector<std::uint8_t>> in;
+  std::vector<std::vector<std::uint8_t>> out;
+  for (const CapturedFrame& f : capture.frames) {
+    if (f.id >> 8U != usb_capture_id(bus, address, 0) >> 8U) continue;
+    (usb_capture_in(f.id) ? in : out).push_back(f.payload);
+  }
+  ASSERT_EQ(in.size(), from_emulator.size());
+  ASSERT_EQ(out.size(), from_target.size());
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    EXPECT_EQ(conformance::hex(in[i].data(), in[i].size()), v.at(from_emulator[i]).lines.at(0))
+        << from_emulator[i];
+  }
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    EXPECT_EQ(conformance::hex(out[i].data(), out[i].size()), v.at(from_target[i]).lines.at(0))
+        << from_target[i];
   }
 }
 

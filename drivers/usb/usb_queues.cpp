@@ -5,6 +5,21 @@
 
 namespace lidar_hil::drivers {
 
+bool usb_needs_zero_length_packet(std::size_t transfer_bytes, std::uint16_t max_packet) noexcept {
+  const std::size_t packet = max_packet & kUsbMaxPacketSizeMask;
+  return transfer_bytes > 0 && (packet == 0 || transfer_bytes % packet == 0);
+}
+
+std::size_t usb_read_bytes(std::size_t max_payload, std::uint16_t max_packet) noexcept {
+  std::size_t packet = max_packet & kUsbMaxPacketSizeMask;
+  if (packet == 0) packet = kUsbLargestBulkPacket;
+  return (max_payload + packet - 1) / packet * packet;
+}
+
+std::size_t usb_read_capacity(std::size_t max_payload) noexcept {
+  return max_payload + kUsbMaxPacketSizeMask - 1;
+}
+
 void settle(SendSlot& slot, bool acknowledged_now, std::uint64_t& acknowledged,
             std::uint64_t& resent) {
   if (acknowledged_now) {

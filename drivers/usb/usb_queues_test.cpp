@@ -10,8 +10,45 @@ namespace {
 
 std::vector<SendSlot> slots(std::size_t n) {
   std::vector<SendSlot> v(n);
-  for (SendSlot& s : v) s.buffer.resize(usb_transfer_bytes(64));
+  for (SendSlot& s : v) s.buffer.resize(64);
   return v;
+}
+
+// USB 2.0 5.8.3: a bulk transfer ends with a packet shorter than wMaxPacketSize; one of whole
+// packets needs a zero-length packet after it, whatever the speed's packet size.
+TEST(UsbBulk, AZeroLengthPacketFollowsATransferOfWholePackets) {
+  for (const std::uint16_t packet : {std::uint16_t{64}, std::uint16_t{512}}) {
+    SCOPED_TRACE(packet);
+    EXPECT_TRUE(usb_needs_zero_length_packet(packet, packet));
+    EXPECT_TRUE(usb_needs_zero_length_packet(2048, packet));  // the ICD's largest frame
+    EXPECT_FALSE(usb_needs_zero_length_packet(packet - 1, packet));
+    EXPECT_FALSE(usb_needs_zero_length_packet(packet + 1U, packet));
+    EXPECT_FALSE(usb_needs_zero_length_packet(0, packet));  // an empty transfer is one
+  }
+  // 576 bytes: 9 full-speed packets, but a high-speed packet and a short one.
+  EXPECT_TRUE(usb_needs_zero_length_packet(576, 64));
+  EXPECT_FALSE(usb_needs_zero_length_packet(576, 512));
+  // Only the packet-size bits count (11 and 12 are high-bandwidth transactions).
+  EXPECT_TRUE(usb_needs_zero_length_packet(512, 0x1200));
+  // Not known: one after every transfer (one too many is harmless, one too few holds data back).
+  EXPECT_TRUE(usb_needs_zero_length_packet(39, 0));
+}
+
+// A read that ends inside a packet overflows on a longer transfer; one of whole packets does not.
+TEST(UsbBulk, ReadsAreWholePacketsAndFitTheirBuffer) {
+  EXPECT_EQ(usb_read_bytes(2048, 512), 2048U);
+  EXPECT_EQ(usb_read_bytes(2048, 64), 2048U);
+  EXPECT_EQ(usb_read_bytes(1000, 512), 1024U);
+  EXPECT_EQ(usb_read_bytes(1000, 64), 1024U);
+  EXPECT_EQ(usb_read_bytes(100, 64), 128U);
+  EXPECT_EQ(usb_read_bytes(1, 8), 8U);
+  EXPECT_EQ(usb_read_bytes(1000, 0), 1024U);  // not known: whole 1024-byte packets
+  EXPECT_EQ(usb_read_bytes(1025, 0), 2048U);
+  for (const std::size_t n : {std::size_t{1}, std::size_t{1000}, std::size_t{2048}}) {
+    for (std::uint16_t p = 0; p <= kUsbMaxPacketSizeMask; ++p) {
+      EXPECT_LE(usb_read_bytes(n, p), usb_read_capacity(n)) << n << " " << p;
+    }
+  }
 }
 
 TEST(SendSlots, QueuedInSendOrderAndRefusedWhenAllBusy) {
@@ -24,7 +61,9 @@ TEST(SendSlots, QueuedInSendOrderAndRefusedWhenAllBusy) {
   ASSERT_NE(first, nullptr);
   ASSERT_NE(third, nullptr);
   EXPECT_EQ(queue_message(v, a, next), nullptr);
-  EXPECT_EQ(first->length, usb_transfer_bytes(1));
+  // The payload as it is: the transfer carries exactly its bytes (no header of the link's).
+  EXPECT_EQ(first->length, 1U);
+  EXPECT_EQ(first->buffer[0], 1U);
   EXPECT_EQ(next_queued(v), first);
   first->state = SendSlot::State::in_flight;
   EXPECT_EQ(next_queued(v), second);

@@ -99,9 +99,10 @@ done
 [ -f "$root/lib64/ld-linux-x86-64.so.2" ] || cp -L /lib64/ld-linux-x86-64.so.2 "$root/lib64/"
 modules=(net/can/can.ko drivers/net/can/dev/can-dev.ko net/can/can-raw.ko drivers/net/can/vcan.ko
          net/can/can-isotp.ko fs/configfs/configfs.ko drivers/usb/common/usb-common.ko
-         drivers/usb/core/usbcore.ko drivers/usb/roles/roles.ko drivers/usb/gadget/udc/udc-core.ko
-         drivers/usb/gadget/libcomposite.ko drivers/usb/gadget/udc/dummy_hcd.ko
-         drivers/usb/gadget/function/usb_f_fs.ko net/sched/sch_plug.ko)
+         drivers/usb/core/usbcore.ko drivers/usb/mon/usbmon.ko drivers/usb/roles/roles.ko
+         drivers/usb/gadget/udc/udc-core.ko drivers/usb/gadget/libcomposite.ko
+         drivers/usb/gadget/udc/dummy_hcd.ko drivers/usb/gadget/function/usb_f_fs.ko
+         net/sched/sch_plug.ko)
 mkdir -p "$root/lib/modules/kernel"
 for m in "${modules[@]}"; do
   [ -f "$moddir/$m" ] || missing "kernel module $m in $(basename "$deb")"

@@ -29,8 +29,11 @@ void write(const std::filesystem::path& dir, const std::string& target, int n,
 
 // The capture reader's seeds: a classic pcap of UDP datagrams (raw IP, ours), one of CAN frames,
 // a pcapng (section, an Ethernet interface with nanosecond stamps, an enhanced packet of one
-// datagram, a simple packet) and a pcap of USB transfers (usbmon records, both directions).
-void write_capture_seeds(const std::filesystem::path& dir) {
+// datagram, a simple packet) and a pcap of USB transfers (usbmon records, both directions: the
+// ICD's byte stream, `usb_frames` one transfer each IN, all of them in one OUT transfer of
+// whole 512-byte packets, then split across two).
+void write_capture_seeds(const std::filesystem::path& dir,
+                         const std::vector<std::vector<std::uint8_t>>& usb_frames) {
   namespace drv = lidar_hil::drivers;
   std::filesystem::create_directories(dir);
   const std::vector<std::uint8_t> datagram = {0x0D, 0x01, 0xC0, 0x00, 0x00, 0x03, 1, 1, 0, 0};
@@ -74,10 +77,20 @@ void write_capture_seeds(const std::filesystem::path& dir) {
     drv::PcapWriter w((dir / "3").string(), drv::kLinktypeUsbLinuxMmapped);
     drv::CapturedFrame f;
     f.id = drv::kUsbRecordedInId;
-    f.payload = datagram;
-    w.write(f);
+    std::vector<std::uint8_t> stream;
+    for (const auto& frame : usb_frames) {
+      f.payload = frame;
+      w.write(f);
+      stream.insert(stream.end(), frame.begin(), frame.end());
+    }
     f.id = drv::kUsbRecordedOutId;
-    f.payload.assign(60, 3);  // a padded transfer
+    f.payload = stream;
+    f.payload.resize((stream.size() + 511) / 512 * 512, 0);
+    w.write(f);
+    f.payload.assign(stream.begin(),
+                     stream.begin() + static_cast<std::ptrdiff_t>(stream.size() / 2));
+    w.write(f);
+    f.payload.assign(stream.begin() + static_cast<std::ptrdiff_t>(stream.size() / 2), stream.end());
     w.write(f);
   }
 }
@@ -90,6 +103,7 @@ int main(int argc, char** argv) {
   const std::filesystem::path dir = argv[1];
   int n = 0;
   std::vector<std::uint8_t> usb_stream{0x3F};
+  std::vector<std::vector<std::uint8_t>> usb_frames;
   std::vector<std::uint8_t> can_classic_samples{0x00, 0x03, 0x00, 0x01, 174, 174};
   for (const GoldenVector& v : lidar_hil::conformance::make_golden_vectors()) {
     ++n;
@@ -109,6 +123,7 @@ int main(int argc, char** argv) {
         one.insert(one.end(), d.begin(), d.end());
         write(dir, "usb", n, one);
         usb_stream.insert(usb_stream.end(), d.begin(), d.end());
+        usb_frames.push_back(d);
         // The envelope alone, for the envelope decoder of the bodies target.
         write(dir, "bodies", 1000 + n, std::vector<std::uint8_t>(d.begin() + 6, d.end() - 4));
         break;
@@ -139,6 +154,6 @@ int main(int argc, char** argv) {
   }
   write(dir, "usb", 0, usb_stream);
   write(dir, "can_classic", 0, can_classic_samples);
-  write_capture_seeds(dir / "capture");
+  write_capture_seeds(dir / "capture", usb_frames);
   return 0;
 }

@@ -100,12 +100,13 @@ list(APPEND vm_programs "$<TARGET_FILE:lidar-hil-target>" "$<TARGET_FILE:lidar-h
      "${PROJECT_SOURCE_DIR}/tests/integration/closed_loop/replay.sh")
 # Last, USB again at full speed: dummy_hcd reloaded with is_high_speed=0 enumerates the gadget
 # with its full-speed descriptors (64-byte bulk packets); the speed test, the link suite, the
-# unbind/rebind test and the full-receive-queue test run there too.
+# unbind/rebind test, the full-receive-queue test, the zero-length packet tests and the ICD's
+# bytes on the bus run there too.
 if(TARGET drivers_usb_vm_test)
   list(APPEND guest_lines
     "rmmod dummy_hcd && insmod /lib/modules/kernel/dummy_hcd.ko is_high_speed=0 || echo \"@@VM-ERROR dummy_hcd at full speed\""
     "export LIDAR_HIL_USB_SPEED=full"
-    "run_suite usb_link_full_speed /bin/$<TARGET_FILE_NAME:drivers_usb_vm_test> --gtest_filter=UsbSpeed.*:Usb/LinkSuite.*:UsbHotplug.*:UsbHostLinkVm.Full*"
+    "run_suite usb_link_full_speed /bin/$<TARGET_FILE_NAME:drivers_usb_vm_test> --gtest_filter=UsbSpeed.*:Usb/LinkSuite.*:UsbHotplug.*:UsbHostLinkVm.Full*:UsbZeroLengthPacket.*:UsbIcdBytes.*"
     "unset LIDAR_HIL_USB_SPEED")
   list(APPEND vm_suite_names usb_link_full_speed)
 endif()
