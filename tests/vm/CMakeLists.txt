@@ -115,10 +115,11 @@ file(GENERATE OUTPUT "${vm_guest}" CONTENT "${guest_text}\n")
 
 add_test(NAME vm_boot
   COMMAND "${PROJECT_SOURCE_DIR}/scripts/vm/vm-rig.sh" --work "${vm_work}" --guest-script "${vm_guest}"
-          --timeout 540 ${vm_programs})
-# About 150 s on an idle 2-core host (boot 6 s, suites 60 s, benchmarks 80 s); the timeout leaves
-# room for a loaded CI machine.
-set_tests_properties(vm_boot PROPERTIES FIXTURES_SETUP vm_rig LABELS vm TIMEOUT 600)
+          --timeout 900 ${vm_programs})
+# About 410 s on an idle 2-core host (2026-12-25: boot 6 s; the closed loops, external targets and
+# replays over vcan and USB ~300 s, the link benchmarks 58 s, the rest ~50 s); the timeout leaves
+# room for a loaded CI machine (a guest that hangs costs it 15 minutes, not the run).
+set_tests_properties(vm_boot PROPERTIES FIXTURES_SETUP vm_rig LABELS vm TIMEOUT 960)
 
 foreach(name IN LISTS vm_suite_names)
   add_test(NAME vm_${name}
