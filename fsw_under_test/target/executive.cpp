@@ -138,12 +138,12 @@ void Executive::handle(const protocols::Message& message, Outbox& out) {
   if (const auto* nav = std::get_if<protocols::NavState>(&body)) {
     on_nav_state(*nav, message.sequence, out);
   } else if (const auto* header = std::get_if<protocols::ScanHeader>(&body)) {
-    (void)assembler_.on_header(*header);
+    if (assembler_.on_header(*header) == AssemblyEvent::started) scan_data_at_s_ = now_s_;
     if (assembler_.take_completion_from_header()) {
       on_scan_completed(out);
     }
   } else if (const auto* block = std::get_if<protocols::SampleBlock>(&body)) {
-    (void)assembler_.on_block(*block);
+    if (assembler_.on_block(*block) == AssemblyEvent::accepted) scan_data_at_s_ = now_s_;
   } else if (const auto* end = std::get_if<protocols::ScanEnd>(&body)) {
     if (assembler_.on_end(*end) == AssemblyEvent::completed) {
       on_scan_completed(out);
@@ -241,8 +241,11 @@ void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t seque
     last_answer_ = cmd;
   }
 
-  // A scan whose end was lost is processed after the grace period.
-  if (assembler_.poll(t_s, config_.scan_grace_s) == AssemblyEvent::completed) {
+  // A scan whose end was lost is processed after the grace period; one whose data stopped,
+  // after the request timeout, whatever its header's times say.
+  if (assembler_.poll(t_s, config_.scan_grace_s) == AssemblyEvent::completed ||
+      (assembler_.in_progress() && t_s - scan_data_at_s_ > config_.scan_request_timeout_s &&
+       assembler_.give_up() == AssemblyEvent::completed)) {
     on_scan_completed(out);
   }
 

@@ -53,7 +53,10 @@ struct ExecutiveConfig {
   // A scan whose ScanEnd never came is processed this long after its last pulse.
   double scan_grace_s = 0.3;  // [s]
   // A requested scan whose ScanHeader has not come after this long is requested again (the
-  // request or the header was lost).
+  // request or the header was lost); a scan under way none of whose data (header, blocks) has
+  // come for this long is processed with what arrived, whatever its header's times say (a
+  // header with a far start or a long pulse period whose ScanEnd was lost would otherwise hold
+  // off every request until its last pulse, hours away).
   double scan_request_timeout_s = 3.0;                       // [s]
   Eigen::Vector3d initial_site_m = Eigen::Vector3d::Zero();  // [m] the pre-planned site in L
   bool free_running_lidar = false;  // true: never request, process every scan
@@ -131,6 +134,7 @@ class Executive {
 
   [[nodiscard]] const ExecutiveCounters& counters() const { return counters_; }
   [[nodiscard]] const AssemblyCounters& assembly() const { return assembler_.counters(); }
+  [[nodiscard]] bool assembly_in_progress() const { return assembler_.in_progress(); }
   [[nodiscard]] const hazard::HazardResult& last_hazard() const { return last_hazard_; }
   [[nodiscard]] const guidance::GuidanceStatus& guidance_status() const {
     return guidance_.status();
@@ -167,6 +171,7 @@ class Executive {
   guidance::GuidanceCommand command_{};
   Eigen::Vector3d site_m_ = Eigen::Vector3d::Zero();
   double now_s_ = -1.0;
+  double scan_data_at_s_ = -1.0;  // [s] executive time of the scan under way's last data
   double last_nav_time_s_ = -1.0;
   std::uint16_t last_nav_sequence_ = 0;                  // the count of the NavState answered last
   std::optional<protocols::ThrustCommand> last_answer_;  // and its ThrustCommand

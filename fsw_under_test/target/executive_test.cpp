@@ -199,6 +199,36 @@ TEST_F(ExecutiveTest, EveryNavStateGetsAThrustCommandAndScansAreRequestedOncePer
   EXPECT_EQ(exec.counters().nav_rejected, 1U);
 }
 
+// A scan whose data stops is not waited for until its header's last pulse: a header that starts
+// its 100 x 100 scan 1e6 s ahead (ICD-legal), with no block or ScanEnd after it, would have held
+// off every scan request for 11 days. Nothing of it for the request timeout (3 s): it is
+// processed with what arrived (nothing: Status hazard fault and scan incomplete) and scans are
+// requested again.
+TEST_F(ExecutiveTest, AScanWhoseDataStopsIsGivenUpAfterTheRequestTimeout) {
+  feed(nav_at(0.0));
+  ASSERT_EQ(replies_of<protocols::ScanRequest>().size(), 1U);
+  protocols::ScanHeader h;
+  h.scan_id = 1;
+  h.start_time_ns = protocols::time_to_ns(1e6);
+  h.pulse_period_ns = 100'000;
+  h.sensor_position_mm = protocols::vec3_to_code(0, 0, kAltitudeM, protocols::kPositionLsb_m);
+  h.sensor_attitude = protocols::quat_to_code(0.0, 1.0, 0.0, 0.0);
+  h.samples_per_line = 100;
+  h.lines = 100;
+  h.fov_theta_nrad = protocols::to_code_u32(config.field_of_view_rad, protocols::kFovLsb_rad);
+  h.fov_phi_nrad = h.fov_theta_nrad;
+  feed(Message{protocols::Node::kEmulator, 0, h});
+  ASSERT_TRUE(exec.assembly_in_progress());
+  for (int i = 1; i <= 58; ++i) feed(nav_at(0.05 * i));  // to 2.9 s
+  EXPECT_TRUE(exec.assembly_in_progress());
+  EXPECT_EQ(replies_of<protocols::ScanRequest>().size(), 1U);
+  for (int i = 59; i <= 70; ++i) feed(nav_at(0.05 * i));  // to 3.5 s
+  EXPECT_FALSE(exec.assembly_in_progress());
+  EXPECT_EQ(exec.assembly().scans_stalled, 1U);
+  EXPECT_EQ(exec.counters().scans_processed, 1U);
+  EXPECT_EQ(replies_of<protocols::ScanRequest>().size(), 2U);  // asked for again
+}
+
 TEST_F(ExecutiveTest, TheLastNavStateSentAgainIsAnsweredAgainUnlessItIsADuplicate) {
   Message first = nav_at(0.0);
   first.sequence = 7;

@@ -123,6 +123,16 @@ AssemblyEvent ScanAssembler::poll(double now_s, double grace_s) {
   return AssemblyEvent::completed;
 }
 
+AssemblyEvent ScanAssembler::give_up() {
+  if (!active_) {
+    return AssemblyEvent::ignored_no_scan;
+  }
+  complete(false, 0);
+  ++counters_.scans_end_lost;
+  ++counters_.scans_stalled;
+  return AssemblyEvent::completed;
+}
+
 void ScanAssembler::complete(bool end_received, std::uint32_t end_crc) {
   active_ = false;
   const double start_s = protocols::ns_to_time(header_.start_time_ns);

@@ -40,6 +40,7 @@ struct AssemblyCounters {
   std::uint64_t scans_partial = 0;        // completed with holes (lost blocks)
   std::uint64_t scans_crc_mismatch = 0;   // every sample arrived but the CRC disagreed
   std::uint64_t scans_end_lost = 0;       // completed by the next header or a timeout
+  std::uint64_t scans_stalled = 0;        // of those, given up because their data stopped
   std::uint64_t samples_received = 0;
   std::uint64_t samples_missing = 0;      // holes in completed scans
   std::uint64_t samples_duplicated = 0;
@@ -73,6 +74,10 @@ class ScanAssembler {
   [[nodiscard]] AssemblyEvent on_end(const protocols::ScanEnd& end);
   // Completes a scan whose last pulse is more than grace_s before now_s (its end was lost).
   [[nodiscard]] AssemblyEvent poll(double now_s, double grace_s);
+  // Completes the scan under way now, with what arrived, as one whose end was lost (and
+  // stalled): for a caller that has seen none of its data for too long, whatever its header's
+  // times say. ignored_no_scan when none is under way.
+  [[nodiscard]] AssemblyEvent give_up();
 
   // Valid after an event `completed` (and until the next header).
   [[nodiscard]] const CompletedScan& completed() const { return completed_; }
