@@ -3,11 +3,11 @@
 // program's JSON-lines reporter (DESIGN.md: one {"bench", "case", "metric", "value", "unit"}
 // object per line); every other argument goes to Google Benchmark.
 
-#include <benchmark/benchmark.h>
-
 #include <cstdio>
 #include <cstring>
 #include <vector>
+
+#include <benchmark/benchmark.h>
 
 namespace lidar_hil::bench {
 

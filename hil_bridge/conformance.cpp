@@ -134,7 +134,8 @@ class Checker {
       last_rx_lost_ = s->rx_lost;
       if (s->code == protocols::kStatusClockUnsynced) clock_reports_.push_back(*s);
       if (s->code == protocols::kStatusScanIncomplete ||
-          s->code == protocols::kStatusScanCrcMismatch || s->code == protocols::kStatusHazardFault) {
+          s->code == protocols::kStatusScanCrcMismatch ||
+          s->code == protocols::kStatusHazardFault) {
         scan_fault_ = *s;
       }
     } else if (const auto* r = std::get_if<protocols::ScanRequest>(&m.body)) {
@@ -205,7 +206,7 @@ class Checker {
   std::uint32_t last_rx_lost_ = 0;
   std::vector<std::uint64_t> command_times_;  // of every ThrustCommand seen
   std::optional<protocols::ScanRequest> request_;
-  std::optional<protocols::Status> scan_fault_;  // the last scan incomplete / CRC / hazard fault
+  std::optional<protocols::Status> scan_fault_;   // the last scan incomplete / CRC / hazard fault
   std::vector<protocols::Status> clock_reports_;  // every Status clock unsynced seen
 
  private:
@@ -424,8 +425,8 @@ void check_isotp_sender(Checker& k, Check& check, double& t, double dt) {
   refused[3] = 0;
   refused[4] = 0;
   const auto after = [](double s) {
-    return Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                              std::chrono::duration<double>(s));
+    return Clock::now() +
+           std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
   };
   const double deadline_s = k.options().deadline_s;
   // Sends the refused frame and returns the first frame of the target's answer.
@@ -509,8 +510,8 @@ void check_isotp_sender(Checker& k, Check& check, double& t, double dt) {
   // Measured where the frames arrive: a gap may come out shorter than the sender's by the
   // jitter of the path, so 10 % of STmin is allowed.
   const bool paced = cfs.size() - gaps_from >= 2 && min_gap_ms >= 0.9 * kStMin_ms;
-  check("ISO-TP sender: STmin " + milliseconds(kStMin_ms) + " honoured", paced && in_sequence &&
-                                                                              decoded,
+  check("ISO-TP sender: STmin " + milliseconds(kStMin_ms) + " honoured",
+        paced && in_sequence && decoded,
         "shortest gap " +
             (cfs.size() - gaps_from >= 2 ? milliseconds(min_gap_ms) : std::string("not measured")) +
             ", " + std::to_string(cfs.size()) + " of " + std::to_string(cf_count) +
@@ -526,8 +527,8 @@ void check_isotp_sender(Checker& k, Check& check, double& t, double dt) {
   check("ISO-TP sender: gives up without flow control (N_Bs) and goes on", alive,
         !ff2    ? "no first frame of a Status"
         : alive ? "NavState answered " +
-                      milliseconds(std::chrono::duration<double, std::milli>(Clock::now() - start)
-                                       .count()) +
+                      milliseconds(
+                          std::chrono::duration<double, std::milli>(Clock::now() - start).count()) +
                       " after N_Bs"
                 : "NavState unanswered after N_Bs");
 }
@@ -642,15 +643,12 @@ void check_clock_reports(Checker& k, Check& check) {
   std::ostringstream d;
   d << std::fixed << std::setprecision(0);
   if (echoed < 2) {
-    d << "Heartbeats " << std::lround(skew_us * 1e-3) << " ms ahead: " << echoed
-      << " of 2 echoed";
+    d << "Heartbeats " << std::lround(skew_us * 1e-3) << " ms ahead: " << echoed << " of 2 echoed";
   } else if (reports == 0) {
-    d << "no Status clock unsynced for Heartbeats " << std::lround(skew_us * 1e-3)
-      << " ms ahead";
+    d << "no Status clock unsynced for Heartbeats " << std::lround(skew_us * 1e-3) << " ms ahead";
   } else {
-    d << "reported " << (reports == 1 ? "once" : std::to_string(reports) + " times")
-      << ", detail " << k.clock_reports_.back().detail << " us for " << skew_us << " +- "
-      << tolerance_us << " us";
+    d << "reported " << (reports == 1 ? "once" : std::to_string(reports) + " times") << ", detail "
+      << k.clock_reports_.back().detail << " us for " << skew_us << " +- " << tolerance_us << " us";
   }
   check("clock offset beyond the limit reported once, with its size",
         echoed == 2 && reports == 1 && sized, d.str());
@@ -821,9 +819,9 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
   };
   const auto fault_text = [](const std::optional<protocols::Status>& s) {
     if (!s) return std::string("no scan fault reported");
-    return std::string(s->code == protocols::kStatusScanIncomplete ? "scan incomplete"
+    return std::string(s->code == protocols::kStatusScanIncomplete    ? "scan incomplete"
                        : s->code == protocols::kStatusScanCrcMismatch ? "scan CRC mismatch"
-                                                                       : "hazard fault") +
+                                                                      : "hazard fault") +
            " reported (detail " + std::to_string(s->detail) + ")";
   };
   if (first_request) {
@@ -863,7 +861,7 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
         reported = o.fault && o.fault->code == protocols::kStatusHazardFault &&
                    o.fault->detail == o.scan_id && o.report && !o.report->safe;
         seen += " for scan " + std::to_string(o.scan_id) +
-                (!o.report      ? ", no SiteReport"
+                (!o.report        ? ", no SiteReport"
                  : o.report->safe ? ", the site called safe"
                                   : ", the site not called safe");
         break;
@@ -951,7 +949,8 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     const std::optional<protocols::ThrustCommand> again = k.await<protocols::ThrustCommand>(
         [&](const protocols::ThrustCommand& c) { return c.time_ns == protocols::time_to_ns(t); },
         options.deadline_s);
-    const bool same = original && again && again->acceleration_um_s2 == original->acceleration_um_s2 &&
+    const bool same = original && again &&
+                      again->acceleration_um_s2 == original->acceleration_um_s2 &&
                       again->engine_on == original->engine_on;
     check("NavState sent again answered again, with the same command", resent && same,
           !original ? "the first NavState unanswered"
@@ -970,8 +969,8 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     };
     t += dt;
     for (const Refusal& r : {Refusal{"NavState without mass", t, 0, protocols::kNavRefusedMass},
-                             Refusal{"NavState older than the last answered", t - 3 * dt,
-                                     1'000'000, protocols::kNavRefusedStale}}) {
+                             Refusal{"NavState older than the last answered", t - 3 * dt, 1'000'000,
+                                     protocols::kNavRefusedStale}}) {
       protocols::NavState bad_nav = k.nav_state(r.time_s);
       bad_nav.mass_g = r.mass_g;
       const bool sent = k.send(bad_nav);
@@ -986,7 +985,8 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
       t += dt;
       const bool answering = k.nav(t).has_value();
       const bool reason = refusal && refusal->detail == r.reason;
-      check(std::string(r.name) + " refused with its reason", sent && reason && unanswered && answering,
+      check(std::string(r.name) + " refused with its reason",
+            sent && reason && unanswered && answering,
             std::string(!refusal ? "no Status guidance fault stamped with its time"
                         : reason ? "Status guidance fault, detail " + std::to_string(r.reason)
                                  : "Status guidance fault with detail " +
@@ -1020,8 +1020,8 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     t += dt;
     const bool alive = k.nav(t).has_value();
     const double timeout_ms = options.peer_timeout_s * 1e3;
-    const bool in_time = silence && silence->detail + 1.0 >= timeout_ms &&
-                         silence->detail <= waited_ms + 1.0;
+    const bool in_time =
+        silence && silence->detail + 1.0 >= timeout_ms && silence->detail <= waited_ms + 1.0;
     std::ostringstream d;
     if (silence) {
       d << "reported after " << std::lround(waited_ms) << " ms, detail " << silence->detail

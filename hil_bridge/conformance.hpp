@@ -42,8 +42,8 @@ struct ConformanceReport {
 };
 
 struct ConformanceOptions {
-  double deadline_s = 1.0;          // [s] a reply the ICD requires must come within this
-  double altitude_m = 100.0;        // [m] the synthetic scan's flat ground is this far below
+  double deadline_s = 1.0;    // [s] a reply the ICD requires must come within this
+  double altitude_m = 100.0;  // [m] the synthetic scan's flat ground is this far below
   // [s] the target reports a silent emulator after this (ICD "Status codes", 0x0302: 3 s);
   // 0: not checked.
   double peer_timeout_s = 3.0;

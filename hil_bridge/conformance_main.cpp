@@ -88,8 +88,7 @@ int main(int argc, char** argv) {
     std::cerr << "target: scans started " << a.scans_started << ", complete " << a.scans_complete
               << ", partial " << a.scans_partial << ", end lost " << a.scans_end_lost
               << ", headers rejected " << a.headers_rejected << ", stray " << a.stray_messages
-              << ", processed " << c.scans_processed << ", nav rejected " << c.nav_rejected
-              << "\n";
+              << ", processed " << c.scans_processed << ", nav rejected " << c.nav_rejected << "\n";
   } else {
     lidar_hil::drivers::OpenedLink opened;
     try {

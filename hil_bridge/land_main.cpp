@@ -120,7 +120,8 @@ int main(int argc, char** argv) {
     if (print_target_args) {
       const lidar_hil::bridge::Simulator sim(config);
       const char* sep = "";
-      for (const std::string& a : lidar_hil::bridge::target_arguments(config, sim.planned_site_m())) {
+      for (const std::string& a :
+           lidar_hil::bridge::target_arguments(config, sim.planned_site_m())) {
         std::cout << sep << a;
         sep = " ";
       }
@@ -143,7 +144,8 @@ int main(int argc, char** argv) {
       }
       std::fflush(stderr);
     };
-    const lidar_hil::bridge::LandingOutcome outcome = lidar_hil::bridge::run_landing(config, progress);
+    const lidar_hil::bridge::LandingOutcome outcome =
+        lidar_hil::bridge::run_landing(config, progress);
     if (config.progress && terminal) std::fprintf(stderr, "\n");
     const double wall_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

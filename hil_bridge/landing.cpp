@@ -40,9 +40,12 @@ constexpr double kDegree = std::numbers::pi / 180.0;
 
 hazard::PlaneFitVariant variant_of(HazardVariant v) {
   switch (v) {
-    case HazardVariant::paper_coarse_grid: return hazard::PlaneFitVariant::paper_coarse_grid;
-    case HazardVariant::per_cell_robust: return hazard::PlaneFitVariant::per_cell_robust;
-    case HazardVariant::least_squares: return hazard::PlaneFitVariant::least_squares;
+    case HazardVariant::paper_coarse_grid:
+      return hazard::PlaneFitVariant::paper_coarse_grid;
+    case HazardVariant::per_cell_robust:
+      return hazard::PlaneFitVariant::per_cell_robust;
+    case HazardVariant::least_squares:
+      return hazard::PlaneFitVariant::least_squares;
   }
   return hazard::PlaneFitVariant::per_cell_robust;
 }
@@ -86,14 +89,15 @@ class TargetProcess {
   TargetProcess(const LandingConfig& c, const Vec3& site, std::uint16_t bind_port,
                 std::uint16_t peer_port) {
     const std::string program = target_program(c).string();
-    std::vector<std::string> args = {program, "--link",
-                                     "udp:" + std::to_string(bind_port) + ":" +
-                                         std::to_string(peer_port) + ":" + c.udp_host};
+    std::vector<std::string> args = {
+        program, "--link",
+        "udp:" + std::to_string(bind_port) + ":" + std::to_string(peer_port) + ":" + c.udp_host};
     for (std::string& a : target_arguments(c, site)) args.push_back(std::move(a));
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
-    if (const int rc = ::posix_spawn(&pid_, program.c_str(), nullptr, nullptr, argv.data(), environ);
+    if (const int rc =
+            ::posix_spawn(&pid_, program.c_str(), nullptr, nullptr, argv.data(), environ);
         rc != 0) {
       throw std::runtime_error("cannot start " + program + ": " + std::strerror(rc));
     }
@@ -132,10 +136,14 @@ class TargetProcess {
 drivers::Framing framing_of(LinkKind link) {
   switch (link) {
     case LinkKind::loopback:
-    case LinkKind::udp: return drivers::Framing::ccsds_datagram;
-    case LinkKind::can: return drivers::Framing::can_classic;
-    case LinkKind::canfd: return drivers::Framing::can_fd;
-    case LinkKind::usb: return drivers::Framing::usb_bulk;
+    case LinkKind::udp:
+      return drivers::Framing::ccsds_datagram;
+    case LinkKind::can:
+      return drivers::Framing::can_classic;
+    case LinkKind::canfd:
+      return drivers::Framing::can_fd;
+    case LinkKind::usb:
+      return drivers::Framing::usb_bulk;
   }
   return drivers::Framing::ccsds_datagram;
 }
@@ -193,7 +201,6 @@ LinkPair open_link_pair(const LandingConfig& c) {
   return p;
 }
 
-
 namespace {
 
 // The recording of a landing's link (config.record_path) on the emulator's end, under the
@@ -207,7 +214,8 @@ class LinkRecorder {
   LinkRecorder(const LandingConfig& c, drivers::Framing framing, std::uint16_t local_port,
                std::uint16_t peer_port)
       : path_(c.record_path) {
-    const bool can = framing == drivers::Framing::can_fd || framing == drivers::Framing::can_classic;
+    const bool can =
+        framing == drivers::Framing::can_fd || framing == drivers::Framing::can_classic;
     const bool usb = framing == drivers::Framing::usb_bulk;
     sinks_.usb = usb;  // the emulator is the device
     sinks_.local_port = local_port;
@@ -294,8 +302,8 @@ drivers::FaultConfig fault_config(const FaultSettings& faults, bool target_side)
 drivers::FaultLink* with_faults(const LandingConfig& config, std::unique_ptr<drivers::Link>& link,
                                 bool target_side = false) {
   if (!(target_side ? config.faults.to_emulator() : config.faults.to_target())) return nullptr;
-  auto wrapped =
-      std::make_unique<drivers::FaultLink>(std::move(link), fault_config(config.faults, target_side));
+  auto wrapped = std::make_unique<drivers::FaultLink>(std::move(link),
+                                                      fault_config(config.faults, target_side));
   drivers::FaultLink* raw = wrapped.get();
   link = std::move(wrapped);
   return raw;
@@ -321,21 +329,34 @@ std::vector<std::string> target_arguments(const LandingConfig& c, const Vec3& si
     return std::string(text, r.ptr);
   };
   // clang-format off: one option and its value a line
-  std::vector<std::string> args = {
-      "--site", exact(site.x()) + "," + exact(site.y()) + "," + exact(site.z()),
-      "--resolution", std::to_string(c.lidar.resolution),
-      "--fov-deg", exact(c.lidar.field_of_view_deg),
-      "--variant", to_string(c.fsw.hazard_variant),
-      "--scan-period", exact(c.fsw.scan_period_s),
-      "--min-redesignation-height", exact(c.fsw.min_redesignation_height_m),
-      "--max-roughness", exact(c.fsw.max_roughness_m),
-      "--max-thrust", exact(c.vehicle.max_thrust_n),
-      "--isp", exact(c.vehicle.isp_s),
-      "--dry-mass", exact(c.vehicle.dry_mass_kg),
-      "--max-range", exact(c.lidar.max_range_m),
-      "--seed", std::to_string(c.scene.seed),
-      "--peer-timeout", exact(c.peer_timeout_s),
-      "--clock-offset-limit", exact(c.clock_offset_limit_s)};
+  std::vector<std::string> args = {"--site",
+                                   exact(site.x()) + "," + exact(site.y()) + "," + exact(site.z()),
+                                   "--resolution",
+                                   std::to_string(c.lidar.resolution),
+                                   "--fov-deg",
+                                   exact(c.lidar.field_of_view_deg),
+                                   "--variant",
+                                   to_string(c.fsw.hazard_variant),
+                                   "--scan-period",
+                                   exact(c.fsw.scan_period_s),
+                                   "--min-redesignation-height",
+                                   exact(c.fsw.min_redesignation_height_m),
+                                   "--max-roughness",
+                                   exact(c.fsw.max_roughness_m),
+                                   "--max-thrust",
+                                   exact(c.vehicle.max_thrust_n),
+                                   "--isp",
+                                   exact(c.vehicle.isp_s),
+                                   "--dry-mass",
+                                   exact(c.vehicle.dry_mass_kg),
+                                   "--max-range",
+                                   exact(c.lidar.max_range_m),
+                                   "--seed",
+                                   std::to_string(c.scene.seed),
+                                   "--peer-timeout",
+                                   exact(c.peer_timeout_s),
+                                   "--clock-offset-limit",
+                                   exact(c.clock_offset_limit_s)};
   // clang-format on
   if (c.fsw.free_running_lidar) args.emplace_back("--free-running");
   if (c.faults.to_emulator()) {
@@ -392,15 +413,15 @@ LandingJudgement judge(const Simulator& sim, const VehicleSettings& vehicle,
   }
   // The nearest truly unsafe site on a grid around the touchdown point.
   const double spacing_m = std::max(0.25, sim.terrain().cell_m());
-  terrain::Box window{at.x() - search_radius_m, at.y() - search_radius_m,
-                      at.x() + search_radius_m, at.y() + search_radius_m};
+  terrain::Box window{at.x() - search_radius_m, at.y() - search_radius_m, at.x() + search_radius_m,
+                      at.y() + search_radius_m};
   const terrain::SafeMap map = sim.truth().safe_map(window, spacing_m);
   double nearest = std::numeric_limits<double>::infinity();
   for (int r = 0; r < map.rows; ++r) {
     for (int c = 0; c < map.columns; ++c) {
       if (map.safety[map.index(c, r)] != terrain::Safety::unsafe) continue;
-      const double d = std::hypot(map.x0_m + c * map.spacing_m - at.x(),
-                                  map.y0_m + r * map.spacing_m - at.y());
+      const double d =
+          std::hypot(map.x0_m + c * map.spacing_m - at.x(), map.y0_m + r * map.spacing_m - at.y());
       nearest = std::min(nearest, d);
     }
   }
@@ -481,8 +502,7 @@ LandingOutcome run_landing(const LandingConfig& config,
     std::optional<LinkRecorder> recorder;  // outlives `links`
     LinkPair links = open_link_pair(config);
     if (!config.record_path.empty()) {
-      recorder.emplace(config, framing,
-                       udp_port_of(*links.emulator, LinkRecorder::kEmulatorPort),
+      recorder.emplace(config, framing, udp_port_of(*links.emulator, LinkRecorder::kEmulatorPort),
                        udp_port_of(*links.target, LinkRecorder::kTargetPort));
       recorder->wrap(links.emulator);
     }
@@ -529,7 +549,8 @@ LandingOutcome run_landing(const LandingConfig& config,
     if (recorder) out.recorded_frames = recorder->finish();
     out.target_received = target_channel.total_counts();
     for (std::size_t k = protocols::kMinKind; k <= protocols::kMaxKind; ++k) {
-      const protocols::StreamId id{protocols::Node::kEmulator, static_cast<protocols::MessageKind>(k)};
+      const protocols::StreamId id{protocols::Node::kEmulator,
+                                   static_cast<protocols::MessageKind>(k)};
       const std::uint64_t sent = out.session.channel.sent[k];
       if (sent == 0) continue;
       const bool seen = target_channel.stream_counts(id).received > 0;

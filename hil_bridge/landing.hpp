@@ -14,9 +14,9 @@
 #include "fsw_under_test/target/executive.hpp"
 #include "fsw_under_test/target/target_loop.hpp"
 #include "hil_bridge/landing_config.hpp"
-#include "imaging/image.hpp"
 #include "hil_bridge/session.hpp"
 #include "hil_bridge/simulator.hpp"
+#include "imaging/image.hpp"
 
 namespace lidar_hil::drivers {
 class UsbGadget;
@@ -45,10 +45,10 @@ struct LandingJudgement {
   // vehicle's (VehicleSettings::max_touchdown_*).
   bool truly_safe = false;
   bool within_touchdown_limits = false;
-  std::string beyond_limits;  // what exceeded them ("vertical 19.2 m/s > 3 m/s"), or empty
-  terrain::SiteTruth site_truth;           // slope and roughness at the touchdown point
+  std::string beyond_limits;      // what exceeded them ("vertical 19.2 m/s > 3 m/s"), or empty
+  terrain::SiteTruth site_truth;  // slope and roughness at the touchdown point
   double distance_to_nearest_hazard_m = 0.0;  // [m] to the nearest truly unsafe site (0 if unsafe)
-  double miss_distance_m = 0.0;            // [m] touchdown to the target's final site, horizontal
+  double miss_distance_m = 0.0;  // [m] touchdown to the target's final site, horizontal
 };
 
 // Everything one landing produced.
@@ -62,7 +62,7 @@ struct LandingOutcome {
   target::ExecutiveCounters target_counters;
   target::AssemblyCounters target_assembly;
   std::string target_exit;
-  std::uint64_t recorded_frames = 0;  // written to config.record_path
+  std::uint64_t recorded_frames = 0;        // written to config.record_path
   std::vector<TrajectoryPoint> trajectory;  // the truth, every integrator step
   // Fault injection (emulator -> target) and what the target's channel saw of it; and on the
   // way back (target -> emulator), for a target thread (a target process keeps its own).

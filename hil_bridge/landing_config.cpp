@@ -14,7 +14,6 @@ namespace {
 
 using nlohmann::json;
 
-
 // Open/closed interval bounds of a numeric field.
 struct Range {
   double lo;
@@ -167,9 +166,9 @@ void validate(const LandingConfig& config) {
     }
   });
   if (!(config.vehicle.dry_mass_kg < config.vehicle.mass_kg)) {
-    fail("vehicle.dry_mass_kg", "= " + value_text(config.vehicle.dry_mass_kg) +
-                                    " must be below vehicle.mass_kg = " +
-                                    value_text(config.vehicle.mass_kg));
+    fail("vehicle.dry_mass_kg",
+         "= " + value_text(config.vehicle.dry_mass_kg) +
+             " must be below vehicle.mass_kg = " + value_text(config.vehicle.mass_kg));
   }
   const double hover_n = config.vehicle.mass_kg * 3.711;
   if (!(config.vehicle.max_thrust_n > hover_n)) {
@@ -211,8 +210,9 @@ void validate(const LandingConfig& config) {
     fail("target_link", "= '" + config.target_link + "' goes with target = external");
   }
   if (config.target == TargetMode::process && config.link != LinkKind::udp) {
-    fail("target", "= 'process' needs link = udp (in this process's host; CAN and USB run in the "
-                   "VM rig)");
+    fail("target",
+         "= 'process' needs link = udp (in this process's host; CAN and USB run in the "
+         "VM rig)");
   }
 }
 
@@ -260,8 +260,7 @@ void load_json_file(const std::filesystem::path& path, LandingConfig& config) {
   try {
     in >> j;
   } catch (const json::parse_error& e) {
-    throw std::invalid_argument("landing config: '" + path.string() + "' is not JSON: " +
-                                e.what());
+    throw std::invalid_argument("landing config: '" + path.string() + "' is not JSON: " + e.what());
   }
   apply_json(j, config);
 }
@@ -294,11 +293,16 @@ json to_json(const LandingConfig& config) {
 
 std::string to_string(LinkKind link) {
   switch (link) {
-    case LinkKind::loopback: return "loopback";
-    case LinkKind::udp: return "udp";
-    case LinkKind::can: return "can";
-    case LinkKind::canfd: return "canfd";
-    case LinkKind::usb: return "usb";
+    case LinkKind::loopback:
+      return "loopback";
+    case LinkKind::udp:
+      return "udp";
+    case LinkKind::can:
+      return "can";
+    case LinkKind::canfd:
+      return "canfd";
+    case LinkKind::usb:
+      return "usb";
   }
   return "?";
 }
@@ -309,27 +313,36 @@ std::string to_string(ClockMode clock) {
 
 std::string to_string(HazardVariant variant) {
   switch (variant) {
-    case HazardVariant::paper_coarse_grid: return "paper_coarse_grid";
-    case HazardVariant::per_cell_robust: return "per_cell_robust";
-    case HazardVariant::least_squares: return "least_squares";
+    case HazardVariant::paper_coarse_grid:
+      return "paper_coarse_grid";
+    case HazardVariant::per_cell_robust:
+      return "per_cell_robust";
+    case HazardVariant::least_squares:
+      return "least_squares";
   }
   return "?";
 }
 
 std::string to_string(TargetMode mode) {
   switch (mode) {
-    case TargetMode::thread: return "thread";
-    case TargetMode::process: return "process";
-    case TargetMode::external: return "external";
+    case TargetMode::thread:
+      return "thread";
+    case TargetMode::process:
+      return "process";
+    case TargetMode::external:
+      return "external";
   }
   return "?";
 }
 
 std::string to_string(FaultDirection direction) {
   switch (direction) {
-    case FaultDirection::to_target: return "to_target";
-    case FaultDirection::to_emulator: return "to_emulator";
-    case FaultDirection::both: return "both";
+    case FaultDirection::to_target:
+      return "to_target";
+    case FaultDirection::to_emulator:
+      return "to_emulator";
+    case FaultDirection::both:
+      return "both";
   }
   return "?";
 }
@@ -350,8 +363,8 @@ TargetMode parse_target(const std::string& text, const std::string& field) {
 }
 
 LinkKind parse_link(const std::string& text, const std::string& field) {
-  for (LinkKind k : {LinkKind::loopback, LinkKind::udp, LinkKind::can, LinkKind::canfd,
-                     LinkKind::usb}) {
+  for (LinkKind k :
+       {LinkKind::loopback, LinkKind::udp, LinkKind::can, LinkKind::canfd, LinkKind::usb}) {
     if (text == to_string(k)) return k;
   }
   fail(field, "= '" + text + "' is not one of loopback, udp, can, canfd, usb");

@@ -1,13 +1,13 @@
 #include "hil_bridge/landing_config.hpp"
-#include "hil_bridge/landing.hpp"
-
-#include <gtest/gtest.h>
 
 #include <algorithm>
 #include <string>
 #include <vector>
 
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+
+#include "hil_bridge/landing.hpp"
 
 namespace lidar_hil::bridge {
 namespace {
@@ -146,7 +146,7 @@ TEST(LandingConfig, FaultDirectionIsReadAndTheTargetSideReachesTheTargetProcess)
                 .find("faults.direction = 'up' is not one of to_target, to_emulator, both"),
             std::string::npos);
   EXPECT_NE(error_of(nlohmann::json::parse(
-                R"({"target": "external", "target_link": "udp:9000:9001",
+                         R"({"target": "external", "target_link": "udp:9000:9001",
                     "faults": {"drop_probability": 0.1, "direction": "both"}})"))
                 .find("faults.direction = 'both' needs a target this run starts"),
             std::string::npos);

@@ -130,9 +130,9 @@ std::chrono::nanoseconds to_duration(double s) {
 }  // namespace
 
 std::uint64_t Recording::count(Node source) const {
-  return static_cast<std::uint64_t>(std::count_if(
-      messages.begin(), messages.end(),
-      [source](const RecordedMessage& m) { return m.message.source == source; }));
+  return static_cast<std::uint64_t>(
+      std::count_if(messages.begin(), messages.end(),
+                    [source](const RecordedMessage& m) { return m.message.source == source; }));
 }
 
 namespace {
@@ -339,10 +339,9 @@ std::pair<std::size_t, std::uint64_t> counterpart_key(const protocols::MessageBo
 ReplayReport replay_session(const Recording& recording, drivers::MessageChannel& channel,
                             const ReplayOptions& options) {
   if (channel.framing() != recording.framing) {
-    throw std::invalid_argument("replay: the recording is " +
-                                std::string(drivers::to_string(recording.framing)) +
-                                " traffic, the link carries " +
-                                std::string(drivers::to_string(channel.framing())));
+    throw std::invalid_argument(
+        "replay: the recording is " + std::string(drivers::to_string(recording.framing)) +
+        " traffic, the link carries " + std::string(drivers::to_string(channel.framing())));
   }
   using Clock = std::chrono::steady_clock;
   const std::chrono::nanoseconds timeout = to_duration(options.reply_timeout_s);
@@ -444,8 +443,7 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
   };
 
   const Clock::time_point start = Clock::now();
-  const std::int64_t first_ns =
-      recording.messages.empty() ? 0 : recording.messages.front().time_ns;
+  const std::int64_t first_ns = recording.messages.empty() ? 0 : recording.messages.front().time_ns;
   bool stopped = false;
   for (const RecordedMessage& rm : recording.messages) {
     const Message& m = rm.message;
@@ -483,7 +481,8 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
   r.expected = expected.size();
   if (!stopped && await()) {
     // Whatever else the target says shortly after its last recorded message is extra.
-    const auto quiet_until = Clock::now() + std::min(timeout, std::chrono::nanoseconds(200'000'000));
+    const auto quiet_until =
+        Clock::now() + std::min(timeout, std::chrono::nanoseconds(200'000'000));
     while (Clock::now() < quiet_until) {
       const ChannelStatus s = channel.receive_blocking(in, quiet_until - Clock::now());
       if (s == ChannelStatus::ok) (void)take(in);
@@ -559,19 +558,17 @@ std::string describe(const protocols::MessageBody& body) {
           return "NavState at " + seconds_text(b.time_ns);
         } else if constexpr (std::is_same_v<T, protocols::ThrustCommand>) {
           return "ThrustCommand at " + seconds_text(b.time_ns) + ", " +
-                 vec_text(b.acceleration_um_s2) + " um/s^2, engine " +
-                 (b.engine_on ? "on" : "off");
+                 vec_text(b.acceleration_um_s2) + " um/s^2, engine " + (b.engine_on ? "on" : "off");
         } else if constexpr (std::is_same_v<T, protocols::SiteReport>) {
           return "SiteReport at " + seconds_text(b.time_ns) + ", scan " +
                  std::to_string(b.scan_id) + ", site " + vec_text(b.site_mm) + " mm, cost " +
                  std::to_string(b.cost_micro) + "e-6, " + (b.safe ? "safe" : "not safe") +
                  (b.retarget ? ", retarget" : "");
         } else if constexpr (std::is_same_v<T, protocols::Heartbeat>) {
-          std::snprintf(s, sizeof s,
-                        "Heartbeat sent %" PRIu64 " ns, echoing %" PRIu64 " (got %" PRIu64
-                        "), mode %u",
-                        b.transmit_time_ns, b.echo_origin_time_ns, b.echo_receive_time_ns,
-                        unsigned{b.mode});
+          std::snprintf(
+              s, sizeof s,
+              "Heartbeat sent %" PRIu64 " ns, echoing %" PRIu64 " (got %" PRIu64 "), mode %u",
+              b.transmit_time_ns, b.echo_origin_time_ns, b.echo_receive_time_ns, unsigned{b.mode});
         } else {
           static_assert(std::is_same_v<T, protocols::Status>);
           std::snprintf(s, sizeof s,

@@ -90,7 +90,7 @@ struct ReplayOptions {
   // [s] the longest wait for the rest of the target's answers once it has sent one since the
   // emulator's last message (what is still outstanding then is missing)
   double settle_s = 1.0;
-  bool keep_timing = false;      // send the emulator's messages with their recorded spacing
+  bool keep_timing = false;  // send the emulator's messages with their recorded spacing
   std::size_t differences_kept = 10;
 };
 
@@ -115,11 +115,11 @@ struct ReplayDifference {
 };
 
 struct ReplayReport {
-  std::uint64_t sent = 0;             // emulator messages sent
-  std::uint64_t expected = 0;         // recorded target messages to compare
-  std::uint64_t compared = 0;         // target messages received and compared
-  std::uint64_t matched = 0;          // of those, equal to a recorded one
-  std::uint64_t reordered = 0;        // of those, answered after a later one (no difference)
+  std::uint64_t sent = 0;       // emulator messages sent
+  std::uint64_t expected = 0;   // recorded target messages to compare
+  std::uint64_t compared = 0;   // target messages received and compared
+  std::uint64_t matched = 0;    // of those, equal to a recorded one
+  std::uint64_t reordered = 0;  // of those, answered after a later one (no difference)
   std::uint64_t changed = 0;
   std::uint64_t missing = 0;
   std::uint64_t extra = 0;

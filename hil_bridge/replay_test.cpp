@@ -73,7 +73,8 @@ TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
   const Framing framing = GetParam();
   const bool can = framing == Framing::can_fd || framing == Framing::can_classic;
   const std::filesystem::path path = temp_path(std::string(drivers::to_string(framing)) + ".pcap");
-  const std::filesystem::path log_path = temp_path(std::string(drivers::to_string(framing)) + ".log");
+  const std::filesystem::path log_path =
+      temp_path(std::string(drivers::to_string(framing)) + ".log");
   std::vector<Message> at_target;
   std::vector<Message> at_emulator;
   {
@@ -109,7 +110,9 @@ TEST_P(ReplayFramings, ARecordingDecodesToTheMessagesEachSideTook) {
       ASSERT_EQ(emulator.send(b), ChannelStatus::ok);
     }
     // Classic CAN: 4 compact sample frames (2 samples each); CAN FD: 2 (7 + 1); UDP and USB: 1.
-    const std::size_t blocks = framing == Framing::can_classic ? 4 : framing == Framing::can_fd ? 2 : 1;
+    const std::size_t blocks = framing == Framing::can_classic ? 4
+                               : framing == Framing::can_fd    ? 2
+                                                               : 1;
     at_target = pump(emulator, target, 4 + blocks);
     ASSERT_EQ(at_target.size(), 4 + blocks);
 
@@ -334,7 +337,8 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
   {
     InProcessTarget t(same);
     const ReplayReport r = replay_session(rec, t.emulator);
-    EXPECT_TRUE(r.identical()) << r.error << (r.differences.empty() ? "" : r.differences[0].replayed);
+    EXPECT_TRUE(r.identical()) << r.error
+                               << (r.differences.empty() ? "" : r.differences[0].replayed);
     EXPECT_EQ(r.sent, rec.count(Node::kEmulator));
     EXPECT_EQ(r.heartbeats_recorded, static_cast<std::uint64_t>(landed.session.heartbeats.sent));
     EXPECT_EQ(r.expected + r.heartbeats_recorded + r.timing_status_recorded,
@@ -387,9 +391,11 @@ TEST(Replay, ATargetAnsweringAsRecordedIsIdenticalAndAnotherIsNot) {
     options.keep_timing = true;
     const auto t0 = std::chrono::steady_clock::now();
     const ReplayReport r = replay_session(rec, t.emulator, options);
-    const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double took_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     EXPECT_TRUE(r.identical()) << r.error;
-    const double span_s = static_cast<double>(rec.messages.back().time_ns - rec.messages.front().time_ns) * 1e-9;
+    const double span_s =
+        static_cast<double>(rec.messages.back().time_ns - rec.messages.front().time_ns) * 1e-9;
     EXPECT_GT(span_s, 0.1);
     EXPECT_GE(took_s, 0.9 * span_s);  // the last messages are the target's
   }

@@ -49,10 +49,10 @@ void write_trajectory_csv(const std::filesystem::path& path,
   out << "time_s,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,mass_kg,fx_n,fy_n,fz_n,engine_on\n";
   out << std::setprecision(10);
   for (const TrajectoryPoint& p : trajectory) {
-    out << p.time_s << ',' << p.position_m.x() << ',' << p.position_m.y() << ','
-        << p.position_m.z() << ',' << p.velocity_mps.x() << ',' << p.velocity_mps.y() << ','
-        << p.velocity_mps.z() << ',' << p.mass_kg << ',' << p.thrust_n.x() << ','
-        << p.thrust_n.y() << ',' << p.thrust_n.z() << ',' << (p.engine_on ? 1 : 0) << '\n';
+    out << p.time_s << ',' << p.position_m.x() << ',' << p.position_m.y() << ',' << p.position_m.z()
+        << ',' << p.velocity_mps.x() << ',' << p.velocity_mps.y() << ',' << p.velocity_mps.z()
+        << ',' << p.mass_kg << ',' << p.thrust_n.x() << ',' << p.thrust_n.y() << ','
+        << p.thrust_n.z() << ',' << (p.engine_on ? 1 : 0) << '\n';
   }
   if (!out) throw std::runtime_error("report: cannot write '" + path.string() + "'");
 }
@@ -121,8 +121,8 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
   const drivers::ChannelCounters& c = o.session.channel;
   json sent = json::object();
   json received = json::object();
-  const char* names[] = {"", "ScanRequest", "ScanHeader", "SampleBlock", "ScanEnd", "NavState",
-                         "ThrustCommand", "SiteReport", "Heartbeat", "Status"};
+  const char* names[] = {"",         "ScanRequest",   "ScanHeader", "SampleBlock", "ScanEnd",
+                         "NavState", "ThrustCommand", "SiteReport", "Heartbeat",   "Status"};
   for (std::size_t k = 1; k < protocols::kKindCount; ++k) {
     if (c.sent[k] != 0) sent[names[k]] = c.sent[k];
     if (c.received[k] != 0) received[names[k]] = c.received[k];
@@ -137,9 +137,12 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
                {"nav_retransmissions", o.session.nav_retransmissions}};
   if (config.faults.any()) {
     const auto stats = [](const drivers::FaultStats& f) {
-      return json{{"frames", f.frames},           {"dropped", f.dropped},
-                  {"window_dropped", f.window_dropped}, {"duplicated", f.duplicated},
-                  {"reordered", f.reordered},     {"corrupted", f.corrupted}};
+      return json{{"frames", f.frames},
+                  {"dropped", f.dropped},
+                  {"window_dropped", f.window_dropped},
+                  {"duplicated", f.duplicated},
+                  {"reordered", f.reordered},
+                  {"corrupted", f.corrupted}};
     };
     json faults = {{"direction", to_string(config.faults.direction)}};
     if (config.faults.to_target()) faults["to_target"] = stats(o.faults);
@@ -190,7 +193,7 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
       hb["round_trip_min_us"] = 1e6 * percentile(h.round_trip_s, 0.0);
       hb["round_trip_p50_us"] = 1e6 * percentile(h.round_trip_s, 0.5);
       hb["round_trip_max_us"] = 1e6 * percentile(h.round_trip_s, 1.0);
-      hb["clock_offset_us"] = 1e6 * h.offset_s[*b];        // the target's clock ahead of ours
+      hb["clock_offset_us"] = 1e6 * h.offset_s[*b];              // the target's clock ahead of ours
       hb["clock_offset_bound_us"] = 0.5e6 * h.round_trip_s[*b];  // within this of the truth
     }
     j["heartbeats"] = hb;
@@ -233,8 +236,8 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
     if (!g.within_touchdown_limits) {
       s << "   beyond the vehicle's touchdown limits: " << g.beyond_limits << "\n";
     }
-    s << "   truth there: slope " << o.judgement.site_truth.slope_rad / kDegree << " deg, roughness "
-      << o.judgement.site_truth.roughness_m << " m; nearest hazard "
+    s << "   truth there: slope " << o.judgement.site_truth.slope_rad / kDegree
+      << " deg, roughness " << o.judgement.site_truth.roughness_m << " m; nearest hazard "
       << o.judgement.distance_to_nearest_hazard_m << " m away\n";
     s << "   touchdown: horizontal " << t.horizontal_speed_mps << " m/s, vertical "
       << t.vertical_speed_mps << " m/s, tilt " << t.tilt_rad / kDegree << " deg; "
@@ -274,10 +277,11 @@ std::string text_summary(const LandingConfig& config, const LandingOutcome& o, d
     s << "\n";
   }
   if (!config.record_path.empty()) {
-    s << "   recorded " << o.recorded_frames << " frames to " << config.record_path.string() << "\n";
+    s << "   recorded " << o.recorded_frames << " frames to " << config.record_path.string()
+      << "\n";
   }
-  s << "   wall time " << wall_time_s << " s (session " << o.session.wall_time_s << " s); report in "
-    << config.report_dir.string() << "\n";
+  s << "   wall time " << wall_time_s << " s (session " << o.session.wall_time_s
+    << " s); report in " << config.report_dir.string() << "\n";
   return s.str();
 }
 

@@ -15,8 +15,8 @@
 
 namespace lidar_hil::bridge {
 
-[[nodiscard]] nlohmann::json summary_json(const LandingConfig& config, const LandingOutcome& outcome,
-                                          double wall_time_s);
+[[nodiscard]] nlohmann::json summary_json(const LandingConfig& config,
+                                          const LandingOutcome& outcome, double wall_time_s);
 [[nodiscard]] std::string text_summary(const LandingConfig& config, const LandingOutcome& outcome,
                                        double wall_time_s);
 // Writes the folder; throws std::runtime_error naming a file it cannot write.

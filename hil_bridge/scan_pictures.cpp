@@ -76,8 +76,8 @@ std::map<std::uint32_t, imaging::Image> ScanPictures::compose(
     std::vector<const imaging::Image*> row{&terrain};
     if (it != maps_.end()) {
       const hazard_eval::RenderedMaps& m = it->second;
-      for (const imaging::Image* p : {&m.elevation, &m.smooth, &m.incidence, &m.roughness,
-                                      &m.safe}) {
+      for (const imaging::Image* p :
+           {&m.elevation, &m.smooth, &m.incidence, &m.roughness, &m.safe}) {
         row.push_back(p);
       }
     }

@@ -33,10 +33,13 @@ Vec3 position_of(const protocols::Vec3Code& c) {
 
 std::uint16_t samples_per_block(drivers::Framing f) {
   switch (f) {
-    case drivers::Framing::usb_bulk: return protocols::kUsbSamplesPerBlock;
-    case drivers::Framing::ccsds_datagram: return protocols::kUdpSamplesPerBlock;
+    case drivers::Framing::usb_bulk:
+      return protocols::kUsbSamplesPerBlock;
+    case drivers::Framing::ccsds_datagram:
+      return protocols::kUdpSamplesPerBlock;
     case drivers::Framing::can_fd:
-    case drivers::Framing::can_classic: return protocols::kUdpSamplesPerBlock;  // even
+    case drivers::Framing::can_classic:
+      return protocols::kUdpSamplesPerBlock;  // even
   }
   return protocols::kUdpSamplesPerBlock;
 }
@@ -50,12 +53,14 @@ std::uint32_t detail_of(double v) {
 
 std::optional<std::size_t> HeartbeatStats::best() const {
   if (round_trip_s.empty()) return std::nullopt;
-  return static_cast<std::size_t>(
-      std::min_element(round_trip_s.begin(), round_trip_s.end()) - round_trip_s.begin());
+  return static_cast<std::size_t>(std::min_element(round_trip_s.begin(), round_trip_s.end()) -
+                                  round_trip_s.begin());
 }
 
 Session::Session(Simulator& simulator, drivers::MessageChannel& channel, SessionOptions options)
-    : sim_(simulator), channel_(channel), options_(std::move(options)),
+    : sim_(simulator),
+      channel_(channel),
+      options_(std::move(options)),
       current_site_m_(simulator.planned_site_m()) {}
 
 bool Session::send(const protocols::MessageBody& body, SessionResult& result, const char* what) {
@@ -157,9 +162,8 @@ bool Session::on_message(const protocols::Message& m, SessionResult& result, boo
 bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCommand& command,
                             SessionResult& result) {
   const std::uint64_t time_ns = nav.time_ns;
-  const auto deadline =
-      Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                         std::chrono::duration<double>(options_.reply_timeout_s));
+  const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                           std::chrono::duration<double>(options_.reply_timeout_s));
   const auto retransmit_every = std::chrono::duration_cast<Clock::duration>(
       std::chrono::duration<double>(options_.nav_retransmit_s));
   auto retransmit_at = Clock::now() + retransmit_every;
@@ -193,8 +197,8 @@ bool Session::await_command(const protocols::NavState& nav, protocols::ThrustCom
     if (options_.peer_timeout_s > 0.0 && !silence_reported_) {
       wake = std::min(wake, last_heard_ + peer_timeout);
     }
-    const drivers::ChannelStatus s = channel_.receive_blocking(m, std::max(wake - now,
-                                                                           Clock::duration{0}));
+    const drivers::ChannelStatus s =
+        channel_.receive_blocking(m, std::max(wake - now, Clock::duration{0}));
     if (s == drivers::ChannelStatus::timed_out) {
       continue;
     }
@@ -252,8 +256,9 @@ bool Session::start_scan(const protocols::ScanRequest& r, double start_time_s,
   h.sensor_attitude = protocols::quat_to_code(first_pose.q_LS.w(), first_pose.q_LS.x(),
                                               first_pose.q_LS.y(), first_pose.q_LS.z());
   const dynamics::VehicleState& now = sim_.state();
-  h.sensor_velocity_um_s = protocols::vec3_to_code(
-      now.velocity_mps.x(), now.velocity_mps.y(), now.velocity_mps.z(), protocols::kVelocityLsb_m_s);
+  h.sensor_velocity_um_s =
+      protocols::vec3_to_code(now.velocity_mps.x(), now.velocity_mps.y(), now.velocity_mps.z(),
+                              protocols::kVelocityLsb_m_s);
   h.samples_per_line = static_cast<std::uint16_t>(n);
   h.lines = static_cast<std::uint16_t>(m);
   h.fov_theta_nrad = protocols::to_code_u32(fov_rad, protocols::kFovLsb_rad);
@@ -287,9 +292,9 @@ bool Session::advance_scan(SessionResult& result) {
     const std::size_t first = a.sent;
     if (options_.clock == ClockMode::real_time) {
       // Released at the wall-clock time of the block's last pulse, as the sensor would.
-      const auto release = wall_start_ + std::chrono::duration_cast<Clock::duration>(
-                                             std::chrono::duration<double>(
-                                                 a.scan.samples[first + n - 1].time_s));
+      const auto release =
+          wall_start_ + std::chrono::duration_cast<Clock::duration>(
+                            std::chrono::duration<double>(a.scan.samples[first + n - 1].time_s));
       std::this_thread::sleep_until(release);
       result.pacing.block_lateness_s.push_back(
           std::chrono::duration<double>(Clock::now() - release).count());
@@ -331,9 +336,8 @@ bool Session::advance_scan(SessionResult& result) {
 }
 
 bool Session::handshake(SessionResult& result) {
-  const auto deadline =
-      Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                         std::chrono::duration<double>(options_.reply_timeout_s));
+  const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                           std::chrono::duration<double>(options_.reply_timeout_s));
   protocols::Message m;
   while (Clock::now() < deadline) {
     // The target may not be listening yet: errors are retried.
@@ -395,8 +399,8 @@ SessionResult Session::run() {
     nav.position_mm = position_code(s.position_m);
     nav.velocity_um_s = protocols::vec3_to_code(s.velocity_mps.x(), s.velocity_mps.y(),
                                                 s.velocity_mps.z(), protocols::kVelocityLsb_m_s);
-    nav.attitude = protocols::quat_to_code(s.attitude.w(), s.attitude.x(), s.attitude.y(),
-                                           s.attitude.z());
+    nav.attitude =
+        protocols::quat_to_code(s.attitude.w(), s.attitude.x(), s.attitude.y(), s.attitude.z());
     nav.mass_g = protocols::to_code_u32(s.mass_kg, protocols::kMassLsb_kg);
     if (!send(nav, result, "NavState")) break;
 
@@ -422,8 +426,8 @@ SessionResult Session::run() {
       own.scan_id = next_free_scan_id_++;
       own.samples_per_line = static_cast<std::uint16_t>(options_.free_running_samples);
       own.lines = own.samples_per_line;
-      own.fov_theta_nrad = protocols::to_code_u32(options_.free_running_fov_rad,
-                                                  protocols::kFovLsb_rad);
+      own.fov_theta_nrad =
+          protocols::to_code_u32(options_.free_running_fov_rad, protocols::kFovLsb_rad);
       own.fov_phi_nrad = own.fov_theta_nrad;
       pending_request_ = own;
       next_free_scan_s_ = t_next + options_.free_running_period_s;

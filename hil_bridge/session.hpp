@@ -54,17 +54,17 @@ namespace lidar_hil::bridge {
 struct ScanRecord {
   std::uint32_t scan_id = 0;
   double start_time_s = 0.0;
-  double altitude_m = 0.0;              // [m] footpads above the planned site at the start
+  double altitude_m = 0.0;  // [m] footpads above the planned site at the start
   Vec3 sensor_position_m = Vec3::Zero();
   int samples = 0;
   int samples_valid = 0;
-  bool decided = false;                 // a SiteReport for it came back
-  Vec3 site_before_m = Vec3::Zero();    // [m] the site in force when the scan was requested
-  Vec3 site_after_m = Vec3::Zero();     // [m] the SiteReport's site
+  bool decided = false;               // a SiteReport for it came back
+  Vec3 site_before_m = Vec3::Zero();  // [m] the site in force when the scan was requested
+  Vec3 site_after_m = Vec3::Zero();   // [m] the SiteReport's site
   bool retarget = false;
-  bool site_safe = false;               // the target's own verdict
+  bool site_safe = false;  // the target's own verdict
   double cost = 0.0;
-  lidar::Scan scan;                     // samples and per-pulse truth (kept for the report)
+  lidar::Scan scan;  // samples and per-pulse truth (kept for the report)
 };
 
 struct PacingStats {
@@ -88,8 +88,8 @@ struct HeartbeatStats {
 };
 
 struct SessionResult {
-  bool completed = false;       // touched down (or ran out of time with the engine cut)
-  std::string error;            // why the run stopped early, naming what was awaited
+  bool completed = false;  // touched down (or ran out of time with the engine cut)
+  std::string error;       // why the run stopped early, naming what was awaited
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;
   int steps = 0;
@@ -114,15 +114,15 @@ struct SessionResult {
 };
 
 struct SessionOptions {
-  double step_s = 0.1;               // [s] one guidance period
+  double step_s = 0.1;  // [s] one guidance period
   ClockMode clock = ClockMode::lockstep;
   double reply_timeout_s = 5.0;      // [s]
   double nav_retransmit_s = 0.02;    // [s] NavState sent again when unanswered this long
   double max_flight_time_s = 400.0;  // [s]
   bool keep_scans = true;            // keep samples and truth of each scan for the report
   // Free-running lidar: scans start every period on their own (no ScanRequest); 0 = off.
-  double free_running_period_s = 0.0;  // [s]
-  int free_running_samples = 100;      // samples per line and lines
+  double free_running_period_s = 0.0;                 // [s]
+  int free_running_samples = 100;                     // samples per line and lines
   double free_running_fov_rad = 0.17453292519943295;  // [rad] 10 deg
   double heartbeat_period_s = 1.0;     // [s] of simulated time; 0: only the handshake's
   double clock_offset_limit_s = 1e-3;  // [s]
@@ -146,9 +146,9 @@ class Session {
     double start_time_s = 0.0;
     double end_time_s = 0.0;
     Vec3 site_before_m = Vec3::Zero();
-    lidar::Scan scan;               // the pulses traced so far
-    std::size_t sent = 0;           // samples sent so far
-    int valid = 0;                  // samples with a return
+    lidar::Scan scan;      // the pulses traced so far
+    std::size_t sent = 0;  // samples sent so far
+    int valid = 0;         // samples with a return
     protocols::SampleQuantization quantization;
     protocols::ScanHeader header;  // as sent
     protocols::ScanCrc crc;        // of the samples as the link carries them
@@ -159,8 +159,7 @@ class Session {
                                    protocols::ThrustCommand& command, SessionResult& result);
   void on_site_report(const protocols::SiteReport& report, SessionResult& result);
   // Anything from the target but the awaited ThrustCommand; may_send: false once closing.
-  [[nodiscard]] bool on_message(const protocols::Message& m, SessionResult& result,
-                                bool may_send);
+  [[nodiscard]] bool on_message(const protocols::Message& m, SessionResult& result, bool may_send);
   // Our next Heartbeat, stamped now and echoing the target's last; its transmit time is kept
   // to recognise the echo.
   [[nodiscard]] protocols::Heartbeat next_heartbeat(SessionResult& result);
@@ -183,8 +182,8 @@ class Session {
   double next_free_scan_s_ = 0.0;
   std::chrono::steady_clock::time_point wall_start_{};
   Vec3 current_site_m_ = Vec3::Zero();
-  protocols::SentHeartbeats heartbeats_sent_;  // an echo of none of them is not measured
-  protocols::Heartbeat target_heartbeat_{};   // the target's last, and when it arrived:
+  protocols::SentHeartbeats heartbeats_sent_;      // an echo of none of them is not measured
+  protocols::Heartbeat target_heartbeat_{};        // the target's last, and when it arrived:
   std::uint64_t target_heartbeat_arrival_ns_ = 0;  // echoed in our next
   std::chrono::steady_clock::time_point last_heard_{};
   bool silence_reported_ = false;

@@ -50,7 +50,8 @@ Simulator::Simulator(const LandingConfig& config) : config_(config) {
   p.isp_s = config_.vehicle.isp_s;
   p.integrator_step_s = config_.vehicle.integrator_step_s;
   dynamics::VehicleState s;
-  s.position_m = planned_site_m_ + Vec3(0.0, 0.0, config_.vehicle.altitude_m + pads.height_below_com_m);
+  s.position_m =
+      planned_site_m_ + Vec3(0.0, 0.0, config_.vehicle.altitude_m + pads.height_below_com_m);
   s.velocity_mps = Vec3(0.0, 0.0, -config_.vehicle.descent_rate_mps);
   s.mass_kg = config_.vehicle.mass_kg;
   vehicle_ = std::make_unique<dynamics::VehicleDynamics>(p, s);
@@ -75,8 +76,8 @@ bool Simulator::advance_to(double time_s) {
 void Simulator::record() {
   const dynamics::VehicleState& s = vehicle_->state();
   if (!trajectory_.empty() && s.time_s <= trajectory_.back().time_s) {
-    trajectory_.back() = {s.time_s, s.position_m, s.velocity_mps, s.attitude, s.mass_kg,
-                          s.thrust_n, s.engine_on};
+    trajectory_.back() = {s.time_s,  s.position_m, s.velocity_mps, s.attitude,
+                          s.mass_kg, s.thrust_n,   s.engine_on};
     return;
   }
   trajectory_.push_back(
@@ -86,9 +87,9 @@ void Simulator::record() {
 dynamics::TouchdownReport Simulator::touchdown() const { return touchdown_->report(state()); }
 
 lidar::SensorPose Simulator::sensor_pose(double time_s) const {
-  const auto after = std::lower_bound(
-      trajectory_.begin(), trajectory_.end(), time_s,
-      [](const TrajectoryPoint& p, double t) { return p.time_s < t; });
+  const auto after =
+      std::lower_bound(trajectory_.begin(), trajectory_.end(), time_s,
+                       [](const TrajectoryPoint& p, double t) { return p.time_s < t; });
   const TrajectoryPoint* a = nullptr;
   const TrajectoryPoint* b = nullptr;
   if (after == trajectory_.begin()) {
@@ -146,8 +147,8 @@ double Simulator::scan_duration_s(int samples_per_line, int lines) const {
   return static_cast<double>(samples_per_line) * lines / config_.lidar.sample_rate_hz;
 }
 
-lidar::Scan Simulator::begin_scan(std::uint64_t scan_id, double start_time_s,
-                                  int samples_per_line, int lines, double fov_rad) {
+lidar::Scan Simulator::begin_scan(std::uint64_t scan_id, double start_time_s, int samples_per_line,
+                                  int lines, double fov_rad) {
   const lidar::LidarConfig wanted = lidar_config(samples_per_line, lines, fov_rad);
   if (!lidar_ || lidar_config_.pattern.samples_per_line != samples_per_line ||
       lidar_config_.pattern.lines != lines || lidar_config_.pattern.fov_rad != fov_rad) {

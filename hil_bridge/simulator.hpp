@@ -6,10 +6,11 @@
 //
 // Nothing here knows the protocol: the session (session.hpp) turns its outputs into messages.
 
-#include <Eigen/Geometry>
 #include <memory>
 #include <optional>
 #include <vector>
+
+#include <Eigen/Geometry>
 
 #include "emulator/dynamics/touchdown.hpp"
 #include "emulator/dynamics/vehicle_dynamics.hpp"

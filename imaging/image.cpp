@@ -1,13 +1,13 @@
 #include "imaging/image.hpp"
 
-#include <png.h>
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <stdexcept>
+
+#include <png.h>
 
 namespace lidar_hil::imaging {
 namespace {
@@ -30,10 +30,8 @@ constexpr std::array<Stop, 5> kTerrain{{{0.00, {40, 80, 110}},
                                         {0.50, {200, 180, 100}},
                                         {0.75, {150, 110, 80}},
                                         {1.00, {250, 250, 250}}}};
-constexpr std::array<Stop, 4> kMars{{{0.00, {40, 16, 8}},
-                                     {0.35, {130, 60, 30}},
-                                     {0.70, {200, 130, 80}},
-                                     {1.00, {250, 215, 170}}}};
+constexpr std::array<Stop, 4> kMars{
+    {{0.00, {40, 16, 8}}, {0.35, {130, 60, 30}}, {0.70, {200, 130, 80}}, {1.00, {250, 215, 170}}}};
 
 template <std::size_t N>
 Rgb interpolate(const std::array<Stop, N>& stops, double t) {
@@ -187,8 +185,8 @@ void write_png(const std::string& path, const Image& image) {
   }
   png_init_io(png, file.get());
   png_set_IHDR(png, info, static_cast<png_uint_32>(image.width()),
-               static_cast<png_uint_32>(image.height()), 8, PNG_COLOR_TYPE_RGB,
-               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+               static_cast<png_uint_32>(image.height()), 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   auto* base = const_cast<Rgb*>(image.pixels().data());  // libpng's API is not const-correct
   for (int y = 0; y < image.height(); ++y) {
     rows[static_cast<std::size_t>(y)] = reinterpret_cast<png_bytep>(

@@ -1,11 +1,11 @@
 #include "imaging/image.hpp"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <filesystem>
 #include <limits>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 namespace lidar_hil::imaging {
 namespace {

@@ -147,18 +147,19 @@ void write_trajectories(const std::string& path) {
   if (f == nullptr) {
     throw std::runtime_error("cannot write --trajectory-csv " + path);
   }
-  std::fprintf(f, "mode,time_s,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,mass_kg,thrust_n,phase,"
-                  "time_to_go_s\n");
+  std::fprintf(f,
+               "mode,time_s,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,mass_kg,thrust_n,phase,"
+               "time_to_go_s\n");
   for (const auto mode :
        {guidance::TimeToGoMode::constant_vertical_jerk, guidance::TimeToGoMode::minimum_fuel}) {
     LandingScenario sc = divert_scenario(mode, 50.0, 250.0);
     sc.record_trajectory = true;
     const LandingResult r = guidance_run::fly(sc, flat_ground());
     for (const guidance_run::TrajectorySample& s : r.trajectory) {
-      std::fprintf(f, "%s,%.3f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.3f,%.2f,%d,%.3f\n",
-                   mode_name(mode), s.time_s, s.position_m.x(), s.position_m.y(),
-                   s.position_m.z(), s.velocity_mps.x(), s.velocity_mps.y(), s.velocity_mps.z(),
-                   s.mass_kg, s.thrust_n.norm(), static_cast<int>(s.phase), s.time_to_go_s);
+      std::fprintf(f, "%s,%.3f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.3f,%.2f,%d,%.3f\n", mode_name(mode),
+                   s.time_s, s.position_m.x(), s.position_m.y(), s.position_m.z(),
+                   s.velocity_mps.x(), s.velocity_mps.y(), s.velocity_mps.z(), s.mass_kg,
+                   s.thrust_n.norm(), static_cast<int>(s.phase), s.time_to_go_s);
     }
   }
   std::fclose(f);

@@ -206,11 +206,11 @@ void report(bool json, const Point& pt, const std::vector<Tally>& tallies, int t
           kase.c_str(), ms, wall_ms, t.scans);
     } else {
       std::printf(
-          "%-10s %-44s %-18s detect %.3f +-%.3f (per scan; pooled [%.3f,%.3f])  select %.3f [%.3f,%.3f] (%d/%d)  all-scans "
+          "%-10s %-44s %-18s detect %.3f +-%.3f (per scan; pooled [%.3f,%.3f])  select %.3f "
+          "[%.3f,%.3f] (%d/%d)  all-scans "
           "%.3f  false-safe %.3f  %.2f ms\n",
           pt.sweep.c_str(), pt.name().c_str(), variant.c_str(), scan_mean, scan_half, dlo, dhi,
-          selection, slo,
-          shi, t.with_site, t.scans, selection_all, false_safe, ms);
+          selection, slo, shi, t.with_site, t.scans, selection_all, false_safe, ms);
     }
   }
   // Comparison rows: each variant against the paper's in the same run.

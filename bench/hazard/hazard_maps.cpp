@@ -14,10 +14,10 @@
 #include <string>
 #include <vector>
 
+#include "fsw_under_test/hazard/hazard_detector.hpp"
 #include "hil_bridge/hazard_eval/emulated_scan.hpp"
 #include "hil_bridge/hazard_eval/hazard_render.hpp"
 #include "hil_bridge/hazard_eval/scene_setup.hpp"
-#include "fsw_under_test/hazard/hazard_detector.hpp"
 
 namespace {
 

@@ -15,10 +15,9 @@
 #include <benchmark/benchmark.h>
 
 #include "bench/benchmark_main.hpp"
-
+#include "fsw_under_test/hazard/hazard_detector.hpp"
 #include "hil_bridge/hazard_eval/emulated_scan.hpp"
 #include "hil_bridge/hazard_eval/scene_setup.hpp"
-#include "fsw_under_test/hazard/hazard_detector.hpp"
 
 namespace lidar_hil::hazard_eval {
 namespace {

@@ -18,9 +18,10 @@ namespace {
 void row(bool json, const std::string& c, const char* metric, double value, const char* unit,
          const std::string& extra = "") {
   if (json) {
-    std::printf("{\"bench\": \"landing\", \"case\": \"%s\", \"metric\": \"%s\", \"value\": %.6g, "
-                "\"unit\": \"%s\"%s}\n",
-                c.c_str(), metric, value, unit, extra.c_str());
+    std::printf(
+        "{\"bench\": \"landing\", \"case\": \"%s\", \"metric\": \"%s\", \"value\": %.6g, "
+        "\"unit\": \"%s\"%s}\n",
+        c.c_str(), metric, value, unit, extra.c_str());
   } else {
     std::printf("%-28s %-22s %12.4g %s\n", c.c_str(), metric, value, unit);
   }
@@ -54,10 +55,10 @@ int main(int argc, char** argv) {
       const double wall_s =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       const std::string name = lidar_hil::bridge::to_string(link) + "_seed" + std::to_string(seed);
-      const std::string extra = ", \"sim_time_s\": " + std::to_string(o.session.sim_time_s) +
-                                ", \"target_s\": 5, \"landed\": " + (o.landed ? "true" : "false") +
-                                ", \"truly_safe\": " +
-                                (o.landed && o.judgement.truly_safe ? "true" : "false");
+      const std::string extra =
+          ", \"sim_time_s\": " + std::to_string(o.session.sim_time_s) +
+          ", \"target_s\": 5, \"landed\": " + (o.landed ? "true" : "false") +
+          ", \"truly_safe\": " + (o.landed && o.judgement.truly_safe ? "true" : "false");
       row(json, name, "wall_time", wall_s, "s", extra);
       row(json, name, "frames_to_target", static_cast<double>(o.session.frames_sent), "frames");
       row(json, name, "frames_from_target", static_cast<double>(o.session.frames_received),

@@ -47,8 +47,8 @@ void emit(const std::string& bench, const std::string& c, const std::string& met
         "{\"bench\": \"%s\", \"case\": \"%s\", \"metric\": \"%s\", \"value\": %.6g, \"unit\": "
         "\"%s\", "
         "\"environment\": \"%s\"%s%s}\n",
-        bench.c_str(), c.c_str(), metric.c_str(), value, unit.c_str(), g_env.c_str(),
-        g_run.c_str(), extra.c_str());
+        bench.c_str(), c.c_str(), metric.c_str(), value, unit.c_str(), g_env.c_str(), g_run.c_str(),
+        extra.c_str());
   } else {
     std::printf("%-10s %-22s %-28s %14.4g %s\n", bench.c_str(), c.c_str(), metric.c_str(), value,
                 unit.c_str());
@@ -114,9 +114,9 @@ struct RunResult {
   double cpu_s = 0.0;
   std::vector<double> latency_us;
   bool in_order = true;
-  std::uint64_t rx_waits = 0;       // wait_readable calls of the receiving thread
-  std::uint64_t tx_sleeps = 0;      // pacing sleeps of the sender
-  std::uint64_t tx_refusals = 0;    // send() answers would_block / queue_full
+  std::uint64_t rx_waits = 0;     // wait_readable calls of the receiving thread
+  std::uint64_t tx_sleeps = 0;    // pacing sleeps of the sender
+  std::uint64_t tx_refusals = 0;  // send() answers would_block / queue_full
 };
 
 // Send times by sequence number: the receiver looks its frame up (works for 8-byte frames too).
@@ -291,9 +291,8 @@ void bench_case(const Case& c) {
     const double achieved_samples =
         static_cast<double>(r.received * c.samples_per_frame) / r.elapsed_s;
     emit("links", c.name, "zero_loss_at_10000_samples_per_s", target_met ? 1.0 : 0.0, "bool",
-         ", \"frames_sent\": " + std::to_string(r.sent) +
-             ", \"frames_received\": " + std::to_string(r.received) +
-             ", \"kernel_dropped\": " + std::to_string(r.dropped) +
+         ", \"frames_sent\": " + std::to_string(r.sent) + ", \"frames_received\": " +
+             std::to_string(r.received) + ", \"kernel_dropped\": " + std::to_string(r.dropped) +
              ", \"achieved_samples_per_s\": " + std::to_string(achieved_samples) +
              ", \"receiver_waits_per_frame\": " +
              std::to_string(static_cast<double>(r.rx_waits) / static_cast<double>(n)) +
@@ -316,8 +315,8 @@ void bench_case(const Case& c) {
         f.len = static_cast<std::uint8_t>(c.payload);
         std::copy(payload.begin(), payload.end(), f.data.begin());
         const proto::CanFrameBits bits = proto::frame_bits(f);
-        protocol_exact_s += proto::duration_s(bits, f.brs, c.rates.nominal_bit_rate_bps,
-                                              c.rates.data_bit_rate_bps);
+        protocol_exact_s +=
+            proto::duration_s(bits, f.brs, c.rates.nominal_bit_rate_bps, c.rates.data_bit_rate_bps);
         protocol_bits += bits.total();
       }
       emit("bus_load", c.name, "bits_per_frame_protocol_exact",
@@ -445,8 +444,9 @@ int main(int argc, char** argv) {
   if (vm) {
     // vcan_classic_recvmsg: the classic case with one recvmsg per frame (receive_batch 1), to
     // set the recvmmsg batching against it inside the same run.
-    for (const auto& [fd, batch] : {std::pair{false, std::size_t{16}}, std::pair{true, std::size_t{16}},
-                                    std::pair{false, std::size_t{1}}}) {
+    for (const auto& [fd, batch] :
+         {std::pair{false, std::size_t{16}}, std::pair{true, std::size_t{16}},
+          std::pair{false, std::size_t{1}}}) {
       Case c;
       c.name = fd ? "vcan_fd" : (batch == 1 ? "vcan_classic_recvmsg" : "vcan_classic");
       c.can = true;

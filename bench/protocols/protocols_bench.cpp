@@ -15,7 +15,6 @@
 #include <benchmark/benchmark.h>
 
 #include "bench/benchmark_main.hpp"
-
 #include "protocols/body_codec.hpp"
 #include "protocols/can_link.hpp"
 #include "protocols/ccsds.hpp"

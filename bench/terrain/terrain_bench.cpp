@@ -14,8 +14,8 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstdio>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <functional>
@@ -282,8 +282,8 @@ void landing(int reps) {
   const double per_landing_ms = (setup.cpu_median_s + fp.cpu_median_s) * 1e3;
   emit("terrain_landing", "footprint_90m_k0.20", "cpu_time", fp.cpu_median_s * 1e3, "ms",
        ", \"tiles\": " + std::to_string(tiles) +
-           ", \"cpu_min_ms\": " + std::to_string(fp.cpu_min_s * 1e3) +
-           ", \"per_tile_ms\": " + std::to_string(fp.cpu_median_s * 1e3 / static_cast<double>(tiles)) +
+           ", \"cpu_min_ms\": " + std::to_string(fp.cpu_min_s * 1e3) + ", \"per_tile_ms\": " +
+           std::to_string(fp.cpu_median_s * 1e3 / static_cast<double>(tiles)) +
            ", \"wall_ms\": " + std::to_string(fp.median_s * 1e3) + load_note());
   emit("terrain_landing", "per_landing_setup_plus_footprint", "share_of_1s_budget",
        per_landing_ms / 1000.0, "fraction",

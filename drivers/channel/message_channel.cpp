@@ -15,10 +15,10 @@ using protocols::CanFrame;
 using protocols::MessageKind;
 
 constexpr std::chrono::microseconds kBackPressureWait{50};
-constexpr std::size_t kCanQueueFrames = 16384;     // order-keeping queue of ready frames
-constexpr std::size_t kCanQueuedPayloads = 64;     // ISO-TP messages waiting their turn
-constexpr std::size_t kMaxFrameBytes = std::max(protocols::kMaxDatagramBytes,
-                                                protocols::kUsbMaxFrameBytes);
+constexpr std::size_t kCanQueueFrames = 16384;  // order-keeping queue of ready frames
+constexpr std::size_t kCanQueuedPayloads = 64;  // ISO-TP messages waiting their turn
+constexpr std::size_t kMaxFrameBytes =
+    std::max(protocols::kMaxDatagramBytes, protocols::kUsbMaxFrameBytes);
 
 bool is_link_failure(LinkStatus s) {
   return s == LinkStatus::closed || s == LinkStatus::peer_closed || s == LinkStatus::io_error;
@@ -67,10 +67,10 @@ std::uint64_t realtime_ns() {
 // sender per outgoing stream, one receiver per incoming stream, and the classic-CAN scan context.
 struct MessageChannel::CanState {
   struct Item {
-    bool isotp = false;            // true: payloads[payload] goes out over ISO-TP on `stream`
-    CanFrame frame;                // the ready frame when !isotp
-    std::size_t stream = 0;        // stream index of an ISO-TP item
-    std::size_t payload = 0;       // slot in payloads
+    bool isotp = false;       // true: payloads[payload] goes out over ISO-TP on `stream`
+    CanFrame frame;           // the ready frame when !isotp
+    std::size_t stream = 0;   // stream index of an ISO-TP item
+    std::size_t payload = 0;  // slot in payloads
   };
   struct Payload {
     std::array<std::uint8_t, protocols::kIsoTpMaxPayload> bytes{};
@@ -167,20 +167,28 @@ struct MessageChannel::CanState {
 
 std::string_view to_string(Framing framing) {
   switch (framing) {
-    case Framing::ccsds_datagram: return "ccsds_datagram";
-    case Framing::usb_bulk: return "usb_bulk";
-    case Framing::can_fd: return "can_fd";
-    case Framing::can_classic: return "can_classic";
+    case Framing::ccsds_datagram:
+      return "ccsds_datagram";
+    case Framing::usb_bulk:
+      return "usb_bulk";
+    case Framing::can_fd:
+      return "can_fd";
+    case Framing::can_classic:
+      return "can_classic";
   }
   return "unknown";
 }
 
 unsigned sequence_bits(Framing framing, MessageKind kind) {
   switch (framing) {
-    case Framing::ccsds_datagram: return 14;
-    case Framing::usb_bulk: return 16;
-    case Framing::can_fd: return kind == MessageKind::kSampleBlock ? 8 : 16;
-    case Framing::can_classic: return kind == MessageKind::kSampleBlock ? 12 : 16;
+    case Framing::ccsds_datagram:
+      return 14;
+    case Framing::usb_bulk:
+      return 16;
+    case Framing::can_fd:
+      return kind == MessageKind::kSampleBlock ? 8 : 16;
+    case Framing::can_classic:
+      return kind == MessageKind::kSampleBlock ? 12 : 16;
   }
   return 16;
 }
@@ -188,10 +196,13 @@ unsigned sequence_bits(Framing framing, MessageKind kind) {
 protocols::EncodeStatus encode_unit(Framing framing, const protocols::Message& m,
                                     std::span<std::uint8_t> out, std::size_t& written) {
   switch (framing) {
-    case Framing::ccsds_datagram: return protocols::encode_datagram(m, out, written);
-    case Framing::usb_bulk: return protocols::encode_usb_frame(m, out, written);
+    case Framing::ccsds_datagram:
+      return protocols::encode_datagram(m, out, written);
+    case Framing::usb_bulk:
+      return protocols::encode_usb_frame(m, out, written);
     case Framing::can_fd:
-    case Framing::can_classic: return protocols::encode_envelope(m, out, written);
+    case Framing::can_classic:
+      return protocols::encode_envelope(m, out, written);
   }
   return protocols::EncodeStatus::kBadField;
 }
@@ -213,19 +224,29 @@ void add_carried_samples(protocols::ScanCrc& crc, Framing framing,
 
 std::string_view to_string(ChannelStatus status) {
   switch (status) {
-    case ChannelStatus::ok: return "ok";
-    case ChannelStatus::would_block: return "would_block";
-    case ChannelStatus::decode_error: return "decode_error";
-    case ChannelStatus::encode_error: return "encode_error";
-    case ChannelStatus::wrong_source: return "wrong_source";
-    case ChannelStatus::link_error: return "link_error";
-    case ChannelStatus::timed_out: return "timed_out";
+    case ChannelStatus::ok:
+      return "ok";
+    case ChannelStatus::would_block:
+      return "would_block";
+    case ChannelStatus::decode_error:
+      return "decode_error";
+    case ChannelStatus::encode_error:
+      return "encode_error";
+    case ChannelStatus::wrong_source:
+      return "wrong_source";
+    case ChannelStatus::link_error:
+      return "link_error";
+    case ChannelStatus::timed_out:
+      return "timed_out";
   }
   return "unknown";
 }
 
 MessageChannel::MessageChannel(Link& link, Framing framing, protocols::Node self)
-    : link_(link), framing_(framing), self_(self), tx_buffer_(kMaxFrameBytes),
+    : link_(link),
+      framing_(framing),
+      self_(self),
+      tx_buffer_(kMaxFrameBytes),
       rx_buffer_(kMaxFrameBytes + 1) {
   trackers_.reserve(protocols::kStreamCount);
   for (std::size_t i = 0; i < protocols::kStreamCount; ++i) {
@@ -469,9 +490,9 @@ bool MessageChannel::flush() {
           return false;
         }
       } else if (step == protocols::IsoTpTxStep::kWaitFlowControl) {
-        const auto ids = protocols::isotp_ids(
-            {static_cast<protocols::Node>(item.stream / protocols::kKindCount),
-             static_cast<MessageKind>(item.stream % protocols::kKindCount)});
+        const auto ids =
+            protocols::isotp_ids({static_cast<protocols::Node>(item.stream / protocols::kKindCount),
+                                  static_cast<MessageKind>(item.stream % protocols::kKindCount)});
         c.fc_id = ids ? ids->flow_control : 0;
         c.waiting_fc = true;
         c.fc_deadline = std::chrono::steady_clock::now() + kIsoTpFlowControlTimeout;
@@ -517,8 +538,8 @@ ChannelStatus MessageChannel::accept(protocols::Message& out) {
     return ChannelStatus::wrong_source;
   }
   const std::size_t stream = protocols::stream_index(out.stream());
-  const bool positional = framing_ == Framing::can_classic &&
-                          protocols::kind_of(out.body) == MessageKind::kSampleBlock;
+  const bool positional =
+      framing_ == Framing::can_classic && protocols::kind_of(out.body) == MessageKind::kSampleBlock;
   if (!positional) {
     (void)trackers_[stream].observe(out.sequence);
   }
@@ -562,8 +583,8 @@ ChannelStatus MessageChannel::receive(protocols::Message& out) {
     return ChannelStatus::would_block;
   }
   // An empty datagram is bad input like any other (the decoder's kNoData means "nothing yet").
-  const protocols::DecodeStatus d = bytes.empty() ? protocols::DecodeStatus::kTruncated
-                                                  : protocols::decode_datagram(bytes, out);
+  const protocols::DecodeStatus d =
+      bytes.empty() ? protocols::DecodeStatus::kTruncated : protocols::decode_datagram(bytes, out);
   counters_.decode.count(d);
   if (d != protocols::DecodeStatus::kOk) {
     return ChannelStatus::decode_error;
@@ -678,8 +699,9 @@ ChannelStatus MessageChannel::receive_blocking(protocols::Message& out,
       return ChannelStatus::timed_out;
     }
     // While our own frames wait (flow control, separation time), poll rather than sleep long.
-    const auto wait = can_ && !can_->empty() ? std::chrono::nanoseconds(std::chrono::microseconds(200))
-                                             : deadline - now;
+    const auto wait = can_ && !can_->empty()
+                          ? std::chrono::nanoseconds(std::chrono::microseconds(200))
+                          : deadline - now;
     (void)link_.wait_readable(std::min<std::chrono::nanoseconds>(wait, deadline - now));
   }
 }

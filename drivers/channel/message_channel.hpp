@@ -79,25 +79,25 @@ void add_carried_samples(protocols::ScanCrc& crc, Framing framing,
 
 enum class ChannelStatus : std::uint8_t {
   ok,
-  would_block,     // nothing received yet / the link cannot take the frame now (retry)
-  decode_error,    // a frame arrived and was rejected (counted in decode counters)
-  encode_error,    // the message cannot be framed for this link (e.g. too many samples)
-  wrong_source,    // a well-formed message claiming to come from our own side
-  link_error,      // the link reported closed, peer_closed or io_error: see last_link_status()
-  timed_out,       // a blocking call ran out of time
+  would_block,   // nothing received yet / the link cannot take the frame now (retry)
+  decode_error,  // a frame arrived and was rejected (counted in decode counters)
+  encode_error,  // the message cannot be framed for this link (e.g. too many samples)
+  wrong_source,  // a well-formed message claiming to come from our own side
+  link_error,    // the link reported closed, peer_closed or io_error: see last_link_status()
+  timed_out,     // a blocking call ran out of time
 };
 [[nodiscard]] std::string_view to_string(ChannelStatus status);
 
 struct ChannelCounters {
   std::array<std::uint64_t, protocols::kKindCount> sent{};      // by kind
   std::array<std::uint64_t, protocols::kKindCount> received{};  // by kind, decoded and accepted
-  std::uint64_t send_retries = 0;     // back-pressure waits in send_blocking()
+  std::uint64_t send_retries = 0;  // back-pressure waits in send_blocking()
   std::uint64_t encode_errors = 0;
   std::uint64_t link_errors = 0;
   std::uint64_t wrong_source = 0;
-  std::uint64_t queue_full = 0;          // CAN: the order-keeping queue was full
-  std::uint64_t isotp_aborted = 0;       // CAN: transfers given up (no or refused flow control)
-  std::uint64_t clamped_fields = 0;      // classic CAN: compact sample fields that saturated
+  std::uint64_t queue_full = 0;      // CAN: the order-keeping queue was full
+  std::uint64_t isotp_aborted = 0;   // CAN: transfers given up (no or refused flow control)
+  std::uint64_t clamped_fields = 0;  // classic CAN: compact sample fields that saturated
   protocols::DecodeCounters decode;
 };
 

@@ -60,7 +60,8 @@ FaultConfig parse_fault_spec(std::string_view spec) {
       }
     } else if (name == "burst") {
       const std::size_t colon = value.find(':');
-      if (colon == std::string_view::npos || !whole(value.substr(0, colon), c.drop_window_at_frame) ||
+      if (colon == std::string_view::npos ||
+          !whole(value.substr(0, colon), c.drop_window_at_frame) ||
           !whole(value.substr(colon + 1), c.drop_window_frames)) {
         throw bad(item, "expected AT:LENGTH, two frame counts");
       }

@@ -34,8 +34,8 @@ struct FaultConfig {
   double reorder_probability = 0.0;    // per frame: held and sent after the next frame
   double delay_s = 0.0;                // [s] added to every frame
   double jitter_s = 0.0;               // [s] plus uniform in [0, jitter_s)
-  std::uint64_t disconnect_at_frame = 0;  // frames [at, at + count) are refused as peer_closed
-  std::uint64_t disconnect_frames = 0;    // 0: no disconnect window
+  std::uint64_t disconnect_at_frame = 0;   // frames [at, at + count) are refused as peer_closed
+  std::uint64_t disconnect_frames = 0;     // 0: no disconnect window
   std::uint64_t drop_window_at_frame = 0;  // frames [at, at + count) are lost silently: a burst
   std::uint64_t drop_window_frames = 0;    // of known length (0: none)
   std::size_t max_held = 1024;

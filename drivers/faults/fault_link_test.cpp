@@ -247,9 +247,9 @@ TEST(FaultSpec, RoundTripsAndRefusesWhatItCannotTake) {
   EXPECT_EQ(some.seed, 3U);
   EXPECT_EQ(some.duplicate_probability, 0.0);
   EXPECT_EQ(parse_fault_spec("").drop_probability, 0.0);
-  for (const char* bad : {"drop", "drop=", "drop=1.5", "drop=-0.1", "drop=0.1x", "drop=nan",
-                          "burst=10", "burst=10:", "burst=a:3", "seed=-1", "delay=0.1",
-                          "drop=0.1,,seed=1"}) {
+  for (const char* bad :
+       {"drop", "drop=", "drop=1.5", "drop=-0.1", "drop=0.1x", "drop=nan", "burst=10",
+        "burst=10:", "burst=a:3", "seed=-1", "delay=0.1", "drop=0.1,,seed=1"}) {
     EXPECT_THROW((void)parse_fault_spec(bad), std::invalid_argument) << bad;
   }
   try {

@@ -5,9 +5,9 @@
 #include <string>
 #include <vector>
 
-#include "drivers/link/loopback_link.hpp"
-
 #include <gtest/gtest.h>
+
+#include "drivers/link/loopback_link.hpp"
 
 namespace lidar_hil::drivers {
 namespace {
@@ -123,8 +123,7 @@ TEST(LoopbackBus, FdBitRateSwitchSplitsThePhases) {
   const std::vector<std::uint8_t> payload(64, 0x55);
   constexpr double kDataBps = 5.0e6;
   const double expected_ns = 1.0e9 * (30.0 / kOneMbps + 549.0 / kDataBps);  // 139 800
-  EXPECT_EQ(frame_ns(BusModel::can_fd, 0x2AA, kFrameCanFd | kFrameBitRateSwitch, payload,
-                     kDataBps),
+  EXPECT_EQ(frame_ns(BusModel::can_fd, 0x2AA, kFrameCanFd | kFrameBitRateSwitch, payload, kDataBps),
             static_cast<std::int64_t>(expected_ns));
   // Without BRS the same bits all take the nominal rate.
   EXPECT_EQ(frame_ns(BusModel::can_fd, 0x2AA, kFrameCanFd, payload, kDataBps),
@@ -164,8 +163,7 @@ TEST(LoopbackBus, ExtendedIdFramesAreTimedAsTheStringBuiltFrame) {
          {std::vector<std::uint8_t>{}, std::vector<std::uint8_t>{0x55},
           std::vector<std::uint8_t>(8, 0x00)}) {
       EXPECT_EQ(frame_ns(BusModel::classic_can, id, kFrameExtendedId, p),
-                static_cast<std::int64_t>(classic_reference_bits(id, p, true)) *
-                    kNsPerBitAt1Mbps)
+                static_cast<std::int64_t>(classic_reference_bits(id, p, true)) * kNsPerBitAt1Mbps)
           << "id " << id << " len " << p.size();
     }
   }

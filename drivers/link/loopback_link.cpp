@@ -42,8 +42,8 @@ double can_frame_time_s(const LoopbackConfig& config, const Frame& frame) noexce
   f.fd = config.bus == BusModel::can_fd && (frame.flags & kFrameCanFd) != 0;
   f.brs = f.fd && (frame.flags & kFrameBitRateSwitch) != 0;
   // send() refuses longer payloads before timing them; clamp so that any frame gets a time.
-  const std::size_t n =
-      std::min(frame.payload.size(), f.fd ? protocols::kCanFdMaxData : protocols::kClassicCanMaxData);
+  const std::size_t n = std::min(frame.payload.size(),
+                                 f.fd ? protocols::kCanFdMaxData : protocols::kClassicCanMaxData);
   std::copy_n(frame.payload.begin(), n, f.data.begin());  // the padding up to len stays zero
   f.len = f.fd ? protocols::round_up_fd_length(n) : static_cast<std::uint8_t>(n);
   return protocols::duration_s(protocols::frame_bits(f), f.brs, config.rates.nominal_bit_rate_bps,

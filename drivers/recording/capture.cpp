@@ -64,7 +64,9 @@ std::uint32_t be32(const std::uint8_t* p) {
 bool ip_packet_at(std::uint32_t linktype, const std::uint8_t* r, std::size_t n, std::size_t& at) {
   std::size_t type_at = 0;
   switch (linktype) {
-    case kLinktypeRaw: at = 0; return true;
+    case kLinktypeRaw:
+      at = 0;
+      return true;
     case kLinktypeEthernet:
       if (n < 14) return false;
       type_at = 12;
@@ -75,9 +77,16 @@ bool ip_packet_at(std::uint32_t linktype, const std::uint8_t* r, std::size_t n, 
         at = 18;
       }
       break;
-    case kLinktypeLinuxSll: type_at = 14; at = 16; break;
-    case kLinktypeLinuxSll2: type_at = 0; at = 20; break;
-    default: return false;
+    case kLinktypeLinuxSll:
+      type_at = 14;
+      at = 16;
+      break;
+    case kLinktypeLinuxSll2:
+      type_at = 0;
+      at = 20;
+      break;
+    default:
+      return false;
   }
   return n >= at && be16(r + type_at) == kEthertypeIpv4;
 }
@@ -363,7 +372,8 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file, const Fail
     if (data_at + captured > body_end) fail(where() + "packet data past the block's end");
     const Interface& on = interfaces[interface_id];
     if (!readable_linktype(on.linktype)) {
-      fail(where() + "link type " + std::to_string(on.linktype) + " (read: " + kLinktypesRead + ")");
+      fail(where() + "link type " + std::to_string(on.linktype) + " (read: " + kLinktypesRead +
+           ")");
     }
     if (!have_linktype) {
       file.linktype = on.linktype;
@@ -434,17 +444,20 @@ void read_pcapng(std::span<const std::uint8_t> bytes, PcapFile& file, const Fail
     } else if (type == kPcapngEnhancedPacket) {
       if (body_size < 20) fail(where() + "packet block of " + std::to_string(length) + " bytes");
       const std::uint32_t id = fields.u32(body);
-      const std::uint64_t ticks = static_cast<std::uint64_t>(fields.u32(body + 4)) << 32 | fields.u32(body + 8);
+      const std::uint64_t ticks =
+          static_cast<std::uint64_t>(fields.u32(body + 4)) << 32 | fields.u32(body + 8);
       const std::size_t captured = fields.u32(body + 12);
       packet(id, ticks, body + 20, captured, body_end);
     } else if (type == kPcapngObsoletePacket) {
       if (body_size < 20) fail(where() + "packet block of " + std::to_string(length) + " bytes");
       const std::uint32_t id = fields.u16(body);
-      const std::uint64_t ticks = static_cast<std::uint64_t>(fields.u32(body + 4)) << 32 | fields.u32(body + 8);
+      const std::uint64_t ticks =
+          static_cast<std::uint64_t>(fields.u32(body + 4)) << 32 | fields.u32(body + 8);
       packet(id, ticks, body + 20, fields.u32(body + 12), body_end);
     } else if (type == kPcapngSimplePacket) {
       // No time and no captured length: the original length, cut at interface 0's snap length.
-      if (body_size < 4) fail(where() + "simple packet block of " + std::to_string(length) + " bytes");
+      if (body_size < 4)
+        fail(where() + "simple packet block of " + std::to_string(length) + " bytes");
       std::size_t captured = fields.u32(body);
       if (!interfaces.empty() && interfaces[0].snaplen != 0) {
         captured = std::min<std::size_t>(captured, interfaces[0].snaplen);

@@ -22,8 +22,8 @@
 #include <cstdint>
 #include <fstream>
 #include <optional>
-#include <string>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "drivers/link/link.hpp"
@@ -50,7 +50,7 @@ inline constexpr std::uint32_t kLinktypeUsbLinuxMmapped = 220;  // usbmon, 64-by
 struct CapturedFrame {
   std::int64_t time_ns = 0;  // [ns] CLOCK_REALTIME
   std::uint32_t id = 0;      // CAN: the identifier; USB: usb_capture_id()
-  std::uint32_t flags = 0;  // kFrame* bits
+  std::uint32_t flags = 0;   // kFrame* bits
   std::vector<std::uint8_t> payload;
   // UDP records: the addresses of the datagram (host byte order).
   std::uint32_t src_ip = 0x7F000001;

@@ -172,13 +172,34 @@ void write_raw_pcap(const std::string& path, std::uint32_t linktype,
 std::vector<std::uint8_t> ipv4(std::uint8_t proto, std::uint16_t dst_port,
                                const std::vector<std::uint8_t>& payload) {
   const std::size_t udp_len = 8 + payload.size();
-  std::vector<std::uint8_t> p = {0x45, 0, static_cast<std::uint8_t>((20 + udp_len) >> 8),
-                                 static_cast<std::uint8_t>(20 + udp_len), 0, 0, 0x40, 0, 64,
-                                 proto, 0, 0, 127, 0, 0, 1, 127, 0, 0, 1};
-  const std::vector<std::uint8_t> udp = {0x9C, 0x40, static_cast<std::uint8_t>(dst_port >> 8),
+  std::vector<std::uint8_t> p = {0x45,
+                                 0,
+                                 static_cast<std::uint8_t>((20 + udp_len) >> 8),
+                                 static_cast<std::uint8_t>(20 + udp_len),
+                                 0,
+                                 0,
+                                 0x40,
+                                 0,
+                                 64,
+                                 proto,
+                                 0,
+                                 0,
+                                 127,
+                                 0,
+                                 0,
+                                 1,
+                                 127,
+                                 0,
+                                 0,
+                                 1};
+  const std::vector<std::uint8_t> udp = {0x9C,
+                                         0x40,
+                                         static_cast<std::uint8_t>(dst_port >> 8),
                                          static_cast<std::uint8_t>(dst_port),
                                          static_cast<std::uint8_t>(udp_len >> 8),
-                                         static_cast<std::uint8_t>(udp_len), 0, 0};
+                                         static_cast<std::uint8_t>(udp_len),
+                                         0,
+                                         0};
   p.insert(p.end(), udp.begin(), udp.end());
   p.insert(p.end(), payload.begin(), payload.end());
   return p;
@@ -366,12 +387,12 @@ TEST(Pcap, ReadsUdpFromEthernetAndLinuxCookedCaptures) {
     vlan_header.push_back(static_cast<std::uint8_t>(x));
   }
   const std::string path = temp_path("eth.pcap");
-  write_raw_pcap(path, 1,
-                 {eth(0x0806, std::vector<std::uint8_t>(28, 0)),  // ARP
-                  eth(0x0800, ipv4(17, 9001, {1, 2, 3})),
-                  eth(0x0800, ipv4(6, 9001, {4, 5})),  // TCP
-                  eth(0x86DD, std::vector<std::uint8_t>(48, 0)),  // IPv6
-                  with_header(vlan_header, ipv4(17, 9002, {7}))});
+  write_raw_pcap(
+      path, 1,
+      {eth(0x0806, std::vector<std::uint8_t>(28, 0)),                               // ARP
+       eth(0x0800, ipv4(17, 9001, {1, 2, 3})), eth(0x0800, ipv4(6, 9001, {4, 5})),  // TCP
+       eth(0x86DD, std::vector<std::uint8_t>(48, 0)),                               // IPv6
+       with_header(vlan_header, ipv4(17, 9002, {7}))});
   const PcapFile eth_file = read_pcap(path);
   EXPECT_EQ(eth_file.linktype, 1U);
   EXPECT_EQ(eth_file.skipped, 3U);
@@ -392,8 +413,8 @@ TEST(Pcap, ReadsUdpFromEthernetAndLinuxCookedCaptures) {
   EXPECT_EQ(sll_file.frames[0].payload, (std::vector<std::uint8_t>{9, 9}));
   // Linux cooked v2: protocol, reserved, interface index, ARPHRD, packet type, address length,
   // 8 address bytes.
-  std::vector<std::uint8_t> sll2 = {0x08, 0x00, 0, 0, 0, 0, 0, 1, 0, 1, 4, 6,
-                                    0,    0,    0, 0, 0, 0, 0, 0};
+  std::vector<std::uint8_t> sll2 = {0x08, 0x00, 0, 0, 0, 0, 0, 1, 0, 1,
+                                    4,    6,    0, 0, 0, 0, 0, 0, 0, 0};
   write_raw_pcap(path, 276, {with_header(sll2, ipv4(17, 9004, {8}))});
   const PcapFile sll2_file = read_pcap(path);
   ASSERT_EQ(sll2_file.frames.size(), 1U);
@@ -422,11 +443,12 @@ TEST(Pcap, ReadsPcapngSectionsInterfacesAndPacketBlocks) {
   for (const bool big : {false, true}) {
     test::PcapngBuilder b(big);
     b.section();
-    b.interface(1, 9);  // Ethernet, 10^-9 s
+    b.interface(1, 9);     // Ethernet, 10^-9 s
     b.interface(113, -1);  // Linux cooked, 10^-6 s (no option)
     b.enhanced(0, 1'700'000'000'123'456'789ULL, with_header(eth_ip, ipv4(17, 9001, {1, 2, 3})));
     b.block(4, std::vector<std::uint8_t>(8, 0));  // name resolution: passed over
-    b.enhanced(0, 1'700'000'000'200'000'000ULL, with_header(eth_arp, std::vector<std::uint8_t>(28, 0)));
+    b.enhanced(0, 1'700'000'000'200'000'000ULL,
+               with_header(eth_arp, std::vector<std::uint8_t>(28, 0)));
     b.enhanced(1, 1'700'000'001'000'001ULL, with_header(sll, ipv4(17, 9002, {4})));
     test::PcapngBuilder other(!big);  // a second section, in the other byte order
     other.section();

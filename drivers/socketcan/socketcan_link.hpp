@@ -53,8 +53,8 @@ struct SocketCanConfig {
   bool deliver_error_frames = false;
   // CAN_ERR_* classes to receive (linux/can/error.h; within CAN_ERR_MASK); 0: none.
   std::uint32_t error_mask = 0x1FFFFFFFU;
-  std::chrono::microseconds backoff{500};        // first back-off after ENOBUFS/EAGAIN, > 0
-  std::chrono::microseconds max_backoff{32'000};  // longest (doubling) back-off, >= backoff
+  std::chrono::microseconds backoff{500};              // first back-off after ENOBUFS/EAGAIN, > 0
+  std::chrono::microseconds max_backoff{32'000};       // longest (doubling) back-off, >= backoff
   std::chrono::microseconds bus_off_backoff{100'000};  // sends held after a bus-off report, > 0
   int receive_buffer_bytes = 0;  // [bytes] SO_RCVBUF(FORCE); 0 keeps the kernel default
   // Frames taken from the kernel per recvmmsg call, 1 to 64 (1: one recvmsg per frame).
@@ -63,15 +63,15 @@ struct SocketCanConfig {
 
 // What the link saw of the bus and of its transmit path (beyond LinkCounters).
 struct SocketCanStats {
-  std::uint64_t error_frames = 0;    // error frames received (each also counted in `errors`)
-  std::uint64_t bus_off_reports = 0;  // of them with CAN_ERR_BUSOFF
+  std::uint64_t error_frames = 0;       // error frames received (each also counted in `errors`)
+  std::uint64_t bus_off_reports = 0;    // of them with CAN_ERR_BUSOFF
   std::uint64_t restarted_reports = 0;  // of them with CAN_ERR_RESTARTED
-  std::uint64_t receive_calls = 0;    // recvmmsg system calls made (each up to receive_batch)
-  std::uint64_t send_calls = 0;       // send system calls made
-  std::uint64_t tx_no_buffer = 0;     // of them refused with ENOBUFS (controller queue/qdisc full)
-  std::uint64_t tx_would_block = 0;   // of them refused with EAGAIN (socket send buffer full)
-  std::uint64_t tx_held = 0;          // send() answered would_block inside a back-off, no call made
-  bool bus_off = false;               // a bus-off was reported and not yet cleared
+  std::uint64_t receive_calls = 0;      // recvmmsg system calls made (each up to receive_batch)
+  std::uint64_t send_calls = 0;         // send system calls made
+  std::uint64_t tx_no_buffer = 0;    // of them refused with ENOBUFS (controller queue/qdisc full)
+  std::uint64_t tx_would_block = 0;  // of them refused with EAGAIN (socket send buffer full)
+  std::uint64_t tx_held = 0;         // send() answered would_block inside a back-off, no call made
+  bool bus_off = false;              // a bus-off was reported and not yet cleared
   std::chrono::microseconds next_backoff{0};  // the back-off the next refusal arms
 };
 

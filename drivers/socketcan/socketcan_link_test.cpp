@@ -10,14 +10,13 @@
 #include <fstream>
 #include <set>
 #include <string>
+#include <unistd.h>
 
+#include <gtest/gtest.h>
 #include <linux/can.h>
 #include <linux/can/error.h>
 #include <net/if.h>
 #include <sys/socket.h>
-#include <unistd.h>
-
-#include <gtest/gtest.h>
 
 #include "drivers/link/testing/link_suite.hpp"
 #include "drivers/recording/capture.hpp"
@@ -246,7 +245,6 @@ TEST(SocketCanLink, MissingInterfaceIsNamed) {
   }
 }
 
-
 // ---- Error frames, bus-off, a full transmit queue ------------------------------------------
 
 // Writes one error frame onto vcan0 the way a CAN controller's driver reports one: can_id =
@@ -317,8 +315,10 @@ TEST(SocketCanErrors, ErrorMaskPassesOnlyItsClassesAndUndeliveredOnesAreStillCou
   // others have whatever they were going to get.
   ASSERT_TRUE(read_until(bus_off_link, [&] { return bus_off_link.stats().error_frames >= 1; }));
   const auto a_little = std::chrono::milliseconds(100);
-  static_cast<void>(read_until(deaf, [] { return false; }, a_little));
-  static_cast<void>(read_until(bus_off_link, [] { return false; }, a_little));
+  static_cast<void>(read_until(
+      deaf, [] { return false; }, a_little));
+  static_cast<void>(read_until(
+      bus_off_link, [] { return false; }, a_little));
   EXPECT_EQ(bus_off_link.stats().error_frames, 1U);
   EXPECT_EQ(bus_off_link.last_error_class(), CAN_ERR_BUSOFF);
   EXPECT_EQ(bus_off_link.counters().errors, 1U);
@@ -396,8 +396,9 @@ class PluggedQueue : public ::testing::Test {
   static constexpr int kQueueFrames = 10;
   void SetUp() override {
     const std::string setup = std::string("ip link add dev ") + kPlugged +
-                              " type vcan && ip link set " + kPlugged + " up && " + tc() + " qdisc add dev " +
-                              kPlugged + " root plug limit " + std::to_string(16 * kQueueFrames);
+                              " type vcan && ip link set " + kPlugged + " up && " + tc() +
+                              " qdisc add dev " + kPlugged + " root plug limit " +
+                              std::to_string(16 * kQueueFrames);
     ASSERT_EQ(std::system(setup.c_str()), 0) << setup << " (needs tc and sch_plug)";
   }
   void TearDown() override {

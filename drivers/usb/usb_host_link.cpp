@@ -157,8 +157,8 @@ struct UsbHostLink::Impl {
     std::lock_guard lock(mutex);
     for (OutSlot& s : out) {
       if (s.transfer != t) continue;
-      const bool acknowledged = t->status == LIBUSB_TRANSFER_COMPLETED &&
-                                t->actual_length == static_cast<int>(s.length);
+      const bool acknowledged =
+          t->status == LIBUSB_TRANSFER_COMPLETED && t->actual_length == static_cast<int>(s.length);
       // Not acknowledged: queued again, goes out again after the reconnection.
       settle(s, acknowledged, stats.acknowledged, stats.retransmitted);
       if (!acknowledged) lose_device();

@@ -25,21 +25,22 @@ TEST(TerrainHeight, ReproducesAPlaneAcrossTilesAndNegativeCoordinates) {
 
 TEST(TerrainHeight, BilinearBetweenNodesByHand) {
   // Nodes z = x * y (cell 1 m): at (0.25, 0.5) the patch gives p q z11 = 0.25 * 0.5 * 1.
-  terrain::FunctionHeightSource src([](double x, double y) { return x * y; }, 1.0, 4, {0, 0}, {0, 0}, 0.0F,
-                           16.0F);
+  terrain::FunctionHeightSource src([](double x, double y) { return x * y; }, 1.0, 4, {0, 0},
+                                    {0, 0}, 0.0F, 16.0F);
   TerrainHeight h(src);
   EXPECT_NEAR(*h.surface_m(0.25, 0.5), 0.125, 1e-12);
   // x*y is itself bilinear, so the patch is exact everywhere on the map.
   EXPECT_NEAR(*h.surface_m(2.7, 3.3), 2.7 * 3.3, 1e-5);
   // A non-bilinear surface: z = x^2 between nodes 1 and 2 at x = 1.5 gives (1 + 4) / 2.
-  terrain::FunctionHeightSource sq([](double x, double) { return x * x; }, 1.0, 4, {0, 0}, {0, 0}, 0.0F,
-                          16.0F);
+  terrain::FunctionHeightSource sq([](double x, double) { return x * x; }, 1.0, 4, {0, 0}, {0, 0},
+                                   0.0F, 16.0F);
   TerrainHeight hs(sq);
   EXPECT_NEAR(*hs.surface_m(1.5, 2.0), 2.5, 1e-12);
 }
 
 TEST(TerrainHeight, OutsideTheMapHasNoSurfaceAndTheFarEdgeHasOne) {
-  terrain::FunctionHeightSource src([](double, double) { return 1.0; }, 0.5, 8, {0, 0}, {1, 1}, 1.0F, 1.0F);
+  terrain::FunctionHeightSource src([](double, double) { return 1.0; }, 0.5, 8, {0, 0}, {1, 1},
+                                    1.0F, 1.0F);
   TerrainHeight h(src);
   EXPECT_FALSE(h.surface_m(-0.01, 1.0).has_value());
   EXPECT_FALSE(h.surface_m(1.0, 8.01).has_value());
@@ -49,8 +50,9 @@ TEST(TerrainHeight, OutsideTheMapHasNoSurfaceAndTheFarEdgeHasOne) {
 }
 
 TEST(FunctionHeightSource, NeighbouringTilesShareBorderNodesBitForBit) {
-  terrain::FunctionHeightSource src([](double x, double y) { return std::sin(x) * std::cos(0.7 * y); }, 0.1,
-                           16, {-1, -1}, {1, 1}, -1.0F, 1.0F);
+  terrain::FunctionHeightSource src(
+      [](double x, double y) { return std::sin(x) * std::cos(0.7 * y); }, 0.1, 16, {-1, -1}, {1, 1},
+      -1.0F, 1.0F);
   const auto a = src.tile({0, 0});
   const auto b = src.tile({1, 0});
   const auto c = src.tile({0, 1});

@@ -48,8 +48,8 @@ TEST(Touchdown, FreeFallOntoFlatGroundAtTheClosedFormTime) {
 
 TEST(Touchdown, TiltedGroundTouchesTheDownhillPadLastAndReportsTheSlope) {
   const double slope = std::tan(0.2);  // 11.5 degrees, rising to +x
-  terrain::FunctionHeightSource plane([slope](double x, double) { return kGround + slope * x; }, 0.1, 64,
-                             {-8, -8}, {7, 7}, -20.0F, 20.0F);
+  terrain::FunctionHeightSource plane([slope](double x, double) { return kGround + slope * x; },
+                                      0.1, 64, {-8, -8}, {7, 7}, -20.0F, 20.0F);
   FootpadGeometry pads;
   Touchdown td(plane, pads);
   VehicleDynamics d(VehicleParameters{}, dropping(20.0, -1.0));

@@ -104,12 +104,12 @@ class CraterField {
   // ρ = 1/2): profile_m and add_to evaluate the same terms, so they agree bit for bit at the
   // same squared distance.
   struct Terms {
-    double inv_radius2 = 0.0;  // [1/m²]
-    double floor_m = 0.0;      // h - d
-    double depth_m = 0.0;      // d
-    double rim_scaled_m = 0.0; // h / norm
-    double blend_m = 0.0;      // k = g d / 2
-    double inv_4blend = 0.0;   // [1/m] 1 / (4 k), 0 if k = 0
+    double inv_radius2 = 0.0;   // [1/m²]
+    double floor_m = 0.0;       // h - d
+    double depth_m = 0.0;       // d
+    double rim_scaled_m = 0.0;  // h / norm
+    double blend_m = 0.0;       // k = g d / 2
+    double inv_4blend = 0.0;    // [1/m] 1 / (4 k), 0 if k = 0
   };
   [[nodiscard]] Terms terms_of(const Crater& crater) const;
   [[nodiscard]] double profile_at(const Terms& t, double r2_m2) const;

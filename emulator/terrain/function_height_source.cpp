@@ -47,8 +47,7 @@ std::unique_ptr<FunctionHeightSource> FunctionHeightSource::flat(double height_m
       TileIndex{-tiles, -tiles}, TileIndex{tiles - 1, tiles - 1}, height_m, height_m);
 }
 
-std::shared_ptr<const TileHeights> FunctionHeightSource::tile(
-    TileIndex index) const {
+std::shared_ptr<const TileHeights> FunctionHeightSource::tile(TileIndex index) const {
   if (index.x < tile_min_.x || index.x > tile_max_.x || index.y < tile_min_.y ||
       index.y > tile_max_.y) {
     throw std::out_of_range("FunctionHeightSource: tile (" + std::to_string(index.x) + ", " +

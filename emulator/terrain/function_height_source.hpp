@@ -36,8 +36,7 @@ class FunctionHeightSource final : public HeightSource {
   [[nodiscard]] TileIndex tile_max() const override { return tile_max_; }
   [[nodiscard]] float min_height_m() const override { return min_height_m_; }
   [[nodiscard]] float max_height_m() const override { return max_height_m_; }
-  [[nodiscard]] std::shared_ptr<const TileHeights> tile(
-      TileIndex index) const override;
+  [[nodiscard]] std::shared_ptr<const TileHeights> tile(TileIndex index) const override;
 
   // Tiles generated so far (to check that only the tiles a scan needs are made).
   [[nodiscard]] std::size_t tiles_generated() const;

@@ -63,19 +63,20 @@ RockField::RockField(const RockConfig& config, std::uint64_t seed, const CraterF
     gen.exposed_height_kept = std::pow(1.0 - config_.burial_per_cycle, g);
     gen.elongation_kept = std::pow(1.0 - config_.rounding_per_cycle, g);
     gen.burial_lo = g == 0 ? 0.0 : 1.0 - gen.exposed_height_kept;
-    gen.burial_hi = g == 0 ? config_.max_burial
-                           : 1.0 - (1.0 - config_.max_burial) * gen.exposed_height_kept;
+    gen.burial_hi =
+        g == 0 ? config_.max_burial : 1.0 - (1.0 - config_.max_burial) * gen.exposed_height_kept;
     if (g == 0) {
       gen.q_per_m = q;
       continue;  // the rest, once the older generations are known
     }
     gen.q_per_m = q / std::pow(1.0 - config_.breakdown_per_cycle, g);
-    gen.amplitude =
-        gen.share_at_min * k * (q / gen.q_per_m) * std::exp((gen.q_per_m - q) * d_min);
+    gen.amplitude = gen.share_at_min * k * (q / gen.q_per_m) * std::exp((gen.q_per_m - q) * d_min);
     const double kg = gen.amplitude;
     const double qg = gen.q_per_m;
     gen.number_density_per_m2 = integrate_density(
-        [kg, qg](double d) { return 4.0 * kg * qg * std::exp(-qg * d) / (std::numbers::pi * d * d); },
+        [kg, qg](double d) {
+          return 4.0 * kg * qg * std::exp(-qg * d) / (std::numbers::pi * d * d);
+        },
         d_min, d_max);
   }
   RockGeneration& fresh = generations_.front();
@@ -204,8 +205,8 @@ bool RockField::finish_rock(CounterRng& rng, std::size_t g, const Box& box, bool
   rock.semi_minor_m = 0.5 * d * root;
   rock.cos_azimuth = std::cos(azimuth);
   rock.sin_azimuth = std::sin(azimuth);
-  rock.height_m = config_.height_to_diameter * d *
-                  (1.0 + config_.height_scatter * (2.0 * height_draw - 1.0));
+  rock.height_m =
+      config_.height_to_diameter * d * (1.0 + config_.height_scatter * (2.0 * height_draw - 1.0));
   if (fresh) {
     rock.burial = burial0;
   } else {

@@ -78,16 +78,16 @@ struct Rock {
 
 // One generation's law and shape parameters (see "Generations" above).
 struct RockGeneration {
-  double q_per_m = 0.0;        // [1/m] q_g
-  double share_at_min = 0.0;   // [-] w_g, share of the exposed rocks at D_min
-  double amplitude = 0.0;      // [-] k_g of F_g = k_g exp(-q_g D); generation 0: the rest
+  double q_per_m = 0.0;                // [1/m] q_g
+  double share_at_min = 0.0;           // [-] w_g, share of the exposed rocks at D_min
+  double amplitude = 0.0;              // [-] k_g of F_g = k_g exp(-q_g D); generation 0: the rest
   double number_density_per_m2 = 0.0;  // [1/m²] rocks in [D_min, D_max]
   double exposed_height_kept = 1.0;    // [-] (1 - c)^g
   double elongation_kept = 1.0;        // [-] (1 - r)^g
-  double burial_lo = 0.0;      // [-] β_g of a rock emplaced with β_0 = 0
-  double burial_hi = 0.0;      // [-] β_g of a rock emplaced with β_0 = max_burial
-  double mean_per_cell = 0.0;  // background rocks per feature cell
-  int crater_epoch = -1;       // the crater epoch whose ejecta hold its blocks; -1 none
+  double burial_lo = 0.0;              // [-] β_g of a rock emplaced with β_0 = 0
+  double burial_hi = 0.0;              // [-] β_g of a rock emplaced with β_0 = max_burial
+  double mean_per_cell = 0.0;          // background rocks per feature cell
+  int crater_epoch = -1;               // the crater epoch whose ejecta hold its blocks; -1 none
   double ejecta_rim_density_per_m2 = 0.0;  // [1/m²] Λ_g, block density at the rim
 };
 

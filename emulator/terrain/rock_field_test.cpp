@@ -173,8 +173,8 @@ TEST(RockField, OlderGenerationsAreBuriedFlattenedAndRoundedAsConfigured) {
     ASSERT_LE(beta0, 0.4 + 1e-12);
     const double c_m = r.height_m / (1.0 - r.burial);
     const double h0 = c_m * (1.0 - beta0);
-    const double d0 = r.diameter_m * std::sqrt(1.0 - beta0 * beta0) /
-                      std::sqrt(1.0 - r.burial * r.burial);
+    const double d0 =
+        r.diameter_m * std::sqrt(1.0 - beta0 * beta0) / std::sqrt(1.0 - r.burial * r.burial);
     ASSERT_GE(h0 / d0, 0.5 * 0.8 - 1e-12);
     ASSERT_LE(h0 / d0, 0.5 * 1.2 + 1e-12);
   }

@@ -72,12 +72,11 @@ struct Args {
 };
 
 const std::vector<std::string> kValueOptions = {
-    "--window",        "--out",          "--pixel",        "--layer",     "--sun-azimuth",
-    "--sun-elevation", "--exaggeration", "--spacing",      "--footprint", "--max-roughness",
-    "--max-slope",     "--seed",         "--rock-density", "--cell",      "--size",
-    "--dem",           "--epochs",       "--port",         "--threads",   "--zoom",
-    "--rock-cycles",   "--rock-survival", "--rock-burial",  "--rock-breakdown",
-    "--rock-ejecta"};
+    "--window",        "--out",           "--pixel",        "--layer",          "--sun-azimuth",
+    "--sun-elevation", "--exaggeration",  "--spacing",      "--footprint",      "--max-roughness",
+    "--max-slope",     "--seed",          "--rock-density", "--cell",           "--size",
+    "--dem",           "--epochs",        "--port",         "--threads",        "--zoom",
+    "--rock-cycles",   "--rock-survival", "--rock-burial",  "--rock-breakdown", "--rock-ejecta"};
 const std::vector<std::string> kFlagOptions = {"--no-dem", "--no-craters"};
 
 bool contains(const std::vector<std::string>& v, const std::string& s) {

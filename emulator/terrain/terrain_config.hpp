@@ -88,15 +88,15 @@ struct RockConfig {
   // and fewer, as the partly buried, wind-rounded rocks at the Viking, Pathfinder and Spirit sites
   // are (Golombek & Rapp 1997; Golombek et al. 2006, JGR 111, E02S07), while keeping the fresh
   // blocks the most numerous. cycles = 1 is the single fresh population.
-  int cycles = 3;                    // [-] rock generations, in [1, 16]
-  double survival_per_cycle = 0.5;   // [-] exposed rocks of generation g + 1 per rock of
-                                     //     generation g at the smallest diameter, in [0, 1]
-  double burial_per_cycle = 0.25;    // [-] fraction of a rock's exposed height buried by one
-                                     //     cycle (the ground rises around it), in [0, 0.9]
-  double breakdown_per_cycle = 0.15; // [-] fraction by which one cycle shrinks a generation's
-                                     //     sizes (q_g = q / (1 - b)^g), in [0, 0.5]
-  double rounding_per_cycle = 0.3;   // [-] fraction of the footprint's elongation 1 - aspect
-                                     //     removed by one cycle, in [0, 1]
+  int cycles = 3;                     // [-] rock generations, in [1, 16]
+  double survival_per_cycle = 0.5;    // [-] exposed rocks of generation g + 1 per rock of
+                                      //     generation g at the smallest diameter, in [0, 1]
+  double burial_per_cycle = 0.25;     // [-] fraction of a rock's exposed height buried by one
+                                      //     cycle (the ground rises around it), in [0, 0.9]
+  double breakdown_per_cycle = 0.15;  // [-] fraction by which one cycle shrinks a generation's
+                                      //     sizes (q_g = q / (1 - b)^g), in [0, 0.5]
+  double rounding_per_cycle = 0.3;    // [-] fraction of the footprint's elongation 1 - aspect
+                                      //     removed by one cycle, in [0, 1]
   // Ejecta blocks: generation g is emplaced with crater epoch (craters.epochs - 1 - g), and this
   // share of its rocks lies on the ejecta blankets of that epoch's craters of diameter at least
   // ejecta_min_crater_m, at an areal density falling as (R / r)^3 from the rim (r = R) to the

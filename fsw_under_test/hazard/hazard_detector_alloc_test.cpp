@@ -6,8 +6,8 @@
 #include <gtest/gtest.h>
 
 #include "fsw_under_test/hazard/hazard_detector.hpp"
-#include "tests/support/allocation_counter.hpp"
 #include "fsw_under_test/hazard/hazard_test_support.hpp"
+#include "tests/support/allocation_counter.hpp"
 
 using CountAllocations = lidar_hil::test_support::CountAllocations;
 

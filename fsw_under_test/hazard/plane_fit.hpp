@@ -210,10 +210,10 @@ inline constexpr double kMinRegressionDet = 1e-12;
     x = (x - 1.0) / (x + 1.0);
   }
   const double z = x * x;
-  const double p = (((8.05374449538e-2 * z - 1.38776856032e-1) * z + 1.99777106478e-1) * z -
-                    3.33329491539e-1) *
-                       z * x +
-                   x;
+  const double p =
+      (((8.05374449538e-2 * z - 1.38776856032e-1) * z + 1.99777106478e-1) * z - 3.33329491539e-1) *
+          z * x +
+      x;
   return static_cast<float>(offset + p);
 }
 

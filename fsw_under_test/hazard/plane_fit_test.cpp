@@ -1,5 +1,4 @@
 #include "fsw_under_test/hazard/plane_fit.hpp"
-#include "fsw_under_test/hazard/hazard_config.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,6 +6,8 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+
+#include "fsw_under_test/hazard/hazard_config.hpp"
 
 namespace lidar_hil::hazard {
 namespace {
@@ -284,7 +285,8 @@ TEST(PlaneFit, IncidenceFromGradientMatchesTheArctangent) {
     const double a = g * std::cos(dir);
     const double b = g * std::sin(dir);
     const double expected = std::atan(std::hypot(a, b));
-    worst = std::max(worst, std::abs(static_cast<double>(incidence_from_gradient(a, b)) - expected));
+    worst =
+        std::max(worst, std::abs(static_cast<double>(incidence_from_gradient(a, b)) - expected));
   }
   EXPECT_LT(worst, 1e-7);
   EXPECT_EQ(incidence_from_gradient(0.0, 0.0), 0.0F);

@@ -81,9 +81,9 @@ class SmoothSurface {
   Grid<float> roughness_m_;
   Grid<std::uint8_t> inlier_;  // per_cell_robust: the cell's patch plane accepts it
   Grid<Plane> nodes_;
-  Grid<float> node_limit_m_;        // rejection distance k sigma_r of each node's fit [m]
-  Grid<float> node_height_m_;       // z_s of each node's plane at the node centre [m]
-  Grid<float> node_incidence_rad_;  // [rad]
+  Grid<float> node_limit_m_;            // rejection distance k sigma_r of each node's fit [m]
+  Grid<float> node_height_m_;           // z_s of each node's plane at the node centre [m]
+  Grid<float> node_incidence_rad_;      // [rad]
   std::vector<PlaneSums> column_sums_;  // per column: moments over the window's rows
   RobustPlaneFit robust_;
   std::vector<Eigen::Vector3d> patch_points_;

@@ -13,12 +13,12 @@ hazard::SensorPose pose_of(const protocols::ScanHeader& h) {
   using protocols::kQuaternionLsb;
   hazard::SensorPose pose;
   pose.time_s = protocols::ns_to_time(h.start_time_ns);
-  pose.position_m = {h.sensor_position_mm.x * kPositionLsb_m, h.sensor_position_mm.y * kPositionLsb_m,
+  pose.position_m = {h.sensor_position_mm.x * kPositionLsb_m,
+                     h.sensor_position_mm.y * kPositionLsb_m,
                      h.sensor_position_mm.z * kPositionLsb_m};
-  pose.q_ls = Eigen::Quaterniond(h.sensor_attitude.w * kQuaternionLsb,
-                                 h.sensor_attitude.x * kQuaternionLsb,
-                                 h.sensor_attitude.y * kQuaternionLsb,
-                                 h.sensor_attitude.z * kQuaternionLsb);
+  pose.q_ls = Eigen::Quaterniond(
+      h.sensor_attitude.w * kQuaternionLsb, h.sensor_attitude.x * kQuaternionLsb,
+      h.sensor_attitude.y * kQuaternionLsb, h.sensor_attitude.z * kQuaternionLsb);
   const double norm = pose.q_ls.norm();
   if (norm > 0.0) {
     pose.q_ls.coeffs() /= norm;
@@ -75,9 +75,9 @@ AssemblyEvent ScanAssembler::on_block(const protocols::SampleBlock& block) {
     ++counters_.stray_messages;
     return AssemblyEvent::ignored_other_id;
   }
-  const std::uint64_t last =
-      static_cast<std::uint64_t>(block.first_sample_index) + block.count;
-  if (block.count > protocols::kMaxSamplesPerBlock || last > static_cast<std::uint64_t>(expected_)) {
+  const std::uint64_t last = static_cast<std::uint64_t>(block.first_sample_index) + block.count;
+  if (block.count > protocols::kMaxSamplesPerBlock ||
+      last > static_cast<std::uint64_t>(expected_)) {
     ++counters_.blocks_rejected;
     return AssemblyEvent::rejected_block;
   }
@@ -171,8 +171,8 @@ void ScanAssembler::complete(bool end_received, std::uint32_t end_crc) {
   completed_.received_samples = received_;
   completed_.end_received = end_received;
   completed_.first_pulse_pose = pose_of(header_);
-  completed_.samples = std::span<const hazard::LidarSample>(out_.data(),
-                                                            static_cast<std::size_t>(written));
+  completed_.samples =
+      std::span<const hazard::LidarSample>(out_.data(), static_cast<std::size_t>(written));
   counters_.samples_missing += static_cast<std::uint64_t>(expected_ - received_);
   if (received_ == expected_ && end_received) {
     completed_.crc_checked = true;

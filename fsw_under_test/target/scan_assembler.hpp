@@ -24,43 +24,43 @@
 namespace lidar_hil::target {
 
 enum class AssemblyEvent : std::uint8_t {
-  started,           // a header began a scan
-  accepted,          // a block's samples were stored
-  completed,         // the scan is complete (see completed())
-  ignored_no_scan,   // a block or end with no scan in progress
-  ignored_other_id,  // a block or end of another scan id
-  rejected_header,   // a header whose geometry the capacity or the quantization cannot take
-  rejected_block,    // a block reaching past the scan's sample count
-  ignored_duplicate, // the header of the scan already in progress, again
+  started,            // a header began a scan
+  accepted,           // a block's samples were stored
+  completed,          // the scan is complete (see completed())
+  ignored_no_scan,    // a block or end with no scan in progress
+  ignored_other_id,   // a block or end of another scan id
+  rejected_header,    // a header whose geometry the capacity or the quantization cannot take
+  rejected_block,     // a block reaching past the scan's sample count
+  ignored_duplicate,  // the header of the scan already in progress, again
 };
 
 struct AssemblyCounters {
   std::uint64_t scans_started = 0;
-  std::uint64_t scans_complete = 0;       // every sample arrived and the CRC matched
-  std::uint64_t scans_partial = 0;        // completed with holes (lost blocks)
-  std::uint64_t scans_crc_mismatch = 0;   // every sample arrived but the CRC disagreed
-  std::uint64_t scans_end_lost = 0;       // completed by the next header or a timeout
-  std::uint64_t scans_stalled = 0;        // of those, given up because their data stopped
+  std::uint64_t scans_complete = 0;      // every sample arrived and the CRC matched
+  std::uint64_t scans_partial = 0;       // completed with holes (lost blocks)
+  std::uint64_t scans_crc_mismatch = 0;  // every sample arrived but the CRC disagreed
+  std::uint64_t scans_end_lost = 0;      // completed by the next header or a timeout
+  std::uint64_t scans_stalled = 0;       // of those, given up because their data stopped
   std::uint64_t samples_received = 0;
-  std::uint64_t samples_missing = 0;      // holes in completed scans
+  std::uint64_t samples_missing = 0;  // holes in completed scans
   std::uint64_t samples_duplicated = 0;
   std::uint64_t blocks_rejected = 0;
   std::uint64_t headers_rejected = 0;
   std::uint64_t headers_duplicated = 0;
-  std::uint64_t stray_messages = 0;       // blocks/ends with no scan or another id
+  std::uint64_t stray_messages = 0;  // blocks/ends with no scan or another id
 };
 
 // The last completed scan.
 struct CompletedScan {
   std::uint32_t scan_id = 0;
-  double start_time_s = 0.0;             // [s] first pulse
-  double end_time_s = 0.0;               // [s] last pulse of the header's geometry
-  int expected_samples = 0;              // samples_per_line * lines
+  double start_time_s = 0.0;  // [s] first pulse
+  double end_time_s = 0.0;    // [s] last pulse of the header's geometry
+  int expected_samples = 0;   // samples_per_line * lines
   int received_samples = 0;
   bool end_received = false;
-  bool crc_checked = false;              // all samples arrived, so the CRC could be checked
+  bool crc_checked = false;  // all samples arrived, so the CRC could be checked
   bool crc_ok = false;
-  hazard::SensorPose first_pulse_pose;   // from the header
+  hazard::SensorPose first_pulse_pose;           // from the header
   std::span<const hazard::LidarSample> samples;  // received samples, in index order
 };
 

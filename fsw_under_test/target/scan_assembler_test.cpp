@@ -1,8 +1,8 @@
 #include "fsw_under_test/target/scan_assembler.hpp"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
+
+#include <gtest/gtest.h>
 
 #include "protocols/body_codec.hpp"
 #include "protocols/quantization.hpp"

@@ -13,10 +13,14 @@ namespace lidar_hil::target {
 
 const char* to_string(LoopExit exit) {
   switch (exit) {
-    case LoopExit::session_ended: return "session ended";
-    case LoopExit::stopped: return "stopped";
-    case LoopExit::link_closed: return "link closed";
-    case LoopExit::send_failed: return "send failed";
+    case LoopExit::session_ended:
+      return "session ended";
+    case LoopExit::stopped:
+      return "stopped";
+    case LoopExit::link_closed:
+      return "link closed";
+    case LoopExit::send_failed:
+      return "send failed";
   }
   return "?";
 }

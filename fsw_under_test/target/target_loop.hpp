@@ -37,11 +37,11 @@ enum class LoopExit : std::uint8_t { session_ended, stopped, link_closed, send_f
 struct LoopCounters {
   std::uint64_t messages_in = 0;
   std::uint64_t messages_out = 0;
-  std::uint64_t rejected_in = 0;   // frames the channel could not decode
+  std::uint64_t rejected_in = 0;  // frames the channel could not decode
   std::uint64_t send_timeouts = 0;
   std::uint64_t status_reports = 0;
-  std::uint64_t peer_silences = 0;  // kStatusPeerSilent reports sent
-  std::uint64_t peer_gone = 0;      // calls the link answered peer_closed (the loop went on)
+  std::uint64_t peer_silences = 0;   // kStatusPeerSilent reports sent
+  std::uint64_t peer_gone = 0;       // calls the link answered peer_closed (the loop went on)
   std::uint64_t clock_unsynced = 0;  // kStatusClockUnsynced reports sent (at most one)
   // From the emulator's Heartbeats that echo ours: how many, and the one with the shortest round
   // trip (valid once clock_measurements > 0): the emulator clock's offset from ours [ns] (> 0: it
@@ -56,7 +56,8 @@ struct TargetLoopOptions {
   std::chrono::milliseconds peer_timeout{3000};  // ICD "Status codes", 0x0302; 0: never reported
   std::chrono::nanoseconds clock_offset_limit{
       1'000'000};  // ICD "Heartbeat rules", 0x0301; 0: never
-  std::function<std::uint64_t()> wall_clock_ns = drivers::realtime_ns;  // stamps Heartbeat echoes [ns]
+  std::function<std::uint64_t()> wall_clock_ns =
+      drivers::realtime_ns;  // stamps Heartbeat echoes [ns]
 };
 
 // Sets the loop's two limits from seconds (lidar-hil-target's --peer-timeout and
@@ -67,8 +68,7 @@ void set_time_limits(TargetLoopOptions& options, double peer_timeout_s,
 
 class TargetLoop {
  public:
-  TargetLoop(drivers::MessageChannel& channel, Executive& executive,
-             TargetLoopOptions options = {})
+  TargetLoop(drivers::MessageChannel& channel, Executive& executive, TargetLoopOptions options = {})
       : channel_(channel), executive_(executive), options_(std::move(options)) {}
 
   // Runs until the emulator ends the session, `stop` is set (checked at least every poll

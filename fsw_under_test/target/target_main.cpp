@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
   double max_range_m = 2000.0;
   std::uint64_t seed = 1;
   bool free_running = false;
-  double peer_timeout_s = 3.0;  // ICD "Status codes", 0x0302
+  double peer_timeout_s = 3.0;         // ICD "Status codes", 0x0302
   double clock_offset_limit_s = 1e-3;  // ICD "Heartbeat rules", 0x0301
   std::string faults_text;
   app.add_option("--link", link_spec,
@@ -79,7 +79,8 @@ int main(int argc, char** argv) {
   app.add_option("--variant", variant, "paper_coarse_grid | per_cell_robust | least_squares");
   app.add_option("--scan-period", scan_period_s, "seconds between scan requests");
   app.add_option("--min-redesignation-height", min_redesignation_height_m, "[m]");
-  app.add_option("--max-roughness", max_roughness_m, "[m] site selection's R_max (Table 1: 0.5 m; default 0.4 m keeps a margin)");
+  app.add_option("--max-roughness", max_roughness_m,
+                 "[m] site selection's R_max (Table 1: 0.5 m; default 0.4 m keeps a margin)");
   app.add_option("--max-thrust", max_thrust_n, "[N]")
       ->check(lidar_hil::drivers::FiniteRange(1.0, 1e7));
   app.add_option("--isp", isp_s, "[s]")->check(lidar_hil::drivers::FiniteRange(1.0, 1e4));

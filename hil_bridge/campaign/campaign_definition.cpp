@@ -17,8 +17,8 @@ using nlohmann::json;
 }
 
 const std::vector<std::string> kTopLevelFields = {
-    "name", "description", "kind", "runs_per_point", "base_seed", "common_random_numbers",
-    "base", "grid", "grids", "reference"};
+    "name", "description", "kind",  "runs_per_point", "base_seed", "common_random_numbers",
+    "base", "grid",        "grids", "reference"};
 
 // Merges `patch` into `target` object by object (values replace values).
 void merge_into(json& target, const json& patch) {
@@ -51,8 +51,8 @@ std::uint64_t read_unsigned(const json& root, const std::string& field, std::uin
   }
   const auto v = j.get<std::uint64_t>();
   if (v < lo || v > hi) {
-    fail(field, "= " + j.dump() + " is outside [" + std::to_string(lo) + ", " +
-                    std::to_string(hi) + "]");
+    fail(field,
+         "= " + j.dump() + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
   }
   return v;
 }
@@ -89,7 +89,8 @@ std::string value_text(const json& v) {
 
 bool values_equal(const json& a, const json& b) {
   if (a.is_number() && b.is_number()) {
-    return std::abs(a.get<double>() - b.get<double>()) <= 1e-12 * std::max(1.0, std::abs(a.get<double>()));
+    return std::abs(a.get<double>() - b.get<double>()) <=
+           1e-12 * std::max(1.0, std::abs(a.get<double>()));
   }
   return a == b;
 }
@@ -160,8 +161,9 @@ CampaignDefinition parse_definition(const json& root) {
     bool known = false;
     for (const std::string& f : kTopLevelFields) known = known || f == it.key();
     if (!known) {
-      fail(it.key(), "is not a campaign field (name, description, kind, runs_per_point, "
-                     "base_seed, common_random_numbers, base, grid, grids, reference)");
+      fail(it.key(),
+           "is not a campaign field (name, description, kind, runs_per_point, "
+           "base_seed, common_random_numbers, base, grid, grids, reference)");
     }
   }
   CampaignDefinition d;
@@ -239,8 +241,9 @@ CampaignDefinition parse_definition(const json& root) {
       if (!r.is_object() || !r.contains("point") || !r["point"].is_object() ||
           !r.contains("outcome") || !r["outcome"].is_string() || !r.contains("value") ||
           !r["value"].is_number()) {
-        fail(where, "must be {\"point\": {...}, \"outcome\": \"...\", \"value\": number, "
-                    "\"source\": \"...\"}");
+        fail(where,
+             "must be {\"point\": {...}, \"outcome\": \"...\", \"value\": number, "
+             "\"source\": \"...\"}");
       }
       Reference ref;
       ref.point = r["point"];
@@ -303,8 +306,8 @@ json to_json(const CampaignDefinition& d) {
   j["runs_per_point"] = d.runs_per_point;
   json refs = json::array();
   for (const Reference& r : d.references) {
-    refs.push_back({{"point", r.point}, {"outcome", r.outcome}, {"value", r.value},
-                    {"source", r.source}});
+    refs.push_back(
+        {{"point", r.point}, {"outcome", r.outcome}, {"value", r.value}, {"source", r.source}});
   }
   j["reference"] = refs;
   return j;

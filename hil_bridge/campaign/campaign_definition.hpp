@@ -50,17 +50,17 @@ struct Assignment {
 };
 
 struct CampaignPoint {
-  std::size_t index = 0;            // position in points(), 0-based
-  std::size_t grid = 0;             // which grid it came from
-  std::vector<Assignment> values;   // the grid's fields, alphabetical
-  [[nodiscard]] std::string label() const;   // "scene.rock_density=0.2 fsw.hazard_variant=..."
+  std::size_t index = 0;                        // position in points(), 0-based
+  std::size_t grid = 0;                         // which grid it came from
+  std::vector<Assignment> values;               // the grid's fields, alphabetical
+  [[nodiscard]] std::string label() const;      // "scene.rock_density=0.2 fsw.hazard_variant=..."
   [[nodiscard]] nlohmann::json params() const;  // {"scene.rock_density": 0.2, ...}
 };
 
 // A published figure to print beside a point's result (not part of the definition hash).
 struct Reference {
-  nlohmann::json point;   // field -> value; matches a point holding all of them
-  std::string outcome;    // outcome name, e.g. "truly_safe"
+  nlohmann::json point;  // field -> value; matches a point holding all of them
+  std::string outcome;   // outcome name, e.g. "truly_safe"
   double value = 0.0;
   std::string source;
 };

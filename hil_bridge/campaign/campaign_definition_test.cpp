@@ -1,10 +1,10 @@
 #include "hil_bridge/campaign/campaign_definition.hpp"
 
-#include <gtest/gtest.h>
-
 #include <set>
 #include <stdexcept>
 #include <string>
+
+#include <gtest/gtest.h>
 
 namespace lidar_hil::campaign {
 namespace {
@@ -165,9 +165,10 @@ TEST(CampaignDefinition, PointSelectors) {
   EXPECT_FALSE(point_matches(d.points()[1], json{{"scene.rock_density", 0.3}}));
   EXPECT_FALSE(point_matches(
       d.points()[1], json{{"scene.rock_density", 0.2}, {"fsw.hazard_variant", "least_squares"}}));
-  EXPECT_TRUE(point_matches(d.points()[4], json{{"scene.rock_density", 0.2},
-                                                {"fsw.hazard_variant", "least_squares"}}));
-  EXPECT_FALSE(point_matches(d.points()[1], json{{"vehicle.altitude_m", 500}}));  // not a grid field
+  EXPECT_TRUE(point_matches(
+      d.points()[4], json{{"scene.rock_density", 0.2}, {"fsw.hazard_variant", "least_squares"}}));
+  EXPECT_FALSE(
+      point_matches(d.points()[1], json{{"vehicle.altitude_m", 500}}));  // not a grid field
 }
 
 }  // namespace

@@ -2,7 +2,8 @@
 //
 //   lidar-hil-campaign run DEFINITION.json --out RESULTS.jsonl [--jobs N] [--resume]
 //                      [--only field=value[,field=value]]... [--runs N] [--point-major]
-//                      [--retry-errors] [--run-timeout S] [--summary-json FILE] [--quiet] [--no-pin]
+//                      [--retry-errors] [--run-timeout S] [--summary-json FILE] [--quiet]
+//                      [--no-pin]
 //   lidar-hil-campaign summary RESULTS.jsonl [--json FILE]
 //   lidar-hil-campaign points DEFINITION.json
 //
@@ -145,8 +146,8 @@ int main(int argc, char** argv) {
     options.progress = !quiet;
     options.run_timeout_s = run_timeout_s;
     options.pin_cpus = !no_pin;
-    options.success_field = d.kind == campaign::RunKind::landing ? "truly_safe"
-                                                                 : "selected_truly_safe";
+    options.success_field =
+        d.kind == campaign::RunKind::landing ? "truly_safe" : "selected_truly_safe";
     if (!options.select.only.empty() && campaign::selected_runs(d, options.select) == 0) {
       throw std::invalid_argument("--only: no point of '" + d.name + "' matches");
     }

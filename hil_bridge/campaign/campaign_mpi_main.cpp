@@ -15,14 +15,14 @@
 // A run's seed and result do not depend on N, so the results equal lidar-hil-campaign's.
 // Exit status: 0 done, 1 error, 130 interrupted (the shards stay; --resume merges them).
 
-#include <CLI/CLI.hpp>
-#include <mpi.h>
-
 #include <fstream>
 #include <iostream>
+#include <mpi.h>
 #include <sstream>
 #include <string>
 #include <vector>
+
+#include <CLI/CLI.hpp>
 
 #include "hil_bridge/campaign/campaign_cli.hpp"
 #include "hil_bridge/campaign/campaign_definition.hpp"
@@ -156,18 +156,18 @@ int main(int argc, char** argv) {
       all.already_done = selected - pending.size();
       all.wall_s = MPI_Wtime() - start_s;
       std::vector<nlohmann::json> sessions;
-      if (all.ran > 0 || all.interrupted) sessions.push_back(campaign::session_json("mpi", size, all));
+      if (all.ran > 0 || all.interrupted)
+        sessions.push_back(campaign::session_json("mpi", size, all));
       (void)campaign::merge_shards(out_file, campaign::shard_files(out_file), sessions);
       // One write a line (here and in the catches): std::cerr is unbuffered, writing at every <<,
       // and mpirun forwards stderr and stdout on separate channels, so a line written piece by
       // piece can come out split by the table below.
       std::ostringstream line;
-      line << "lidar-hil-campaign-mpi: " << all.ran << " runs in " << all.wall_s << " s on "
-           << size << " ranks (" << all.already_done << " done before, " << all.errors
-           << " errors)" << (all.interrupted ? "; interrupted, resume with --resume" : "") << "\n";
+      line << "lidar-hil-campaign-mpi: " << all.ran << " runs in " << all.wall_s << " s on " << size
+           << " ranks (" << all.already_done << " done before, " << all.errors << " errors)"
+           << (all.interrupted ? "; interrupted, resume with --resume" : "") << "\n";
       std::cerr << line.str();
-      const campaign::CampaignSummary s =
-          campaign::summarize(campaign::read_results(out_file));
+      const campaign::CampaignSummary s = campaign::summarize(campaign::read_results(out_file));
       std::cout << campaign::summary_table(s);
       if (!summary_json.empty()) {
         std::ofstream out(summary_json);

@@ -1,10 +1,10 @@
 #include "hil_bridge/campaign/executor.hpp"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
+
+#include <gtest/gtest.h>
 
 namespace lidar_hil::campaign {
 namespace {
@@ -49,8 +49,8 @@ TEST(Executor, LandingOutcomeCarriesTheJudgementAndTouchdown) {
 TEST(Executor, AThrowingRunIsAnErrorResultNotAnException) {
   const CampaignDefinition d = parse_definition(
       json{{"kind", "landing"}, {"runs_per_point", 1}, {"grid", {{"scene.rock_density", {0.1}}}}});
-  const json line = execute_run(d, [](const RunSpec&) -> json { throw std::runtime_error("boom"); },
-                                RunSpec{0, 0, 17});
+  const json line = execute_run(
+      d, [](const RunSpec&) -> json { throw std::runtime_error("boom"); }, RunSpec{0, 0, 17});
   EXPECT_EQ(line["type"], "run");
   EXPECT_EQ(line["seed"], 17);
   EXPECT_EQ(line["outcome"]["exit"], "error: boom");

@@ -33,16 +33,16 @@ std::string progress_line(const ProgressState& st, int bar_width) {
   const double rate = st.elapsed_s > 0.0 ? static_cast<double>(this_session) / st.elapsed_s : 0.0;
   const std::uint64_t remaining = st.total - std::min(st.total, st.done);
   const std::string eta = remaining == 0 ? "0s"
-                          : rate > 0.0  ? format_duration(static_cast<double>(remaining) / rate)
-                                        : "?";
+                          : rate > 0.0   ? format_duration(static_cast<double>(remaining) / rate)
+                                         : "?";
   char buffer[256];
-  std::snprintf(buffer, sizeof buffer, "%s %*llu/%llu %5.1f%%  %.2f runs/s  ETA %s  %s %llu/%llu  errors %llu",
-                bar.c_str(), static_cast<int>(std::to_string(st.total).size()),
-                static_cast<unsigned long long>(st.done), static_cast<unsigned long long>(st.total),
-                100.0 * fraction, rate, eta.c_str(), st.success_name.c_str(),
-                static_cast<unsigned long long>(st.successes),
-                static_cast<unsigned long long>(st.done),
-                static_cast<unsigned long long>(st.errors));
+  std::snprintf(
+      buffer, sizeof buffer,
+      "%s %*llu/%llu %5.1f%%  %.2f runs/s  ETA %s  %s %llu/%llu  errors %llu", bar.c_str(),
+      static_cast<int>(std::to_string(st.total).size()), static_cast<unsigned long long>(st.done),
+      static_cast<unsigned long long>(st.total), 100.0 * fraction, rate, eta.c_str(),
+      st.success_name.c_str(), static_cast<unsigned long long>(st.successes),
+      static_cast<unsigned long long>(st.done), static_cast<unsigned long long>(st.errors));
   return buffer;
 }
 

@@ -19,7 +19,7 @@ struct ProgressState {
   std::uint64_t done_before = 0;  // finished before this session
   std::uint64_t successes = 0;    // e.g. truly safe landings, among `done`
   std::uint64_t errors = 0;
-  double elapsed_s = 0.0;         // [s] this session
+  double elapsed_s = 0.0;  // [s] this session
   std::string success_name = "safe";
 };
 

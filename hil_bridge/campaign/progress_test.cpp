@@ -1,10 +1,10 @@
 #include "hil_bridge/campaign/progress.hpp"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <cstdio>
 #include <string>
+
+#include <gtest/gtest.h>
 
 namespace lidar_hil::campaign {
 namespace {
@@ -24,7 +24,7 @@ TEST(Progress, LineShowsBarCountsRateAndEtaFromThisSessionOnly) {
   s.done_before = 500;  // resumed: 100 runs in this session
   s.successes = 590;
   s.errors = 2;
-  s.elapsed_s = 50.0;   // 2 runs/s -> 400 remaining in 200 s
+  s.elapsed_s = 50.0;  // 2 runs/s -> 400 remaining in 200 s
   const std::string line = progress_line(s, 10);
   EXPECT_NE(line.find("[######----]"), std::string::npos) << line;
   EXPECT_NE(line.find(" 600/1000"), std::string::npos) << line;

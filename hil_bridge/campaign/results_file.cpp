@@ -1,18 +1,18 @@
 #include "hil_bridge/campaign/results_file.hpp"
 
-#include <fcntl.h>
-#include <sys/utsname.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <fcntl.h>
 #include <fstream>
 #include <stdexcept>
 #include <thread>
+#include <unistd.h>
+
+#include <sys/utsname.h>
 
 #include "hil_bridge/campaign/build_commit.hpp"  // generated at build time
 

@@ -30,11 +30,11 @@ inline constexpr const char* kResultsFormat = "lidar-hil-campaign/1";
 using RunKey = std::pair<std::size_t, std::uint64_t>;  // (point, run)
 
 struct ResultsContent {
-  nlohmann::json header;                     // null if the file had none
-  std::map<RunKey, nlohmann::json> runs;     // the last line of each key
+  nlohmann::json header;                  // null if the file had none
+  std::map<RunKey, nlohmann::json> runs;  // the last line of each key
   std::vector<nlohmann::json> sessions;
-  std::uintmax_t good_bytes = 0;             // bytes up to the end of the last whole line
-  bool torn_tail = false;                    // bytes after it that are not a whole line
+  std::uintmax_t good_bytes = 0;  // bytes up to the end of the last whole line
+  bool torn_tail = false;         // bytes after it that are not a whole line
 };
 
 // Reads a results file; throws std::runtime_error naming the file and line of a bad line
@@ -54,7 +54,7 @@ struct ResultsContent {
 // git_commit()'s rule: `built` when the tree is still at it (or unknown), else
 // "<built> (source tree now <tree_now>)"; the tree's commit when the build's is unknown.
 [[nodiscard]] std::string describe_commit(const std::string& built, const std::string& tree_now);
-[[nodiscard]] std::string utc_now();     // ISO 8601
+[[nodiscard]] std::string utc_now();  // ISO 8601
 
 // Appends whole lines, each flushed to the kernel as one write.
 class ResultsWriter {

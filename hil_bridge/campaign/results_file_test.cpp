@@ -1,12 +1,12 @@
 #include "hil_bridge/campaign/results_file.hpp"
 
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
+
+#include <gtest/gtest.h>
 
 namespace lidar_hil::campaign {
 namespace {
@@ -30,7 +30,10 @@ std::filesystem::path temp_file(const std::string& name) {
 }
 
 json run_line(std::size_t point, std::uint64_t run, const std::string& exit = "touchdown") {
-  return {{"type", "run"}, {"point", point}, {"run", run}, {"seed", 1},
+  return {{"type", "run"},
+          {"point", point},
+          {"run", run},
+          {"seed", 1},
           {"outcome", {{"exit", exit}, {"truly_safe", exit == "touchdown"}}}};
 }
 
@@ -157,7 +160,8 @@ TEST(ResultsFile, ShardsMergeSortedOnceEachAndAreRemoved) {
     (void)open_results(shard, definition(), false);
     ResultsWriter w(shard);
     // Rank r took runs r, r + 2, ... of (point 1, runs 0..2) then (point 0, runs 0..2).
-    for (int i = rank; i < 6; i += 2) w.write(run_line(i < 3 ? 1 : 0, static_cast<std::uint64_t>(i % 3)));
+    for (int i = rank; i < 6; i += 2)
+      w.write(run_line(i < 3 ? 1 : 0, static_cast<std::uint64_t>(i % 3)));
   }
   {
     std::ofstream torn(shard_file(path, 1), std::ios::app);
@@ -180,7 +184,8 @@ TEST(ResultsFile, ShardsMergeSortedOnceEachAndAreRemoved) {
   std::vector<RunKey> order;
   while (std::getline(in, line)) {
     const json j = json::parse(line);
-    if (j["type"] == "run") order.emplace_back(j["point"].get<std::size_t>(), j["run"].get<std::uint64_t>());
+    if (j["type"] == "run")
+      order.emplace_back(j["point"].get<std::size_t>(), j["run"].get<std::uint64_t>());
   }
   EXPECT_TRUE(std::is_sorted(order.begin(), order.end()));
   EXPECT_EQ(merged.runs.size(), 6u);

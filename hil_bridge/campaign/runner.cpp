@@ -1,19 +1,19 @@
 #include "hil_bridge/campaign/runner.hpp"
 
-#include <fcntl.h>
-#include <poll.h>
-#include <sched.h>
-#include <sys/prctl.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <csignal>
 #include <cstring>
+#include <fcntl.h>
 #include <optional>
+#include <poll.h>
+#include <sched.h>
 #include <stdexcept>
+#include <unistd.h>
+
+#include <sys/prctl.h>
+#include <sys/wait.h>
 
 #include "hil_bridge/campaign/progress.hpp"
 
@@ -184,7 +184,8 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
   state.done_before = report.already_done;
   for (const auto& [key, line] : content.runs) {
     // Only the runs the selection holds (a file may hold more runs per point than asked for).
-    if (key.second >= definition.runs_per_point || key.first >= definition.points().size()) continue;
+    if (key.second >= definition.runs_per_point || key.first >= definition.points().size())
+      continue;
     if (options.select.retry_errors && is_error_run(line)) continue;
     if (!point_selected(definition.points()[key.first], options.select)) continue;
     if (outcome_flag(line, options.success_field)) ++state.successes;
@@ -197,9 +198,8 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
   SignalScope signals;
   const auto start = Clock::now();
   const pid_t parent = ::getpid();
-  std::vector<Worker> workers(
-      static_cast<std::size_t>(std::min<std::uint64_t>(static_cast<std::uint64_t>(options.jobs),
-                                                       std::max<std::size_t>(runs.size(), 1))));
+  std::vector<Worker> workers(static_cast<std::size_t>(std::min<std::uint64_t>(
+      static_cast<std::uint64_t>(options.jobs), std::max<std::size_t>(runs.size(), 1))));
   if (runs.empty()) workers.clear();
 
   // The CPUs this process may run on, for pinning workers.
@@ -276,10 +276,13 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
       outcome["landed"] = false;
       outcome["truly_safe"] = false;
     }
-    return json{{"type", "run"},      {"point", spec.point},
-                {"run", spec.run},    {"seed", spec.seed},
+    return json{{"type", "run"},
+                {"point", spec.point},
+                {"run", spec.run},
+                {"seed", spec.seed},
                 {"params", definition.points().at(spec.point).params()},
-                {"wall_s", 0.0},      {"outcome", outcome}};
+                {"wall_s", 0.0},
+                {"outcome", outcome}};
   };
 
   for (Worker& w : workers) spawn(w);
@@ -335,11 +338,11 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
       }
       // EOF: the worker died in its run.
       const int status = reap(w);
-      const std::string why = WIFSIGNALED(status)
-                                  ? "worker killed by signal " + std::to_string(WTERMSIG(status)) +
-                                        " (" + ::strsignal(WTERMSIG(status)) + ")"
-                                  : "worker exited with status " +
-                                        std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+      const std::string why =
+          WIFSIGNALED(status) ? "worker killed by signal " + std::to_string(WTERMSIG(status)) +
+                                    " (" + ::strsignal(WTERMSIG(status)) + ")"
+                              : "worker exited with status " +
+                                    std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1);
       record(failed_run(*w.task, why));
       w.task.reset();
       if (next < runs.size() && g_stop_signal == 0) {

@@ -26,9 +26,9 @@
 namespace lidar_hil::campaign {
 
 struct SelectOptions {
-  std::vector<nlohmann::json> only;   // selectors; empty: every point
+  std::vector<nlohmann::json> only;  // selectors; empty: every point
   bool point_major = false;
-  bool retry_errors = false;          // runs whose result is an error are run again
+  bool retry_errors = false;  // runs whose result is an error are run again
 };
 
 // The runs of the definition (filtered) that `done` does not hold, in run order.
@@ -40,12 +40,12 @@ struct SelectOptions {
                                           const SelectOptions& select);
 
 struct RunnerOptions {
-  std::filesystem::path out;      // the results file
-  int jobs = 1;                   // worker processes, >= 1
+  std::filesystem::path out;  // the results file
+  int jobs = 1;               // worker processes, >= 1
   bool resume = false;
   SelectOptions select;
-  bool progress = true;           // the progress bar on stderr
-  double run_timeout_s = 0.0;     // [s] a run taking longer is killed and recorded; 0: none
+  bool progress = true;        // the progress bar on stderr
+  double run_timeout_s = 0.0;  // [s] a run taking longer is killed and recorded; 0: none
   // Pin worker i to the i-th CPU this process may use (mod their count), as mpirun binds ranks
   // to cores: a lockstep landing hands every message between its emulator and target threads,
   // and on one core that hand-off is about 20% cheaper than across cores (measured here).
@@ -54,11 +54,11 @@ struct RunnerOptions {
 };
 
 struct RunnerReport {
-  std::uint64_t selected = 0;     // runs in the selection
-  std::uint64_t already_done = 0; // of those, in the file before this session
-  std::uint64_t ran = 0;          // finished in this session
-  std::uint64_t errors = 0;       // of those, with an error outcome
-  double wall_s = 0.0;            // [s] this session
+  std::uint64_t selected = 0;      // runs in the selection
+  std::uint64_t already_done = 0;  // of those, in the file before this session
+  std::uint64_t ran = 0;           // finished in this session
+  std::uint64_t errors = 0;        // of those, with an error outcome
+  double wall_s = 0.0;             // [s] this session
   bool interrupted = false;
 };
 
@@ -70,8 +70,8 @@ RunnerReport run_campaign(const CampaignDefinition& definition, const RunnerOpti
 // Runs `runs` one after another in this process (the MPI ranks), each line appended to
 // `writer` as it finishes. Stops early (interrupted) on SIGINT/SIGTERM.
 RunnerReport run_in_process(const CampaignDefinition& definition, const std::vector<RunSpec>& runs,
-                            ResultsWriter& writer, const RunExecutor& executor,
-                            bool progress, std::uint64_t already_done, std::uint64_t selected,
+                            ResultsWriter& writer, const RunExecutor& executor, bool progress,
+                            std::uint64_t already_done, std::uint64_t selected,
                             const std::string& success_field = "truly_safe");
 
 // The session line appended at the end of an invocation.

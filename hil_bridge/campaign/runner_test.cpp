@@ -1,16 +1,15 @@
 #include "hil_bridge/campaign/runner.hpp"
 
-#include <gtest/gtest.h>
-
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <chrono>
 #include <csignal>
 #include <filesystem>
 #include <map>
 #include <stdexcept>
 #include <thread>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
 
 namespace lidar_hil::campaign {
 namespace {
@@ -102,7 +101,8 @@ TEST(Runner, ResultsDoNotDependOnTheNumberOfWorkers) {
   // Each line carries what the fake computed from its seed.
   for (const auto& [key, line] : a) {
     EXPECT_EQ(line["seed"].get<std::uint64_t>(), run_seed(d, key.first, key.second));
-    EXPECT_EQ(line["outcome"]["truly_safe"].get<bool>(), run_seed(d, key.first, key.second) % 7 != 0);
+    EXPECT_EQ(line["outcome"]["truly_safe"].get<bool>(),
+              run_seed(d, key.first, key.second) % 7 != 0);
     EXPECT_EQ(line["params"]["scene.rock_density"].get<double>(),
               d.points()[key.first].values[0].value.get<double>());
   }

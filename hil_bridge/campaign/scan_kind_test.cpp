@@ -1,10 +1,10 @@
 #include "hil_bridge/campaign/scan_kind.hpp"
 
-#include <gtest/gtest.h>
-
 #include <numbers>
 #include <stdexcept>
 #include <string>
+
+#include <gtest/gtest.h>
 
 #include "hil_bridge/campaign/campaign_definition.hpp"
 
@@ -23,9 +23,11 @@ std::string error_of(const json& j) {
 }
 
 TEST(ScanKind, ReadsFieldsWithDegreesAtTheEdgeAndKeepsTable1Defaults) {
-  const hazard_eval::ScanTrialConfig c = scan_config_from_json(
-      json{{"altitude_m", 300.0}, {"resolution", 200}, {"variant", "least_squares"},
-           {"field_of_view_deg", 20.0}, {"max_incidence_deg", 10.0}});
+  const hazard_eval::ScanTrialConfig c = scan_config_from_json(json{{"altitude_m", 300.0},
+                                                                    {"resolution", 200},
+                                                                    {"variant", "least_squares"},
+                                                                    {"field_of_view_deg", 20.0},
+                                                                    {"max_incidence_deg", 10.0}});
   EXPECT_DOUBLE_EQ(c.altitude_m, 300.0);
   EXPECT_EQ(c.resolution, 200);
   EXPECT_EQ(c.variant, hazard::PlaneFitVariant::least_squares);
@@ -46,8 +48,8 @@ TEST(ScanKind, ErrorsNameTheField) {
   EXPECT_NE(range.find("rock_density"), std::string::npos) << range;
   // Through a campaign definition, the grid value is named too.
   try {
-    (void)parse_definition(json{{"kind", "scan"}, {"runs_per_point", 2},
-                                {"grid", {{"range_noise_m", {0.0, -0.1}}}}});
+    (void)parse_definition(
+        json{{"kind", "scan"}, {"runs_per_point", 2}, {"grid", {{"range_noise_m", {0.0, -0.1}}}}});
     FAIL() << "a negative range noise was accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("grid.range_noise_m[1] = -0.1"), std::string::npos)

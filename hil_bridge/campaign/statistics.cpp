@@ -16,8 +16,8 @@ namespace {
 void check(std::uint64_t k, std::uint64_t n, double confidence) {
   if (n == 0) throw std::invalid_argument("interval: n = 0 trials");
   if (k > n) {
-    throw std::invalid_argument("interval: k = " + std::to_string(k) + " successes exceed n = " +
-                                std::to_string(n));
+    throw std::invalid_argument("interval: k = " + std::to_string(k) +
+                                " successes exceed n = " + std::to_string(n));
   }
   if (!(confidence > 0.0 && confidence < 1.0)) {
     throw std::invalid_argument("interval: confidence = " + std::to_string(confidence) +
@@ -74,8 +74,8 @@ Interval mean_t_interval(const std::vector<double>& values, double confidence) {
   const double m = mean(values);
   if (values.size() < 2) return {m, m};
   const double dof = static_cast<double>(values.size() - 1);
-  const double t =
-      boost::math::quantile(boost::math::students_t_distribution<double>(dof), 0.5 + 0.5 * confidence);
+  const double t = boost::math::quantile(boost::math::students_t_distribution<double>(dof),
+                                         0.5 + 0.5 * confidence);
   const double half = t * sample_stddev(values) / std::sqrt(static_cast<double>(values.size()));
   return {m - half, m + half};
 }

@@ -30,8 +30,8 @@ struct Interval {
 // Needs at least 2 values (otherwise the interval is [mean, mean]).
 [[nodiscard]] Interval mean_t_interval(const std::vector<double>& values, double confidence = 0.95);
 
-[[nodiscard]] double mean(const std::vector<double>& values);          // NaN for none
-[[nodiscard]] double sample_stddev(const std::vector<double>& values); // n-1; 0 for n < 2
+[[nodiscard]] double mean(const std::vector<double>& values);           // NaN for none
+[[nodiscard]] double sample_stddev(const std::vector<double>& values);  // n-1; 0 for n < 2
 // q in [0, 1]; NaN for none. Sorts a copy.
 [[nodiscard]] double percentile(std::vector<double> values, double q);
 

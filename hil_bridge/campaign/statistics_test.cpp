@@ -1,9 +1,9 @@
 #include "hil_bridge/campaign/statistics.hpp"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <stdexcept>
+
+#include <gtest/gtest.h>
 
 namespace lidar_hil::campaign {
 namespace {
@@ -37,8 +37,8 @@ Interval cp_by_bisection(int k, int n, double alpha) {
                     [&](double p) { return (1.0 - binomial_cdf(k - 1, n, p)) - alpha / 2.0; });
   }
   if (k < n) {
-    out.hi = bisect(1e-15, 1.0 - 1e-15,
-                    [&](double p) { return alpha / 2.0 - binomial_cdf(k, n, p); });
+    out.hi =
+        bisect(1e-15, 1.0 - 1e-15, [&](double p) { return alpha / 2.0 - binomial_cdf(k, n, p); });
   }
   return out;
 }
@@ -55,11 +55,13 @@ TEST(ClopperPearson, ZeroAndAllSuccessesHaveClosedForms) {
 }
 
 TEST(ClopperPearson, MatchesBisectionOnTheBinomialCdf) {
-  struct Case { int k, n; };
+  struct Case {
+    int k, n;
+  };
   for (const Case c : {Case{5, 10}, Case{93, 100}, Case{1, 10}, Case{990, 1000}, Case{200, 1000},
                        Case{0, 1000}, Case{1000, 1000}}) {
-    const Interval got = clopper_pearson_interval(static_cast<std::uint64_t>(c.k),
-                                                  static_cast<std::uint64_t>(c.n));
+    const Interval got =
+        clopper_pearson_interval(static_cast<std::uint64_t>(c.k), static_cast<std::uint64_t>(c.n));
     const Interval want = cp_by_bisection(c.k, c.n, 0.05);
     EXPECT_NEAR(got.lo, want.lo, 1e-9) << c.k << "/" << c.n;
     EXPECT_NEAR(got.hi, want.hi, 1e-9) << c.k << "/" << c.n;

@@ -16,8 +16,8 @@ using nlohmann::json;
 std::string exit_class(const std::string& exit) {
   if (exit.rfind("error: ", 0) == 0) {
     const std::size_t colon = exit.find(':', 7);
-    return exit.substr(0, colon == std::string::npos ? std::min<std::size_t>(exit.size(), 60)
-                                                     : colon);  // NOLINT
+    return exit.substr(
+        0, colon == std::string::npos ? std::min<std::size_t>(exit.size(), 60) : colon);  // NOLINT
   }
   return exit;
 }
@@ -80,8 +80,8 @@ json interval_json(const Interval& i) { return json::array({i.lo, i.hi}); }
 CampaignSummary summarize(const ResultsContent& results) {
   CampaignSummary s;
   const json& header = results.header;
-  const json definition = header.is_object() ? header.value("definition", json::object())
-                                             : json::object();
+  const json definition =
+      header.is_object() ? header.value("definition", json::object()) : json::object();
   s.name = definition.value("name", "");
   s.kind = definition.value("kind", "");
   s.runs_per_point = definition.value("runs_per_point", std::uint64_t{0});
@@ -169,21 +169,20 @@ CampaignSummary summarize(const ResultsContent& results) {
 
 std::string summary_table(const CampaignSummary& s) {
   std::ostringstream out;
-  out << "campaign " << s.name << " (" << s.kind << ", definition " << s.definition_hash
-      << ", " << s.git_commit << ")\n";
+  out << "campaign " << s.name << " (" << s.kind << ", definition " << s.definition_hash << ", "
+      << s.git_commit << ")\n";
   std::size_t label_width = 5;
   for (const PointSummary& p : s.points) label_width = std::max(label_width, p.label.size());
   const bool landing = s.kind == "landing";
   const std::string primary = landing ? "truly_safe" : "selected_truly_safe";
   out << pad("point", label_width, false) << pad("N", 7)
-      << pad(landing ? "safe/n" : "sel.safe/n", 11)
-      << pad("p", 7) << pad("Wilson 95%", 17) << pad("Clopper-Pearson", 17) << pad("ref", 6);
+      << pad(landing ? "safe/n" : "sel.safe/n", 11) << pad("p", 7) << pad("Wilson 95%", 17)
+      << pad("Clopper-Pearson", 17) << pad("ref", 6);
   if (landing) {
-    out << pad("landed", 7) << pad("err", 5) << pad("miss p50/p95 m", 16)
-        << pad("hazard p5 m", 12) << pad("redes.", 7) << pad("fuel kg", 8);
+    out << pad("landed", 7) << pad("err", 5) << pad("miss p50/p95 m", 16) << pad("hazard p5 m", 12)
+        << pad("redes.", 7) << pad("fuel kg", 8);
   } else {
-    out << pad("detect mean [95% t]", 26) << pad("found", 7) << pad("err", 5)
-        << pad("cpu ms", 8);
+    out << pad("detect mean [95% t]", 26) << pad("found", 7) << pad("err", 5) << pad("cpu ms", 8);
   }
   out << pad("run s", 7) << "\n";
   for (const PointSummary& p : s.points) {
@@ -191,8 +190,7 @@ std::string summary_table(const CampaignSummary& s) {
     const auto it = p.proportions.find(primary);
     if (it != p.proportions.end()) {
       out << pad(cat({std::to_string(it->second.successes), "/", std::to_string(it->second.n)}), 11)
-          << pad(fixed(it->second.p, 3), 7)
-          << pad(interval_text(it->second.wilson, 3), 17)
+          << pad(fixed(it->second.p, 3), 7) << pad(interval_text(it->second.wilson, 3), 17)
           << pad(interval_text(it->second.clopper_pearson, 3), 17);
     } else {
       out << pad("-", 11) << pad("-", 7) << pad("-", 17) << pad("-", 17);
@@ -245,8 +243,8 @@ std::string summary_table(const CampaignSummary& s) {
   out << "wall time per 1000 runs: serial (mean run x 1000) " << fixed(s.serial_wall_per_1000_s, 0)
       << " s";
   for (const ThroughputStats& t : s.throughput) {
-    out << "; " << t.runner << " x" << t.jobs << " " << fixed(t.wall_per_1000_s, 0) << " s (" << t.runs
-        << " runs)";
+    out << "; " << t.runner << " x" << t.jobs << " " << fixed(t.wall_per_1000_s, 0) << " s ("
+        << t.runs << " runs)";
   }
   out << "\n";
   return out.str();
@@ -262,11 +260,13 @@ json to_json(const CampaignSummary& s) {
             {"serial_wall_per_1000_s", s.serial_wall_per_1000_s}};
   json points = json::array();
   for (const PointSummary& p : s.points) {
-    json pj = {{"point", p.point}, {"label", p.label}, {"params", p.params},
+    json pj = {{"point", p.point}, {"label", p.label},   {"params", p.params},
                {"runs", p.runs},   {"errors", p.errors}, {"exits", p.exits}};
     json props = json::object();
     for (const auto& [name, st] : p.proportions) {
-      props[name] = {{"successes", st.successes}, {"n", st.n}, {"p", st.p},
+      props[name] = {{"successes", st.successes},
+                     {"n", st.n},
+                     {"p", st.p},
                      {"wilson95", interval_json(st.wilson)},
                      {"clopper_pearson95", interval_json(st.clopper_pearson)}};
     }
@@ -288,8 +288,11 @@ json to_json(const CampaignSummary& s) {
   j["points"] = points;
   json throughput = json::array();
   for (const ThroughputStats& t : s.throughput) {
-    throughput.push_back({{"runner", t.runner}, {"jobs", t.jobs}, {"runs", t.runs},
-                          {"wall_s", t.wall_s}, {"wall_per_1000_s", t.wall_per_1000_s}});
+    throughput.push_back({{"runner", t.runner},
+                          {"jobs", t.jobs},
+                          {"runs", t.runs},
+                          {"wall_s", t.wall_s},
+                          {"wall_per_1000_s", t.wall_per_1000_s}});
   }
   j["throughput"] = throughput;
   return j;

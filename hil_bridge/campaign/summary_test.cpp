@@ -1,9 +1,9 @@
 #include "hil_bridge/campaign/summary.hpp"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <string>
+
+#include <gtest/gtest.h>
 
 namespace lidar_hil::campaign {
 namespace {
@@ -24,16 +24,24 @@ ResultsContent results() {
               {"truly_safe", r < 7},
               {"landed", r < 9}};
     if (r < 9) o["miss_distance_m"] = static_cast<double>(r);  // 0..8
-    c.runs[{1, r}] = {{"type", "run"}, {"point", 1}, {"run", r}, {"params", {{"scene.rock_density", 0.2}}},
+    c.runs[{1, r}] = {{"type", "run"}, {"point", 1},
+                      {"run", r},      {"params", {{"scene.rock_density", 0.2}}},
                       {"wall_s", 2.0}, {"outcome", o}};
   }
   for (std::uint64_t r = 0; r < 4; ++r) {
-    c.runs[{0, r}] = {{"type", "run"}, {"point", 0}, {"run", r}, {"params", {{"scene.rock_density", 0.1}}},
-                      {"wall_s", 1.0}, {"outcome", {{"exit", "touchdown"}, {"truly_safe", true}, {"landed", true}}}};
+    c.runs[{0, r}] = {{"type", "run"},
+                      {"point", 0},
+                      {"run", r},
+                      {"params", {{"scene.rock_density", 0.1}}},
+                      {"wall_s", 1.0},
+                      {"outcome", {{"exit", "touchdown"}, {"truly_safe", true}, {"landed", true}}}};
   }
-  c.sessions.push_back({{"type", "session"}, {"runner", "fork"}, {"jobs", 2}, {"runs", 10}, {"wall_s", 12.0}});
-  c.sessions.push_back({{"type", "session"}, {"runner", "fork"}, {"jobs", 2}, {"runs", 4}, {"wall_s", 2.0}});
-  c.sessions.push_back({{"type", "session"}, {"runner", "mpi"}, {"jobs", 2}, {"runs", 0}, {"wall_s", 1.0}});
+  c.sessions.push_back(
+      {{"type", "session"}, {"runner", "fork"}, {"jobs", 2}, {"runs", 10}, {"wall_s", 12.0}});
+  c.sessions.push_back(
+      {{"type", "session"}, {"runner", "fork"}, {"jobs", 2}, {"runs", 4}, {"wall_s", 2.0}});
+  c.sessions.push_back(
+      {{"type", "session"}, {"runner", "mpi"}, {"jobs", 2}, {"runs", 0}, {"wall_s", 1.0}});
   return c;
 }
 
@@ -103,8 +111,9 @@ TEST(Summary, TableAndJson) {
   EXPECT_NE(table.find("fork x2 1000 s"), std::string::npos) << table;
   const json j = to_json(s);
   EXPECT_EQ(j["points"][1]["proportions"]["truly_safe"]["successes"], 7);
-  EXPECT_DOUBLE_EQ(j["points"][1]["proportions"]["truly_safe"]["clopper_pearson95"][0].get<double>(),
-                   clopper_pearson_interval(7, 10).lo);
+  EXPECT_DOUBLE_EQ(
+      j["points"][1]["proportions"]["truly_safe"]["clopper_pearson95"][0].get<double>(),
+      clopper_pearson_interval(7, 10).lo);
   EXPECT_EQ(j["throughput"][0]["runs"], 14);
 }
 

@@ -35,8 +35,7 @@ std::uint64_t stream_seed(std::uint64_t seed, std::uint64_t stream) {
 
 void require(bool ok, const char* field, const char* allowed) {
   if (!ok) {
-    throw std::invalid_argument(std::string("ScanTrialConfig.") + field + " must be in " +
-                                allowed);
+    throw std::invalid_argument(std::string("ScanTrialConfig.") + field + " must be in " + allowed);
   }
 }
 
@@ -70,8 +69,7 @@ void validate(const ScanTrialConfig& c) {
           "pointing_resolution_rad", "[4e-6, 1e-3] rad");
   require(c.pointing_error_rad >= 0.0 && c.pointing_error_rad <= 1e-2, "pointing_error_rad",
           "[0, 0.01] rad");
-  require(c.divergence_rad >= 0.0 && c.divergence_rad <= 1e-2, "divergence_rad",
-          "[0, 0.01] rad");
+  require(c.divergence_rad >= 0.0 && c.divergence_rad <= 1e-2, "divergence_rad", "[0, 0.01] rad");
   require(c.bundle_rays >= 1 && c.bundle_rays <= 1000, "bundle_rays", "[1, 1000]");
   require(c.lander_diameter_m > 0.0 && c.lander_diameter_m <= 20.0, "lander_diameter_m",
           "(0, 20] m");
@@ -79,8 +77,7 @@ void validate(const ScanTrialConfig& c) {
   require(c.max_incidence_rad > 0.0 && c.max_incidence_rad < 90.0 * kTrialDegree,
           "max_incidence_rad", "(0, 90 deg)");
   require(c.hazard_buffer_m >= 0.0 && c.hazard_buffer_m <= 20.0, "hazard_buffer_m", "[0, 20] m");
-  require(c.scan_duration_s > 0.0 && c.scan_duration_s <= 100.0, "scan_duration_s",
-          "(0, 100] s");
+  require(c.scan_duration_s > 0.0 && c.scan_duration_s <= 100.0, "scan_duration_s", "(0, 100] s");
   require(std::isfinite(c.descent_rate_mps) && c.descent_rate_mps <= 200.0, "descent_rate_mps",
           "[0, 200] m/s, or < 0 for the default");
   require(c.site_offset_m >= 0.0 && c.site_offset_m <= 150.0, "site_offset_m", "[0, 150] m");
@@ -253,7 +250,8 @@ std::vector<ScanTrialResult> run_scan_trial_variants(
     if (!truth_done) {
       truth_done = true;
       const int stride = std::max(
-          1, static_cast<int>(std::ceil(cells / std::sqrt(static_cast<double>(config.truth_sites)))));
+          1,
+          static_cast<int>(std::ceil(cells / std::sqrt(static_cast<double>(config.truth_sites)))));
       for (int row = stride / 2; row < cells; row += stride) {
         for (int col = stride / 2; col < cells; col += stride) {
           if (!map.known(row, col)) {

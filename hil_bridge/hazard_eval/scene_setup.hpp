@@ -5,10 +5,10 @@
 #include <memory>
 #include <string>
 
-#include "hil_bridge/hazard_eval/synthetic_scene.hpp"
 #include "emulator/lidar/heightfield_tracer.hpp"
 #include "emulator/terrain/height_source.hpp"
 #include "emulator/terrain/truth_evaluator.hpp"
+#include "hil_bridge/hazard_eval/synthetic_scene.hpp"
 
 namespace lidar_hil::hazard_eval {
 

@@ -2,12 +2,12 @@
 // run against our target over the loopback with one duty switched off at a time, exactly the
 // check for that duty fails.
 
-#include <gtest/gtest.h>
-
 #include <atomic>
 #include <functional>
 #include <set>
 #include <thread>
+
+#include <gtest/gtest.h>
 
 #include "drivers/channel/message_channel.hpp"
 #include "drivers/link/loopback_link.hpp"
@@ -55,7 +55,8 @@ ConformanceReport check_our_target(drivers::Framing framing, target::TargetLoopO
                                    const ConformanceOptions& options,
                                    std::function<bool(const protocols::Message&)> drop = {}) {
   drivers::LoopbackPair pair = drivers::make_loopback_pair(drivers::LoopbackConfig{});
-  DroppingLink out(*pair.b, drop ? std::move(drop) : [](const protocols::Message&) { return false; });
+  DroppingLink out(
+      *pair.b, drop ? std::move(drop) : [](const protocols::Message&) { return false; });
   drivers::MessageChannel channel(out, framing, protocols::Node::kTarget);
   target::Executive executive;
   EXPECT_TRUE(executive.initialise(target::ExecutiveConfig{}).ok());
@@ -89,9 +90,8 @@ target::TargetLoopOptions loop_with_timeout(std::chrono::milliseconds peer_timeo
 }
 
 TEST(ConformanceChecker, PassesOurTarget) {
-  const ConformanceReport r = check_our_target(drivers::Framing::ccsds_datagram,
-                                               loop_with_timeout(std::chrono::milliseconds(300)),
-                                               quick());
+  const ConformanceReport r = check_our_target(
+      drivers::Framing::ccsds_datagram, loop_with_timeout(std::chrono::milliseconds(300)), quick());
   EXPECT_EQ(r.failed(), 0) << r.text();
   EXPECT_EQ(r.checks.size(), 24U) << r.text();
 }
@@ -160,16 +160,14 @@ TEST(ConformanceChecker, FailsATargetThatRefusesANavStateSilently) {
 }
 
 TEST(ConformanceChecker, FailsATargetThatNeverReportsASilentPeer) {
-  const ConformanceReport r = check_our_target(drivers::Framing::ccsds_datagram,
-                                               loop_with_timeout(std::chrono::milliseconds(0)),
-                                               quick());
+  const ConformanceReport r = check_our_target(
+      drivers::Framing::ccsds_datagram, loop_with_timeout(std::chrono::milliseconds(0)), quick());
   EXPECT_EQ(failed(r), std::vector<std::string>{"silence for 0.3 s reported once"}) << r.text();
 }
 
 TEST(ConformanceChecker, FailsATargetThatReportsSilenceTooEarly) {
-  const ConformanceReport r = check_our_target(drivers::Framing::ccsds_datagram,
-                                               loop_with_timeout(std::chrono::milliseconds(100)),
-                                               quick());
+  const ConformanceReport r = check_our_target(
+      drivers::Framing::ccsds_datagram, loop_with_timeout(std::chrono::milliseconds(100)), quick());
   EXPECT_EQ(failed(r), std::vector<std::string>{"silence for 0.3 s reported once"}) << r.text();
 }
 
@@ -196,9 +194,8 @@ TEST(ConformanceChecker, FailsATargetWhoseEchoLeavesBeforeItArrived) {
 
 // Classic CAN: the ISO-TP sender checks run (and pass) only there.
 TEST(ConformanceChecker, ChecksTheIsoTpSenderOnClassicCan) {
-  const ConformanceReport r = check_our_target(drivers::Framing::can_classic,
-                                               loop_with_timeout(std::chrono::milliseconds(300)),
-                                               quick());
+  const ConformanceReport r = check_our_target(
+      drivers::Framing::can_classic, loop_with_timeout(std::chrono::milliseconds(300)), quick());
   EXPECT_EQ(r.failed(), 0) << r.text();
   int isotp = 0;
   for (const ConformanceCheck& c : r.checks) isotp += c.name.rfind("ISO-TP sender", 0) == 0;

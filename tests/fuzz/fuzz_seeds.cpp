@@ -9,8 +9,8 @@
 
 #include "drivers/recording/capture.hpp"
 #include "tests/conformance/golden_vectors.hpp"
-#include "tests/support/pcapng_builder.hpp"
 #include "tests/fuzz/fuzz_frames.hpp"
+#include "tests/support/pcapng_builder.hpp"
 
 namespace {
 
@@ -64,15 +64,27 @@ void write_capture_seeds(const std::filesystem::path& dir,
   packet.push_back(0x08);
   packet.push_back(0x00);
   const std::size_t udp_len = 8 + datagram.size();
-  const std::vector<std::uint8_t> ip = {0x45, 0, 0, static_cast<std::uint8_t>(20 + udp_len), 0, 0,
-                                        0x40, 0, 64, 17, 0, 0, 127, 0, 0, 1, 127, 0, 0, 1,
-                                        0xC3, 0x50, 0xC3, 0x51, 0, static_cast<std::uint8_t>(udp_len),
-                                        0, 0};
+  const std::vector<std::uint8_t> ip = {0x45, 0,
+                                        0,    static_cast<std::uint8_t>(20 + udp_len),
+                                        0,    0,
+                                        0x40, 0,
+                                        64,   17,
+                                        0,    0,
+                                        127,  0,
+                                        0,    1,
+                                        127,  0,
+                                        0,    1,
+                                        0xC3, 0x50,
+                                        0xC3, 0x51,
+                                        0,    static_cast<std::uint8_t>(udp_len),
+                                        0,    0};
   packet.insert(packet.end(), ip.begin(), ip.end());
   packet.insert(packet.end(), datagram.begin(), datagram.end());
   ng.enhanced(0, 12345, packet);
   ng.simple(packet);
-  if (!ng.write((dir / "2").string())) std::cerr << "fuzz_seeds: cannot write " << dir / "2" << "\n";
+  if (!ng.write((dir / "2").string()))
+    std::cerr << "fuzz_seeds: cannot write " << dir / "2"
+              << "\n";
   {
     drv::PcapWriter w((dir / "3").string(), drv::kLinktypeUsbLinuxMmapped);
     drv::CapturedFrame f;

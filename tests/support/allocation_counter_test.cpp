@@ -1,9 +1,9 @@
 #include "tests/support/allocation_counter.hpp"
 
-#include <gtest/gtest.h>
-
 #include <memory>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 namespace lidar_hil::test_support {
 namespace {

@@ -4,11 +4,11 @@
 // emulator a FunctionFS gadget, the target a libusb host, through dummy_hcd). Lockstep makes the
 // landing bit-identical on every link for one seed.
 
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cstdio>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 #include "drivers/recording/capture.hpp"
 #include "hil_bridge/landing.hpp"
@@ -26,11 +26,12 @@ LandingConfig config(LinkKind link) {
 }
 
 void print(const char* name, const LandingOutcome& o) {
-  std::printf("%s: landed %d safe %d at (%.6f, %.6f) t %.3f s, %d redesignations, %llu frames out, "
-              "%.1f s wall\n",
-              name, o.landed, o.judgement.truly_safe, o.touchdown.footpad_centroid_m.x(),
-              o.touchdown.footpad_centroid_m.y(), o.touchdown.time_s, o.session.redesignations,
-              static_cast<unsigned long long>(o.session.frames_sent), o.session.wall_time_s);
+  std::printf(
+      "%s: landed %d safe %d at (%.6f, %.6f) t %.3f s, %d redesignations, %llu frames out, "
+      "%.1f s wall\n",
+      name, o.landed, o.judgement.truly_safe, o.touchdown.footpad_centroid_m.x(),
+      o.touchdown.footpad_centroid_m.y(), o.touchdown.time_s, o.session.redesignations,
+      static_cast<unsigned long long>(o.session.frames_sent), o.session.wall_time_s);
   const HeartbeatStats& h = o.session.heartbeats;
   std::vector<double> rt = h.round_trip_s;
   std::sort(rt.begin(), rt.end());
@@ -73,9 +74,9 @@ TEST(ClosedLoopVm, SameLandingOverLoopbackCanFdClassicCanAndUsb) {
     }
     EXPECT_EQ(frames.size(), o.session.frames_sent + o.session.frames_received) << to_string(link);
     EXPECT_EQ(o.recorded_frames, frames.size()) << to_string(link);
-    const auto fd = std::count_if(frames.begin(), frames.end(), [](const drivers::CapturedFrame& f) {
-      return (f.flags & drivers::kFrameCanFd) != 0;
-    });
+    const auto fd = std::count_if(
+        frames.begin(), frames.end(),
+        [](const drivers::CapturedFrame& f) { return (f.flags & drivers::kFrameCanFd) != 0; });
     EXPECT_EQ(static_cast<std::size_t>(fd), link == LinkKind::canfd ? frames.size() : 0U)
         << to_string(link);
     std::printf("%s: recorded %zu frames to %s\n", to_string(link).c_str(), frames.size(),

@@ -2,24 +2,23 @@
 // forked workers, a kill and a resume, an interrupt, a refused resume, and MPI with two ranks;
 // every way gives the same run lines (wall time aside).
 
-#include <gtest/gtest.h>
-
-#include <fcntl.h>
-#include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <chrono>
 #include <cstdlib>
+#include <fcntl.h>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <set>
+#include <signal.h>
+#include <spawn.h>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <unistd.h>
 #include <vector>
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include "hil_bridge/campaign/results_file.hpp"
 
@@ -28,7 +27,8 @@ namespace {
 
 using nlohmann::json;
 
-const std::filesystem::path kSmoke = std::filesystem::path(LIDAR_HIL_SOURCE_DIR) / "campaigns/smoke.json";
+const std::filesystem::path kSmoke =
+    std::filesystem::path(LIDAR_HIL_SOURCE_DIR) / "campaigns/smoke.json";
 
 std::filesystem::path work_dir() {
   static const std::filesystem::path dir = [] {
@@ -88,8 +88,8 @@ Finished run(const std::vector<std::string>& args) {
 
 std::vector<std::string> campaign_run(const std::filesystem::path& out,
                                       std::vector<std::string> extra = {}) {
-  std::vector<std::string> args = {LIDAR_HIL_CAMPAIGN_PROGRAM, "run", kSmoke.string(), "--out",
-                                   out.string(), "--jobs", "2"};
+  std::vector<std::string> args = {
+      LIDAR_HIL_CAMPAIGN_PROGRAM, "run", kSmoke.string(), "--out", out.string(), "--jobs", "2"};
   args.insert(args.end(), extra.begin(), extra.end());
   return args;
 }
@@ -135,8 +135,8 @@ TEST(CampaignProgram, RunsEveryLandingOnceAndSummarises) {
   const ResultsContent c = read_results(reference());
   ASSERT_EQ(c.sessions.size(), 1u);
   EXPECT_EQ(c.sessions[0]["runs"], 6);
-  const Finished summary = run({LIDAR_HIL_CAMPAIGN_PROGRAM, "summary", reference().string(), "--json",
-                                (work_dir() / "summary.json").string()});
+  const Finished summary = run({LIDAR_HIL_CAMPAIGN_PROGRAM, "summary", reference().string(),
+                                "--json", (work_dir() / "summary.json").string()});
   EXPECT_EQ(summary.code, 0) << summary.output;
   EXPECT_NE(summary.output.find("Clopper-Pearson"), std::string::npos) << summary.output;
   const json j = json::parse(slurp(work_dir() / "summary.json"));
@@ -184,8 +184,8 @@ TEST(CampaignProgram, ResumingWithAnotherDefinitionIsRefused) {
   std::ofstream(other_file) << other.dump();
   const auto copy = work_dir() / "copy.jsonl";
   std::filesystem::copy_file(reference(), copy, std::filesystem::copy_options::overwrite_existing);
-  const Finished f = run({LIDAR_HIL_CAMPAIGN_PROGRAM, "run", other_file.string(), "--out",
-                          copy.string(), "--resume"});
+  const Finished f = run(
+      {LIDAR_HIL_CAMPAIGN_PROGRAM, "run", other_file.string(), "--out", copy.string(), "--resume"});
   EXPECT_EQ(f.code, 1);
   EXPECT_NE(f.output.find("refusing to resume"), std::string::npos) << f.output;
   EXPECT_EQ(slurp(copy), slurp(reference()));  // untouched
@@ -212,7 +212,8 @@ TEST(CampaignProgram, BadDefinitionsAndArgumentsNameTheProblem) {
 }
 
 #ifdef LIDAR_HIL_CAMPAIGN_MPI_PROGRAM
-std::vector<std::string> mpirun(const std::filesystem::path& out, std::vector<std::string> extra = {},
+std::vector<std::string> mpirun(const std::filesystem::path& out,
+                                std::vector<std::string> extra = {},
                                 const std::filesystem::path& definition = kSmoke) {
   // Two ranks on this host, traffic on the loopback only; root needs the two OMPI variables.
   ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
@@ -225,10 +226,22 @@ std::vector<std::string> mpirun(const std::filesystem::path& out, std::vector<st
   // CampaignProgram runs with it on. Read by the ranks at start, not by this process.
   ::setenv("ASAN_OPTIONS", "detect_leaks=0", 1);
 #endif
-  std::vector<std::string> args = {LIDAR_HIL_MPIEXEC, "-np", "2", "--oversubscribe",
-                                   "--mca", "btl", "self,tcp", "--mca", "btl_tcp_if_include", "lo",
-                                   "--mca", "oob_tcp_if_include", "lo",
-                                   LIDAR_HIL_CAMPAIGN_MPI_PROGRAM, definition.string(), "--out",
+  std::vector<std::string> args = {LIDAR_HIL_MPIEXEC,
+                                   "-np",
+                                   "2",
+                                   "--oversubscribe",
+                                   "--mca",
+                                   "btl",
+                                   "self,tcp",
+                                   "--mca",
+                                   "btl_tcp_if_include",
+                                   "lo",
+                                   "--mca",
+                                   "oob_tcp_if_include",
+                                   "lo",
+                                   LIDAR_HIL_CAMPAIGN_MPI_PROGRAM,
+                                   definition.string(),
+                                   "--out",
                                    out.string()};
   args.insert(args.end(), extra.begin(), extra.end());
   return args;
@@ -286,11 +299,13 @@ TEST(CampaignMpi, ScanTrialsToo) {
   }
   // Common random numbers: both variants saw the same scan (same truth sites and samples).
   EXPECT_EQ(runs.at({0, 0})["outcome"]["truth_sites"], runs.at({1, 0})["outcome"]["truth_sites"]);
-  EXPECT_EQ(runs.at({0, 1})["outcome"]["samples_valid"], runs.at({1, 1})["outcome"]["samples_valid"]);
+  EXPECT_EQ(runs.at({0, 1})["outcome"]["samples_valid"],
+            runs.at({1, 1})["outcome"]["samples_valid"]);
 }
 #else
 TEST(CampaignMpi, NeedsMpi) {
-  GTEST_SKIP() << "lidar-hil-campaign-mpi is not built: CMake found no MPI (install libopenmpi-dev)";
+  GTEST_SKIP()
+      << "lidar-hil-campaign-mpi is not built: CMake found no MPI (install libopenmpi-dev)";
 }
 #endif
 

@@ -96,7 +96,9 @@ TEST(ClosedLoop, LandsSafelyWithAFreeRunningLidar) {
   const LandingOutcome o = run_landing(c);
   ASSERT_TRUE(o.landed) << o.session.error;
   EXPECT_TRUE(o.judgement.truly_safe);
-  EXPECT_EQ(o.session.channel.received[static_cast<std::size_t>(protocols::MessageKind::kScanRequest)], 0U);
+  EXPECT_EQ(
+      o.session.channel.received[static_cast<std::size_t>(protocols::MessageKind::kScanRequest)],
+      0U);
   EXPECT_GT(o.session.scans.size(), 40U);  // every second down to touchdown, not to 20 m only
   // All but the scan cut short by the touchdown.
   EXPECT_EQ(o.target_counters.scans_processed + 1, o.session.scans.size());
@@ -187,7 +189,7 @@ TEST(ClosedLoop, LandsThroughLostRepliesByAnsweringANavStateSentAgain) {
   const LandingOutcome o = run_landing(c);
   ASSERT_TRUE(o.session.error.empty()) << o.session.error;
   ASSERT_TRUE(clean.landed && o.landed);
-  EXPECT_EQ(o.faults.frames, 0U);  // nothing drawn on the emulator's side
+  EXPECT_EQ(o.faults.frames, 0U);          // nothing drawn on the emulator's side
   EXPECT_GT(o.target_faults.dropped, 5U);  // ~2 % of ~800 frames
   EXPECT_GT(o.session.received_from_target.lost, 0U);
   EXPECT_GT(o.target_counters.nav_answered_again, 0U);
@@ -212,7 +214,7 @@ TEST(ClosedLoop, ATargetProcessInjectsItsSidesFaults) {
   ASSERT_TRUE(o.session.error.empty()) << o.session.error;
   ASSERT_TRUE(o.landed);
   EXPECT_TRUE(o.judgement.truly_safe);
-  EXPECT_GT(o.faults.dropped, 10U);                      // ours, to the target
+  EXPECT_GT(o.faults.dropped, 10U);                    // ours, to the target
   EXPECT_GT(o.session.received_from_target.lost, 0U);  // its, to us
   EXPECT_EQ(o.target_exit, "lidar-hil-target exit code 0");
 }
@@ -312,10 +314,12 @@ TEST(ClosedLoop, RecordsTheLinkTrafficAsPcap) {
   ASSERT_EQ(f.frames.size(), o.session.frames_sent + o.session.frames_received);
   EXPECT_EQ(o.recorded_frames, f.frames.size());
   const auto from_emulator = [](const drivers::CapturedFrame& x) { return x.src_port == 50000; };
-  EXPECT_EQ(static_cast<std::uint64_t>(std::count_if(f.frames.begin(), f.frames.end(), from_emulator)),
-            o.session.frames_sent);
+  EXPECT_EQ(
+      static_cast<std::uint64_t>(std::count_if(f.frames.begin(), f.frames.end(), from_emulator)),
+      o.session.frames_sent);
   protocols::Message first;
-  ASSERT_EQ(protocols::decode_datagram(f.frames.front().payload, first), protocols::DecodeStatus::kOk);
+  ASSERT_EQ(protocols::decode_datagram(f.frames.front().payload, first),
+            protocols::DecodeStatus::kOk);
   EXPECT_TRUE(std::holds_alternative<protocols::Heartbeat>(first.body));
   const auto last_sent = std::find_if(f.frames.rbegin(), f.frames.rend(), from_emulator);
   protocols::Message last;
@@ -324,7 +328,8 @@ TEST(ClosedLoop, RecordsTheLinkTrafficAsPcap) {
   ASSERT_NE(end, nullptr);
   EXPECT_EQ(end->code, protocols::kStatusSessionEnd);
   for (const drivers::CapturedFrame& x : f.frames) {
-    EXPECT_TRUE(x.src_port == 50000 ? x.dst_port == 50001 : x.src_port == 50001 && x.dst_port == 50000);
+    EXPECT_TRUE(x.src_port == 50000 ? x.dst_port == 50001
+                                    : x.src_port == 50001 && x.dst_port == 50000);
   }
 }
 
@@ -391,7 +396,7 @@ TEST(ClosedLoop, HeartbeatsMeasureTheTargetClockAndReportAnOffsetBeyondTheLimit)
     const int periodic = static_cast<int>(std::floor((r.steps - 1) * 0.1 + 1e-9));
     EXPECT_GE(h.sent, 1 + periodic);
     EXPECT_LE(h.sent, 4 + periodic);
-    EXPECT_GT(periodic, 50);  // a 60 s descent
+    EXPECT_GT(periodic, 50);                                             // a 60 s descent
     EXPECT_EQ(h.round_trip_s.size(), static_cast<std::size_t>(h.sent));  // a lossless link
     for (const double rt : h.round_trip_s) EXPECT_GE(rt, 0.0);
     const std::size_t b = h.best().value();

@@ -4,14 +4,14 @@
 // erect; retargets of 0, 20, 50 and 100 m at several altitudes; hard cases; no NaN ever.
 
 #include <cmath>
+#include <numbers>
 #include <ostream>
 #include <string>
-#include <numbers>
 
 #include <gtest/gtest.h>
 
-#include "emulator/terrain/function_height_source.hpp"
 #include "emulator/dynamics/terrain_height.hpp"
+#include "emulator/terrain/function_height_source.hpp"
 #include "emulator/terrain/terrain_config.hpp"
 #include "emulator/terrain/tiled_terrain.hpp"
 #include "tests/integration/guidance/landing_run.hpp"

@@ -7,12 +7,12 @@
 
 #include <gtest/gtest.h>
 
+#include "emulator/terrain/function_height_source.hpp"
+#include "fsw_under_test/hazard/hazard_detector.hpp"
 #include "hil_bridge/hazard_eval/emulated_scan.hpp"
 #include "hil_bridge/hazard_eval/hazard_render.hpp"
 #include "hil_bridge/hazard_eval/scan_trial.hpp"
 #include "hil_bridge/hazard_eval/scene_setup.hpp"
-#include "emulator/terrain/function_height_source.hpp"
-#include "fsw_under_test/hazard/hazard_detector.hpp"
 #include "imaging/image.hpp"
 
 namespace lidar_hil {
@@ -188,8 +188,8 @@ TEST(HazardVsTruth, PicturesOfARealScanAreWritten) {
   const std::string dir =
       (std::filesystem::temp_directory_path() / "lidar_hil_hazard_truth_test").string();
   std::filesystem::create_directories(dir);
-  const auto maps = hazard_eval::render_maps(
-      run.detector, run.result, hazard::SiteXY{scene.centre_x_m, scene.centre_y_m}, 4);
+  const auto maps = hazard_eval::render_maps(run.detector, run.result,
+                                             hazard::SiteXY{scene.centre_x_m, scene.centre_y_m}, 4);
   const auto paths = hazard_eval::write_maps(maps, dir, "seed5");
   ASSERT_EQ(paths.size(), 7U);
   const imaging::Image safe = imaging::read_png(paths[5]);

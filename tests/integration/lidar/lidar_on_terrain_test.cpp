@@ -21,7 +21,6 @@
 namespace lidar_hil {
 namespace {
 
-
 terrain::TerrainConfig scene(double rock_density) {
   terrain::TerrainConfig c = terrain::default_scene();
   c.rocks.rock_density = rock_density;
