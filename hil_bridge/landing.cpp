@@ -328,35 +328,23 @@ std::vector<std::string> target_arguments(const LandingConfig& c, const Vec3& si
     const std::to_chars_result r = std::to_chars(text, text + sizeof text, v);
     return std::string(text, r.ptr);
   };
-  // clang-format off: one option and its value a line
-  std::vector<std::string> args = {"--site",
-                                   exact(site.x()) + "," + exact(site.y()) + "," + exact(site.z()),
-                                   "--resolution",
-                                   std::to_string(c.lidar.resolution),
-                                   "--fov-deg",
-                                   exact(c.lidar.field_of_view_deg),
-                                   "--variant",
-                                   to_string(c.fsw.hazard_variant),
-                                   "--scan-period",
-                                   exact(c.fsw.scan_period_s),
-                                   "--min-redesignation-height",
-                                   exact(c.fsw.min_redesignation_height_m),
-                                   "--max-roughness",
-                                   exact(c.fsw.max_roughness_m),
-                                   "--max-thrust",
-                                   exact(c.vehicle.max_thrust_n),
-                                   "--isp",
-                                   exact(c.vehicle.isp_s),
-                                   "--dry-mass",
-                                   exact(c.vehicle.dry_mass_kg),
-                                   "--max-range",
-                                   exact(c.lidar.max_range_m),
-                                   "--seed",
-                                   std::to_string(c.scene.seed),
-                                   "--peer-timeout",
-                                   exact(c.peer_timeout_s),
-                                   "--clock-offset-limit",
-                                   exact(c.clock_offset_limit_s)};
+  // One option and its value a line:
+  // clang-format off
+  std::vector<std::string> args = {
+      "--site", exact(site.x()) + "," + exact(site.y()) + "," + exact(site.z()),
+      "--resolution", std::to_string(c.lidar.resolution),
+      "--fov-deg", exact(c.lidar.field_of_view_deg),
+      "--variant", to_string(c.fsw.hazard_variant),
+      "--scan-period", exact(c.fsw.scan_period_s),
+      "--min-redesignation-height", exact(c.fsw.min_redesignation_height_m),
+      "--max-roughness", exact(c.fsw.max_roughness_m),
+      "--max-thrust", exact(c.vehicle.max_thrust_n),
+      "--isp", exact(c.vehicle.isp_s),
+      "--dry-mass", exact(c.vehicle.dry_mass_kg),
+      "--max-range", exact(c.lidar.max_range_m),
+      "--seed", std::to_string(c.scene.seed),
+      "--peer-timeout", exact(c.peer_timeout_s),
+      "--clock-offset-limit", exact(c.clock_offset_limit_s)};
   // clang-format on
   if (c.fsw.free_running_lidar) args.emplace_back("--free-running");
   if (c.faults.to_emulator()) {

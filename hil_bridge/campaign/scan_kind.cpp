@@ -44,46 +44,29 @@ hazard_eval::ScanTrialConfig scan_config_from_json(const json& config) {
   for (auto it = config.begin(); it != config.end(); ++it) {
     const std::string& k = it.key();
     const json& v = *it;
-    if (k == "rock_density")
-      c.rock_density = number(v, k);
-    else if (k == "altitude_m")
-      c.altitude_m = number(v, k);
-    else if (k == "resolution")
-      c.resolution = integer(v, k);
-    else if (k == "range_noise_m")
-      c.range_noise_m = number(v, k);
-    else if (k == "variant")
-      c.variant = variant(v);
-    else if (k == "field_of_view_deg")
-      c.field_of_view_rad = number(v, k) * kDegree;
-    else if (k == "range_resolution_m")
-      c.range_resolution_m = number(v, k);
-    else if (k == "pointing_error_deg")
-      c.pointing_error_rad = number(v, k) * kDegree;
-    else if (k == "pointing_resolution_deg")
-      c.pointing_resolution_rad = number(v, k) * kDegree;
-    else if (k == "divergence_deg")
-      c.divergence_rad = number(v, k) * kDegree;
-    else if (k == "bundle_rays")
-      c.bundle_rays = integer(v, k);
-    else if (k == "lander_diameter_m")
-      c.lander_diameter_m = number(v, k);
-    else if (k == "max_roughness_m")
-      c.max_roughness_m = number(v, k);
-    else if (k == "max_incidence_deg")
-      c.max_incidence_rad = number(v, k) * kDegree;
-    else if (k == "hazard_buffer_m")
-      c.hazard_buffer_m = number(v, k);
-    else if (k == "scan_duration_s")
-      c.scan_duration_s = number(v, k);
-    else if (k == "descent_rate_mps")
-      c.descent_rate_mps = number(v, k);
-    else if (k == "site_offset_m")
-      c.site_offset_m = number(v, k);
-    else if (k == "truth_sites")
-      c.truth_sites = integer(v, k);
-    else
-      fail(k, "is not a field of the scan trial (scan_kind.hpp lists them)");
+    // One field a line:
+    // clang-format off
+    if (k == "rock_density") c.rock_density = number(v, k);
+    else if (k == "altitude_m") c.altitude_m = number(v, k);
+    else if (k == "resolution") c.resolution = integer(v, k);
+    else if (k == "range_noise_m") c.range_noise_m = number(v, k);
+    else if (k == "variant") c.variant = variant(v);
+    else if (k == "field_of_view_deg") c.field_of_view_rad = number(v, k) * kDegree;
+    else if (k == "range_resolution_m") c.range_resolution_m = number(v, k);
+    else if (k == "pointing_error_deg") c.pointing_error_rad = number(v, k) * kDegree;
+    else if (k == "pointing_resolution_deg") c.pointing_resolution_rad = number(v, k) * kDegree;
+    else if (k == "divergence_deg") c.divergence_rad = number(v, k) * kDegree;
+    else if (k == "bundle_rays") c.bundle_rays = integer(v, k);
+    else if (k == "lander_diameter_m") c.lander_diameter_m = number(v, k);
+    else if (k == "max_roughness_m") c.max_roughness_m = number(v, k);
+    else if (k == "max_incidence_deg") c.max_incidence_rad = number(v, k) * kDegree;
+    else if (k == "hazard_buffer_m") c.hazard_buffer_m = number(v, k);
+    else if (k == "scan_duration_s") c.scan_duration_s = number(v, k);
+    else if (k == "descent_rate_mps") c.descent_rate_mps = number(v, k);
+    else if (k == "site_offset_m") c.site_offset_m = number(v, k);
+    else if (k == "truth_sites") c.truth_sites = integer(v, k);
+    else fail(k, "is not a field of the scan trial (scan_kind.hpp lists them)");
+    // clang-format on
   }
   try {
     hazard_eval::validate(c);
