@@ -80,6 +80,7 @@ struct MessageChannel::CanState {
   explicit CanState(bool is_fd, protocols::Node self) : fd(is_fd) {
     items.resize(kCanQueueFrames);
     payloads.resize(kCanQueuedPayloads);
+    pending_fc.reserve(protocols::kStreamCount);
     for (std::size_t i = 0; i < protocols::kStreamCount; ++i) {
       const auto source = static_cast<protocols::Node>(i / protocols::kKindCount);
       const auto kind = static_cast<MessageKind>(i % protocols::kKindCount);
@@ -155,8 +156,8 @@ struct MessageChannel::CanState {
   std::chrono::steady_clock::time_point next_cf_time{};
   std::optional<CanFrame> pending_frame;  // taken from a sender, refused by the link: resend
   // Our receivers' flow-control frames the link refused under back-pressure, oldest first: sent
-  // before anything else (the peer's sender waits on them; one is lost only when a receiver
-  // answers again before the last went out, which drops the older).
+  // before anything else (the peer's sender waits on them). At most one a receiver: a newer one
+  // replaces its older one still waiting (room reserved for all, so none allocates).
   std::vector<CanFrame> pending_fc;
   // When each receiver took its last frame of a transfer under way (N_Cr).
   std::array<std::chrono::steady_clock::time_point, protocols::kStreamCount> rx_frame_time{};
@@ -255,7 +256,6 @@ MessageChannel::MessageChannel(Link& link, Framing framing, protocols::Node self
   }
   if (framing == Framing::usb_bulk) {
     usb_ = std::make_unique<protocols::UsbDeframer>();
-    usb_rest_.reserve(rx_buffer_.size());
   }
   if (framing == Framing::can_fd || framing == Framing::can_classic) {
     can_ = std::make_unique<CanState>(framing == Framing::can_fd, self);
@@ -403,9 +403,9 @@ std::optional<ChannelStatus> MessageChannel::next_usb_message(protocols::Message
       counters_.decode.count(d);
       if (d == protocols::DecodeStatus::kOk) return accept(out);
     }
-    if (usb_rest_at_ == usb_rest_.size()) return std::nullopt;
-    const std::size_t taken =
-        usb_->push(std::span<const std::uint8_t>(usb_rest_).subspan(usb_rest_at_));
+    if (usb_rest_at_ == usb_rest_end_) return std::nullopt;
+    const std::size_t taken = usb_->push(std::span<const std::uint8_t>(rx_buffer_)
+                                             .subspan(usb_rest_at_, usb_rest_end_ - usb_rest_at_));
     if (taken == 0) return std::nullopt;  // the deframer is full: poll() first, next time
     usb_rest_at_ += taken;
   }
@@ -577,8 +577,8 @@ ChannelStatus MessageChannel::receive(protocols::Message& out) {
   }
   if (usb_) {
     // A piece of the byte stream: it may hold several frames, part of one, or junk.
-    usb_rest_.assign(bytes.begin(), bytes.end());
     usb_rest_at_ = 0;
+    usb_rest_end_ = bytes.size();
     if (const auto m = next_usb_message(out)) return *m;
     return ChannelStatus::would_block;
   }
@@ -658,8 +658,14 @@ ChannelStatus MessageChannel::receive_can(const ReceivedFrame& received, protoco
   if (send_fc) {
     const LinkStatus s = link_.send(to_link_frame(fc));
     if (is_back_pressure(s)) {
-      if (c.pending_fc.size() == protocols::kStreamCount) c.pending_fc.erase(c.pending_fc.begin());
-      c.pending_fc.push_back(fc);
+      // A receiver's newer flow control replaces its older one still waiting.
+      const auto same = std::find_if(c.pending_fc.begin(), c.pending_fc.end(),
+                                     [&](const CanFrame& p) { return p.id == fc.id; });
+      if (same != c.pending_fc.end()) {
+        *same = fc;
+      } else {
+        c.pending_fc.push_back(fc);
+      }
     } else if (s != LinkStatus::ok) {
       ++counters_.link_errors;
     }

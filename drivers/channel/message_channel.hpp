@@ -180,8 +180,11 @@ class MessageChannel {
   LinkStatus last_link_status_ = LinkStatus::ok;
   std::int64_t last_rx_time_ns_ = 0;
   std::unique_ptr<protocols::UsbDeframer> usb_;
-  std::vector<std::uint8_t> usb_rest_;  // the last piece of the stream received,
-  std::size_t usb_rest_at_ = 0;         // pushed into the deframer up to here
+  // USB: the last piece of the stream received, rx_buffer_[0, usb_rest_end_), pushed into the
+  // deframer up to usb_rest_at_ (the link is read again once it is all pushed, or once the
+  // deframer takes no more).
+  std::size_t usb_rest_at_ = 0;
+  std::size_t usb_rest_end_ = 0;
   std::unique_ptr<CanState> can_;
 };
 

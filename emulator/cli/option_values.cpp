@@ -20,11 +20,11 @@ double number(const std::string& option, const std::string& text, double lo, dou
   const char* end = text.data() + text.size();
   const auto r = std::from_chars(text.data(), end, v, std::chars_format::general);
   if (text.empty() || r.ec != std::errc{} || r.ptr != end || !std::isfinite(v)) {
-    throw BadValue(option + " = '" + text + "' is not a number");
+    throw UsageError(option + " = '" + text + "' is not a number");
   }
   if (!(v >= lo && v <= hi)) {
-    throw BadValue(option + " = " + text + " is outside [" + shortest(lo) + ", " + shortest(hi) +
-                   "]");
+    throw UsageError(option + " = " + text + " is outside [" + shortest(lo) + ", " + shortest(hi) +
+                     "]");
   }
   return v;
 }
@@ -32,16 +32,28 @@ double number(const std::string& option, const std::string& text, double lo, dou
 std::uint64_t whole(const std::string& option, const std::string& text, std::uint64_t lo,
                     std::uint64_t hi) {
   if (text.empty() || text.find_first_not_of("0123456789") != std::string::npos) {
-    throw BadValue(option + " = '" + text + "' is not a whole number in decimal digits");
+    throw UsageError(option + " = '" + text + "' is not a whole number in decimal digits");
   }
   std::uint64_t v = 0;
   const char* end = text.data() + text.size();
   const auto r = std::from_chars(text.data(), end, v, 10);
   if (r.ec == std::errc::result_out_of_range || v < lo || v > hi) {
-    throw BadValue(option + " = " + text + " is outside [" + std::to_string(lo) + ", " +
-                   std::to_string(hi) + "]");
+    throw UsageError(option + " = " + text + " is outside [" + std::to_string(lo) + ", " +
+                     std::to_string(hi) + "]");
   }
   return v;
+}
+
+double number_or(const OptionValues& given, const std::string& option, double fallback, double lo,
+                 double hi) {
+  const auto it = given.find(option);
+  return it == given.end() ? fallback : number(option, it->second, lo, hi);
+}
+
+std::uint64_t whole_or(const OptionValues& given, const std::string& option, std::uint64_t fallback,
+                       std::uint64_t lo, std::uint64_t hi) {
+  const auto it = given.find(option);
+  return it == given.end() ? fallback : whole(option, it->second, lo, hi);
 }
 
 }  // namespace lidar_hil::emulator_cli

@@ -6,16 +6,21 @@
 // "1e3" are refused, not read as 10, 2^64 - 1, 16 or 1000), and a message names the option.
 
 #include <cstdint>
+#include <map>
 #include <stdexcept>
 #include <string>
 
 namespace lidar_hil::emulator_cli {
 
-// A value that is not what its option takes; what() names the option and the value.
-class BadValue : public std::invalid_argument {
+// A command line the program refuses (a value its option does not take, an unknown option, a
+// missing one); what() says which. The programs exit 2 on it, with their usage.
+class UsageError : public std::invalid_argument {
  public:
   using std::invalid_argument::invalid_argument;
 };
+
+// The values given on a command line, by option ("--seed" -> "7").
+using OptionValues = std::map<std::string, std::string>;
 
 // The whole of `text` as a finite decimal number in [lo, hi].
 double number(const std::string& option, const std::string& text, double lo, double hi);
@@ -23,6 +28,12 @@ double number(const std::string& option, const std::string& text, double lo, dou
 // The whole of `text` as decimal digits, a value in [lo, hi].
 std::uint64_t whole(const std::string& option, const std::string& text, std::uint64_t lo,
                     std::uint64_t hi);
+
+// number() and whole() of `option`'s value in `given`, or `fallback` where it is not given.
+double number_or(const OptionValues& given, const std::string& option, double fallback, double lo,
+                 double hi);
+std::uint64_t whole_or(const OptionValues& given, const std::string& option, std::uint64_t fallback,
+                       std::uint64_t lo, std::uint64_t hi);
 
 // The shortest text that reads back as x ("1", "0.01", "1e+06"): std::to_string would print
 // 1.000000.

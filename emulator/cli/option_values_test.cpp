@@ -9,12 +9,12 @@
 namespace lidar_hil::emulator_cli {
 namespace {
 
-// The message of the BadValue that f throws, or "" when it throws none.
+// The message of the UsageError that f throws, or "" when it throws none.
 template <class F>
 std::string refusal(F&& f) {
   try {
     f();
-  } catch (const BadValue& e) {
+  } catch (const UsageError& e) {
     return e.what();
   }
   return "";
@@ -55,6 +55,15 @@ TEST(OptionValues, WholeNumbersAreDecimalDigitsOnly) {
   // One past 2^64 - 1 is out of range, not wrapped.
   EXPECT_EQ(refusal([&] { whole("--seed", "18446744073709551616", 0, kMax); }),
             "--seed = 18446744073709551616 is outside [0, 18446744073709551615]");
+}
+
+TEST(OptionValues, AnOptionNotGivenTakesItsFallbackAndAGivenOneIsChecked) {
+  const OptionValues given{{"--lines", "40"}, {"--fov", "91"}};
+  EXPECT_EQ(whole_or(given, "--lines", 100, 1, 4000), 40U);
+  EXPECT_EQ(whole_or(given, "--samples", 100, 1, 4000), 100U);
+  EXPECT_EQ(number_or(given, "--rate", 1e4, 1.0, 1e7), 1e4);
+  EXPECT_EQ(refusal([&] { number_or(given, "--fov", 10.0, 0.01, 90.0); }),
+            "--fov = 91 is outside [0.01, 90]");
 }
 
 TEST(OptionValues, ShortestTextReadsBack) {

@@ -42,10 +42,7 @@ using namespace lidar_hil;
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-class UsageError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+using emulator_cli::UsageError;
 
 constexpr const char* kUsage =
     "usage: lidar-hil-scan --ply FILE.ply --png FILE.png --relief FILE.png (any of them) [--json]\n"
@@ -85,7 +82,7 @@ const std::vector<std::string> kValueOptions = {"--ply",
                                                 "--upscale"};
 
 struct Args {
-  std::map<std::string, std::string> values;
+  emulator_cli::OptionValues values;
   bool json = false;
 };
 
@@ -116,31 +113,14 @@ Args parse(int argc, char** argv) {
   return a;
 }
 
-// The option's value as a number in [lo, hi], or `fallback` where it is not given.
+// The option's value as a number in [lo, hi] (a whole number: decimal digits only), or
+// `fallback` where it is not given.
 double number(const Args& a, const std::string& opt, double fallback, double lo, double hi) {
-  const auto it = a.values.find(opt);
-  if (it == a.values.end()) {
-    return fallback;
-  }
-  try {
-    return emulator_cli::number(opt, it->second, lo, hi);
-  } catch (const emulator_cli::BadValue& e) {
-    throw UsageError(e.what());
-  }
+  return emulator_cli::number_or(a.values, opt, fallback, lo, hi);
 }
-
-// The same for a whole number (decimal digits only).
 std::uint64_t whole(const Args& a, const std::string& opt, std::uint64_t fallback, std::uint64_t lo,
                     std::uint64_t hi) {
-  const auto it = a.values.find(opt);
-  if (it == a.values.end()) {
-    return fallback;
-  }
-  try {
-    return emulator_cli::whole(opt, it->second, lo, hi);
-  } catch (const emulator_cli::BadValue& e) {
-    throw UsageError(e.what());
-  }
+  return emulator_cli::whole_or(a.values, opt, fallback, lo, hi);
 }
 
 std::string text(const Args& a, const std::string& opt, const std::string& fallback,

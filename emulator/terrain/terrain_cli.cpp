@@ -45,10 +45,7 @@ namespace {
 
 using namespace lidar_hil::terrain;
 
-class UsageError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+using lidar_hil::emulator_cli::UsageError;
 
 constexpr const char* kUsage =
     "usage: lidar-hil-terrain COMMAND [options]\n"
@@ -67,7 +64,7 @@ constexpr const char* kUsage =
 
 struct Args {
   std::string command;
-  std::map<std::string, std::string> values;
+  lidar_hil::emulator_cli::OptionValues values;
   std::vector<std::string> flags;
 };
 
@@ -116,31 +113,14 @@ Args parse(int argc, char** argv) {
   return args;
 }
 
-// The option's value as a number in [lo, hi], or `fallback` where it is not given.
+// The option's value as a number in [lo, hi] (a whole number: decimal digits only), or
+// `fallback` where it is not given.
 double number(const Args& args, const std::string& opt, double fallback, double lo, double hi) {
-  const auto it = args.values.find(opt);
-  if (it == args.values.end()) {
-    return fallback;
-  }
-  try {
-    return lidar_hil::emulator_cli::number(opt, it->second, lo, hi);
-  } catch (const lidar_hil::emulator_cli::BadValue& e) {
-    throw UsageError(e.what());
-  }
+  return lidar_hil::emulator_cli::number_or(args.values, opt, fallback, lo, hi);
 }
-
-// The same for a whole number (decimal digits only).
 std::uint64_t whole(const Args& args, const std::string& opt, std::uint64_t fallback,
                     std::uint64_t lo, std::uint64_t hi) {
-  const auto it = args.values.find(opt);
-  if (it == args.values.end()) {
-    return fallback;
-  }
-  try {
-    return lidar_hil::emulator_cli::whole(opt, it->second, lo, hi);
-  } catch (const lidar_hil::emulator_cli::BadValue& e) {
-    throw UsageError(e.what());
-  }
+  return lidar_hil::emulator_cli::whole_or(args.values, opt, fallback, lo, hi);
 }
 
 std::string text(const Args& args, const std::string& opt, const std::string& fallback = "") {
