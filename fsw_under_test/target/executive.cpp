@@ -242,7 +242,9 @@ void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t seque
   }
 
   // A scan whose end was lost is processed after the grace period; one whose data stopped,
-  // after the request timeout, whatever its header's times say.
+  // after the request timeout, whatever its header's times say (data that came before the
+  // first NavState, with no time yet, counts from it).
+  if (scan_data_at_s_ < 0.0) scan_data_at_s_ = t_s;
   if (assembler_.poll(t_s, config_.scan_grace_s) == AssemblyEvent::completed ||
       (assembler_.in_progress() && t_s - scan_data_at_s_ > config_.scan_request_timeout_s &&
        assembler_.give_up() == AssemblyEvent::completed)) {

@@ -171,7 +171,8 @@ class Executive {
   guidance::GuidanceCommand command_{};
   Eigen::Vector3d site_m_ = Eigen::Vector3d::Zero();
   double now_s_ = -1.0;
-  double scan_data_at_s_ = -1.0;  // [s] executive time of the scan under way's last data
+  // [s] executive time of the scan under way's last data (< 0: it came before any NavState)
+  double scan_data_at_s_ = -1.0;
   double last_nav_time_s_ = -1.0;
   std::uint16_t last_nav_sequence_ = 0;                  // the count of the NavState answered last
   std::optional<protocols::ThrustCommand> last_answer_;  // and its ThrustCommand

@@ -145,6 +145,15 @@ class ExecutiveTest : public ::testing::Test {
     feed(Message{protocols::Node::kEmulator, 0, e});
   }
 
+  // The site reports of one scan of flat ground, with the pre-planned site at (x, 0, 0).
+  std::vector<protocols::SiteReport> scan_flat_ground_with_site_at(double x_m) {
+    config.initial_site_m = Eigen::Vector3d(x_m, 0.0, 0.0);
+    EXPECT_TRUE(exec.initialise(config).ok());
+    feed(nav_at(0.0));
+    stream_scan(1, 0.05, Scene{});
+    return replies_of<protocols::SiteReport>();
+  }
+
   // The replies hold exactly one Status, with this code, detail and severity.
   void expect_one_status(std::uint16_t code, std::uint32_t detail, protocols::Severity severity) {
     const auto statuses = replies_of<protocols::Status>();
@@ -227,6 +236,27 @@ TEST_F(ExecutiveTest, AScanWhoseDataStopsIsGivenUpAfterTheRequestTimeout) {
   EXPECT_EQ(exec.assembly().scans_stalled, 1U);
   EXPECT_EQ(exec.counters().scans_processed, 1U);
   EXPECT_EQ(replies_of<protocols::ScanRequest>().size(), 2U);  // asked for again
+}
+
+// Data that comes before the first NavState has no time yet: it counts from that NavState, not
+// from time zero (a target joining at t = 100 s gives the scan under way its 3 s, not none).
+TEST_F(ExecutiveTest, ScanDataBeforeTheFirstNavStateCountsFromIt) {
+  protocols::ScanHeader h;
+  h.scan_id = 1;
+  h.start_time_ns = protocols::time_to_ns(1e6);  // no end by its own times before then
+  h.pulse_period_ns = 100'000;
+  h.sensor_position_mm = protocols::vec3_to_code(0, 0, kAltitudeM, protocols::kPositionLsb_m);
+  h.sensor_attitude = protocols::quat_to_code(0.0, 1.0, 0.0, 0.0);
+  h.samples_per_line = 100;
+  h.lines = 100;
+  h.fov_theta_nrad = protocols::to_code_u32(config.field_of_view_rad, protocols::kFovLsb_rad);
+  h.fov_phi_nrad = h.fov_theta_nrad;
+  feed(Message{protocols::Node::kEmulator, 0, h});
+  feed(nav_at(100.0));
+  EXPECT_TRUE(exec.assembly_in_progress());
+  feed(nav_at(103.5));
+  EXPECT_FALSE(exec.assembly_in_progress());
+  EXPECT_EQ(exec.assembly().scans_stalled, 1U);
 }
 
 TEST_F(ExecutiveTest, TheLastNavStateSentAgainIsAnsweredAgainUnlessItIsADuplicate) {
@@ -337,11 +367,7 @@ TEST_F(ExecutiveTest, RockOnTheSiteCausesARedesignationToSafeGround) {
 // sent a diverting vehicle back and forth: the scans look along the body, away from the new
 // site). The map of a scan from 100 m spans +-8.7 m; the site is 40 m away.
 TEST_F(ExecutiveTest, ASiteTheMapDoesNotShowIsKept) {
-  config.initial_site_m = Eigen::Vector3d(40.0, 0.0, 0.0);
-  ASSERT_TRUE(exec.initialise(config).ok());
-  feed(nav_at(0.0));
-  stream_scan(1, 0.05, Scene{});
-  const auto reports = replies_of<protocols::SiteReport>();
+  const auto reports = scan_flat_ground_with_site_at(40.0);
   ASSERT_EQ(reports.size(), 1U);
   EXPECT_FALSE(reports[0].retarget);
   EXPECT_FALSE(reports[0].safe);  // not seen, so not checked
@@ -353,11 +379,7 @@ TEST_F(ExecutiveTest, ASiteTheMapDoesNotShowIsKept) {
 // A site in the keep-out band along the map's edge (7.5 m out, the edge at 8.7 m, the buffer
 // 2.5 m) is kept too: the edge is where the map ends, not a hazard.
 TEST_F(ExecutiveTest, ASiteInTheBandAlongTheMapsEdgeIsKept) {
-  config.initial_site_m = Eigen::Vector3d(7.5, 0.0, 0.0);
-  ASSERT_TRUE(exec.initialise(config).ok());
-  feed(nav_at(0.0));
-  stream_scan(1, 0.05, Scene{});
-  const auto reports = replies_of<protocols::SiteReport>();
+  const auto reports = scan_flat_ground_with_site_at(7.5);
   ASSERT_EQ(reports.size(), 1U);
   EXPECT_FALSE(reports[0].retarget);
   EXPECT_EQ(exec.site_m().x(), 7.5);
