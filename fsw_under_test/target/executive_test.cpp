@@ -84,6 +84,22 @@ class ExecutiveTest : public ::testing::Test {
     return v;
   }
 
+  // The ScanHeader of a 100 x 100 raster scan from (0, 0, kAltitudeM) looking straight down,
+  // its first pulse at start_s, 0.1 ms apart.
+  [[nodiscard]] protocols::ScanHeader header(std::uint32_t id, double start_s) const {
+    protocols::ScanHeader h;
+    h.scan_id = id;
+    h.start_time_ns = protocols::time_to_ns(start_s);
+    h.pulse_period_ns = 100'000;
+    h.sensor_position_mm = protocols::vec3_to_code(0, 0, kAltitudeM, protocols::kPositionLsb_m);
+    h.sensor_attitude = protocols::quat_to_code(0.0, 1.0, 0.0, 0.0);
+    h.samples_per_line = static_cast<std::uint16_t>(config.samples_per_line);
+    h.lines = static_cast<std::uint16_t>(config.lines);
+    h.fov_theta_nrad = protocols::to_code_u32(config.field_of_view_rad, protocols::kFovLsb_rad);
+    h.fov_phi_nrad = h.fov_theta_nrad;
+    return h;
+  }
+
   // Streams a 100 x 100 raster scan of `scene` from (0, 0, kAltitudeM), looking straight down,
   // with NavStates every 50 ms, as the emulator would; `drop_block` loses one block.
   // `crc_flip` is XORed into the ScanEnd's CRC.
@@ -93,17 +109,7 @@ class ExecutiveTest : public ::testing::Test {
     const int m = config.lines;
     const double f = config.field_of_view_rad;
     const protocols::SampleQuantization q;
-    protocols::ScanHeader h;
-    h.scan_id = id;
-    h.start_time_ns = protocols::time_to_ns(start_s);
-    h.pulse_period_ns = 100'000;
-    h.sensor_position_mm = protocols::vec3_to_code(0, 0, kAltitudeM, protocols::kPositionLsb_m);
-    h.sensor_attitude = protocols::quat_to_code(0.0, 1.0, 0.0, 0.0);
-    h.samples_per_line = static_cast<std::uint16_t>(n);
-    h.lines = static_cast<std::uint16_t>(m);
-    h.fov_theta_nrad = protocols::to_code_u32(f, protocols::kFovLsb_rad);
-    h.fov_phi_nrad = h.fov_theta_nrad;
-    feed(Message{protocols::Node::kEmulator, 0, h});
+    feed(Message{protocols::Node::kEmulator, 0, header(id, start_s)});
 
     protocols::ScanCrc crc;
     const Eigen::Vector3d p(0.0, 0.0, kAltitudeM);
@@ -216,17 +222,7 @@ TEST_F(ExecutiveTest, EveryNavStateGetsAThrustCommandAndScansAreRequestedOncePer
 TEST_F(ExecutiveTest, AScanWhoseDataStopsIsGivenUpAfterTheRequestTimeout) {
   feed(nav_at(0.0));
   ASSERT_EQ(replies_of<protocols::ScanRequest>().size(), 1U);
-  protocols::ScanHeader h;
-  h.scan_id = 1;
-  h.start_time_ns = protocols::time_to_ns(1e6);
-  h.pulse_period_ns = 100'000;
-  h.sensor_position_mm = protocols::vec3_to_code(0, 0, kAltitudeM, protocols::kPositionLsb_m);
-  h.sensor_attitude = protocols::quat_to_code(0.0, 1.0, 0.0, 0.0);
-  h.samples_per_line = 100;
-  h.lines = 100;
-  h.fov_theta_nrad = protocols::to_code_u32(config.field_of_view_rad, protocols::kFovLsb_rad);
-  h.fov_phi_nrad = h.fov_theta_nrad;
-  feed(Message{protocols::Node::kEmulator, 0, h});
+  feed(Message{protocols::Node::kEmulator, 0, header(1, 1e6)});  // no end by its times till then
   ASSERT_TRUE(exec.assembly_in_progress());
   for (int i = 1; i <= 58; ++i) feed(nav_at(0.05 * i));  // to 2.9 s
   EXPECT_TRUE(exec.assembly_in_progress());
@@ -241,17 +237,7 @@ TEST_F(ExecutiveTest, AScanWhoseDataStopsIsGivenUpAfterTheRequestTimeout) {
 // Data that comes before the first NavState has no time yet: it counts from that NavState, not
 // from time zero (a target joining at t = 100 s gives the scan under way its 3 s, not none).
 TEST_F(ExecutiveTest, ScanDataBeforeTheFirstNavStateCountsFromIt) {
-  protocols::ScanHeader h;
-  h.scan_id = 1;
-  h.start_time_ns = protocols::time_to_ns(1e6);  // no end by its own times before then
-  h.pulse_period_ns = 100'000;
-  h.sensor_position_mm = protocols::vec3_to_code(0, 0, kAltitudeM, protocols::kPositionLsb_m);
-  h.sensor_attitude = protocols::quat_to_code(0.0, 1.0, 0.0, 0.0);
-  h.samples_per_line = 100;
-  h.lines = 100;
-  h.fov_theta_nrad = protocols::to_code_u32(config.field_of_view_rad, protocols::kFovLsb_rad);
-  h.fov_phi_nrad = h.fov_theta_nrad;
-  feed(Message{protocols::Node::kEmulator, 0, h});
+  feed(Message{protocols::Node::kEmulator, 0, header(1, 1e6)});  // no end by its times till then
   feed(nav_at(100.0));
   EXPECT_TRUE(exec.assembly_in_progress());
   feed(nav_at(103.5));
