@@ -248,14 +248,18 @@ ScanStatus HazardDetector::map_points(int count, double cell_size_m, const SiteX
   result.previous_safe = choice.previous_safe;
   result.previous_near_hazard = choice.previous_near_hazard;
   if (choice.any_safe) {
-    const int r = choice.cell.row;
-    const int c = choice.cell.col;
-    result.site_m = Eigen::Vector3d(x0 + map_.local_x_m(c), y0 + map_.local_y_m(r),
-                                    z0 + static_cast<double>(surface_.smooth_height_m().at(r, c)));
+    result.site_m = site_at(choice.cell);
     result.site_smoothed_cost = choice.smoothed_cost;
     result.site_cost = choice.cost;
   }
   return result.status = ScanStatus::ok;
+}
+
+Eigen::Vector3d HazardDetector::site_at(GridCell cell) const {
+  return {map_.centre_x_m() + map_.local_x_m(cell.col),
+          map_.centre_y_m() + map_.local_y_m(cell.row),
+          map_.reference_z_m() +
+              static_cast<double>(surface_.smooth_height_m().at(cell.row, cell.col))};
 }
 
 }  // namespace lidar_hil::hazard

@@ -89,6 +89,10 @@ class HazardDetector {
                                           double cell_size_m, const SiteXY* previous_site,
                                           HazardResult& result);
 
+  // The point in L of cell `cell` of the last map, on its smooth surface (HazardResult::site_m
+  // is the selected cell's): for the selector's other sites (SiteSelector::ranked_sites).
+  [[nodiscard]] Eigen::Vector3d site_at(GridCell cell) const;
+
   // Run-time switch between plane-fit variants (no reallocation).
   void set_variant(PlaneFitVariant variant) { config_.variant = variant; }
   [[nodiscard]] const HazardConfig& config() const { return config_; }

@@ -1,10 +1,12 @@
 #include "fsw_under_test/hazard/hazard_detector.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
 #include <random>
+#include <span>
 
 #include <gtest/gtest.h>
 
@@ -370,6 +372,71 @@ TEST(HazardDetector, ReportsWhetherThePreviousSiteIsStillSafe) {
   Mapped far_run;
   run(far_run, PlaneFitVariant::per_cell_robust, flat, &far);
   EXPECT_FALSE(far_run.result.previous_in_map);
+}
+
+// The executive's further sites (SiteSelector::ranked_sites), checked cell by cell against the
+// maps: by cost, the first is the selected site, and no safe cell a spacing away from the cells
+// before pick k costs less than it; by nearness, none is nearer the previous site. All are safe
+// and a spacing apart; a full map of safe ground gives as many as asked.
+TEST(HazardDetector, RankedSitesStartAtTheSiteAndKeepTheirOrderAndSpacing) {
+  // A 4 deg slope with a 3 cm ripple: roughness and incidence both vary, so the costs do.
+  const HeightFn h = [](double x, double y) {
+    return 0.07 * x + 0.03 * std::sin(2.0 * x) * std::cos(1.3 * y);
+  };
+  const SiteXY previous{coord(20), coord(40)};
+  Mapped m;
+  run(m, PlaneFitVariant::per_cell_robust, h, &previous);
+  ASSERT_EQ(m.status, ScanStatus::ok);
+  ASSERT_TRUE(m.result.any_safe);
+  const SiteSelector& sel = m.detector.selector();
+  constexpr int kSpacing = 10;
+  std::array<GridCell, 6> picks{};
+  const int by_cost = sel.ranked_sites(SiteOrder::cost, kSpacing, std::span(picks).first(3), 0);
+  ASSERT_EQ(by_cost, 3);
+  const int all = sel.ranked_sites(SiteOrder::nearness, kSpacing, picks, by_cost);
+  ASSERT_EQ(all, 6);
+  EXPECT_EQ(picks[0].row, site_cell(m).row);
+  EXPECT_EQ(picks[0].col, site_cell(m).col);
+  const GridCell prev{static_cast<int>(std::lround(previous.y_m / kCell + 0.5 * (kCells - 1))),
+                      static_cast<int>(std::lround(previous.x_m / kCell + 0.5 * (kCells - 1)))};
+  const auto distance2 = [&](int r, int c) {
+    return (r - prev.row) * (r - prev.row) + (c - prev.col) * (c - prev.col);
+  };
+  for (int k = 0; k < all; ++k) {
+    const GridCell& p = picks[static_cast<std::size_t>(k)];
+    EXPECT_EQ(sel.safe_map().at(p.row, p.col), SafeClass::safe) << k;
+    const float cost_k = sel.smoothed_cost().at(p.row, p.col);
+    for (int r = 0; r < kCells; ++r) {
+      for (int c = 0; c < kCells; ++c) {
+        if (sel.safe_map().at(r, c) != SafeClass::safe) continue;
+        bool apart = true;
+        for (int j = 0; j < k; ++j) {
+          apart = apart && chebyshev(picks[static_cast<std::size_t>(j)], r, c) >= kSpacing;
+        }
+        if (!apart) continue;
+        if (k < by_cost) {
+          EXPECT_GE(sel.smoothed_cost().at(r, c), cost_k - 1e-6F) << k << ": " << r << "," << c;
+        } else {
+          EXPECT_GE(distance2(r, c), distance2(p.row, p.col)) << k << ": " << r << "," << c;
+        }
+      }
+    }
+    for (int j = 0; j < k; ++j) {
+      EXPECT_GE(chebyshev(picks[static_cast<std::size_t>(j)], p.row, p.col), kSpacing) << j << k;
+    }
+  }
+  // A 63-cell map has safe cells 10 from its edges only, 43 a side: at most 25 cells 10 apart.
+  std::array<GridCell, 40> many{};
+  const int n = sel.ranked_sites(SiteOrder::cost, kSpacing, many, 0);
+  EXPECT_GT(n, 6);
+  EXPECT_LE(n, 25);
+  // Nothing safe: nothing ranked.
+  Mapped rough;
+  run(rough, PlaneFitVariant::per_cell_robust,
+      [](double x, double y) { return 0.8 * std::sin(3.0 * x) * std::sin(3.0 * y); });
+  ASSERT_EQ(rough.status, ScanStatus::ok);
+  ASSERT_FALSE(rough.result.any_safe);
+  EXPECT_EQ(rough.detector.selector().ranked_sites(SiteOrder::cost, kSpacing, many, 0), 0);
 }
 
 TEST(HazardDetector, RefusesToRunUninitialisedOrMisconfigured) {

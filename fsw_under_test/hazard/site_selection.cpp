@@ -5,6 +5,29 @@
 #include <limits>
 
 namespace lidar_hil::hazard {
+namespace {
+
+// The running choice of select() and ranked_sites(): least cost, costs within a float's
+// resolution tied (the maps are float) and ties to the least distance; among equal ones the
+// first offered (the scan goes row by row, column by column).
+struct BestCell {
+  double cost = std::numeric_limits<double>::infinity();
+  double distance = std::numeric_limits<double>::infinity();
+  GridCell cell;
+  bool any = false;
+
+  void offer(double c, double d, GridCell at) {
+    constexpr double kTie = 1e-6;
+    if (c < cost - kTie || (c <= cost + kTie && d < distance)) {
+      cost = std::min(cost, c);
+      distance = d;
+      cell = at;
+      any = true;
+    }
+  }
+};
+
+}  // namespace
 
 void SiteSelector::allocate(int cells_per_side) {
   n_ = cells_per_side;
@@ -61,10 +84,9 @@ void SiteSelector::select(const Grid<std::uint8_t>& valid, const Grid<float>& ro
   const int h = std::max(settings.smoothing_half_width, 1);
   const int full = (2 * h + 1) * (2 * h + 1);
   const double inv_full = 1.0 / static_cast<double>(full);
-  const double target_r = previous != nullptr ? previous->row : 0.5 * (n_ - 1);
-  const double target_c = previous != nullptr ? previous->col : 0.5 * (n_ - 1);
-  double best_cost = std::numeric_limits<double>::infinity();
-  double best_distance = std::numeric_limits<double>::infinity();
+  target_r_ = previous != nullptr ? previous->row : 0.5 * (n_ - 1);
+  target_c_ = previous != nullptr ? previous->col : 0.5 * (n_ - 1);
+  BestCell best;
   for (int r = 0; r < n_; ++r) {
     for (int c = 0; c < n_; ++c) {
       const CellWindow w = centred_window(r, c, h, n_, n_);
@@ -75,22 +97,13 @@ void SiteSelector::select(const Grid<std::uint8_t>& valid, const Grid<float>& ro
         continue;
       }
       ++choice.safe_cells;
-      const double dr = r - target_r;
-      const double dc = c - target_c;
-      const double distance = dr * dr + dc * dc;
-      // Costs within a float's resolution are ties (the map is float).
-      constexpr double kTie = 1e-6;
-      if (smoothed < best_cost - kTie) {
-        best_cost = smoothed;
-        best_distance = distance;
-        choice.cell = {r, c};
-      } else if (smoothed <= best_cost + kTie && distance < best_distance) {
-        best_cost = std::min(best_cost, smoothed);
-        best_distance = distance;
-        choice.cell = {r, c};
-      }
+      const double dr = r - target_r_;
+      const double dc = c - target_c_;
+      // The map's (float) value, as ranked_sites() sees it.
+      best.offer(static_cast<double>(smoothed_.at(r, c)), dr * dr + dc * dc, {r, c});
     }
   }
+  choice.cell = best.cell;
   choice.any_safe = choice.safe_cells > 0;
   if (choice.any_safe) {
     choice.smoothed_cost = static_cast<double>(smoothed_.at(choice.cell.row, choice.cell.col));
@@ -110,6 +123,40 @@ void SiteSelector::select(const Grid<std::uint8_t>& valid, const Grid<float>& ro
       }
     }
   }
+}
+
+int SiteSelector::ranked_sites(SiteOrder order, int spacing, std::span<GridCell> out,
+                               int taken) const {
+  const int capacity = static_cast<int>(out.size());
+  int count = std::clamp(taken, 0, capacity);
+  for (; count < capacity; ++count) {
+    BestCell best;
+    for (int r = 0; r < n_; ++r) {
+      for (int c = 0; c < n_; ++c) {
+        if (class_.at(r, c) != SafeClass::safe) {
+          continue;
+        }
+        bool apart = true;
+        for (int k = 0; k < count && apart; ++k) {
+          const GridCell& o = out[static_cast<std::size_t>(k)];
+          apart = std::abs(o.row - r) >= spacing || std::abs(o.col - c) >= spacing;
+        }
+        if (!apart) {
+          continue;
+        }
+        const double dr = r - target_r_;
+        const double dc = c - target_c_;
+        const double cost =
+            order == SiteOrder::cost ? static_cast<double>(smoothed_.at(r, c)) : 0.0;
+        best.offer(cost, dr * dr + dc * dc, {r, c});
+      }
+    }
+    if (!best.any) {
+      break;
+    }
+    out[static_cast<std::size_t>(count)] = best.cell;
+  }
+  return count;
 }
 
 }  // namespace lidar_hil::hazard

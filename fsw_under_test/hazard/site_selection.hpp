@@ -14,10 +14,14 @@
 //    previous site (or the map centre when there is none), then to the lower row, lower column.
 //  - For the previous site: whether it is in the map, safe, and whether an observed hazard lies
 //    at or within the buffer of it (the executive keeps a site that no hazard was seen near).
+//  - After select(), ranked_sites() lists further safe cells, best first or nearest the previous
+//    site first, each a given distance from those before it: the sites the executive tries in
+//    turn when guidance cannot reach the best one.
 //
 // No allocation after allocate(); no exceptions.
 
 #include <cstdint>
+#include <span>
 
 #include "fsw_under_test/hazard/grid.hpp"
 
@@ -59,6 +63,11 @@ struct SiteChoice {
   double previous_smoothed_cost = 1.0;
 };
 
+// The order of ranked_sites(): select()'s (least smoothed cost, ties to the cell nearest the
+// previous site, then the lower row, lower column), or nearest the previous site first (then the
+// lower row, lower column).
+enum class SiteOrder : std::uint8_t { cost, nearness };
+
 class SiteSelector {
  public:
   void allocate(int cells_per_side);
@@ -67,6 +76,13 @@ class SiteSelector {
   void select(const Grid<std::uint8_t>& valid, const Grid<float>& roughness_m,
               const Grid<float>& incidence_rad, const SiteSettings& settings,
               const GridCell* previous, SiteChoice& choice);
+
+  // After select(): fills out[taken ..] with safe cells in `order`, each at least `spacing` cells
+  // (Chebyshev distance) from every cell in out[0 .. k) before it, the cells already in
+  // out[0 .. taken) included; returns how many out holds then. In order `cost`, the first cell
+  // of an empty list is select()'s. Bounded: out.size() passes over the map.
+  [[nodiscard]] int ranked_sites(SiteOrder order, int spacing, std::span<GridCell> out,
+                                 int taken) const;
 
   [[nodiscard]] const Grid<SafeClass>& safe_map() const { return class_; }
   [[nodiscard]] const Grid<float>& cost() const { return cost_; }
@@ -79,6 +95,9 @@ class SiteSelector {
   Grid<float> smoothed_;
   SummedArea hazards_;
   SummedArea costs_;
+  // select()'s previous site (or the map centre), in cells: its tie-break.
+  double target_r_ = 0.0;
+  double target_c_ = 0.0;
 };
 
 }  // namespace lidar_hil::hazard

@@ -1,6 +1,8 @@
 #include "fsw_under_test/target/executive.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <span>
 #include <variant>
 
 #include "protocols/quantization.hpp"
@@ -222,6 +224,7 @@ void Executive::on_nav_state(const protocols::NavState& nav, std::uint16_t seque
   state.position_m = r_m;
   state.velocity_mps = v_mps;
   state.mass_kg = mass_kg;
+  nav_state_ = state;
   const guidance::StepStatus step = guidance_.step(state, command_);
   ++counters_.guidance_cycles;
   if (step != guidance::StepStatus::ok) {
@@ -342,9 +345,18 @@ void Executive::on_scan_completed(Outbox& out) {
   }
   const bool can_redesignate = footpad_height_m_ > config_.min_redesignation_height_m;
   bool retargeted = false;
+  double site_cost = last_hazard_.site_smoothed_cost;
   if (!keep && last_hazard_.any_safe && can_redesignate) {
-    if (guidance_.retarget(last_hazard_.site_m) == guidance::RetargetStatus::accepted) {
-      site_m_ = last_hazard_.site_m;
+    // The best site guidance can reach: a site beyond its limits would be flown only part of the
+    // way, to a point no scan checked (LandingGuidance flies the reachable point nearest it).
+    const std::optional<hazard::GridCell> cell = reachable_site();
+    if (!cell) {
+      ++counters_.redesignations_unreachable;
+    } else if (const Eigen::Vector3d site = detector_.site_at(*cell);
+               guidance_.retarget(site) == guidance::RetargetStatus::accepted) {
+      site_m_ = site;
+      site_cost =
+          static_cast<double>(detector_.selector().smoothed_cost().at(cell->row, cell->col));
       retargeted = true;
       ++counters_.redesignations;
     }
@@ -392,13 +404,34 @@ void Executive::on_scan_completed(Outbox& out) {
     report.time_ns = protocols::time_to_ns(now_s_ < 0.0 ? scan.end_time_s : now_s_);
     report.scan_id = scan.scan_id;
     report.site_mm = protocols::vec3_to_code(site_m_.x(), site_m_.y(), site_m_.z(), kPositionLsb_m);
-    const double cost = keep ? 0.0 : last_hazard_.site_smoothed_cost;
+    const double cost = keep ? 0.0 : site_cost;
     report.cost_micro = protocols::to_code_u32(cost, protocols::kCostLsb);
     // Safe: the site passed every check of this scan (a kept site only where it was seen safe).
     report.safe = (keep && last_hazard_.previous_safe) || (retargeted && last_hazard_.any_safe);
     report.retarget = retargeted;
     m->body = report;
   }
+}
+
+std::optional<hazard::GridCell> Executive::reachable_site() {
+  // The best sites first, then the safe ground nearest the site flown (a short divert is the
+  // likeliest to be within reach when the best ones are not); a lander's footprint apart.
+  const hazard::SiteSelector& selector = detector_.selector();
+  const int spacing = std::max(last_hazard_.footprint_cells, 1);
+  const std::span<hazard::GridCell> all(candidates_);
+  int count = selector.ranked_sites(hazard::SiteOrder::cost, spacing, all.first(kSitesByCost), 0);
+  count = selector.ranked_sites(hazard::SiteOrder::nearness, spacing, all, count);
+  if (!nav_state_ && count > 0) {
+    return candidates_[0];  // no state yet, so guidance has not started: the best site
+  }
+  for (int i = 0; i < count; ++i) {
+    const hazard::GridCell cell = candidates_[static_cast<std::size_t>(i)];
+    if (guidance_.assess(*nav_state_, detector_.site_at(cell)).reachable) {
+      return cell;
+    }
+    ++counters_.candidates_unreachable;
+  }
+  return std::nullopt;
 }
 
 void Executive::send_heartbeat_echo(const protocols::Heartbeat& hb, Outbox& out) {

@@ -9,7 +9,9 @@
 //   ScanHeader / SampleBlock / ScanEnd ──▶ ScanAssembler ──▶ HazardDetector
 //            ──▶ keep the site unless the map shows a hazard at it or within the keep-out
 //                distance of it (a site outside the map, or in its edge band, is kept), else
-//                the best safe site ──▶ retarget
+//                the best safe site guidance can reach from the last NavState (the best few
+//                sites, then those nearest the site flown; none reachable: the site is kept)
+//                ──▶ retarget
 //            ──▶ SiteReport (after Status scan incomplete / CRC mismatch / hazard fault)
 //   Heartbeat ──▶ Heartbeat (time transfer echo; the loop stamps it with its wall clock)
 //
@@ -108,6 +110,10 @@ struct ExecutiveCounters {
   std::uint64_t redesignations = 0;
   std::uint64_t sites_not_in_map = 0;   // scans whose map did not cover the site (it was kept)
   std::uint64_t unreachable_sites = 0;  // guidance reported the site beyond the limits
+  // Safe sites passed over because guidance could not reach them from the last NavState, and
+  // scans whose hazardous site had no reachable safe site to go to (the site was kept).
+  std::uint64_t candidates_unreachable = 0;
+  std::uint64_t redesignations_unreachable = 0;
   std::uint64_t heartbeats = 0;
   std::uint64_t status_received = 0;
   std::uint64_t unexpected_messages = 0;  // kinds the target never receives
@@ -152,6 +158,9 @@ class Executive {
  private:
   void on_nav_state(const protocols::NavState& nav, std::uint16_t sequence, Outbox& out);
   void on_scan_completed(Outbox& out);
+  // The safe cell to go to instead of a hazardous site, or nullopt: the first of the selector's
+  // ranked sites that guidance can reach from the last NavState (the best before any NavState).
+  [[nodiscard]] std::optional<hazard::GridCell> reachable_site();
   void send_heartbeat_echo(const protocols::Heartbeat& hb, Outbox& out);
   [[nodiscard]] protocols::Message* slot(Outbox& out);
 
@@ -168,6 +177,11 @@ class Executive {
   int pose_head_ = 0;
   int pose_count_ = 0;
   hazard::HazardResult last_hazard_{};
+  // The sites tried in turn for a redesignation (SiteSelector::ranked_sites).
+  static constexpr int kSitesByCost = 6;
+  static constexpr int kSitesNearest = 2;
+  std::array<hazard::GridCell, kSitesByCost + kSitesNearest> candidates_{};
+  std::optional<guidance::NavigationState> nav_state_;  // the last NavState taken
   guidance::GuidanceCommand command_{};
   Eigen::Vector3d site_m_ = Eigen::Vector3d::Zero();
   double now_s_ = -1.0;

@@ -52,6 +52,13 @@ Message nav_at(double t_s) {
   return Message{protocols::Node::kEmulator, 0, nav};
 }
 
+Message nav_at_velocity(double t_s, const Eigen::Vector3d& v_mps) {
+  Message m = nav_at(t_s);
+  std::get<protocols::NavState>(m.body).velocity_um_s =
+      protocols::vec3_to_code(v_mps.x(), v_mps.y(), v_mps.z(), protocols::kVelocityLsb_m_s);
+  return m;
+}
+
 Message nav_at_height(double t_s, double z_m, double vz_mps) {
   Message m = nav_at(t_s);
   auto& nav = std::get<protocols::NavState>(m.body);
@@ -135,14 +142,14 @@ class ExecutiveTest : public ::testing::Test {
       }
       const double block_end_s = start_s + (first + kPerBlock) * 1e-4;
       while (next_nav_s <= block_end_s) {
-        feed(nav_at(next_nav_s));
+        feed(nav_at_velocity(next_nav_s, nav_velocity_mps));
         next_nav_s += 0.05;
       }
       if (b != drop_block) {
         feed(Message{protocols::Node::kEmulator, 0, block});
       }
     }
-    feed(nav_at(next_nav_s));
+    feed(nav_at_velocity(next_nav_s, nav_velocity_mps));
     protocols::ScanEnd e;
     e.scan_id = id;
     e.sample_count = static_cast<std::uint32_t>(n * m);
@@ -173,6 +180,7 @@ class ExecutiveTest : public ::testing::Test {
   Executive exec;
   Outbox out;
   std::vector<Message> replies;
+  Eigen::Vector3d nav_velocity_mps = Eigen::Vector3d::Zero();  // of stream_scan's NavStates
 };
 
 TEST(ExecutiveConfig, ErrorsNameTheField) {
@@ -386,6 +394,74 @@ TEST_F(ExecutiveTest, AHazardWithinTheBufferOfTheSiteCausesARedesignation) {
   EXPECT_TRUE(reports[0].retarget);
   EXPECT_TRUE(reports[0].safe);
   EXPECT_EQ(exec.counters().redesignations, 1U);
+}
+
+// A redesignation goes to a site guidance can reach. A vehicle whose thrust may tilt only
+// 0.1 rad from the vertical, 100 m up, descending at 15 m/s and flying 3.75 m/s north, cannot
+// come back south: of the cells clear of a 3 m block on the site, equally good on flat ground,
+// the selector's best is the south one (ties go to the lower row), which guidance reports beyond
+// its limits. The executive takes the next one guidance can reach (before, it retargeted to the
+// best, and guidance flew a partial divert towards it, to a point no scan had checked).
+TEST_F(ExecutiveTest, ARedesignationGoesToASiteGuidanceCanReach) {
+  config.guidance.limits.cone_half_angle_rad = 0.1;
+  ASSERT_TRUE(exec.initialise(config).ok());
+  nav_velocity_mps = Eigen::Vector3d(0.0, 3.75, -15.0);
+  guidance::LandingGuidance g;
+  ASSERT_EQ(g.configure(config.guidance), guidance::ConfigStatus::ok);
+  guidance::NavigationState state;
+  state.position_m = Eigen::Vector3d(0.0, 0.0, kAltitudeM);
+  state.velocity_mps = nav_velocity_mps;
+  state.mass_kg = kMassKg;
+  ASSERT_TRUE(g.assess(state, Eigen::Vector3d::Zero()).reachable);  // the site flown so far
+
+  feed(nav_at_velocity(0.0, nav_velocity_mps));
+  Scene scene;
+  scene.block_half_m = 1.5;
+  scene.block_height_m = 1.0;
+  stream_scan(1, 0.05, scene);
+  // The best site of the map is south of the block, and out of reach.
+  const Eigen::Vector3d best = exec.last_hazard().site_m;
+  ASSERT_LT(best.y(), -1.5);
+  ASSERT_FALSE(g.assess(state, best).reachable);
+
+  const auto reports = replies_of<protocols::SiteReport>();
+  ASSERT_EQ(reports.size(), 1U);
+  EXPECT_TRUE(reports[0].retarget);
+  EXPECT_TRUE(reports[0].safe);
+  const Eigen::Vector3d site = exec.site_m();
+  EXPECT_GT(std::max(std::abs(site.x()), std::abs(site.y())), 1.5 + 1.25);  // clear of the block
+  EXPECT_GT(site.y(), best.y() + 1.0);
+  EXPECT_TRUE(g.assess(state, site).reachable);
+  EXPECT_GE(exec.counters().candidates_unreachable, 1U);
+  EXPECT_EQ(exec.counters().redesignations, 1U);
+  EXPECT_EQ(exec.counters().redesignations_unreachable, 0U);
+  // Guidance flies the site itself, not a point short of it.
+  feed(nav_at_velocity(1.2, nav_velocity_mps));
+  EXPECT_TRUE(exec.guidance_status().reachable);
+  EXPECT_EQ(exec.guidance_status().flown_site_m, site);
+  EXPECT_EQ(exec.counters().unreachable_sites, 0U);
+}
+
+// With no safe site within reach the site is kept, not flown towards a point no scan checked:
+// the same vehicle at 20 m/s down and 3.75 m/s north reaches nothing in the map.
+TEST_F(ExecutiveTest, WithNoReachableSafeSiteTheSiteIsKept) {
+  config.guidance.limits.cone_half_angle_rad = 0.1;
+  ASSERT_TRUE(exec.initialise(config).ok());
+  nav_velocity_mps = Eigen::Vector3d(0.0, 3.75, -20.0);
+  feed(nav_at_velocity(0.0, nav_velocity_mps));
+  Scene scene;
+  scene.block_half_m = 1.5;
+  scene.block_height_m = 1.0;
+  stream_scan(1, 0.05, scene);
+  ASSERT_TRUE(exec.last_hazard().any_safe);
+  const auto reports = replies_of<protocols::SiteReport>();
+  ASSERT_EQ(reports.size(), 1U);
+  EXPECT_FALSE(reports[0].retarget);
+  EXPECT_FALSE(reports[0].safe);
+  EXPECT_EQ(exec.site_m(), Eigen::Vector3d::Zero());
+  EXPECT_EQ(exec.counters().redesignations, 0U);
+  EXPECT_EQ(exec.counters().redesignations_unreachable, 1U);
+  EXPECT_EQ(exec.counters().candidates_unreachable, 8U);  // every candidate tried
 }
 
 TEST_F(ExecutiveTest, LostBlockStillGivesADecision) {

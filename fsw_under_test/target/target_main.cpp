@@ -183,6 +183,13 @@ int main(int argc, char** argv) {
                static_cast<unsigned long long>(c.scans_processed),
                static_cast<unsigned long long>(c.redesignations),
                static_cast<unsigned long long>(executive.assembly().samples_missing));
+  if (c.redesignations_unreachable > 0 || c.candidates_unreachable > 0) {
+    std::fprintf(stderr,
+                 "lidar-hil-target: %llu safe sites passed over as out of guidance's reach; %llu "
+                 "hazardous sites kept for want of a reachable one\n",
+                 static_cast<unsigned long long>(c.candidates_unreachable),
+                 static_cast<unsigned long long>(c.redesignations_unreachable));
+  }
   if (const auto& l = loop.counters(); l.clock_measurements > 0) {
     std::fprintf(stderr,
                  "lidar-hil-target: the emulator's clock %+.1f +- %.1f us from ours (%llu "
