@@ -14,6 +14,16 @@ void SequenceTracker::reset() {
   counts_ = SequenceCounts{};
 }
 
+void SequenceTracker::restart(std::uint32_t next) {
+  // next - 1, unwrapped one modulus up so that it is not negative for next = 0.
+  highest_ = next % modulus_ + modulus_ - 1;
+  first_ = highest_;
+  started_ = true;
+  last_gap_ = 0;
+  window_.fill(0);
+  mark(0);
+}
+
 bool SequenceTracker::seen(std::uint64_t age) const {
   return ((window_[age / 64] >> (age % 64)) & 1U) != 0;
 }

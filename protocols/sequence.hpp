@@ -48,6 +48,12 @@ class SequenceTracker {
   // The number of counts skipped by the last kGap event.
   [[nodiscard]] std::uint64_t last_gap() const { return last_gap_; }
   void reset();
+  // The stream starts over at count `next` (a count kept per scan: classic CAN's compact sample
+  // frames number each scan's frames from 0), its counts kept: as if `next` - 1 had just
+  // arrived with nothing before it. So a first arrival k counts past `next` is a gap of k
+  // (frames lost at the start of a scan are lost); `next` - 1 itself reads as a duplicate and
+  // counts before it as stale.
+  void restart(std::uint32_t next);
 
  private:
   [[nodiscard]] bool seen(std::uint64_t age) const;

@@ -55,6 +55,38 @@ TEST(SequenceTracker, EightBitCountersAndStaleCounts) {
   EXPECT_EQ(u.observe(99), SequenceEvent::kStale);
 }
 
+// restart(next): the counts are kept and the stream goes on from `next` (a per-scan count):
+// counts skipped before the first arrival are lost, earlier ones are not taken, and the highest
+// of the run before does not make the new run's counts read as behind.
+TEST(SequenceTracker, RestartKeepsTheCountsAndExpectsTheGivenCount) {
+  SequenceTracker t(32);
+  for (const std::uint32_t c : {0U, 1U, 2U, 4999U}) (void)t.observe(c);
+  EXPECT_EQ(t.counts().lost, 4996U);
+  t.restart(0);
+  EXPECT_EQ(t.observe(0), SequenceEvent::kInOrder);
+  EXPECT_EQ(t.observe(3), SequenceEvent::kGap);  // 1, 2
+  EXPECT_EQ(t.counts().lost, 4998U);
+  t.restart(0);
+  EXPECT_EQ(t.observe(2), SequenceEvent::kGap);  // 0, 1: lost at the start
+  EXPECT_EQ(t.last_gap(), 2U);
+  EXPECT_EQ(t.observe(1), SequenceEvent::kReordered);
+  EXPECT_EQ(t.counts().lost, 4999U);
+  t.restart(10);
+  EXPECT_EQ(t.observe(8), SequenceEvent::kStale);      // before the restart's count
+  EXPECT_EQ(t.observe(9), SequenceEvent::kDuplicate);  // the one it stands for
+  EXPECT_EQ(t.observe(10), SequenceEvent::kInOrder);
+  EXPECT_EQ(t.counts().received, 9U);
+  EXPECT_EQ(t.counts().reordered, 1U);
+  EXPECT_EQ(t.counts().stale, 1U);
+  EXPECT_EQ(t.counts().duplicated, 1U);
+  // On a narrow counter too: restart(0) after the count wrapped.
+  SequenceTracker u(12);
+  (void)u.observe(4095);
+  u.restart(0);
+  EXPECT_EQ(u.observe(0), SequenceEvent::kInOrder);
+  EXPECT_EQ(u.counts().lost, 0U);
+}
+
 // Against a model that knows what was sent: random loss, duplication and local reordering of
 // 20 000 messages through a 14-bit counter.
 TEST(SequenceTracker, ExactAgainstAModelOfTheChannel) {

@@ -189,7 +189,9 @@ unsigned sequence_bits(Framing framing, MessageKind kind) {
     case Framing::can_fd:
       return kind == MessageKind::kSampleBlock ? 8 : 16;
     case Framing::can_classic:
-      return kind == MessageKind::kSampleBlock ? 12 : 16;
+      // The compact frames' 12-bit count, as CompactSampleDecoder unwraps it (per scan, from 0):
+      // the tracker takes the unwrapped frame number.
+      return kind == MessageKind::kSampleBlock ? 32 : 16;
   }
   return 16;
 }
@@ -538,6 +540,7 @@ ChannelStatus MessageChannel::accept(protocols::Message& out) {
     return ChannelStatus::wrong_source;
   }
   const std::size_t stream = protocols::stream_index(out.stream());
+  // Classic CAN's compact frames are counted by their frame number (receive_can).
   const bool positional =
       framing_ == Framing::can_classic && protocols::kind_of(out.body) == MessageKind::kSampleBlock;
   if (!positional) {
@@ -631,7 +634,13 @@ ChannelStatus MessageChannel::receive_can(const ReceivedFrame& received, protoco
     }
     const protocols::DecodeStatus d = c.rx_decoder.decode(f, out);
     counters_.decode.count(d);
-    return d == protocols::DecodeStatus::kOk ? accept(out) : ChannelStatus::decode_error;
+    if (d != protocols::DecodeStatus::kOk) {
+      return ChannelStatus::decode_error;
+    }
+    // The frame number (frame f holds samples 2f, 2f + 1) in the scan's count of frames.
+    const auto& block = std::get<protocols::SampleBlock>(out.body);
+    (void)trackers_[protocols::stream_index(out.stream())].observe(block.first_sample_index / 2);
+    return accept(out);
   }
   // ISO-TP data frames of the peer's streams.
   const auto stream = protocols::stream_of_isotp_id(f.id);
@@ -688,6 +697,8 @@ ChannelStatus MessageChannel::receive_can(const ReceivedFrame& received, protoco
   }
   if (const auto* header = std::get_if<protocols::ScanHeader>(&out.body); header && !c.fd) {
     c.rx_decoder.start_scan(protocols::CompactScanContext::from(*header));
+    // Its compact frames are numbered from 0.
+    trackers_[protocols::stream_index({out.source, MessageKind::kSampleBlock})].restart(0);
   }
   return accept(out);
 }

@@ -348,6 +348,74 @@ TEST(CanFraming, TransferWithoutFlowControlIsAbortedAndTheQueueMovesOn) {
   EXPECT_EQ(pair.a->counters().sent, 2U);  // the first frame of the header, then the NavState
 }
 
+// ICD §10: classic CAN's compact sample frames are counted by their 12-bit frame count, from 0
+// in each scan: a skipped frame is lost, a late one reordered, a repeated one duplicated, and
+// frames missing before a scan's first one arrived are lost too. Before, these frames were
+// placed by their count but counted nowhere (a loss showed only as the scan's missing samples).
+TEST(CanFraming, CompactSampleFramesAreCountedPerScan) {
+  LoopbackPair pair = make_loopback_pair(LoopbackConfig{});
+  MessageChannel emulator(*pair.a, Framing::can_classic, Node::kEmulator);
+  MessageChannel target(*pair.b, Framing::can_classic, Node::kTarget);
+  protocols::ScanHeader h;
+  h.scan_id = 7;
+  h.samples_per_line = 10;
+  h.lines = 10;
+  h.fov_theta_nrad = 174'532'925;
+  h.fov_phi_nrad = 174'532'925;
+  const auto ctx = protocols::CompactScanContext::from(h);
+  // The header (ISO-TP, with the target's flow control), pumping both ends.
+  const auto header_arrives = [&] {
+    EXPECT_EQ(emulator.send(h), ChannelStatus::ok);
+    protocols::Message m;
+    for (int i = 0; i < 20000; ++i) {
+      (void)emulator.flush();
+      protocols::Message ignored;
+      (void)emulator.receive(ignored);
+      if (target.receive(m) == ChannelStatus::ok) {
+        return std::holds_alternative<protocols::ScanHeader>(m.body);
+      }
+      std::this_thread::sleep_for(std::chrono::microseconds(100));
+    }
+    return false;
+  };
+  // Compact frame f (samples 2f, 2f + 1) straight onto the bus, and the target takes it.
+  const auto frame = [&](std::uint32_t f) {
+    std::array<protocols::SampleCode, 2> two{};
+    for (std::uint32_t i = 0; i < 2; ++i) {
+      two[i].range = 1000 + f;
+      two[i].theta = ctx.nominal_theta_code(2 * f + i);
+      two[i].phi = ctx.nominal_phi_code(2 * f + i);
+    }
+    protocols::CanFrame cf;
+    ASSERT_EQ(protocols::encode_compact_sample_frame(ctx, 2 * f, two, cf),
+              protocols::EncodeStatus::kOk);
+    ASSERT_EQ(pair.a->send(Frame{cf.id, 0, cf.payload()}), LinkStatus::ok);
+    protocols::Message m;
+    ASSERT_EQ(target.receive_blocking(m, milliseconds(100)), ChannelStatus::ok);
+    EXPECT_EQ(std::get<protocols::SampleBlock>(m.body).first_sample_index, 2 * f);
+  };
+  const protocols::StreamId samples{Node::kEmulator, protocols::MessageKind::kSampleBlock};
+
+  ASSERT_TRUE(header_arrives());
+  for (const std::uint32_t f : {0U, 1U, 4U, 5U, 3U, 3U}) frame(f);  // 2 lost, 3 late, then again
+  EXPECT_EQ(target.stream_counts(samples).received, 5U);
+  EXPECT_EQ(target.stream_counts(samples).lost, 1U);
+  EXPECT_EQ(target.stream_counts(samples).reordered, 1U);
+  EXPECT_EQ(target.stream_counts(samples).duplicated, 1U);
+  EXPECT_EQ(target.total_counts().lost, 1U);
+
+  // The next scan numbers its frames from 0 again: its first two are lost, and its frame 0,
+  // late, is taken off the losses; nothing of the scan before reads as behind.
+  h.scan_id = 8;
+  ASSERT_TRUE(header_arrives());
+  for (const std::uint32_t f : {2U, 3U, 0U}) frame(f);
+  EXPECT_EQ(target.stream_counts(samples).received, 8U);
+  EXPECT_EQ(target.stream_counts(samples).lost, 2U);
+  EXPECT_EQ(target.stream_counts(samples).reordered, 2U);
+  EXPECT_EQ(target.stream_counts(samples).stale, 0U);
+  EXPECT_EQ(target.total_counts().lost, 2U);
+}
+
 // ISO-TP flow control on classic CAN, with the test as the other end, frame by frame.
 class IsoTpFlowControl : public ::testing::Test {
  protected:
