@@ -941,6 +941,26 @@ ConformanceReport run_conformance(drivers::Link& link, drivers::Framing framing,
     check("duplicated NavState answered once", answers == 1,
           std::to_string(answers) + " ThrustCommands for the same NavState");
 
+    // A count further behind than the 128-message window is stale: not accepted (ICD §10), so
+    // not answered; the next NavState, counted as usual, is.
+    {
+      t += dt;
+      const protocols::NavState old = k.nav_state(t);
+      const std::uint32_t nav_next = ch.next_sequence(nav_stream);
+      ch.set_next_sequence(nav_stream, nav_next + 65536 - 1000);  // 1000 behind (14 or 16 bits)
+      const bool sent = k.send(old);
+      ch.set_next_sequence(nav_stream, nav_next);
+      k.drain(0.3);  // a ThrustCommand for it would be seen here
+      const bool unanswered = k.commands_for(old.time_ns) == 0;
+      t += dt;
+      const bool answering = k.nav(t).has_value();
+      check("NavState with a stale count not accepted", sent && unanswered && answering,
+            std::string(!sent        ? "could not be sent"
+                        : unanswered ? "not answered"
+                                     : "answered by a ThrustCommand") +
+                (answering ? ", the next one answered" : ", then NavState unanswered"));
+    }
+
     // The emulator sending the last NavState again (a new count: its ThrustCommand may have been
     // lost) gets the same command again (ICD "NavState rules").
     t += dt;

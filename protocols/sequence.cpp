@@ -10,6 +10,7 @@ void SequenceTracker::reset() {
   first_ = 0;
   started_ = false;
   last_gap_ = 0;
+  on_probation_ = false;
   window_.fill(0);
   counts_ = SequenceCounts{};
 }
@@ -20,6 +21,7 @@ void SequenceTracker::restart(std::uint32_t next) {
   first_ = highest_;
   started_ = true;
   last_gap_ = 0;
+  on_probation_ = false;
   window_.fill(0);
   mark(0);
 }
@@ -58,6 +60,8 @@ SequenceEvent SequenceTracker::observe(std::uint32_t count) {
     ++counts_.received;
     return SequenceEvent::kFirst;
   }
+  const bool confirms_restart = on_probation_ && c == probation_count_;
+  on_probation_ = false;
   // Signed distance from the highest count, in (-modulus/2, modulus/2].
   const std::uint64_t forward = (c - highest_ % modulus_ + modulus_) % modulus_;
   if (forward != 0 && forward <= modulus_ / 2 - 1) {
@@ -71,8 +75,23 @@ SequenceEvent SequenceTracker::observe(std::uint32_t count) {
     return gap == 0 ? SequenceEvent::kInOrder : SequenceEvent::kGap;
   }
   const std::uint64_t age = forward == 0 ? 0 : modulus_ - forward;
+  if (age >= kWindow && confirms_restart) {
+    // The count after a stale one: the sender started over. The unwrapped count moves on to it
+    // (by the modulus less its age), with nothing before it in the window.
+    highest_ += modulus_ - age;
+    first_ = highest_;
+    last_gap_ = 0;
+    window_.fill(0);
+    mark(0);
+    ++counts_.received;
+    return SequenceEvent::kRestarted;
+  }
   if (age >= kWindow || age > highest_ - first_) {
     ++counts_.stale;
+    // Far behind: should the next message carry the next count, the sender started over
+    // (counts just before the first message, within the window, are late ones instead).
+    on_probation_ = age >= kWindow;
+    probation_count_ = (c + 1) % modulus_;
     return SequenceEvent::kStale;
   }
   if (seen(age)) {

@@ -8,6 +8,12 @@
 // (duplicate) or was missing (reordered: it is no longer lost). Counts further behind than the
 // window are "stale": they cannot be classified and are not accepted.
 //
+// A sender that starts its count over (a new session against a receiver that kept listening)
+// would be stale for ever. So, as RFC 3550's sequence check (its appendix A.1) does, a stale
+// count further behind than the window puts the next count on probation: if the stream's next
+// message carries it, the sender restarted, and the accounting goes on from that message (its
+// totals kept; kRestarted, accepted). The one stale message before it is not accepted.
+//
 // Exact as long as a gap is shorter than half the modulus (8-bit counters: 127 messages) and
 // reordering stays within the window. Fixed size, no heap.
 #pragma once
@@ -24,6 +30,7 @@ enum class [[nodiscard]] SequenceEvent : std::uint8_t{
     kReordered,  // a count that was missing arrived late (it was counted lost; no longer)
     kDuplicate,  // a count that already arrived
     kStale,      // further behind than the window: not classifiable, not accepted
+    kRestarted,  // the count after a stale one far behind: the sender started its count over
 };
 
 struct SequenceCounts {
@@ -65,6 +72,9 @@ class SequenceTracker {
   std::uint64_t first_ = 0;  // unwrapped count of the first message
   bool started_ = false;
   std::uint64_t last_gap_ = 0;
+  // After a stale count far behind: the count that would show the sender restarted.
+  bool on_probation_ = false;
+  std::uint64_t probation_count_ = 0;
   // bit i of window_ set: count (highest_ - i) arrived.
   std::array<std::uint64_t, kWindow / 64> window_{};
   SequenceCounts counts_;

@@ -87,6 +87,41 @@ TEST(SequenceTracker, RestartKeepsTheCountsAndExpectsTheGivenCount) {
   EXPECT_EQ(u.counts().lost, 0U);
 }
 
+// A count far behind is stale and not taken; if the stream's next message carries the count
+// after it, the sender started its count over (RFC 3550's probation) and the accounting goes on
+// from it, the totals kept. A stale count followed by anything else is just stale, and counts
+// just before the first message (within the window) are never taken for a restart.
+TEST(SequenceTracker, ASenderThatStartsItsCountOverIsTakenFromItsSecondMessage) {
+  SequenceTracker t(16);
+  for (std::uint32_t c = 0; c <= 5000; c += 1000) (void)t.observe(c);
+  const std::uint64_t lost = t.counts().lost;
+  EXPECT_EQ(t.observe(0), SequenceEvent::kStale);
+  EXPECT_EQ(t.observe(0), SequenceEvent::kStale);  // again: still on probation for 1
+  EXPECT_EQ(t.observe(1), SequenceEvent::kRestarted);
+  EXPECT_EQ(t.observe(2), SequenceEvent::kInOrder);
+  EXPECT_EQ(t.observe(4), SequenceEvent::kGap);
+  EXPECT_EQ(t.observe(3), SequenceEvent::kReordered);
+  EXPECT_EQ(t.observe(1), SequenceEvent::kDuplicate);
+  EXPECT_EQ(t.counts().stale, 2U);
+  EXPECT_EQ(t.counts().lost, lost);
+  EXPECT_EQ(t.counts().received, 6U + 4U);
+  EXPECT_EQ(t.observe(4000), SequenceEvent::kGap);  // the new run goes on as any other
+  // A stale count, then an in-order one: no restart when the next-but-one follows the stale.
+  SequenceTracker u(16);
+  (void)u.observe(5000);
+  (void)u.observe(5001);
+  EXPECT_EQ(u.observe(10), SequenceEvent::kStale);
+  EXPECT_EQ(u.observe(5002), SequenceEvent::kInOrder);
+  EXPECT_EQ(u.observe(11), SequenceEvent::kStale);
+  EXPECT_EQ(u.observe(11), SequenceEvent::kStale);
+  // Within the window before the first message: late ones, never a restart.
+  SequenceTracker v(16);
+  (void)v.observe(100);
+  EXPECT_EQ(v.observe(98), SequenceEvent::kStale);
+  EXPECT_EQ(v.observe(99), SequenceEvent::kStale);
+  EXPECT_EQ(v.highest(), 100U);
+}
+
 // Against a model that knows what was sent: random loss, duplication and local reordering of
 // 20 000 messages through a 14-bit counter.
 TEST(SequenceTracker, ExactAgainstAModelOfTheChannel) {

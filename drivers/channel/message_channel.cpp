@@ -237,6 +237,8 @@ std::string_view to_string(ChannelStatus status) {
       return "encode_error";
     case ChannelStatus::wrong_source:
       return "wrong_source";
+    case ChannelStatus::stale:
+      return "stale";
     case ChannelStatus::link_error:
       return "link_error";
     case ChannelStatus::timed_out:
@@ -543,8 +545,10 @@ ChannelStatus MessageChannel::accept(protocols::Message& out) {
   // Classic CAN's compact frames are counted by their frame number (receive_can).
   const bool positional =
       framing_ == Framing::can_classic && protocols::kind_of(out.body) == MessageKind::kSampleBlock;
-  if (!positional) {
-    (void)trackers_[stream].observe(out.sequence);
+  // A stale count is not accepted (ICD §10); a sender that started its count over is taken
+  // from its second message on (SequenceTracker).
+  if (!positional && trackers_[stream].observe(out.sequence) == protocols::SequenceEvent::kStale) {
+    return ChannelStatus::stale;
   }
   ++counters_.received[static_cast<std::size_t>(protocols::kind_of(out.body))];
   return ChannelStatus::ok;

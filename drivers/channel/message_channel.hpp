@@ -83,6 +83,8 @@ enum class ChannelStatus : std::uint8_t {
   decode_error,  // a frame arrived and was rejected (counted in decode counters)
   encode_error,  // the message cannot be framed for this link (e.g. too many samples)
   wrong_source,  // a well-formed message claiming to come from our own side
+  stale,         // a count further behind than the sequence window (ICD §10): not accepted,
+                 // counted in the stream's SequenceCounts::stale
   link_error,    // the link reported closed, peer_closed or io_error: see last_link_status()
   timed_out,     // a blocking call ran out of time
 };

@@ -109,6 +109,37 @@ TEST_F(MessageChannelTest, CorruptedForeignAndLostFramesAreCounted) {
   EXPECT_EQ(target.total_counts().lost, 3U);
 }
 
+// ICD §10: a count further behind than the window is stale, not accepted. An emulator that
+// starts over (its counts from 0 again) against a target that kept listening is taken from its
+// second message on, the one after the stale one.
+TEST_F(MessageChannelTest, StaleCountsAreRefusedAndASenderStartingOverIsTakenFromItsSecond) {
+  const protocols::StreamId nav{Node::kEmulator, protocols::MessageKind::kNavState};
+  protocols::Message m;
+  emulator.set_next_sequence(nav, 3000);
+  ASSERT_EQ(emulator.send(protocols::NavState{}), ChannelStatus::ok);
+  ASSERT_EQ(target.receive_blocking(m, milliseconds(100)), ChannelStatus::ok);
+  EXPECT_EQ(m.sequence, 3000U);
+  // An old message replayed: refused.
+  emulator.set_next_sequence(nav, 2000);
+  ASSERT_EQ(emulator.send(protocols::NavState{}), ChannelStatus::ok);
+  EXPECT_EQ(target.receive_blocking(m, milliseconds(100)), ChannelStatus::stale);
+  emulator.set_next_sequence(nav, 3001);
+  ASSERT_EQ(emulator.send(protocols::NavState{}), ChannelStatus::ok);
+  ASSERT_EQ(target.receive_blocking(m, milliseconds(100)), ChannelStatus::ok);
+  // A new session: 0 is stale, 1 is the restart, and the stream goes on from it.
+  emulator.set_next_sequence(nav, 0);
+  for (const ChannelStatus want : {ChannelStatus::stale, ChannelStatus::ok, ChannelStatus::ok}) {
+    ASSERT_EQ(emulator.send(protocols::NavState{}), ChannelStatus::ok);
+    EXPECT_EQ(target.receive_blocking(m, milliseconds(100)), want);
+  }
+  EXPECT_EQ(m.sequence, 2U);
+  EXPECT_EQ(target.stream_counts(nav).stale, 2U);
+  EXPECT_EQ(target.stream_counts(nav).received, 4U);
+  EXPECT_EQ(target.stream_counts(nav).lost, 0U);
+  EXPECT_EQ(target.counters().received[static_cast<std::size_t>(protocols::MessageKind::kNavState)],
+            4U);
+}
+
 TEST_F(MessageChannelTest, TooManySamplesForADatagramIsAnEncodeError) {
   protocols::SampleBlock block;
   block.count = protocols::kUdpSamplesPerBlock + 1;
