@@ -541,6 +541,12 @@ LandingOutcome run_landing(const LandingConfig& config,
                                    static_cast<protocols::MessageKind>(k)};
       const std::uint64_t sent = out.session.channel.sent[k];
       if (sent == 0) continue;
+      // Classic CAN counts sample frames, per scan, not the blocks sent; their losses are
+      // counted at the next scan's header, the last scan's tail in its ScanEnd's count.
+      if (target_channel.framing() == drivers::Framing::can_classic &&
+          k == static_cast<std::size_t>(protocols::MessageKind::kSampleBlock)) {
+        continue;
+      }
       const bool seen = target_channel.stream_counts(id).received > 0;
       out.unrevealed_tail += seen ? sent - 1 - target_channel.stream_highest(id) : sent;
     }

@@ -182,7 +182,12 @@ Recording decode_frames(const std::vector<const CapturedFrame*>& frames, Framing
                         const CapturedFrame& f) {
     link.put(f);
     const ChannelStatus s = channel.receive(m);
-    if (s == ChannelStatus::ok) keep(f);
+    // A recording is taken as recorded: a count the channel would refuse as stale (a sender
+    // that started over, say) is still a message of it.
+    if (s == ChannelStatus::ok || s == ChannelStatus::stale) {
+      keep(f);
+      return ChannelStatus::ok;
+    }
     return s;
   };
   for (const CapturedFrame* frame : frames) {
@@ -214,7 +219,7 @@ Recording decode_frames(const std::vector<const CapturedFrame*>& frames, Framing
       link.put(f);
       for (;;) {
         const ChannelStatus s = channel.receive(m);
-        if (s == ChannelStatus::ok) {
+        if (s == ChannelStatus::ok || s == ChannelStatus::stale) {  // as recorded (above)
           keep(f);
         } else if (s == ChannelStatus::would_block) {
           if (!link.pending()) break;
@@ -437,7 +442,7 @@ ReplayReport replay_session(const Recording& recording, drivers::MessageChannel&
         r.error = "the link failed: " + std::string(drivers::to_string(channel.last_link_status()));
         return false;
       }
-      // decode_error, wrong_source: counted by the channel; the replay goes on.
+      // decode_error, wrong_source, stale: counted by the channel; the replay goes on.
     }
     return true;
   };

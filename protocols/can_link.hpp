@@ -108,6 +108,15 @@ class CompactSampleDecoder {
   void start_scan(const CompactScanContext& ctx);
   [[nodiscard]] DecodeStatus decode(const CanFrame& frame, Message& out);
   [[nodiscard]] bool scan_started() const { return started_; }
+  // The scan's id (valid once started).
+  [[nodiscard]] std::uint32_t scan_id() const { return ctx_.scan_id; }
+  // Frames of the scan past the highest one decoded (all of them before the first): once the
+  // scan is over, the frames lost at its end.
+  [[nodiscard]] std::uint64_t frames_after_highest() const {
+    const std::uint64_t frames = (std::uint64_t{ctx_.sample_count()} + 1) / 2;
+    const std::uint64_t seen = any_frame_ ? highest_frame_ + 1 : 0;
+    return frames > seen ? frames - seen : 0;
+  }
 
  private:
   CompactScanContext ctx_;

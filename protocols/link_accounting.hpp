@@ -28,8 +28,9 @@ class LinkAccounting {
   }
   // Totals over every stream.
   [[nodiscard]] SequenceCounts totals() const;
-  // Restart sequence accounting of one stream (e.g. the compact sample count at a new scan).
-  void restart(StreamId s) { trackers_[stream_index(s)].reset(); }
+  // Restart the sequence accounting of one stream at count 0, its totals kept (the compact
+  // sample frames' count at a new scan: SequenceTracker::restart).
+  void restart(StreamId s) { trackers_[stream_index(s)].restart(0); }
 
  private:
   DecodeCounters decode_;

@@ -2,8 +2,8 @@
 
 namespace lidar_hil::protocols {
 
-SequenceTracker::SequenceTracker(unsigned bits)
-    : modulus_(1ULL << (bits < 8 ? 8U : (bits > 32 ? 32U : bits))) {}
+SequenceTracker::SequenceTracker(unsigned bits, bool restarts)
+    : modulus_(1ULL << (bits < 8 ? 8U : (bits > 32 ? 32U : bits))), restarts_(restarts) {}
 
 void SequenceTracker::reset() {
   highest_ = 0;
@@ -90,7 +90,7 @@ SequenceEvent SequenceTracker::observe(std::uint32_t count) {
     ++counts_.stale;
     // Far behind: should the next message carry the next count, the sender started over
     // (counts just before the first message, within the window, are late ones instead).
-    on_probation_ = age >= kWindow;
+    on_probation_ = restarts_ && age >= kWindow;
     probation_count_ = (c + 1) % modulus_;
     return SequenceEvent::kStale;
   }

@@ -9,10 +9,14 @@
 // window are "stale": they cannot be classified and are not accepted.
 //
 // A sender that starts its count over (a new session against a receiver that kept listening)
-// would be stale for ever. So, as RFC 3550's sequence check (its appendix A.1) does, a stale
-// count further behind than the window puts the next count on probation: if the stream's next
-// message carries it, the sender restarted, and the accounting goes on from that message (its
-// totals kept; kRestarted, accepted). The one stale message before it is not accepted.
+// would be stale until its counts caught up with the old ones. So, as RFC 3550's sequence check
+// (its appendix A.1) does, a stale count further behind than the window puts the next count on
+// probation: if the stream's next message carries it, the sender restarted, and the accounting
+// goes on from that message (its totals kept; kRestarted, accepted). The one stale message before
+// it is not accepted. That recognises a restart whose new counts are more than the window behind
+// the old highest and less than half the modulus: a sender restarting from an old highest count
+// below the window reads as duplicates until it passes it (delivered), one more than half the
+// modulus ahead of its new counts as a gap (counted lost, delivered).
 //
 // Exact as long as a gap is shorter than half the modulus (8-bit counters: 127 messages) and
 // reordering stays within the window. Fixed size, no heap.
@@ -45,8 +49,10 @@ class SequenceTracker {
  public:
   static constexpr unsigned kWindow = 128;
 
-  // bits: width of the counter on the link (8 .. 32).
-  explicit SequenceTracker(unsigned bits = 16);
+  // bits: width of the counter on the link (8 .. 32). restarts: whether a stale count followed
+  // by the next one restarts the accounting (off for counts that restart() is told of, the
+  // compact frames' per-scan frame numbers).
+  explicit SequenceTracker(unsigned bits = 16, bool restarts = true);
 
   SequenceEvent observe(std::uint32_t count);
   [[nodiscard]] const SequenceCounts& counts() const { return counts_; }
@@ -61,6 +67,9 @@ class SequenceTracker {
   // (frames lost at the start of a scan are lost); `next` - 1 itself reads as a duplicate and
   // counts before it as stale.
   void restart(std::uint32_t next);
+  // Counts n more lost that no later count can reveal (a per-scan run's last ones, known from
+  // the run's length when the next run starts).
+  void count_lost(std::uint64_t n) { counts_.lost += n; }
 
  private:
   [[nodiscard]] bool seen(std::uint64_t age) const;
@@ -68,6 +77,7 @@ class SequenceTracker {
   void shift(std::uint64_t by);
 
   std::uint64_t modulus_;
+  bool restarts_ = true;
   std::uint64_t highest_ = 0;
   std::uint64_t first_ = 0;  // unwrapped count of the first message
   bool started_ = false;

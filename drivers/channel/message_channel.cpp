@@ -255,8 +255,10 @@ MessageChannel::MessageChannel(Link& link, Framing framing, protocols::Node self
       rx_buffer_(kMaxFrameBytes + 1) {
   trackers_.reserve(protocols::kStreamCount);
   for (std::size_t i = 0; i < protocols::kStreamCount; ++i) {
-    trackers_.emplace_back(
-        sequence_bits(framing, static_cast<MessageKind>(i % protocols::kKindCount)));
+    const auto kind = static_cast<MessageKind>(i % protocols::kKindCount);
+    // The compact frames' numbers restart with each scan by rule, not by a sender starting over.
+    const bool per_scan = framing == Framing::can_classic && kind == MessageKind::kSampleBlock;
+    trackers_.emplace_back(sequence_bits(framing, kind), !per_scan);
   }
   if (framing == Framing::usb_bulk) {
     usb_ = std::make_unique<protocols::UsbDeframer>();
@@ -548,6 +550,7 @@ ChannelStatus MessageChannel::accept(protocols::Message& out) {
   // A stale count is not accepted (ICD §10); a sender that started its count over is taken
   // from its second message on (SequenceTracker).
   if (!positional && trackers_[stream].observe(out.sequence) == protocols::SequenceEvent::kStale) {
+    counters_.decode.count(protocols::DecodeStatus::kBadSequence);  // refused: in rx_bad
     return ChannelStatus::stale;
   }
   ++counters_.received[static_cast<std::size_t>(protocols::kind_of(out.body))];
@@ -699,12 +702,19 @@ ChannelStatus MessageChannel::receive_can(const ReceivedFrame& received, protoco
     counters_.decode.count(protocols::DecodeStatus::kBadField);  // envelope on the wrong id
     return ChannelStatus::decode_error;
   }
-  if (const auto* header = std::get_if<protocols::ScanHeader>(&out.body); header && !c.fd) {
+  const ChannelStatus accepted = accept(out);
+  const auto* header = std::get_if<protocols::ScanHeader>(&out.body);
+  if (accepted == ChannelStatus::ok && header != nullptr && !c.fd &&
+      !(c.rx_decoder.scan_started() && c.rx_decoder.scan_id() == header->scan_id)) {
+    // A new scan (a header sent again changes nothing): its compact frames are numbered from 0,
+    // and the scan before is over, its frames after the last one received lost.
+    protocols::SequenceTracker& frames =
+        trackers_[protocols::stream_index({out.source, MessageKind::kSampleBlock})];
+    if (c.rx_decoder.scan_started()) frames.count_lost(c.rx_decoder.frames_after_highest());
+    frames.restart(0);
     c.rx_decoder.start_scan(protocols::CompactScanContext::from(*header));
-    // Its compact frames are numbered from 0.
-    trackers_[protocols::stream_index({out.source, MessageKind::kSampleBlock})].restart(0);
   }
-  return accept(out);
+  return accepted;
 }
 
 ChannelStatus MessageChannel::receive_blocking(protocols::Message& out,

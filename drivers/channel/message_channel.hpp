@@ -83,8 +83,9 @@ enum class ChannelStatus : std::uint8_t {
   decode_error,  // a frame arrived and was rejected (counted in decode counters)
   encode_error,  // the message cannot be framed for this link (e.g. too many samples)
   wrong_source,  // a well-formed message claiming to come from our own side
-  stale,         // a count further behind than the sequence window (ICD §10): not accepted,
-                 // counted in the stream's SequenceCounts::stale
+  stale,         // a count further behind than the sequence window (ICD §10): not accepted
+                 // (`out` holds it, decoded), counted in the stream's SequenceCounts::stale and
+                 // as a kBadSequence rejection
   link_error,    // the link reported closed, peer_closed or io_error: see last_link_status()
   timed_out,     // a blocking call ran out of time
 };
@@ -143,7 +144,9 @@ class MessageChannel {
     return trackers_[protocols::stream_index(s)].counts();
   }
   // The unwrapped sequence count of the newest message seen on a stream (valid when its counts
-  // show at least one received).
+  // show at least one received). Classic CAN's sample stream counts compact frames, by their
+  // number in the scan (SequenceTracker::restart at each scan); a restarted sender's count
+  // jumps on by the modulus less its age.
   [[nodiscard]] std::uint64_t stream_highest(protocols::StreamId s) const {
     return trackers_[protocols::stream_index(s)].highest();
   }

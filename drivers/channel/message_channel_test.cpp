@@ -138,6 +138,7 @@ TEST_F(MessageChannelTest, StaleCountsAreRefusedAndASenderStartingOverIsTakenFro
   EXPECT_EQ(target.stream_counts(nav).lost, 0U);
   EXPECT_EQ(target.counters().received[static_cast<std::size_t>(protocols::MessageKind::kNavState)],
             4U);
+  EXPECT_EQ(target.counters().decode[protocols::DecodeStatus::kBadSequence], 2U);  // in rx_bad
 }
 
 TEST_F(MessageChannelTest, TooManySamplesForADatagramIsAnEncodeError) {
@@ -381,8 +382,9 @@ TEST(CanFraming, TransferWithoutFlowControlIsAbortedAndTheQueueMovesOn) {
 
 // ICD §10: classic CAN's compact sample frames are counted by their 12-bit frame count, from 0
 // in each scan: a skipped frame is lost, a late one reordered, a repeated one duplicated, and
-// frames missing before a scan's first one arrived are lost too. Before, these frames were
-// placed by their count but counted nowhere (a loss showed only as the scan's missing samples).
+// frames missing before a scan's first one arrived, or after its last one, are lost too. Before,
+// these frames were placed by their count but counted nowhere (a loss showed only as the scan's
+// missing samples).
 TEST(CanFraming, CompactSampleFramesAreCountedPerScan) {
   LoopbackPair pair = make_loopback_pair(LoopbackConfig{});
   MessageChannel emulator(*pair.a, Framing::can_classic, Node::kEmulator);
@@ -435,16 +437,40 @@ TEST(CanFraming, CompactSampleFramesAreCountedPerScan) {
   EXPECT_EQ(target.stream_counts(samples).duplicated, 1U);
   EXPECT_EQ(target.total_counts().lost, 1U);
 
-  // The next scan numbers its frames from 0 again: its first two are lost, and its frame 0,
-  // late, is taken off the losses; nothing of the scan before reads as behind.
+  // The next scan numbers its frames from 0 again. The scan before is over: its 50 frames past
+  // frame 5 (44) are lost. The new scan's first two are lost and its frame 0, late, is taken off
+  // the losses; nothing of the scan before reads as behind.
   h.scan_id = 8;
   ASSERT_TRUE(header_arrives());
   for (const std::uint32_t f : {2U, 3U, 0U}) frame(f);
   EXPECT_EQ(target.stream_counts(samples).received, 8U);
-  EXPECT_EQ(target.stream_counts(samples).lost, 2U);
+  EXPECT_EQ(target.stream_counts(samples).lost, 1U + 44U + 1U);
   EXPECT_EQ(target.stream_counts(samples).reordered, 2U);
   EXPECT_EQ(target.stream_counts(samples).stale, 0U);
-  EXPECT_EQ(target.total_counts().lost, 2U);
+  EXPECT_EQ(target.total_counts().lost, 46U);
+  // The same header again changes nothing: frame 4 follows frame 3.
+  ASSERT_TRUE(header_arrives());
+  frame(4);
+  EXPECT_EQ(target.stream_counts(samples).received, 9U);
+  EXPECT_EQ(target.stream_counts(samples).lost, 46U);
+  // Nor does a header the channel refuses (a stale count): frame 5 is still scan 8's.
+  const protocols::StreamId headers{Node::kEmulator, protocols::MessageKind::kScanHeader};
+  const std::uint32_t next_header = emulator.next_sequence(headers);
+  emulator.set_next_sequence(headers, next_header + 65536 - 1000);
+  h.scan_id = 9;
+  ASSERT_EQ(emulator.send(h), ChannelStatus::ok);
+  ChannelStatus got = ChannelStatus::would_block;
+  for (int i = 0; i < 20000 && got == ChannelStatus::would_block; ++i) {
+    (void)emulator.flush();
+    protocols::Message m;
+    (void)emulator.receive(m);
+    got = target.receive(m);
+    std::this_thread::sleep_for(std::chrono::microseconds(100));
+  }
+  EXPECT_EQ(got, ChannelStatus::stale);
+  frame(5);
+  EXPECT_EQ(target.stream_counts(samples).lost, 46U);
+  EXPECT_EQ(target.stream_counts(samples).received, 10U);
 }
 
 // ISO-TP flow control on classic CAN, with the test as the other end, frame by frame.

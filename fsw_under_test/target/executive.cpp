@@ -110,6 +110,7 @@ ExecutiveConfigError Executive::initialise(const ExecutiveConfig& config) {
   last_nav_time_s_ = -1.0;
   last_nav_sequence_ = 0;
   last_answer_.reset();
+  nav_state_.reset();
   next_scan_time_s_ = 0.0;
   next_scan_id_ = 1;
   scan_requested_ = false;

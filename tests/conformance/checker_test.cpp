@@ -93,7 +93,7 @@ TEST(ConformanceChecker, PassesOurTarget) {
   const ConformanceReport r = check_our_target(
       drivers::Framing::ccsds_datagram, loop_with_timeout(std::chrono::milliseconds(300)), quick());
   EXPECT_EQ(r.failed(), 0) << r.text();
-  EXPECT_EQ(r.checks.size(), 24U) << r.text();
+  EXPECT_EQ(r.checks.size(), 25U) << r.text();
 }
 
 // The clock checks present offsets relative to the target's clock as the handshake measured it:
