@@ -4,11 +4,13 @@
 //   {"bench": "hazard_timing", "case": "per_cell_robust/400", "metric": "cpu_time_per_scan",
 //    "value": 12.3, "unit": "ms", "wall_ms": 12.5, "target_ms": 30, ...}
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <map>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -96,6 +98,47 @@ void BM_scan_to_site(benchmark::State& state) {
   state.SetLabel(std::string(hazard::to_string(variant)) + "/" + std::to_string(n));
 }
 
+// The executive's candidate sites for a redesignation (Executive::reachable_site): the six of
+// least smoothed cost and the two nearest the previous site, a footprint apart, on the map of
+// the scan above. Measured against BM_scan_to_site, which every scan pays.
+void BM_ranked_sites(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const Scan& scan = scan_of(n);
+  HazardDetector detector;
+  if (!detector.initialise(config_for(n, PlaneFitVariant::per_cell_robust)).ok()) {
+    state.SkipWithError("bad configuration");
+    return;
+  }
+  HazardResult result;
+  const hazard::SiteXY previous{250.0, 250.0};
+  if (detector.process_scan(scan.samples, *scan.poses, &previous, result) !=
+      hazard::ScanStatus::ok) {
+    state.SkipWithError("scan not mapped");
+    return;
+  }
+  std::array<hazard::GridCell, 8> cells{};
+  const std::span<hazard::GridCell> all(cells);
+  int count = 0;
+  for (auto _ : state) {
+    count = detector.selector().ranked_sites(hazard::SiteOrder::cost, result.footprint_cells,
+                                             all.first(6), 0);
+    count = detector.selector().ranked_sites(hazard::SiteOrder::nearness, result.footprint_cells,
+                                             all, count);
+    benchmark::DoNotOptimize(cells);
+  }
+  state.counters["sites"] = count;
+  state.counters["cell_size_m"] = result.cell_size_m;
+  state.counters["footprint_cells"] = result.footprint_cells;
+  state.SetLabel("ranked_sites/" + std::to_string(n));
+}
+
+BENCHMARK(BM_ranked_sites)
+    ->Arg(100)
+    ->Arg(200)
+    ->Arg(400)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(0.5);
+
 void variants(benchmark::internal::Benchmark* b) {
   for (const int n : {100, 200, 400}) {
     for (const PlaneFitVariant v :
@@ -135,13 +178,16 @@ class JsonLines : public benchmark::BenchmarkReporter {
       const double wall_ms = run.GetAdjustedRealTime();
       const std::string& label = run.report_label;
       const int n = std::atoi(label.substr(label.find('/') + 1).c_str());
-      const double target_ms = n <= 100 ? 2.0 : (n >= 400 ? 30.0 : 0.0);
+      // The redesignation's candidate sites have no target of their own.
+      const bool ranked = label.rfind("ranked_sites", 0) == 0;
+      const double target_ms = ranked ? 0.0 : n <= 100 ? 2.0 : (n >= 400 ? 30.0 : 0.0);
       std::printf(
-          "{\"bench\": \"hazard_timing\", \"case\": \"%s\", \"metric\": \"cpu_time_per_scan\", "
+          "{\"bench\": \"hazard_timing\", \"case\": \"%s\", \"metric\": \"%s\", "
           "\"value\": %.4f, \"unit\": \"ms\", \"wall_ms\": %.4f, \"target_ms\": %.1f, "
           "\"samples\": %d, \"iterations\": %lld, \"cell_size_m\": %.4f, \"footprint_cells\": "
           "%.0f%s%s%s}\n",
-          label.c_str(), ms, wall_ms, target_ms, n * n, static_cast<long long>(run.iterations),
+          label.c_str(), ranked ? "cpu_time_ranked_sites" : "cpu_time_per_scan", ms, wall_ms,
+          target_ms, n * n, static_cast<long long>(run.iterations),
           run.counters.at("cell_size_m").value, run.counters.at("footprint_cells").value,
           aggregate.empty() ? "" : ", \"aggregate\": \"", aggregate.c_str(),
           aggregate.empty() ? "" : "\"");
