@@ -425,14 +425,24 @@ std::optional<hazard::GridCell> Executive::reachable_site() {
   if (!nav_state_ && count > 0) {
     return candidates_[0];  // no state yet, so guidance has not started: the best site
   }
+  // When the site flown so far is out of reach as well (a vehicle flying at its limits, whose
+  // plans all break them by a little: it still gets near its sites), what matters is not to ask
+  // more than staying does: the first candidate whose plan breaks the limits by no more than
+  // the site flown's.
+  const double staying = guidance_.assess(*nav_state_, site_m_).worst_violation;
+  std::optional<hazard::GridCell> no_worse;
   for (int i = 0; i < count; ++i) {
     const hazard::GridCell cell = candidates_[static_cast<std::size_t>(i)];
-    if (guidance_.assess(*nav_state_, detector_.site_at(cell)).reachable) {
+    const guidance::DivertAssessment a = guidance_.assess(*nav_state_, detector_.site_at(cell));
+    if (a.reachable) {
       return cell;
     }
     ++counters_.candidates_unreachable;
+    if (!no_worse && a.worst_violation <= staying) {
+      no_worse = cell;
+    }
   }
-  return std::nullopt;
+  return no_worse;
 }
 
 void Executive::send_heartbeat_echo(const protocols::Heartbeat& hb, Outbox& out) {

@@ -443,17 +443,28 @@ TEST_F(ExecutiveTest, ARedesignationGoesToASiteGuidanceCanReach) {
 }
 
 // With no safe site within reach the site is kept, not flown towards a point no scan checked:
-// the same vehicle at 20 m/s down and 3.75 m/s north reaches nothing in the map.
+// the same vehicle descending at 24 m/s, straight down, reaches its site but nothing 5 m away,
+// and a 5 m block leaves safe ground only 5.7 m or more from it.
 TEST_F(ExecutiveTest, WithNoReachableSafeSiteTheSiteIsKept) {
   config.guidance.limits.cone_half_angle_rad = 0.1;
   ASSERT_TRUE(exec.initialise(config).ok());
-  nav_velocity_mps = Eigen::Vector3d(0.0, 3.75, -20.0);
+  nav_velocity_mps = Eigen::Vector3d(0.0, 0.0, -24.0);
+  guidance::LandingGuidance g;
+  ASSERT_EQ(g.configure(config.guidance), guidance::ConfigStatus::ok);
+  guidance::NavigationState state;
+  state.position_m = Eigen::Vector3d(0.0, 0.0, kAltitudeM);
+  state.velocity_mps = nav_velocity_mps;
+  state.mass_kg = kMassKg;
+  ASSERT_TRUE(g.assess(state, Eigen::Vector3d::Zero()).reachable);
+  ASSERT_FALSE(g.assess(state, Eigen::Vector3d(5.0, 0.0, 0.0)).reachable);
+
   feed(nav_at_velocity(0.0, nav_velocity_mps));
   Scene scene;
-  scene.block_half_m = 1.5;
+  scene.block_half_m = 2.5;
   scene.block_height_m = 1.0;
   stream_scan(1, 0.05, scene);
   ASSERT_TRUE(exec.last_hazard().any_safe);
+  ASSERT_GT(exec.last_hazard().site_m.head<2>().norm(), 5.0);
   const auto reports = replies_of<protocols::SiteReport>();
   ASSERT_EQ(reports.size(), 1U);
   EXPECT_FALSE(reports[0].retarget);
@@ -461,7 +472,44 @@ TEST_F(ExecutiveTest, WithNoReachableSafeSiteTheSiteIsKept) {
   EXPECT_EQ(exec.site_m(), Eigen::Vector3d::Zero());
   EXPECT_EQ(exec.counters().redesignations, 0U);
   EXPECT_EQ(exec.counters().redesignations_unreachable, 1U);
-  EXPECT_EQ(exec.counters().candidates_unreachable, 8U);  // every candidate tried
+  // Every candidate tried and passed over (fewer than eight fit, a footprint apart, in the
+  // narrow band of safe ground).
+  EXPECT_GE(exec.counters().candidates_unreachable, 4U);
+}
+
+// A vehicle at its limits, whose plans to every site break them a little (it still gets near
+// them: guidance flies the least-violating plan), is not held to a hazardous site: it takes the
+// first safe site that asks no more of the limits than staying. Descending at 20 m/s and
+// flying 3.75 m/s north, the site flown is out of reach as well. (Refusing every site beyond the
+// limits landed a 4400 N vehicle on a hazard where the rule before diverted it safely.)
+TEST_F(ExecutiveTest, WhenTheSiteFlownIsOutOfReachTooASiteAskingNoMoreIsTaken) {
+  config.guidance.limits.cone_half_angle_rad = 0.1;
+  ASSERT_TRUE(exec.initialise(config).ok());
+  nav_velocity_mps = Eigen::Vector3d(0.0, 3.75, -20.0);
+  guidance::LandingGuidance g;
+  ASSERT_EQ(g.configure(config.guidance), guidance::ConfigStatus::ok);
+  guidance::NavigationState state;
+  state.position_m = Eigen::Vector3d(0.0, 0.0, kAltitudeM);
+  state.velocity_mps = nav_velocity_mps;
+  state.mass_kg = kMassKg;
+  const guidance::DivertAssessment staying = g.assess(state, Eigen::Vector3d::Zero());
+  ASSERT_FALSE(staying.reachable);
+
+  feed(nav_at_velocity(0.0, nav_velocity_mps));
+  Scene scene;
+  scene.block_half_m = 1.5;
+  scene.block_height_m = 1.0;
+  stream_scan(1, 0.05, scene);
+  const auto reports = replies_of<protocols::SiteReport>();
+  ASSERT_EQ(reports.size(), 1U);
+  EXPECT_TRUE(reports[0].retarget);
+  const Eigen::Vector3d site = exec.site_m();
+  EXPECT_GT(std::max(std::abs(site.x()), std::abs(site.y())), 1.5 + 1.25);  // clear of the block
+  const guidance::DivertAssessment going = g.assess(state, site);
+  EXPECT_FALSE(going.reachable);
+  EXPECT_LE(going.worst_violation, staying.worst_violation);
+  EXPECT_EQ(exec.counters().redesignations, 1U);
+  EXPECT_EQ(exec.counters().redesignations_unreachable, 0U);
 }
 
 TEST_F(ExecutiveTest, LostBlockStillGivesADecision) {
