@@ -175,6 +175,7 @@ json summary_json(const LandingConfig& config, const LandingOutcome& o, double w
     target["sites_not_in_map"] = o.target_counters.sites_not_in_map;
     target["candidates_unreachable"] = o.target_counters.candidates_unreachable;
     target["redesignations_unreachable"] = o.target_counters.redesignations_unreachable;
+    target["redesignations_at_limits"] = o.target_counters.redesignations_at_limits;
     target["unreachable_sites"] = o.target_counters.unreachable_sites;
     target["guidance_faults"] = o.target_counters.guidance_faults;
     target["nav_refused"] = o.target_counters.nav_rejected;

@@ -425,24 +425,23 @@ std::optional<hazard::GridCell> Executive::reachable_site() {
   if (!nav_state_ && count > 0) {
     return candidates_[0];  // no state yet, so guidance has not started: the best site
   }
-  // When the site flown so far is out of reach as well (a vehicle flying at its limits, whose
-  // plans all break them by a little: it still gets near its sites), what matters is not to ask
-  // more than staying does: the first candidate whose plan breaks the limits by no more than
-  // the site flown's.
-  const double staying = guidance_.assess(*nav_state_, site_m_).worst_violation;
-  std::optional<hazard::GridCell> no_worse;
+  // The partial divert happens where the site flown is within reach and the new one is not:
+  // guidance then flies to the reachable point nearest the new one. Where the site flown is out
+  // of reach as well (a vehicle at its limits, whose every plan breaks them by a little and
+  // still gets near its site), guidance keeps to the site flown until a plan fits again, so
+  // the best site is taken as before.
+  if (!guidance_.assess(*nav_state_, site_m_).reachable) {
+    ++counters_.redesignations_at_limits;
+    return candidates_[0];
+  }
   for (int i = 0; i < count; ++i) {
     const hazard::GridCell cell = candidates_[static_cast<std::size_t>(i)];
-    const guidance::DivertAssessment a = guidance_.assess(*nav_state_, detector_.site_at(cell));
-    if (a.reachable) {
+    if (guidance_.assess(*nav_state_, detector_.site_at(cell)).reachable) {
       return cell;
     }
     ++counters_.candidates_unreachable;
-    if (!no_worse && a.worst_violation <= staying) {
-      no_worse = cell;
-    }
   }
-  return no_worse;
+  return std::nullopt;
 }
 
 void Executive::send_heartbeat_echo(const protocols::Heartbeat& hb, Outbox& out) {

@@ -10,8 +10,9 @@
 //            ──▶ keep the site unless the map shows a hazard at it or within the keep-out
 //                distance of it (a site outside the map, or in its edge band, is kept), else
 //                the best safe site guidance can reach from the last NavState (the best few
-//                sites, then those nearest the site flown; none reachable: the first that asks
-//                no more of the limits than the site flown, else the site is kept)
+//                sites, then those nearest the site flown; none reachable: the site is kept;
+//                the site flown out of reach itself: the best site, as guidance then keeps to
+//                the site flown until a plan fits)
 //                ──▶ retarget
 //            ──▶ SiteReport (after Status scan incomplete / CRC mismatch / hazard fault)
 //   Heartbeat ──▶ Heartbeat (time transfer echo; the loop stamps it with its wall clock)
@@ -111,11 +112,12 @@ struct ExecutiveCounters {
   std::uint64_t redesignations = 0;
   std::uint64_t sites_not_in_map = 0;   // scans whose map did not cover the site (it was kept)
   std::uint64_t unreachable_sites = 0;  // guidance reported the site beyond the limits
-  // Safe sites guidance could not reach from the last NavState (tried and passed over, or taken
-  // as no worse than the site flown), and scans whose hazardous site had no safe site to go to
-  // that asked no more than staying (the site was kept).
+  // Safe sites passed over because guidance could not reach them from the last NavState; scans
+  // whose hazardous site had no reachable safe site to go to (the site was kept); and
+  // redesignations made while the site flown was itself out of reach (the best site taken).
   std::uint64_t candidates_unreachable = 0;
   std::uint64_t redesignations_unreachable = 0;
+  std::uint64_t redesignations_at_limits = 0;
   std::uint64_t heartbeats = 0;
   std::uint64_t status_received = 0;
   std::uint64_t unexpected_messages = 0;  // kinds the target never receives
@@ -161,8 +163,8 @@ class Executive {
   void on_nav_state(const protocols::NavState& nav, std::uint16_t sequence, Outbox& out);
   void on_scan_completed(Outbox& out);
   // The safe cell to go to instead of a hazardous site, or nullopt: the first of the selector's
-  // ranked sites that guidance can reach from the last NavState, else the first whose plan
-  // breaks guidance's limits by no more than the site flown's (the best before any NavState).
+  // ranked sites that guidance can reach from the last NavState (the best before any NavState,
+  // or when the site flown is out of reach itself).
   [[nodiscard]] std::optional<hazard::GridCell> reachable_site();
   void send_heartbeat_echo(const protocols::Heartbeat& hb, Outbox& out);
   [[nodiscard]] protocols::Message* slot(Outbox& out);

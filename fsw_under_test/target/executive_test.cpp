@@ -477,12 +477,12 @@ TEST_F(ExecutiveTest, WithNoReachableSafeSiteTheSiteIsKept) {
   EXPECT_GE(exec.counters().candidates_unreachable, 4U);
 }
 
-// A vehicle at its limits, whose plans to every site break them a little (it still gets near
-// them: guidance flies the least-violating plan), is not held to a hazardous site: it takes the
-// first safe site that asks no more of the limits than staying. Descending at 20 m/s and
-// flying 3.75 m/s north, the site flown is out of reach as well. (Refusing every site beyond the
-// limits landed a 4400 N vehicle on a hazard where the rule before diverted it safely.)
-TEST_F(ExecutiveTest, WhenTheSiteFlownIsOutOfReachTooASiteAskingNoMoreIsTaken) {
+// A vehicle at its limits, whose plans to every site break them a little (guidance keeps to the
+// site flown until a plan fits again, and still gets near its sites), takes the best site as
+// before: descending at 20 m/s and flying 3.75 m/s north, the site flown is out of reach as
+// well. (Passing over such sites kept a 4400 N vehicle on its first site: 4 of 12 landings on a
+// hazard where the rule before diverted it safely; campaigns/weak_vehicle.json.)
+TEST_F(ExecutiveTest, WhenTheSiteFlownIsOutOfReachTooTheBestSiteIsTaken) {
   config.guidance.limits.cone_half_angle_rad = 0.1;
   ASSERT_TRUE(exec.initialise(config).ok());
   nav_velocity_mps = Eigen::Vector3d(0.0, 3.75, -20.0);
@@ -492,8 +492,7 @@ TEST_F(ExecutiveTest, WhenTheSiteFlownIsOutOfReachTooASiteAskingNoMoreIsTaken) {
   state.position_m = Eigen::Vector3d(0.0, 0.0, kAltitudeM);
   state.velocity_mps = nav_velocity_mps;
   state.mass_kg = kMassKg;
-  const guidance::DivertAssessment staying = g.assess(state, Eigen::Vector3d::Zero());
-  ASSERT_FALSE(staying.reachable);
+  ASSERT_FALSE(g.assess(state, Eigen::Vector3d::Zero()).reachable);
 
   feed(nav_at_velocity(0.0, nav_velocity_mps));
   Scene scene;
@@ -503,12 +502,10 @@ TEST_F(ExecutiveTest, WhenTheSiteFlownIsOutOfReachTooASiteAskingNoMoreIsTaken) {
   const auto reports = replies_of<protocols::SiteReport>();
   ASSERT_EQ(reports.size(), 1U);
   EXPECT_TRUE(reports[0].retarget);
-  const Eigen::Vector3d site = exec.site_m();
-  EXPECT_GT(std::max(std::abs(site.x()), std::abs(site.y())), 1.5 + 1.25);  // clear of the block
-  const guidance::DivertAssessment going = g.assess(state, site);
-  EXPECT_FALSE(going.reachable);
-  EXPECT_LE(going.worst_violation, staying.worst_violation);
+  EXPECT_EQ(exec.site_m(), exec.last_hazard().site_m);
   EXPECT_EQ(exec.counters().redesignations, 1U);
+  EXPECT_EQ(exec.counters().redesignations_at_limits, 1U);
+  EXPECT_EQ(exec.counters().candidates_unreachable, 0U);
   EXPECT_EQ(exec.counters().redesignations_unreachable, 0U);
 }
 
