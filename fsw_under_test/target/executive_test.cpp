@@ -167,6 +167,31 @@ class ExecutiveTest : public ::testing::Test {
     return replies_of<protocols::SiteReport>();
   }
 
+  // A vehicle whose thrust may tilt only 0.1 rad from the vertical, 100 m up with velocity v:
+  // the executive initialised for it, its first NavState taken, and then a scan of a 1 m block
+  // of half-width half_m on the site (the NavStates during the scan with the same velocity).
+  void narrow_cone_vehicle_scans_block(const Eigen::Vector3d& v_mps, double half_m) {
+    config.guidance.limits.cone_half_angle_rad = 0.1;
+    ASSERT_TRUE(exec.initialise(config).ok());
+    nav_velocity_mps = v_mps;
+    feed(nav_at_velocity(0.0, nav_velocity_mps));
+    Scene scene;
+    scene.block_half_m = half_m;
+    scene.block_height_m = 1.0;
+    stream_scan(1, 0.05, scene);
+  }
+
+  // What guidance, configured as the executive's, says of a site from that vehicle's state.
+  [[nodiscard]] guidance::DivertAssessment assess(const Eigen::Vector3d& site_m) const {
+    guidance::LandingGuidance g;
+    EXPECT_EQ(g.configure(config.guidance), guidance::ConfigStatus::ok);
+    guidance::NavigationState state;
+    state.position_m = Eigen::Vector3d(0.0, 0.0, kAltitudeM);
+    state.velocity_mps = nav_velocity_mps;
+    state.mass_kg = kMassKg;
+    return g.assess(state, site_m);
+  }
+
   // The replies hold exactly one Status, with this code, detail and severity.
   void expect_one_status(std::uint16_t code, std::uint32_t detail, protocols::Severity severity) {
     const auto statuses = replies_of<protocols::Status>();
@@ -403,26 +428,12 @@ TEST_F(ExecutiveTest, AHazardWithinTheBufferOfTheSiteCausesARedesignation) {
 // its limits. The executive takes the next one guidance can reach (before, it retargeted to the
 // best, and guidance flew a partial divert towards it, to a point no scan had checked).
 TEST_F(ExecutiveTest, ARedesignationGoesToASiteGuidanceCanReach) {
-  config.guidance.limits.cone_half_angle_rad = 0.1;
-  ASSERT_TRUE(exec.initialise(config).ok());
-  nav_velocity_mps = Eigen::Vector3d(0.0, 3.75, -15.0);
-  guidance::LandingGuidance g;
-  ASSERT_EQ(g.configure(config.guidance), guidance::ConfigStatus::ok);
-  guidance::NavigationState state;
-  state.position_m = Eigen::Vector3d(0.0, 0.0, kAltitudeM);
-  state.velocity_mps = nav_velocity_mps;
-  state.mass_kg = kMassKg;
-  ASSERT_TRUE(g.assess(state, Eigen::Vector3d::Zero()).reachable);  // the site flown so far
-
-  feed(nav_at_velocity(0.0, nav_velocity_mps));
-  Scene scene;
-  scene.block_half_m = 1.5;
-  scene.block_height_m = 1.0;
-  stream_scan(1, 0.05, scene);
+  narrow_cone_vehicle_scans_block(Eigen::Vector3d(0.0, 3.75, -15.0), 1.5);
+  ASSERT_TRUE(assess(Eigen::Vector3d::Zero()).reachable);  // the site flown so far
   // The best site of the map is south of the block, and out of reach.
   const Eigen::Vector3d best = exec.last_hazard().site_m;
   ASSERT_LT(best.y(), -1.5);
-  ASSERT_FALSE(g.assess(state, best).reachable);
+  ASSERT_FALSE(assess(best).reachable);
 
   const auto reports = replies_of<protocols::SiteReport>();
   ASSERT_EQ(reports.size(), 1U);
@@ -431,7 +442,7 @@ TEST_F(ExecutiveTest, ARedesignationGoesToASiteGuidanceCanReach) {
   const Eigen::Vector3d site = exec.site_m();
   EXPECT_GT(std::max(std::abs(site.x()), std::abs(site.y())), 1.5 + 1.25);  // clear of the block
   EXPECT_GT(site.y(), best.y() + 1.0);
-  EXPECT_TRUE(g.assess(state, site).reachable);
+  EXPECT_TRUE(assess(site).reachable);
   EXPECT_GE(exec.counters().candidates_unreachable, 1U);
   EXPECT_EQ(exec.counters().redesignations, 1U);
   EXPECT_EQ(exec.counters().redesignations_unreachable, 0U);
@@ -446,23 +457,9 @@ TEST_F(ExecutiveTest, ARedesignationGoesToASiteGuidanceCanReach) {
 // the same vehicle descending at 24 m/s, straight down, reaches its site but nothing 5 m away,
 // and a 5 m block leaves safe ground only 5.7 m or more from it.
 TEST_F(ExecutiveTest, WithNoReachableSafeSiteTheSiteIsKept) {
-  config.guidance.limits.cone_half_angle_rad = 0.1;
-  ASSERT_TRUE(exec.initialise(config).ok());
-  nav_velocity_mps = Eigen::Vector3d(0.0, 0.0, -24.0);
-  guidance::LandingGuidance g;
-  ASSERT_EQ(g.configure(config.guidance), guidance::ConfigStatus::ok);
-  guidance::NavigationState state;
-  state.position_m = Eigen::Vector3d(0.0, 0.0, kAltitudeM);
-  state.velocity_mps = nav_velocity_mps;
-  state.mass_kg = kMassKg;
-  ASSERT_TRUE(g.assess(state, Eigen::Vector3d::Zero()).reachable);
-  ASSERT_FALSE(g.assess(state, Eigen::Vector3d(5.0, 0.0, 0.0)).reachable);
-
-  feed(nav_at_velocity(0.0, nav_velocity_mps));
-  Scene scene;
-  scene.block_half_m = 2.5;
-  scene.block_height_m = 1.0;
-  stream_scan(1, 0.05, scene);
+  narrow_cone_vehicle_scans_block(Eigen::Vector3d(0.0, 0.0, -24.0), 2.5);
+  ASSERT_TRUE(assess(Eigen::Vector3d::Zero()).reachable);
+  ASSERT_FALSE(assess(Eigen::Vector3d(5.0, 0.0, 0.0)).reachable);
   ASSERT_TRUE(exec.last_hazard().any_safe);
   ASSERT_GT(exec.last_hazard().site_m.head<2>().norm(), 5.0);
   const auto reports = replies_of<protocols::SiteReport>();
@@ -483,22 +480,8 @@ TEST_F(ExecutiveTest, WithNoReachableSafeSiteTheSiteIsKept) {
 // well. (Passing over such sites kept a 4400 N vehicle on its first site: 4 of 12 landings on a
 // hazard where the rule before diverted it safely; campaigns/weak_vehicle.json.)
 TEST_F(ExecutiveTest, WhenTheSiteFlownIsOutOfReachTooTheBestSiteIsTaken) {
-  config.guidance.limits.cone_half_angle_rad = 0.1;
-  ASSERT_TRUE(exec.initialise(config).ok());
-  nav_velocity_mps = Eigen::Vector3d(0.0, 3.75, -20.0);
-  guidance::LandingGuidance g;
-  ASSERT_EQ(g.configure(config.guidance), guidance::ConfigStatus::ok);
-  guidance::NavigationState state;
-  state.position_m = Eigen::Vector3d(0.0, 0.0, kAltitudeM);
-  state.velocity_mps = nav_velocity_mps;
-  state.mass_kg = kMassKg;
-  ASSERT_FALSE(g.assess(state, Eigen::Vector3d::Zero()).reachable);
-
-  feed(nav_at_velocity(0.0, nav_velocity_mps));
-  Scene scene;
-  scene.block_half_m = 1.5;
-  scene.block_height_m = 1.0;
-  stream_scan(1, 0.05, scene);
+  narrow_cone_vehicle_scans_block(Eigen::Vector3d(0.0, 3.75, -20.0), 1.5);
+  ASSERT_FALSE(assess(Eigen::Vector3d::Zero()).reachable);
   const auto reports = replies_of<protocols::SiteReport>();
   ASSERT_EQ(reports.size(), 1U);
   EXPECT_TRUE(reports[0].retarget);
